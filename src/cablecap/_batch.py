@@ -1,0 +1,88 @@
+"""Batching: one single-pose kernel, vmapped, jitted once per robot, run in fixed chunks.
+
+Kernels are written for one pose and lifted here with ``jax.vmap`` (one implementation,
+any batch shape). Poses are flattened, cut into chunks of a fixed size (the last one
+padded) so that each robot compiles once, whatever the grid, and peak memory is set by
+the chunk size, not by the number of poses.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Hashable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._errors import InputError
+from .model import Robot
+
+#: Poses per compiled call; bounds peak memory independently of the grid size.
+DEFAULT_CHUNK = 8192
+
+
+def check_q(robot: Robot, q: object, name: str = "q") -> np.ndarray:
+    """``q`` as a float64 array of shape (..., d), or :class:`InputError` naming the problem."""
+    try:
+        arr = np.asarray(q, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected numbers, got {q!r:.80}") from None
+    d = robot.dof
+    if arr.ndim == 0 or arr.shape[-1] != d:
+        raise InputError(
+            f"{name}: trailing size must be d = {d} for robot {robot.name!r} "
+            f"(coordinates {', '.join(robot.coordinates)}), got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InputError(f"{name}: not finite at index {tuple(int(i) for i in bad)}")
+    return arr
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(fn: Callable[..., Any], robot: Robot, static: tuple[Hashable, ...]) -> Any:
+    return jax.jit(jax.vmap(lambda *arrays: fn(robot, *arrays, *static)))
+
+
+def batched(
+    robot: Robot,
+    fn: Callable[..., Any],
+    *arrays: np.ndarray,
+    static: tuple[Hashable, ...] = (),
+    batch_ndim: int | None = None,
+    chunk: int | None = None,
+) -> Any:
+    """Apply the single-pose kernel ``fn(robot, *per_pose_arrays, *static)`` over a batch.
+
+    Parameters
+    ----------
+    arrays : per-pose inputs; the first is q ``(..., d)``, and every array shares its leading
+        batch shape ``...`` (``batch_ndim`` axes, by default ``q.ndim - 1``).
+    static : hashable extra arguments, part of the compilation key.
+    chunk : poses per compiled call (default :data:`DEFAULT_CHUNK`).
+
+    Returns
+    -------
+    ``fn``'s output pytree with numpy leaves of shape ``(..., *leaf shape)``.
+    """
+    nb = arrays[0].ndim - 1 if batch_ndim is None else batch_ndim
+    batch = arrays[0].shape[:nb]
+    n = int(np.prod(batch, dtype=np.int64))
+    flat = [np.ascontiguousarray(a).reshape((n, *a.shape[nb:])) for a in arrays]
+    size = max(1, min(chunk or DEFAULT_CHUNK, n))
+    kernel = _compiled(fn, robot, static)
+    if n == 0:  # still return the right shapes and dtypes
+        probe = kernel(*[jnp.ones((1, *a.shape[1:]), a.dtype) for a in flat])
+        return jax.tree.map(lambda x: np.zeros((*batch, *x.shape[1:]), x.dtype), probe)
+    pieces = []
+    for start in range(0, n, size):
+        part = [a[start : start + size] for a in flat]
+        got = part[0].shape[0]
+        if got < size:  # pad with copies of a valid pose so the compiled shape is reused
+            part = [np.concatenate([p, np.repeat(p[:1], size - got, axis=0)]) for p in part]
+        out = kernel(*[jnp.asarray(p) for p in part])
+        pieces.append(jax.tree.map(lambda x, g=got: np.asarray(x)[:g], out))
+    joined = jax.tree.map(lambda *xs: np.concatenate(xs, axis=0), *pieces)
+    return jax.tree.map(lambda x: x.reshape((*batch, *x.shape[1:])), joined)

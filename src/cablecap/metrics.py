@@ -1,0 +1,231 @@
+"""The paper's metrics, as small functions of the dynamics and the zonotope geometry.
+
+- capacity margin s(q) (eq. 5) of the available wrench set W_a (eq. 3);
+- available acceleration set A_a(q, qdot) (eq. 7) and the ACM rho(q, qdot) (eq. 8), with
+  the contraction for a bounded external wrench (footnote b);
+- SEACM varrho(q) = rho(q, 0) with A_d = {0} (eq. 9), capability radius (eq. 15);
+- Coriolis bound kappa(q) (eq. 22) and the speed bound sqrt(SEACM / kappa) (eq. 14);
+- wrench closure and static equilibrium.
+
+Every public function takes q of shape (..., d) and returns arrays of shape (...,).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import sets
+from ._batch import batched, check_q
+from ._errors import InputError
+from ._jax import float64
+from .dynamics import (
+    cable_jacobian_single,
+    christoffel_single,
+    force_bounds_single,
+    gravity_single,
+    mass_matrix_single,
+)
+from .model import Robot
+
+Array = jax.Array
+
+#: Relative tolerance of the wrench-closure test (the origin strictly inside).
+WCW_RTOL = 1e-9
+
+METRICS = ("seacm", "kappa", "speed_bound", "wcw", "sw", "pcw")
+
+
+def _accel_set(
+    robot: Robot, q: Array, qdot: Array | None
+) -> tuple[Array, Array, Array, Array, Array]:
+    """A_a(q, qdot) (eq. 7) as generators ``(d, m)``, bounds ``(m,)``, ``(m,)``, centre ``(d,)``;
+    also M^-1 ``(d, d)``. Generators are the columns of -M^-1 L^T, the centre -M^-1 (C + G)."""
+    m_inv = jnp.linalg.inv(mass_matrix_single(robot, q))
+    lt = cable_jacobian_single(robot, q).T
+    rhs = gravity_single(robot, q)
+    if qdot is not None:
+        n = christoffel_single(robot, q)
+        rhs = rhs + jnp.einsum("j,ijk,k->i", qdot, n, qdot)
+    lo, hi = force_bounds_single(robot, q)
+    return -m_inv @ lt, lo, hi, -m_inv @ rhs, m_inv
+
+
+def _contracted_distance(
+    gens: Array, lo: Array, hi: Array, centre: Array, points: Array, m_inv: Array, w_ext: float
+) -> Array:
+    """min over facets of the signed distance of ``points (P, d)`` to A_a shrunk by
+    M^-1 B(w_ext): footnote b. The support of M^-1 B(w) along n is w ||M^-1 n||."""
+    normals, offsets, valid = sets._facets(gens, lo, hi, centre)
+    if w_ext:
+        offsets = offsets - w_ext * jnp.linalg.norm(normals @ m_inv, axis=-1)
+    dist = jnp.min(sets._signed_distance(normals, offsets, valid, points), axis=-1)
+    return _nan_if_undefined(gens, dist)
+
+
+def _nan_if_undefined(gens: Array, value: Array) -> Array:
+    """NaN where a generator is NaN (a zero-length cable has no direction): the set is
+    undefined there, and the facet kernel would otherwise see no valid facet."""
+    return jnp.where(jnp.any(jnp.isnan(gens)), jnp.nan, value)
+
+
+def _seacm_single(robot: Robot, q: Array, w_ext: float = 0.0) -> Array:
+    """SEACM (eq. 9): signed distance from a = 0 to the facets of A_a(q, 0)."""
+    gens, lo, hi, centre, m_inv = _accel_set(robot, q, None)
+    zero = jnp.zeros((1, robot.dof), dtype=q.dtype)
+    return _contracted_distance(gens, lo, hi, centre, zero, m_inv, w_ext)
+
+
+def _acm_single(
+    robot: Robot, q: Array, qdot: Array, desired: Array, w_ext: float = 0.0
+) -> Array:
+    """ACM (eq. 8): min over desired vertices ``(P, d)`` and facets of A_a(q, qdot)."""
+    gens, lo, hi, centre, m_inv = _accel_set(robot, q, qdot)
+    return _contracted_distance(gens, lo, hi, centre, desired, m_inv, w_ext)
+
+
+def _kappa_single(robot: Robot, q: Array) -> Array:
+    """kappa (eq. 22) = sqrt(sum_i sigma_max(P_i)^2), P_i = sum_j (M^-1)_ij N_j. Each P_i is
+    symmetric (so is each N_j), hence sigma_max is its largest |eigenvalue|."""
+    m_inv = jnp.linalg.inv(mass_matrix_single(robot, q))
+    p = jnp.einsum("ij,jab->iab", m_inv, christoffel_single(robot, q))
+    sig = jnp.max(jnp.abs(jnp.linalg.eigvalsh(p)), axis=-1)
+    return jnp.sqrt(jnp.sum(sig**2))
+
+
+def _wrench_closure_single(robot: Robot, q: Array) -> Array:
+    """Columns of -L^T positively span R^d  <=>  the origin is interior to the zonotope
+    {-L^T f : 0 <= f <= 1} (a small ball around 0 then lies in the cone they generate)."""
+    gens = -cable_jacobian_single(robot, q).T
+    scale = jnp.max(jnp.linalg.norm(gens, axis=0))
+    ones = jnp.ones(robot.n_cables, dtype=q.dtype)
+    zero = jnp.zeros((1, robot.dof), dtype=q.dtype)
+    normals, offsets, valid = sets._facets(gens, 0.0 * ones, ones, zero[0])
+    dist = jnp.min(sets._signed_distance(normals, offsets, valid, zero))
+    return _nan_if_undefined(gens, (dist > WCW_RTOL * scale).astype(q.dtype))
+
+
+def _metrics_single(robot: Robot, q: Array, names: tuple[str, ...]) -> dict[str, Array]:
+    """Every requested metric at one pose; shared work (dynamics, the set) done once."""
+    out: dict[str, Array] = {}
+    need_seacm = {"seacm", "speed_bound", "sw", "pcw"} & set(names)
+    if need_seacm:
+        s = _seacm_single(robot, q)
+        out["seacm"] = s
+    if "kappa" in names or "speed_bound" in names:
+        out["kappa"] = _kappa_single(robot, q)
+    if "speed_bound" in names:
+        # eq. (14): ||qdot|| < sqrt(SEACM / kappa); zero outside the PCW, inf without Coriolis.
+        out["speed_bound"] = jnp.sqrt(jnp.maximum(out["seacm"], 0.0) / out["kappa"])
+    if "sw" in names:
+        out["sw"] = out["seacm"] >= 0.0  # eq. (18)
+    if "pcw" in names:
+        out["pcw"] = out["seacm"] > 0.0  # eq. (17)
+    if "wcw" in names:
+        out["wcw"] = _wrench_closure_single(robot, q)
+    return {k: out[k] for k in names}
+
+
+@float64
+def evaluate(robot: Robot, q: object, names: tuple[str, ...] = METRICS, **kw: Hashable) -> dict:
+    """Several metrics at once at poses ``q (..., d)``: a dict of ``(...,)`` arrays.
+
+    ``names`` from :data:`METRICS`. Boolean conditions (sw, pcw, wcw) come back as float
+    arrays with NaN where the pose could not be evaluated (e.g. a zero-length cable).
+    """
+    unknown = [n for n in names if n not in METRICS]
+    if unknown:
+        raise InputError(f"unknown metric(s) {unknown}; known: {', '.join(METRICS)}")
+    qa = check_q(robot, q)
+    return batched(robot, _metrics_single, qa, static=(tuple(names),), **kw)  # type: ignore[arg-type]
+
+
+@float64
+def seacm(robot: Robot, q: object, w_ext: float = 0.0) -> np.ndarray:
+    """SEACM varrho(q) (eq. 9), rad/s^2 (or m/s^2): the radius of the largest ball of
+    accelerations about 0 inside A_a(q, 0). ``w_ext`` bounds an unknown external wrench
+    (footnote b). q ``(..., d)`` -> ``(...,)``; NaN where a cable has zero length."""
+    qa = check_q(robot, q)
+    return batched(robot, _seacm_single, qa, static=(float(w_ext),))
+
+
+@float64
+def kappa(robot: Robot, q: object) -> np.ndarray:
+    """kappa(q) (eq. 22): ||M^-1 C(q, qdot)|| <= kappa ||qdot||^2. q ``(..., d)`` -> ``(...,)``."""
+    return batched(robot, _kappa_single, check_q(robot, q))
+
+
+@float64
+def acm(
+    robot: Robot, q: object, qdot: object, desired: object = None, w_ext: float = 0.0
+) -> np.ndarray:
+    """ACM rho(q, qdot) (eq. 8) for a desired acceleration set given by its vertices.
+
+    Parameters
+    ----------
+    q, qdot : array, shape (..., d).
+    desired : array, shape (P, d) or (..., P, d): vertices of A_d; default ``{0}``.
+    w_ext : bound on an unknown external wrench (footnote b).
+    """
+    qa = check_q(robot, q)
+    qd = check_q(robot, np.broadcast_to(np.asarray(qdot, dtype=float), qa.shape), "qdot")
+    verts = _vertices(robot, desired, qa.shape[:-1], "desired")
+    return batched(robot, _acm_single, qa, qd, verts, static=(float(w_ext),))
+
+
+def _capacity_single(robot: Robot, q: Array, wrenches: Array) -> Array:
+    """Capacity margin (eq. 5): W_a = {-L^T f} (eq. 3) against desired wrench vertices."""
+    lo, hi = force_bounds_single(robot, q)
+    gens = -cable_jacobian_single(robot, q).T
+    normals, offsets, valid = sets._facets(gens, lo, hi, jnp.zeros(robot.dof, dtype=q.dtype))
+    return _nan_if_undefined(gens, jnp.min(sets._signed_distance(normals, offsets, valid, wrenches)))
+
+
+@float64
+def capacity_margin(robot: Robot, q: object, desired_wrenches: object) -> np.ndarray:
+    """Capacity margin s(q) (eq. 5) of W_a(q) for desired wrench vertices ``(P, d)`` or
+    ``(..., P, d)`` (N or N m). q ``(..., d)`` -> ``(...,)``; >= 0 iff W_d is inside W_a."""
+    qa = check_q(robot, q)
+    verts = _vertices(robot, desired_wrenches, qa.shape[:-1], "desired_wrenches")
+    return batched(robot, _capacity_single, qa, verts)
+
+
+@float64
+def wrench_closure(robot: Robot, q: object) -> np.ndarray:
+    """Whether the columns of -L^T positively span R^d (WCW condition), ``(...,)`` bool.
+    Poses that cannot be evaluated (zero-length cable) are False."""
+    out = batched(robot, _wrench_closure_single, check_q(robot, q))
+    return np.nan_to_num(out, nan=0.0).astype(bool)
+
+
+@float64
+def static_equilibrium(robot: Robot, q: object) -> np.ndarray:
+    """Whether the robot can hold pose q at rest within its force bounds: SEACM >= 0
+    (eq. 18), equivalently G(q) in W_a(q). ``(...,)`` bool, False where not evaluable."""
+    return np.nan_to_num(seacm(robot, q), nan=-1.0) >= 0.0
+
+
+@float64
+def speed_bound(robot: Robot, q: object) -> np.ndarray:
+    """sqrt(SEACM / kappa) (eq. 14): below this joint speed the ACM stays >= 0."""
+    return evaluate(robot, q, ("speed_bound",))["speed_bound"]
+
+
+def capability_radius(seacm_value: np.ndarray) -> np.ndarray:
+    """Radius of the capability hypersphere (eq. 15): the SEACM where positive, else 0."""
+    return np.maximum(np.asarray(seacm_value, dtype=float), 0.0)
+
+
+def _vertices(robot: Robot, v: object, batch: tuple[int, ...], name: str) -> np.ndarray:
+    d = robot.dof
+    arr = np.zeros((1, d)) if v is None else np.asarray(v, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim < 2 or arr.shape[-1] != d:
+        raise InputError(f"{name}: vertices must have shape (P, {d}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: vertices are not finite")
+    return np.broadcast_to(arr, (*batch, *arr.shape[-2:])).copy()

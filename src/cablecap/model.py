@@ -1,0 +1,327 @@
+"""What a cable robot *is*: links, joints, cables, force bounds and gravity.
+
+All types are frozen dataclasses holding tuples of floats, so a :class:`Robot` is
+hashable and can be a static argument of ``jax.jit``. Everything is validated on
+construction; a bad value raises :class:`~cablecap.ModelError` naming the link or cable.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from ._errors import ModelError
+from .joints import JointType, joint_type
+
+Vec3 = tuple[float, float, float]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+Reference = Literal["joint", "com"]
+
+
+def _vec3(value: object, what: str) -> Vec3:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{what}: expected 3 numbers, got {value!r}") from None
+    if arr.shape != (3,):
+        raise ModelError(f"{what}: expected 3 numbers, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ModelError(f"{what}: not finite: {arr.tolist()}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _finite(value: object, what: str) -> float:
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ModelError(f"{what}: expected a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ModelError(f"{what}: not finite: {x}")
+    return x
+
+
+@dataclass(frozen=True)
+class Link:
+    """A rigid link and the joint that connects it to its parent.
+
+    Attributes
+    ----------
+    name : the link's name.
+    joint : CASPR joint type name (see :data:`cablecap.joints.JOINT_TYPES`).
+    parent : index of the parent link, 0 being the base, links numbered from 1.
+    location : position of this link's joint in the parent's joint frame, m.
+    mass : kg, > 0.
+    com : centre of mass in this link's joint frame, m.
+    inertia : 3x3 inertia about the centre of mass in the link frame, kg m^2
+        (symmetric, positive semi-definite, triangle inequality).
+    q_min, q_max : joint limits (one per joint coordinate), or ``None``.
+    """
+
+    name: str
+    joint: str
+    parent: int = 0
+    location: Vec3 = (0.0, 0.0, 0.0)
+    mass: float = 1.0
+    com: Vec3 = (0.0, 0.0, 0.0)
+    inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    q_min: tuple[float, ...] | None = None
+    q_max: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        what = f"link {self.name!r}"
+        jt = joint_type(self.joint, where=f"{what}: ")
+        object.__setattr__(self, "location", _vec3(self.location, f"{what} location"))
+        object.__setattr__(self, "com", _vec3(self.com, f"{what} centre of mass"))
+        mass = _finite(self.mass, f"{what} mass")
+        if mass <= 0.0:
+            raise ModelError(f"{what}: mass must be positive, got {mass}")
+        object.__setattr__(self, "mass", mass)
+        inertia = np.asarray(self.inertia, dtype=float)
+        if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
+            raise ModelError(f"{what}: inertia must be a finite 3x3 matrix, got {self.inertia!r}")
+        scale = max(float(np.abs(inertia).max()), 1e-300)
+        if not np.allclose(inertia, inertia.T, atol=1e-9 * scale):
+            raise ModelError(f"{what}: inertia is not symmetric: {inertia.tolist()}")
+        eig = np.linalg.eigvalsh(inertia)
+        tol = 1e-9 * scale
+        # Principal moments of a real body satisfy I1 + I2 >= I3 (triangle inequality).
+        if eig[0] < -tol or eig[0] + eig[1] < eig[2] - tol:
+            raise ModelError(
+                f"{what}: inertia is not positive semi-definite or not physical "
+                f"(principal moments {eig.tolist()})"
+            )
+        object.__setattr__(self, "inertia", tuple(tuple(float(v) for v in r) for r in inertia))
+        for name in ("q_min", "q_max"):
+            lim = getattr(self, name)
+            if lim is not None:
+                arr = np.atleast_1d(np.asarray(lim, dtype=float))
+                if arr.shape != (jt.dof,) or np.any(np.isnan(arr)):
+                    raise ModelError(f"{what}: {name} needs {jt.dof} numbers, got {lim!r}")
+                object.__setattr__(self, name, tuple(float(v) for v in arr))
+        if self.q_min is not None and self.q_max is not None:
+            if any(lo > hi for lo, hi in zip(self.q_min, self.q_max, strict=True)):
+                raise ModelError(f"{what}: q_min {self.q_min} exceeds q_max {self.q_max}")
+
+    @property
+    def joint_type(self) -> JointType:
+        return joint_type(self.joint)
+
+
+@dataclass(frozen=True)
+class Attachment:
+    """A point a cable passes through: on link ``link`` (0 = base) at ``location``.
+
+    ``reference`` says what ``location`` is relative to: the link's joint frame
+    (``"joint"``) or its centre of mass (``"com"``, axes of the link frame). For the base
+    both mean the world frame.
+    """
+
+    link: int
+    location: Vec3
+    reference: Reference = "joint"
+
+
+@dataclass(frozen=True)
+class Cable:
+    """A cable: an ordered path of attachments and its force bounds ``f_min <= f <= f_max``.
+
+    A cable with more than two attachments runs across several links (multi-segment);
+    its length is the sum of its segments.
+    """
+
+    name: str
+    attachments: tuple[Attachment, ...]
+    f_min: float = 0.0
+    f_max: float = 1.0
+
+    def __post_init__(self) -> None:
+        what = f"cable {self.name!r}"
+        atts = tuple(self.attachments)
+        if len(atts) < 2:
+            raise ModelError(f"{what}: needs at least two attachments, got {len(atts)}")
+        fixed = []
+        for k, a in enumerate(atts):
+            if not isinstance(a, Attachment):
+                raise ModelError(f"{what}: attachment {k} is not an Attachment: {a!r}")
+            if a.reference not in ("joint", "com"):
+                raise ModelError(f"{what}: attachment {k} has unknown reference {a.reference!r}")
+            loc = _vec3(a.location, f"{what} attachment {k} location")
+            fixed.append(Attachment(int(a.link), loc, a.reference))
+        object.__setattr__(self, "attachments", tuple(fixed))
+        lo = _finite(self.f_min, f"{what} f_min")
+        hi = _finite(self.f_max, f"{what} f_max")
+        if lo < 0.0:
+            raise ModelError(f"{what}: f_min must be >= 0 (cables only pull), got {lo}")
+        if lo > hi:
+            raise ModelError(f"{what}: f_min {lo} exceeds f_max {hi}")
+        object.__setattr__(self, "f_min", lo)
+        object.__setattr__(self, "f_max", hi)
+
+
+ForceBoundsFn = Callable[..., tuple[object, object]]
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A cable-driven robot: a kinematic tree of links driven by cables.
+
+    Attributes
+    ----------
+    name : the robot's name.
+    links : the links, numbered 1..n in this order (0 is the base).
+    cables : the cables, in order (cable i is row i of the Jacobian L).
+    gravity : gravity vector in the world frame, m/s^2.
+    force_bounds : optional function ``q (d,) -> (f_min (m,), f_max (m,))`` written with
+        ``jax.numpy``, for pose-dependent bounds; overrides the cables' constants.
+    coordinates : names of the generalised coordinates; derived from the joints when
+        omitted (a single link keeps its joint's names, e.g. ``x y z a b c``; several links
+        get a link-number suffix, e.g. ``q1 q2``).
+    periodic : per coordinate, whether it wraps (default: revolute angles do).
+    """
+
+    name: str
+    links: tuple[Link, ...]
+    cables: tuple[Cable, ...]
+    gravity: Vec3 = (0.0, 0.0, -9.81)
+    force_bounds: ForceBoundsFn | None = None
+    coordinates: tuple[str, ...] = ()
+    periodic: tuple[bool, ...] = ()
+
+    def __post_init__(self) -> None:
+        links, cables = tuple(self.links), tuple(self.cables)
+        if not links:
+            raise ModelError(f"robot {self.name!r}: needs at least one link")
+        if not cables:
+            raise ModelError(f"robot {self.name!r}: needs at least one cable")
+        names = [lk.name for lk in links]
+        for k, lk in enumerate(links, start=1):
+            if not isinstance(lk, Link):
+                raise ModelError(f"robot {self.name!r}: link {k} is not a Link: {lk!r}")
+            if not 0 <= lk.parent < k:
+                raise ModelError(
+                    f"link {lk.name!r}: parent {lk.parent} must be the base (0) or an earlier "
+                    f"link (1..{k - 1})"
+                )
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ModelError(f"robot {self.name!r}: duplicate link names {sorted(dup)}")
+        cnames = [c.name for c in cables]
+        cdup = {n for n in cnames if cnames.count(n) > 1}
+        if cdup:
+            raise ModelError(f"robot {self.name!r}: duplicate cable names {sorted(cdup)}")
+        for c in cables:
+            for a in c.attachments:
+                if not 0 <= a.link <= len(links):
+                    raise ModelError(
+                        f"cable {c.name!r}: attached to link {a.link}, which does not exist "
+                        f"(links are 0..{len(links)})"
+                    )
+            if all(a.link == 0 for a in c.attachments):
+                raise ModelError(f"cable {c.name!r}: every attachment is on the base")
+            for a, b in zip(c.attachments, c.attachments[1:], strict=False):
+                if a.link == b.link and np.allclose(
+                    self._joint_frame(a), self._joint_frame(b), atol=1e-12
+                ):
+                    raise ModelError(
+                        f"cable {c.name!r}: consecutive attachments coincide on link {a.link}"
+                    )
+        object.__setattr__(self, "links", links)
+        object.__setattr__(self, "cables", cables)
+        object.__setattr__(self, "gravity", _vec3(self.gravity, f"robot {self.name!r} gravity"))
+        d = self.dof
+        coords = tuple(self.coordinates) or self._default_coordinates()
+        if len(coords) != d or len(set(coords)) != d:
+            raise ModelError(
+                f"robot {self.name!r}: coordinates {coords} must be {d} distinct names"
+            )
+        object.__setattr__(self, "coordinates", coords)
+        per = tuple(bool(p) for p in self.periodic) or tuple(
+            p for lk in links for p in lk.joint_type.periodic
+        )
+        if len(per) != d:
+            raise ModelError(f"robot {self.name!r}: periodic needs {d} flags, got {len(per)}")
+        object.__setattr__(self, "periodic", per)
+
+    def _joint_frame(self, a: Attachment) -> Vec3:
+        if a.reference == "com" and a.link > 0:
+            com = self.links[a.link - 1].com
+            return (a.location[0] + com[0], a.location[1] + com[1], a.location[2] + com[2])
+        return a.location
+
+    def _default_coordinates(self) -> tuple[str, ...]:
+        if len(self.links) == 1:
+            return self.links[0].joint_type.coordinates
+        return tuple(
+            f"{c}{k}" for k, lk in enumerate(self.links, start=1) for c in lk.joint_type.coordinates
+        )
+
+    @property
+    def dof(self) -> int:
+        """Number of generalised coordinates d."""
+        return sum(lk.joint_type.dof for lk in self.links)
+
+    @property
+    def n_cables(self) -> int:
+        """Number of cables m."""
+        return len(self.cables)
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        """Unit of each coordinate (``"m"`` or ``"rad"``)."""
+        return tuple(u for lk in self.links for u in lk.joint_type.units)
+
+    @property
+    def f_min(self) -> np.ndarray:
+        return np.array([c.f_min for c in self.cables])
+
+    @property
+    def f_max(self) -> np.ndarray:
+        return np.array([c.f_max for c in self.cables])
+
+    def attachment_points(self) -> tuple[tuple[tuple[int, Vec3], ...], ...]:
+        """Per cable, its attachments as ``(link, location in the link's joint frame)``."""
+        return tuple(
+            tuple((a.link, self._joint_frame(a)) for a in c.attachments) for c in self.cables
+        )
+
+    def with_force_bounds(
+        self, f_min: float | Sequence[float] | None = None, f_max: float | Sequence[float] | None = None
+    ) -> Robot:
+        """A copy with new constant force bounds (a number for all cables or one per cable)."""
+        m = self.n_cables
+
+        def expand(v: float | Sequence[float] | None, old: np.ndarray, what: str) -> np.ndarray:
+            if v is None:
+                return old
+            arr = np.broadcast_to(np.asarray(v, dtype=float), (m,)) if np.ndim(v) == 0 else (
+                np.asarray(v, dtype=float)
+            )
+            if arr.shape != (m,):
+                raise ModelError(f"robot {self.name!r}: {what} needs 1 or {m} values, got {v!r}")
+            return arr
+
+        lo = expand(f_min, self.f_min, "f_min")
+        hi = expand(f_max, self.f_max, "f_max")
+        cables = tuple(
+            Cable(c.name, c.attachments, float(a), float(b))
+            for c, a, b in zip(self.cables, lo, hi, strict=True)
+        )
+        return Robot(
+            self.name, self.links, cables, self.gravity, None, self.coordinates, self.periodic
+        )
+
+    def with_gravity(self, gravity: Sequence[float]) -> Robot:
+        """A copy with another gravity vector."""
+        return Robot(
+            self.name,
+            self.links,
+            self.cables,
+            _vec3(gravity, "gravity"),
+            self.force_bounds,
+            self.coordinates,
+            self.periodic,
+        )

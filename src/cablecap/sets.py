@@ -1,0 +1,651 @@
+"""Zonotopes: facets, signed distance, containment, support and vertices.
+
+A zonotope here is ``Z = { c + G f : lower <= f <= upper }`` with generators ``G`` of shape
+``(d, m)``, per-generator bounds and a centre offset ``c``. This module knows nothing about
+robots: the available wrench and acceleration sets are built elsewhere and handed in.
+
+The H-representation comes from the hyperplane-shifting construction. Every (d-1)-subset of
+the generators spans a hyperplane; its normal ``n`` (the generalized cross product) is a facet
+normal of ``Z``, both ``n`` and ``-n``, with offset ``h(n) = max_{z in Z} n.z``. This costs
+``C(m, d-1)`` small determinants instead of the ``2^m`` corners and a convex hull.
+
+Everything is batch-first: every array may carry leading batch axes ``...`` that broadcast
+against each other. Public functions validate, run in JAX float64 and return numpy arrays;
+the underscore kernels (:func:`_facets`, :func:`_signed_distance`, :func:`_support`) take and
+return jnp arrays so that other modules can call them inside their own ``jit``/``vmap``.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+from scipy.optimize import linprog
+
+from cablecap._errors import CablecapError, InputError
+from cablecap._jax import float64
+
+__all__ = [
+    "DEFAULT_RTOL",
+    "DEFAULT_TOL",
+    "Facets",
+    "contains",
+    "distance_to_zonotope",
+    "facets",
+    "signed_distance",
+    "support",
+    "vertices",
+]
+
+DEFAULT_RTOL = 1e-10
+"""Relative tolerance below which a subset of generators or a singular value counts as zero.
+
+A (d-1)-subset is degenerate when the generalized cross product of its unit-length columns
+(the (d-1)-volume they span, in ``[0, 1]``) is at most ``rtol``; a left-singular direction of
+the effective generators is null when its singular value is at most ``rtol`` times the
+largest. Both tests are scale-free, so the default suits wrenches in newtons as well as
+accelerations.
+"""
+
+DEFAULT_TOL = 1e-9
+"""Containment tolerance of :func:`contains`, relative to the size of the zonotope."""
+
+
+@dataclass(frozen=True)
+class Facets:
+    """H-representation ``{ z : normals @ z <= offsets }`` of a batch of zonotopes.
+
+    Attributes
+    ----------
+    normals : ndarray, shape (..., F, d)
+        Outward unit normals; rows that are not ``valid`` are zero.
+    offsets : ndarray, shape (..., F)
+        Support values ``h(n) = max_{z in Z} n.z``.
+    valid : ndarray of bool, shape (..., F)
+        Which rows are facets. ``F = 2 C(m, d-1) + 2 d`` is fixed by ``(d, m)`` so that
+        zonotopes with different degeneracies still stack in one batch.
+
+    Notes
+    -----
+    Rows are laid out as ``[n_1 .. n_C, -n_1 .. -n_C, u_1 .. u_d, -u_1 .. -u_d]``: the
+    ``C = C(m, d-1)`` cross-product normals and their negatives, then the left-singular
+    directions ``u_k`` of the effective generators and their negatives. The latter are valid
+    only along null directions, i.e. when the set is flat (has no interior).
+    """
+
+    normals: np.ndarray
+    offsets: np.ndarray
+    valid: np.ndarray
+
+    @property
+    def flat(self) -> np.ndarray:
+        """Whether each zonotope is flat (no interior), shape ``(...)``."""
+        return _flat(self.valid, self.normals.shape[-1])
+
+
+def _flat(valid: Any, d: int) -> np.ndarray:
+    """A set is flat when one of its null-direction rows (the last ``d``) is valid."""
+    return np.asarray(np.asarray(valid)[..., -d:].any(axis=-1))
+
+
+# ---------------------------------------------------------------------------------------------
+# Kernels (jnp in, jnp out; shapes are static so they jit and vmap)
+# ---------------------------------------------------------------------------------------------
+
+
+@functools.cache
+def _subsets(m: int, k: int) -> np.ndarray:
+    """All k-subsets of ``range(m)`` as a static index array, shape ``(C(m, k), k)``."""
+    combos = list(itertools.combinations(range(m), k))
+    return np.array(combos, dtype=np.intp).reshape(len(combos), k)
+
+
+@functools.cache
+def _minor_rows(d: int) -> np.ndarray:
+    """Row ``k`` lists the rows kept when row ``k`` of a ``(d, d-1)`` matrix is deleted."""
+    return np.array([[r for r in range(d) if r != k] for k in range(d)], dtype=np.intp)
+
+
+def _support(
+    generators: Array, lower: Array, upper: Array, center: Array, directions: Array
+) -> Array:
+    """Support function ``h(n) = n.c + sum_i max(n.g_i lower_i, n.g_i upper_i)``.
+
+    Parameters
+    ----------
+    generators : Array, shape (..., d, m)
+    lower, upper : Array, shape (..., m)
+    center : Array, shape (..., d)
+    directions : Array, shape (..., K, d)
+        Need not be unit vectors; ``h`` is positively homogeneous.
+
+    Returns
+    -------
+    Array, shape (..., K)
+    """
+    reach = jnp.einsum("...kd,...dm->...km", directions, generators)
+    extreme = jnp.maximum(reach * lower[..., None, :], reach * upper[..., None, :])
+    return jnp.einsum("...kd,...d->...k", directions, center) + extreme.sum(axis=-1)
+
+
+def _cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
+    """Unit normals of the hyperplanes spanned by every (d-1)-subset of generators.
+
+    Parameters
+    ----------
+    extents : Array, shape (..., d, m)
+    rtol : float
+
+    Returns
+    -------
+    normals : Array, shape (..., C, d)
+        Zero where the subset is degenerate.
+    valid : Array of bool, shape (..., C)
+    """
+    d, m = extents.shape[-2:]
+    batch = extents.shape[:-2]
+    if d == 1:
+        # The only subset is empty and the determinant of a 0x0 matrix is 1: the "hyperplane"
+        # is the origin of the line, with normal +1 (and -1 from the caller).
+        return jnp.ones((*batch, 1, 1)), jnp.ones((*batch, 1), dtype=bool)
+    # Unit columns make the cross product's length the sine-volume of the subset, in [0, 1],
+    # so one relative threshold serves every scale; zero columns stay zero and so make every
+    # subset containing them degenerate.
+    lengths = jnp.linalg.norm(extents, axis=-2, keepdims=True)
+    unit = extents / jnp.where(lengths > 0, lengths, 1.0)
+    subset = jnp.moveaxis(unit[..., _subsets(m, d - 1)], -3, -2)  # (..., C, d, d-1)
+    minors = subset[..., _minor_rows(d), :]  # (..., C, d, d-1, d-1)
+    signs = jnp.where(jnp.arange(d) % 2 == 0, 1.0, -1.0)
+    normals = signs * jnp.linalg.det(minors)
+    size = jnp.linalg.norm(normals, axis=-1)
+    valid = size > rtol
+    normals = normals / jnp.where(valid, size, 1.0)[..., None]
+    return jnp.where(valid[..., None], normals, 0.0), valid
+
+
+def _null_directions(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
+    """Left-singular directions of the generators and which of them are null.
+
+    Parameters
+    ----------
+    extents : Array, shape (..., d, m)
+    rtol : float
+
+    Returns
+    -------
+    directions : Array, shape (..., d, d)
+        Row ``k`` is the k-th left-singular vector (``full_matrices`` so ``m < d`` works).
+    null : Array of bool, shape (..., d)
+        Singular value at most ``rtol`` times the largest; all-zero generators make every
+        direction null (``0 <= 0``) without dividing by zero.
+    """
+    d, m = extents.shape[-2:]
+    left, singular, _ = jnp.linalg.svd(extents, full_matrices=True)
+    padding = jnp.zeros((*singular.shape[:-1], d - min(d, m)))
+    singular = jnp.concatenate([singular, padding], axis=-1)
+    largest = singular.max(axis=-1, keepdims=True, initial=0.0)
+    return jnp.swapaxes(left, -1, -2), singular <= rtol * largest
+
+
+def _facets(
+    generators: Array,
+    lower: Array,
+    upper: Array,
+    center: Array,
+    rtol: float | Array = DEFAULT_RTOL,
+) -> tuple[Array, Array, Array]:
+    """H-representation of zonotopes by hyperplane shifting; see :class:`Facets`.
+
+    Parameters
+    ----------
+    generators : Array, shape (..., d, m)
+    lower, upper : Array, shape (..., m)
+        ``lower <= upper`` (not checked here).
+    center : Array, shape (..., d)
+    rtol : float
+        See :data:`DEFAULT_RTOL`.
+
+    Returns
+    -------
+    normals : Array, shape (..., F, d)
+    offsets : Array, shape (..., F)
+    valid : Array of bool, shape (..., F)
+        ``F = 2 C(m, d-1) + 2 d``; the row layout is described in :class:`Facets`.
+    """
+    # The set only sees g_i (upper_i - lower_i): a generator with a zero range spans nothing,
+    # and the subsets containing it would give supporting planes that are not facets.
+    extents = generators * (upper - lower)[..., None, :]
+    cross, cross_valid = _cross_normals(extents, rtol)
+    both = jnp.concatenate([cross, -cross], axis=-2)
+    shifted = _support(generators, lower, upper, center, both)
+    null, null_valid = _null_directions(extents, rtol)
+    null = jnp.where(null_valid[..., None], null, 0.0)
+    # Along a null direction the set's width is rounding noise by definition; dropping it and
+    # using the exact midpoint for both signs makes the distance of a flat set exactly
+    # -|n.(p - midpoint)| <= 0, rather than a few ulps above zero on the set.
+    midpoint = center + jnp.einsum("...dm,...m->...d", generators, (lower + upper) / 2)
+    level = jnp.einsum("...kd,...d->...k", null, midpoint)
+    offsets = jnp.concatenate([shifted, level, -level], axis=-1)
+    normals = jnp.concatenate([both, null, -null], axis=-2)
+    valid = jnp.concatenate([cross_valid, cross_valid, null_valid, null_valid], axis=-1)
+    # The centre may carry batch axes that the generators and bounds lack.
+    normals = jnp.broadcast_to(normals, (*offsets.shape, normals.shape[-1]))
+    return normals, offsets, jnp.broadcast_to(valid, offsets.shape)
+
+
+def _signed_distance(normals: Array, offsets: Array, valid: Array, points: Array) -> Array:
+    """Minimum facet slack ``min_n (h(n) - n.p)`` over valid facets; positive inside.
+
+    Parameters
+    ----------
+    normals : Array, shape (..., F, d)
+    offsets : Array, shape (..., F)
+    valid : Array of bool, shape (..., F)
+    points : Array, shape (..., P, d)
+
+    Returns
+    -------
+    Array, shape (..., P)
+        ``+inf`` only if no facet is valid, which the construction of :func:`_facets`
+        rules out.
+    """
+    slack = offsets[..., None, :] - jnp.einsum("...pd,...fd->...pf", points, normals)
+    return jnp.min(jnp.where(valid[..., None, :], slack, jnp.inf), axis=-1)
+
+
+_facets_jit = jax.jit(_facets)
+_signed_distance_jit = jax.jit(_signed_distance)
+_support_jit = jax.jit(_support)
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation
+# ---------------------------------------------------------------------------------------------
+
+
+def _finite(name: str, value: Any, min_ndim: int) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{name} must be a real array: {err}") from err
+    if array.ndim < min_ndim:
+        raise InputError(f"{name} must have at least {min_ndim} axes, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise InputError(f"{name} contains NaN or infinite entries")
+    return array
+
+
+def _batch(**arrays: tuple[int, ...]) -> tuple[int, ...]:
+    try:
+        return tuple(np.broadcast_shapes(*arrays.values()))
+    except ValueError as err:
+        listed = ", ".join(f"{name} {shape}" for name, shape in arrays.items())
+        raise InputError(f"batch axes do not broadcast: {listed}") from err
+
+
+def _zonotope(
+    generators: Any, lower: Any, upper: Any, center: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
+    """Checked float64 arrays ``(G, lower, upper, center)`` and their common batch shape."""
+    gens = _finite("generators", generators, 2)
+    d, m = gens.shape[-2:]
+    if d == 0:
+        raise InputError("generators must have at least one row (dimension d >= 1)")
+    low = _finite("lower", lower, 1)
+    high = _finite("upper", upper, 1)
+    for name, bound in (("lower", low), ("upper", high)):
+        if bound.shape[-1] != m:
+            raise InputError(
+                f"{name} has shape {bound.shape}, expected (..., {m}) for generators of shape "
+                f"{gens.shape}"
+            )
+    mid = np.zeros(d) if center is None else _finite("center", center, 1)
+    if mid.shape[-1] != d:
+        raise InputError(
+            f"center has shape {mid.shape}, expected (..., {d}) for generators of shape "
+            f"{gens.shape}"
+        )
+    batch = _batch(
+        generators=gens.shape[:-2],
+        lower=low.shape[:-1],
+        upper=high.shape[:-1],
+        center=mid.shape[:-1],
+    )
+    low_b, high_b = np.broadcast_arrays(low, high)
+    crossed = np.argwhere(low_b > high_b)
+    if crossed.size:
+        where = tuple(int(i) for i in crossed[0])
+        raise InputError(
+            f"lower > upper at index {where}: lower={low_b[where]}, upper={high_b[where]}"
+        )
+    return gens, low, high, mid, batch
+
+
+def _points(name: str, points: Any, d: int) -> np.ndarray:
+    array = _finite(name, points, 2)
+    if array.shape[-1] != d:
+        raise InputError(f"{name} has shape {array.shape}, expected (..., P, {d})")
+    return array
+
+
+def _radius(gens: np.ndarray, low: np.ndarray, high: np.ndarray, mid: np.ndarray) -> np.ndarray:
+    """Bound on ``|z|`` over the zonotope, shape ``(...)``: the scale rounding errors live at."""
+    reach = np.linalg.norm(gens, axis=-2) * np.maximum(np.abs(low), np.abs(high))
+    return np.linalg.norm(mid, axis=-1) + reach.sum(axis=-1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Public API
+# ---------------------------------------------------------------------------------------------
+
+
+@float64
+def facets(
+    generators: Any, lower: Any, upper: Any, center: Any = None, *, rtol: float = DEFAULT_RTOL
+) -> Facets:
+    """H-representation of zonotopes ``{ c + G f : lower <= f <= upper }``.
+
+    Parameters
+    ----------
+    generators : array, shape (..., d, m)
+    lower, upper : array, shape (..., m)
+        Per-generator bounds, ``lower <= upper``.
+    center : array, shape (..., d), optional
+        Offset ``c``; the origin when omitted.
+    rtol : float
+        Degeneracy threshold, see :data:`DEFAULT_RTOL`.
+
+    Returns
+    -------
+    Facets
+        Arrays of shape ``(..., F, d)``, ``(..., F)`` and ``(..., F)`` with
+        ``F = 2 C(m, d-1) + 2 d`` and ``...`` the broadcast batch shape.
+
+    Raises
+    ------
+    InputError
+        On mismatched shapes, non-broadcasting batch axes, non-finite entries or
+        ``lower > upper``.
+    """
+    gens, low, high, mid, _ = _zonotope(generators, lower, upper, center)
+    normals, offsets, valid = _facets_jit(gens, low, high, mid, rtol)
+    return Facets(np.asarray(normals), np.asarray(offsets), np.asarray(valid))
+
+
+@float64
+def signed_distance(facets: Facets, points: Any) -> np.ndarray:
+    """Signed facet distance of points to zonotopes, positive inside.
+
+    Parameters
+    ----------
+    facets : Facets
+        From :func:`facets`, batch shape ``(...)``.
+    points : array, shape (..., P, d)
+
+    Returns
+    -------
+    ndarray, shape (..., P)
+        ``min`` over valid facets of ``h(n) - n.p``. For a full-dimensional set this is the
+        distance to the boundary inside and minus the largest facet violation outside; for a
+        flat set it is ``<= 0`` everywhere and ``< 0`` off the set's affine hull.
+    """
+    d = facets.normals.shape[-1]
+    pts = _points("points", points, d)
+    _batch(facets=facets.offsets.shape[:-1], points=pts.shape[:-2])
+    return np.asarray(_signed_distance_jit(facets.normals, facets.offsets, facets.valid, pts))
+
+
+@float64
+def distance_to_zonotope(
+    generators: Any,
+    lower: Any,
+    upper: Any,
+    center: Any,
+    points: Any,
+    *,
+    rtol: float = DEFAULT_RTOL,
+) -> np.ndarray:
+    """:func:`signed_distance` of ``points``, shape (..., P, d), straight from generators.
+
+    Same parameters as :func:`facets` (``center`` may be ``None``); returns shape (..., P).
+    """
+    return signed_distance(facets(generators, lower, upper, center, rtol=rtol), points)
+
+
+@float64
+def support(generators: Any, lower: Any, upper: Any, center: Any, directions: Any) -> np.ndarray:
+    """Support function ``h(n) = max_{z in Z} n.z`` of zonotopes.
+
+    Parameters
+    ----------
+    generators : array, shape (..., d, m)
+    lower, upper : array, shape (..., m)
+    center : array, shape (..., d) or None
+    directions : array, shape (..., K, d)
+
+    Returns
+    -------
+    ndarray, shape (..., K)
+    """
+    gens, low, high, mid, batch = _zonotope(generators, lower, upper, center)
+    dirs = _points("directions", directions, gens.shape[-2])
+    _batch(zonotope=batch, directions=dirs.shape[:-2])
+    return np.asarray(_support_jit(gens, low, high, mid, dirs))
+
+
+@float64
+def contains(
+    generators: Any,
+    lower: Any,
+    upper: Any,
+    center: Any,
+    points: Any,
+    *,
+    tol: float = DEFAULT_TOL,
+    rtol: float = DEFAULT_RTOL,
+) -> np.ndarray:
+    """Whether points lie in zonotopes.
+
+    Parameters
+    ----------
+    generators : array, shape (..., d, m)
+    lower, upper : array, shape (..., m)
+    center : array, shape (..., d) or None
+    points : array, shape (..., P, d)
+    tol : float
+        Slack relative to ``R = |c| + sum_i |g_i| max(|lower_i|, |upper_i|)``, a bound on
+        ``|z|`` over the set: a full-dimensional set contains ``p`` when the signed distance
+        is at least ``-tol R``; a flat one when some point of the set is within ``tol R`` of
+        ``p`` in the max-norm.
+    rtol : float
+        Degeneracy threshold, see :data:`DEFAULT_RTOL`.
+
+    Returns
+    -------
+    ndarray of bool, shape (..., P)
+
+    Notes
+    -----
+    The facet distance of a flat set only tells whether ``p`` is on its affine hull, so flat
+    sets are decided by a linear program per point (``G f = p - c`` within bounds), which is
+    exact but slow; it is meant for checks, not for the hot path.
+    """
+    gens, low, high, mid, batch = _zonotope(generators, lower, upper, center)
+    d = gens.shape[-2]
+    pts = _points("points", points, d)
+    batch = _batch(zonotope=batch, points=pts.shape[:-2])
+    normals, offsets, valid = _facets_jit(gens, low, high, mid, rtol)
+    distance = np.asarray(_signed_distance_jit(normals, offsets, valid, pts))
+    radius = _radius(gens, low, high, mid)
+    inside = distance >= -tol * radius[..., None]
+    flat = np.broadcast_to(_flat(valid, d), batch)
+    for index in map(tuple, np.argwhere(flat)):
+        inside[index] = _contains_flat(
+            np.broadcast_to(gens, (*batch, *gens.shape[-2:]))[index],
+            np.broadcast_to(low, (*batch, low.shape[-1]))[index],
+            np.broadcast_to(high, (*batch, high.shape[-1]))[index],
+            np.broadcast_to(mid, (*batch, d))[index],
+            np.broadcast_to(pts, (*batch, *pts.shape[-2:]))[index],
+            tol,
+        )
+    return inside
+
+
+def _contains_flat(
+    gens: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    mid: np.ndarray,
+    pts: np.ndarray,
+    tol: float,
+) -> np.ndarray:
+    """Containment in one zonotope by minimising the max-norm residual of ``G f = p - c``.
+
+    Variables are ``s in [0, 1]^m`` with ``f = lower + (upper - lower) s``, and the problem is
+    divided by the radius, so that HiGHS's absolute tolerances act as relative ones.
+    """
+    d, m = gens.shape
+    radius = float(_radius(gens, low, high, mid))
+    unit = radius if radius > 0 else 1.0
+    extents = gens * (high - low) / unit
+    targets = (pts - mid - gens @ low) / unit
+    ones = np.ones((d, 1))
+    a_ub = np.block([[extents, -ones], [-extents, -ones]])
+    cost = np.r_[np.zeros(m), 1.0]
+    bounds = [(0.0, 1.0)] * m + [(0.0, None)]
+    inside = np.empty(len(pts), dtype=bool)
+    for k, target in enumerate(targets):
+        result = linprog(
+            cost, A_ub=a_ub, b_ub=np.r_[target, -target], bounds=bounds, method="highs"
+        )
+        if result.x is None:
+            raise CablecapError(f"containment LP failed: {result.message}")
+        # The LP's own objective may undershoot by HiGHS's feasibility tolerance (1e-7),
+        # so the decision rests on the residual of the clipped solution, recomputed here.
+        share = np.clip(result.x[:m], 0.0, 1.0)
+        inside[k] = np.max(np.abs(extents @ share - target), initial=0.0) <= tol
+    return inside
+
+
+@float64
+def vertices(
+    generators: Any, lower: Any, upper: Any, center: Any = None, *, rtol: float = DEFAULT_RTOL
+) -> np.ndarray:
+    """Vertices of one zonotope of dimension ``d <= 3``, for plotting.
+
+    Parameters
+    ----------
+    generators : array, shape (d, m)
+    lower, upper : array, shape (m,)
+    center : array, shape (d,), optional
+    rtol : float
+        Degeneracy threshold, see :data:`DEFAULT_RTOL`.
+
+    Returns
+    -------
+    ndarray, shape (k, d)
+        ``d = 1``: the two end points, low then high. ``d = 2``: the polygon's vertices in
+        counter-clockwise order. ``d = 3``: the vertices, sorted lexicographically. A flat set
+        is handled in its affine hull (a polygon in space, a segment, a single point), so it
+        may have fewer vertices.
+
+    Raises
+    ------
+    InputError
+        On batch axes, ``d > 3`` or the errors of :func:`facets`.
+    """
+    gens, low, high, mid, batch = _zonotope(generators, lower, upper, center)
+    if batch or gens.ndim != 2 or low.ndim != 1 or high.ndim != 1 or mid.ndim != 1:
+        raise InputError("vertices() takes a single zonotope, without batch axes")
+    d = gens.shape[0]
+    if d > 3:
+        raise InputError(f"vertices() supports d <= 3, got d = {d}")
+    base = mid + gens @ low
+    extents = gens * (high - low)
+    # Work in an orthonormal basis of the affine hull so that flat sets reduce to the
+    # lower-dimensional construction; keep the identity when full so d = 2 stays CCW.
+    left, singular, _ = np.linalg.svd(extents, full_matrices=True)
+    rank = int(np.sum(singular > rtol * np.max(singular, initial=0.0)))
+    basis = np.eye(d) if rank == d else left[:, :rank]
+    reduced = basis.T @ extents
+    if rank == 0:
+        local = np.zeros((1, 0))
+    elif rank == 1:
+        local = np.array([[np.minimum(reduced, 0).sum()], [np.maximum(reduced, 0).sum()]])
+    elif rank == 2:
+        local = _polygon(reduced.T, rtol)
+    else:
+        local = _polyhedron_vertices(reduced, rtol)
+    return base + local @ basis.T
+
+
+def _polygon(edges: np.ndarray, rtol: float) -> np.ndarray:
+    """Counter-clockwise vertices of the 2-D zonotope ``sum_i [0, e_i]``, shape (k, 2).
+
+    Parameters
+    ----------
+    edges : ndarray, shape (m, 2)
+    """
+    lengths = np.linalg.norm(edges, axis=1)
+    edges = edges[lengths > rtol * np.max(lengths, initial=0.0)]
+    if not len(edges):
+        return np.zeros((1, 2))
+    # Turn every edge into the upper half-plane, angles in [0, pi): [0, e] = e + [0, -e], so a
+    # flipped edge moves the start. The start is then the bottom-left vertex and walking the
+    # edges by increasing angle, then their negatives, goes once around counter-clockwise.
+    down = (edges[:, 1] < 0) | ((edges[:, 1] == 0) & (edges[:, 0] < 0))
+    start = edges[down].sum(axis=0)
+    edges = np.where(down[:, None], -edges, edges)
+    edges = edges[np.argsort(np.arctan2(edges[:, 1], edges[:, 0]))]
+    # Parallel generators add up to one edge; kept apart they would put vertices mid-edge.
+    merged = [edges[0]]
+    for edge in edges[1:]:
+        last = merged[-1]
+        area = last[0] * edge[1] - last[1] * edge[0]
+        if abs(area) <= rtol * np.linalg.norm(last) * np.linalg.norm(edge):
+            merged[-1] = last + edge
+        else:
+            merged.append(edge)
+    walk = np.concatenate([merged, -np.asarray(merged)])
+    return start + np.concatenate([np.zeros((1, 2)), np.cumsum(walk, axis=0)[:-1]])
+
+
+def _polyhedron_vertices(extents: np.ndarray, rtol: float) -> np.ndarray:
+    """Vertices of the full-dimensional 3-D zonotope ``sum_i [0, w_i]``, shape (k, 3).
+
+    Each facet (normal ``n`` from a pair of generators) is itself the 2-D zonotope of the
+    generators in its plane, shifted by the generators that ``n`` sees positively; the
+    vertices of ``Z`` are those of its facets.
+
+    Parameters
+    ----------
+    extents : ndarray, shape (3, m)
+    """
+    lengths = np.linalg.norm(extents, axis=0)
+    extents = extents[:, lengths > 0]
+    unit = extents / np.linalg.norm(extents, axis=0)
+    found = []
+    for i, j in _subsets(unit.shape[1], 2):
+        normal = np.cross(unit[:, i], unit[:, j])
+        size = np.linalg.norm(normal)
+        if size <= rtol:
+            continue
+        normal /= size
+        plane = np.stack([unit[:, i], np.cross(normal, unit[:, i])])  # (2, 3), orthonormal
+        reach = normal @ unit
+        inplane = np.abs(reach) <= rtol
+        polygon = _polygon((plane @ extents[:, inplane]).T, rtol) @ plane
+        for sign in (1.0, -1.0):
+            seen = ~inplane & (sign * reach > 0)
+            found.append(extents[:, seen].sum(axis=1) + polygon)
+    points = np.concatenate(found)
+    apart = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
+    repeat = np.triu(apart <= rtol * lengths.sum(), k=1).any(axis=0)
+    points = points[~repeat]
+    return points[np.lexsort(points.T[::-1])]

@@ -1,0 +1,476 @@
+"""Dynamics terms M, G, N, L checked against independent oracles.
+
+- Pinocchio (a hand-built equivalent model) for M, G and C(q, qdot) = qdot^T N qdot, and
+  pinocchio's forward kinematics for the cable lengths.
+- Central finite differences for L = d(lengths)/dq and dM/dq.
+- jax.jacfwd vs jax.jacrev, structural identities of the Christoffel symbols.
+- Batched results vs single-pose kernels, zero-length cables, bad input.
+- Energy conservation of the unforced planar robot (G and N together).
+
+Everything runs in float64 with seeded randomness.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import cablecap
+from cablecap import Attachment, Cable, Link, Robot
+from cablecap.dynamics import (
+    cable_jacobian_single,
+    cable_lengths_single,
+    christoffel_single,
+    gravity_single,
+    mass_matrix_single,
+)
+from cablecap.robots import paper_planar, paper_spatial
+
+# --------------------------------------------------------------------------------------
+# Robots
+# --------------------------------------------------------------------------------------
+
+
+def _rotation(rng: np.random.Generator) -> np.ndarray:
+    """A random proper rotation (QR of a Gaussian matrix)."""
+    qm, rm = np.linalg.qr(rng.normal(size=(3, 3)))
+    qm = qm * np.sign(np.diag(rm))
+    if np.linalg.det(qm) < 0:
+        qm[:, 0] = -qm[:, 0]
+    return qm
+
+
+def _inertia(rng: np.random.Generator, moments: tuple[float, float, float]) -> tuple:
+    """A non-diagonal physical inertia with the given principal moments."""
+    r = _rotation(rng)
+    mat = r @ np.diag(moments) @ r.T
+    mat = 0.5 * (mat + mat.T)
+    return tuple(tuple(float(v) for v in row) for row in mat)
+
+
+def chain_robot() -> Robot:
+    """A 3-D 2-link chain: S_EULER_XYZ link, U_XY link at an offset on it, tilted gravity."""
+    rng = np.random.default_rng(20240611)
+    links = (
+        Link(
+            "upper",
+            "S_EULER_XYZ",
+            parent=0,
+            location=(0.1, -0.2, 0.3),
+            mass=2.0,
+            com=(0.05, 0.1, 0.4),
+            inertia=_inertia(rng, (0.03, 0.05, 0.07)),
+        ),
+        Link(
+            "lower",
+            "U_XY",
+            parent=1,
+            location=(0.2, 0.1, 0.8),
+            mass=1.3,
+            com=(-0.1, 0.05, 0.3),
+            inertia=_inertia(rng, (0.02, 0.025, 0.04)),
+        ),
+    )
+    cables = (
+        Cable("direct 1", (Attachment(0, (1.0, 0.0, 0.0)), Attachment(1, (0.1, 0.0, 0.5)))),
+        Cable(
+            "direct 2",
+            (Attachment(0, (-1.0, 0.5, 2.0)), Attachment(2, (0.0, 0.1, 0.1), reference="com")),
+        ),
+        Cable(
+            "multi 3",
+            (
+                Attachment(0, (0.5, 0.5, -0.2)),
+                Attachment(1, (0.1, 0.1, 0.5)),
+                Attachment(2, (0.0, 0.05, 0.4), reference="com"),
+            ),
+        ),
+        Cable(
+            "multi 4",
+            (
+                Attachment(0, (-0.8, -0.6, 0.1)),
+                Attachment(1, (-0.1, 0.0, 0.2), reference="com"),
+                Attachment(1, (0.0, -0.1, 0.7)),
+                Attachment(2, (0.05, 0.0, 0.5)),
+                Attachment(0, (0.3, -1.0, 2.5)),
+            ),
+        ),
+    )
+    return Robot("chain", links, cables, gravity=(1.2, -2.5, -9.3))
+
+
+ROBOTS = {
+    "planar": paper_planar,
+    "chain": chain_robot,
+    "spatial": paper_spatial,
+}
+
+
+def random_q(robot: Robot, rng: np.random.Generator, n: int) -> np.ndarray:
+    """n random poses: translations in the unit cube's middle, angles in [-1.2, 1.2]."""
+    q = np.empty((n, robot.dof))
+    for j, unit in enumerate(robot.units):
+        q[:, j] = rng.uniform(0.3, 0.7, n) if unit == "m" else rng.uniform(-1.2, 1.2, n)
+    return q
+
+
+# --------------------------------------------------------------------------------------
+# Pinocchio oracle, built by hand: one 1-dof pinocchio joint per coordinate.
+# --------------------------------------------------------------------------------------
+
+#: CASPR joint type -> chain of pinocchio 1-dof joints (same place, moving axes).
+PIN_JOINTS = {
+    "R_X": ("RX",),
+    "R_Y": ("RY",),
+    "R_Z": ("RZ",),
+    "U_XY": ("RX", "RY"),
+    "S_EULER_XYZ": ("RX", "RY", "RZ"),
+    "SPATIAL_EULER_XYZ": ("PX", "PY", "PZ", "RX", "RY", "RZ"),
+}
+
+PIN_MODELS = {
+    "RX": pin.JointModelRX,
+    "RY": pin.JointModelRY,
+    "RZ": pin.JointModelRZ,
+    "PX": pin.JointModelPX,
+    "PY": pin.JointModelPY,
+    "PZ": pin.JointModelPZ,
+}
+
+
+def pinocchio_model(robot: Robot) -> tuple[pin.Model, list[int]]:
+    """The equivalent pinocchio model and, per cablecap link (0 = base), its pinocchio joint
+    id (the last joint of its chain, which carries the body)."""
+    model = pin.Model()
+    last = [0]  # pinocchio joint carrying cablecap link k; 0 = universe
+    for lk in robot.links:
+        parent = last[lk.parent]
+        placement = pin.SE3(np.eye(3), np.asarray(lk.location, dtype=float))
+        for k, jname in enumerate(PIN_JOINTS[lk.joint]):
+            parent = model.addJoint(
+                parent,
+                PIN_MODELS[jname](),
+                placement if k == 0 else pin.SE3.Identity(),
+                f"{lk.name}/{k}",
+            )
+        inertia = pin.Inertia(lk.mass, np.asarray(lk.com), np.asarray(lk.inertia))
+        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+        last.append(parent)
+    model.gravity.linear = np.asarray(robot.gravity, dtype=float)
+    model.gravity.angular = np.zeros(3)
+    return model, last
+
+
+def pinocchio_lengths(robot: Robot, model: pin.Model, last: list[int], q: np.ndarray):
+    """Cable lengths from pinocchio's forward kinematics (attachments placed by hand)."""
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    out = []
+    for cable in robot.cables:
+        pts = []
+        for a in cable.attachments:
+            loc = np.asarray(a.location, dtype=float)
+            if a.link == 0:
+                pts.append(loc)
+                continue
+            if a.reference == "com":
+                loc = loc + np.asarray(robot.links[a.link - 1].com)
+            pts.append(data.oMi[last[a.link]].act(loc))
+        out.append(sum(np.linalg.norm(b - a) for a, b in zip(pts, pts[1:], strict=False)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_pinocchio_oracle(name: str) -> None:
+    robot = ROBOTS[name]()
+    model, last = pinocchio_model(robot)
+    assert model.nq == model.nv == robot.dof
+    rng = np.random.default_rng(1)
+    n = 6
+    q = random_q(robot, rng, n)
+    qdot = rng.normal(size=(n, robot.dof))
+    dyn = cablecap.dynamics(robot, q)
+    coriolis = dyn.coriolis(qdot)
+    data = model.createData()
+    for k in range(n):
+        m_pin = pin.crba(model, data, q[k]).copy()
+        m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
+        g_pin = pin.computeGeneralizedGravity(model, data, q[k]).copy()
+        c_pin = pin.rnea(model, data, q[k], qdot[k], np.zeros(robot.dof)) - g_pin
+        np.testing.assert_allclose(dyn.M[k], m_pin, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(dyn.G[k], g_pin, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(coriolis[k], c_pin, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(
+            dyn.lengths[k], pinocchio_lengths(robot, model, last, q[k]), rtol=0, atol=1e-12
+        )
+
+
+def test_pinocchio_oracle_is_not_vacuous() -> None:
+    """The chain robot's terms are genuinely coupled: off-diagonal M, non-zero C and G
+    in every coordinate, so the comparisons above test something."""
+    robot = chain_robot()
+    rng = np.random.default_rng(2)
+    q = random_q(robot, rng, 1)[0]
+    dyn = cablecap.dynamics(robot, q)
+    assert np.all(np.abs(dyn.M[~np.eye(robot.dof, dtype=bool)]).max() > 1e-2)
+    assert np.all(np.abs(dyn.G) > 1e-3)
+    assert np.all(np.abs(dyn.coriolis(rng.normal(size=robot.dof))) > 1e-4)
+
+
+# --------------------------------------------------------------------------------------
+# Cable Jacobian vs finite differences
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_cable_jacobian_matches_finite_differences(name: str) -> None:
+    robot = ROBOTS[name]()
+    d, h = robot.dof, 1e-6
+    rng = np.random.default_rng(3)
+    for q in random_q(robot, rng, 4):
+        steps = np.concatenate([q + h * np.eye(d), q - h * np.eye(d)])  # (2d, d)
+        lengths = cablecap.dynamics(robot, steps).lengths
+        fd = ((lengths[:d] - lengths[d:]) / (2 * h)).T  # (m, d)
+        jac = cablecap.dynamics(robot, q).L
+        assert jac.shape == (robot.n_cables, d)
+        np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-7)
+
+
+def test_cable_jacobian_single_kernel_matches_batched() -> None:
+    robot = chain_robot()
+    q = random_q(robot, np.random.default_rng(4), 1)[0]
+    with jax.enable_x64(True):
+        jac = np.asarray(cable_jacobian_single(robot, jnp.asarray(q)))
+    np.testing.assert_allclose(jac, cablecap.dynamics(robot, q).L, rtol=1e-13, atol=1e-13)
+
+
+# --------------------------------------------------------------------------------------
+# dM/dq three ways, Christoffel identities
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_mass_matrix_derivative_three_ways(name: str) -> None:
+    robot = ROBOTS[name]()
+    d, h = robot.dof, 1e-6
+    q = random_q(robot, np.random.default_rng(5), 1)[0]
+    with jax.enable_x64(True):
+        qj = jnp.asarray(q, dtype=jnp.float64)
+
+        def mass(qq):
+            return mass_matrix_single(robot, qq)
+
+        fwd = np.asarray(jax.jacfwd(mass)(qj))  # [i, j, k] = dM_ij/dq_k
+        rev = np.asarray(jax.jacrev(mass)(qj))
+        n_single = np.asarray(christoffel_single(robot, qj))
+    assert fwd.dtype == np.float64
+    np.testing.assert_allclose(fwd, rev, rtol=0, atol=1e-10)
+    steps = np.concatenate([q + h * np.eye(d), q - h * np.eye(d)])
+    m_steps = cablecap.dynamics(robot, steps).M
+    fd = np.moveaxis((m_steps[:d] - m_steps[d:]) / (2 * h), 0, -1)
+    np.testing.assert_allclose(fwd, fd, rtol=0, atol=1e-6)
+    # N from its definition with the reverse-mode derivative.
+    n_ref = 0.5 * (rev + np.swapaxes(rev, 1, 2) - np.transpose(rev, (2, 0, 1)))
+    np.testing.assert_allclose(n_single, n_ref, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(cablecap.dynamics(robot, q).N, n_single, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_christoffel_identities(name: str) -> None:
+    robot = ROBOTS[name]()
+    rng = np.random.default_rng(6)
+    h = 1e-6
+    for q in random_q(robot, rng, 3):
+        qdot = rng.normal(size=robot.dof)
+        dyn = cablecap.dynamics(robot, q)
+        n = dyn.N
+        np.testing.assert_allclose(n, np.swapaxes(n, 1, 2), rtol=0, atol=1e-12)
+        # Mdot along the motion, by central differences of M along qdot.
+        m_pm = cablecap.dynamics(robot, np.stack([q + h * qdot, q - h * qdot])).M
+        mdot = (m_pm[0] - m_pm[1]) / (2 * h)
+        c_mat = np.einsum("ijk,k->ij", n, qdot)
+        np.testing.assert_allclose(mdot, c_mat + c_mat.T, rtol=0, atol=1e-6)
+        skew = mdot - 2 * c_mat
+        np.testing.assert_allclose(skew, -skew.T, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(c_mat @ qdot, dyn.coriolis(qdot), rtol=0, atol=1e-12)
+        # M is symmetric positive definite at these poses.
+        np.testing.assert_allclose(dyn.M, dyn.M.T, rtol=0, atol=1e-14)
+        assert np.linalg.eigvalsh(dyn.M).min() > 0
+
+
+# --------------------------------------------------------------------------------------
+# Batched results vs single-pose kernels
+# --------------------------------------------------------------------------------------
+
+KERNELS = {
+    "M": mass_matrix_single,
+    "G": gravity_single,
+    "N": christoffel_single,
+    "L": cable_jacobian_single,
+    "lengths": cable_lengths_single,
+}
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+@pytest.mark.parametrize("batch", [(), (5,), (2, 3)], ids=["scalar", "5", "2x3"])
+def test_batched_equals_single_pose_loop(name: str, batch: tuple[int, ...]) -> None:
+    robot = ROBOTS[name]()
+    d, m = robot.dof, robot.n_cables
+    n = int(np.prod(batch, dtype=int))
+    q = random_q(robot, np.random.default_rng(7), n).reshape((*batch, d))
+    dyn = cablecap.dynamics(robot, q)
+    shapes = {"M": (d, d), "G": (d,), "N": (d, d, d), "L": (m, d), "lengths": (m,)}
+    flat_q = q.reshape((n, d))
+    with jax.enable_x64(True):
+        for field, kernel in KERNELS.items():
+            got = getattr(dyn, field)
+            assert isinstance(got, np.ndarray)
+            assert got.shape == (*batch, *shapes[field])
+            assert got.dtype == np.float64
+            single = jax.jit(lambda qq, kernel=kernel: kernel(robot, qq))
+            want = np.stack([np.asarray(single(jnp.asarray(p))) for p in flat_q])
+            np.testing.assert_allclose(
+                got.reshape((n, *shapes[field])), want, rtol=1e-12, atol=1e-12
+            )
+
+
+def test_coriolis_broadcasts_over_batch() -> None:
+    robot = chain_robot()
+    rng = np.random.default_rng(8)
+    q = random_q(robot, rng, 6).reshape((2, 3, robot.dof))
+    qdot = rng.normal(size=q.shape)
+    dyn = cablecap.dynamics(robot, q)
+    got = dyn.coriolis(qdot)
+    assert got.shape == (2, 3, robot.dof)
+    for idx in np.ndindex(2, 3):
+        np.testing.assert_allclose(
+            got[idx], cablecap.dynamics(robot, q[idx]).coriolis(qdot[idx]), rtol=0, atol=1e-12
+        )
+
+
+# --------------------------------------------------------------------------------------
+# Degenerate poses and bad input
+# --------------------------------------------------------------------------------------
+
+
+def test_zero_length_cable_is_nan_for_that_pose_only() -> None:
+    robot = paper_spatial()
+    bad = np.array([0.15, 0.1, 0.95, 0.0, 0.0, 0.0])
+    good = random_q(robot, np.random.default_rng(9), 3)
+    q = np.stack([good[0], bad, good[1], good[2]])
+    dyn = cablecap.dynamics(robot, q)  # no exception
+    assert dyn.lengths[1, 0] == pytest.approx(0.0, abs=1e-12)
+    assert np.all(np.isnan(dyn.L[1, 0]))
+    assert np.all(np.isfinite(dyn.L[1, 1:]))
+    assert np.all(np.isfinite(dyn.L[[0, 2, 3]]))
+    for field in ("M", "G", "N", "lengths"):
+        assert np.all(np.isfinite(getattr(dyn, field))), field
+    # The valid poses are unaffected by sharing a batch with the degenerate one.
+    alone = cablecap.dynamics(robot, good)
+    np.testing.assert_allclose(dyn.L[[0, 2, 3]], alone.L, rtol=1e-13, atol=1e-13)
+    # The degenerate pose alone: same NaN pattern, still no exception.
+    single = cablecap.dynamics(robot, bad)
+    assert np.all(np.isnan(single.L[0]))
+    assert np.all(np.isfinite(single.L[1:]))
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_wrong_trailing_size_raises_input_error(name: str) -> None:
+    robot = ROBOTS[name]()
+    d = robot.dof
+    for shape in [(d + 1,), (4, d - 1), (d, d + 2)]:
+        with pytest.raises(cablecap.InputError, match=f"d = {d}"):
+            cablecap.dynamics(robot, np.zeros(shape))
+    with pytest.raises(cablecap.InputError, match=f"d = {d}"):
+        cablecap.dynamics(robot, 0.5)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_q_raises_input_error(bad: float) -> None:
+    robot = paper_planar()
+    q = np.zeros((3, 2))
+    q[1, 1] = bad
+    with pytest.raises(cablecap.InputError, match="not finite"):
+        cablecap.dynamics(robot, q)
+    assert issubclass(cablecap.InputError, ValueError)
+
+
+# --------------------------------------------------------------------------------------
+# Energy conservation: G and N together
+# --------------------------------------------------------------------------------------
+
+
+def _planar_potential(q: np.ndarray, g: float = 9.81) -> float:
+    """V = -sum m g . c for the planar robot, from the test's own forward kinematics:
+    1 m links, 1 kg, com at 0.5 m; R_Y maps (0, 0, s) to (s sin q, 0, s cos q)."""
+    q1, q2 = q
+    z1 = 0.5 * np.cos(q1)
+    z2 = np.cos(q1) + 0.5 * np.cos(q1 + q2)
+    return g * (z1 + z2)  # gravity is -g z, masses 1
+
+
+def _planar_mass_matrix(q: np.ndarray) -> np.ndarray:
+    """Closed-form M of two uniform 1 m, 1 kg rods (I = 1/12 about the com)."""
+    c2 = np.cos(q[1])
+    i_c = 1.0 / 12.0
+    m11 = (0.25 + i_c) + (1.0 + 0.25 + c2 + i_c)
+    m12 = 0.25 + 0.5 * c2 + i_c
+    m22 = 0.25 + i_c
+    return np.array([[m11, m12], [m12, m22]])
+
+
+def test_planar_closed_form_mass_matrix() -> None:
+    robot = paper_planar()
+    q = random_q(robot, np.random.default_rng(10), 5)
+    dyn = cablecap.dynamics(robot, q)
+    for k in range(5):
+        np.testing.assert_allclose(dyn.M[k], _planar_mass_matrix(q[k]), rtol=0, atol=1e-12)
+
+
+def test_energy_is_conserved_without_cable_forces() -> None:
+    robot = paper_planar()
+    rng = np.random.default_rng(11)
+    q0 = rng.uniform(-1.0, 1.0, 2)
+    v0 = rng.uniform(-1.5, 1.5, 2)
+    dt, steps = 2e-3, 300
+
+    with jax.enable_x64(True):
+
+        def accel(q, v):
+            m = mass_matrix_single(robot, q)
+            c = jnp.einsum("j,ijk,k->i", v, christoffel_single(robot, q), v)
+            return jnp.linalg.solve(m, -c - gravity_single(robot, q))
+
+        def rk4(state, _):
+            q, v = state
+            k1q, k1v = v, accel(q, v)
+            k2q, k2v = v + 0.5 * dt * k1v, accel(q + 0.5 * dt * k1q, v + 0.5 * dt * k1v)
+            k3q, k3v = v + 0.5 * dt * k2v, accel(q + 0.5 * dt * k2q, v + 0.5 * dt * k2v)
+            k4q, k4v = v + dt * k3v, accel(q + dt * k3q, v + dt * k3v)
+            q = q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+            v = v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            return (q, v), (q, v)
+
+        _, (qs, vs) = jax.jit(lambda s: jax.lax.scan(rk4, s, None, length=steps))(
+            (jnp.asarray(q0), jnp.asarray(v0))
+        )
+        qs, vs = np.asarray(qs), np.asarray(vs)
+    assert qs.dtype == np.float64
+
+    def energy(q, v):
+        return 0.5 * v @ _planar_mass_matrix(q) @ v + _planar_potential(q)
+
+    e0 = energy(q0, v0)
+    kinetic0 = 0.5 * v0 @ _planar_mass_matrix(q0) @ v0
+    scale = kinetic0 + abs(_planar_potential(q0))
+    energies = np.array([energy(q, v) for q, v in zip(qs, vs, strict=True)])
+    # The motion is non-trivial: the configuration moves and energy is exchanged.
+    assert np.ptp(qs, axis=0).min() > 0.05
+    kinetic = np.array(
+        [0.5 * v @ _planar_mass_matrix(q) @ v for q, v in zip(qs, vs, strict=True)]
+    )
+    assert np.ptp(kinetic) > 0.05 * scale
+    assert np.max(np.abs(energies - e0)) < 1e-6 * scale

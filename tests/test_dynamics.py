@@ -12,6 +12,8 @@ Everything runs in float64 with seeded randomness.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -19,6 +21,7 @@ import pinocchio as pin
 import pytest
 
 import cablecap
+import cablecap._batch as _batch
 from cablecap import Attachment, Cable, Link, Robot
 from cablecap.dynamics import (
     cable_jacobian_single,
@@ -28,6 +31,16 @@ from cablecap.dynamics import (
     mass_matrix_single,
 )
 from cablecap.robots import paper_planar, paper_spatial
+
+
+@pytest.fixture(autouse=True)
+def _one_pose_per_compiled_call(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Compile time dominates these tests (~2 s per robot and batch size), and the compiled
+    batch size is min(chunk, number of poses). With a chunk of 1 every call, whatever its
+    batch, reuses one compiled kernel per robot. Tests of batching itself set a larger chunk
+    (or restore the default) explicitly."""
+    monkeypatch.setattr(_batch, "DEFAULT_CHUNK", 1)
+
 
 # --------------------------------------------------------------------------------------
 # Robots
@@ -215,7 +228,7 @@ def test_pinocchio_oracle_is_not_vacuous() -> None:
     rng = np.random.default_rng(2)
     q = random_q(robot, rng, 1)[0]
     dyn = cablecap.dynamics(robot, q)
-    assert np.all(np.abs(dyn.M[~np.eye(robot.dof, dtype=bool)]).max() > 1e-2)
+    assert np.abs(dyn.M[~np.eye(robot.dof, dtype=bool)]).max() > 1e-2
     assert np.all(np.abs(dyn.G) > 1e-3)
     assert np.all(np.abs(dyn.coriolis(rng.normal(size=robot.dof))) > 1e-4)
 
@@ -239,12 +252,38 @@ def test_cable_jacobian_matches_finite_differences(name: str) -> None:
         np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-7)
 
 
-def test_cable_jacobian_single_kernel_matches_batched() -> None:
-    robot = chain_robot()
-    q = random_q(robot, np.random.default_rng(4), 1)[0]
+# --------------------------------------------------------------------------------------
+# Single-pose reference: the kernels themselves, jitted (no vmap), once per robot
+# --------------------------------------------------------------------------------------
+
+
+@functools.cache
+def single_pose_terms(name: str):
+    """A jitted ``q (d,) -> dict`` of every single-pose kernel plus dM/dq by jacfwd and by
+    jacrev; call it inside ``jax.enable_x64(True)`` with a float64 q."""
+    robot = ROBOTS[name]()
+
+    def mass(qq):
+        return mass_matrix_single(robot, qq)
+
+    def terms(q):
+        return {
+            "M": mass_matrix_single(robot, q),
+            "G": gravity_single(robot, q),
+            "N": christoffel_single(robot, q),
+            "L": cable_jacobian_single(robot, q),
+            "lengths": cable_lengths_single(robot, q),
+            "dM_fwd": jax.jacfwd(mass)(q),  # [i, j, k] = dM_ij/dq_k
+            "dM_rev": jax.jacrev(mass)(q),
+        }
+
+    return jax.jit(terms)
+
+
+def single(name: str, q: np.ndarray) -> dict[str, np.ndarray]:
     with jax.enable_x64(True):
-        jac = np.asarray(cable_jacobian_single(robot, jnp.asarray(q)))
-    np.testing.assert_allclose(jac, cablecap.dynamics(robot, q).L, rtol=1e-13, atol=1e-13)
+        out = single_pose_terms(name)(jnp.asarray(q, dtype=jnp.float64))
+        return {k: np.asarray(v) for k, v in out.items()}
 
 
 # --------------------------------------------------------------------------------------
@@ -257,25 +296,21 @@ def test_mass_matrix_derivative_three_ways(name: str) -> None:
     robot = ROBOTS[name]()
     d, h = robot.dof, 1e-6
     q = random_q(robot, np.random.default_rng(5), 1)[0]
-    with jax.enable_x64(True):
-        qj = jnp.asarray(q, dtype=jnp.float64)
-
-        def mass(qq):
-            return mass_matrix_single(robot, qq)
-
-        fwd = np.asarray(jax.jacfwd(mass)(qj))  # [i, j, k] = dM_ij/dq_k
-        rev = np.asarray(jax.jacrev(mass)(qj))
-        n_single = np.asarray(christoffel_single(robot, qj))
-    assert fwd.dtype == np.float64
+    ref = single(name, q)
+    fwd, rev = ref["dM_fwd"], ref["dM_rev"]
+    assert fwd.dtype == rev.dtype == np.float64
+    assert fwd.shape == (d, d, d)
+    assert np.abs(fwd).max() > 1e-3  # M really depends on q
     np.testing.assert_allclose(fwd, rev, rtol=0, atol=1e-10)
     steps = np.concatenate([q + h * np.eye(d), q - h * np.eye(d)])
     m_steps = cablecap.dynamics(robot, steps).M
     fd = np.moveaxis((m_steps[:d] - m_steps[d:]) / (2 * h), 0, -1)
     np.testing.assert_allclose(fwd, fd, rtol=0, atol=1e-6)
-    # N from its definition with the reverse-mode derivative.
+    np.testing.assert_allclose(rev, fd, rtol=0, atol=1e-6)
+    # N from its definition (Christoffel symbols of the first kind) with jacrev's dM/dq.
     n_ref = 0.5 * (rev + np.swapaxes(rev, 1, 2) - np.transpose(rev, (2, 0, 1)))
-    np.testing.assert_allclose(n_single, n_ref, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(cablecap.dynamics(robot, q).N, n_single, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref["N"], n_ref, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(cablecap.dynamics(robot, q).N, ref["N"], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
@@ -305,50 +340,73 @@ def test_christoffel_identities(name: str) -> None:
 # Batched results vs single-pose kernels
 # --------------------------------------------------------------------------------------
 
-KERNELS = {
-    "M": mass_matrix_single,
-    "G": gravity_single,
-    "N": christoffel_single,
-    "L": cable_jacobian_single,
-    "lengths": cable_lengths_single,
-}
+FIELDS = ("M", "G", "N", "L", "lengths")
+
+
+def _shapes(robot: Robot) -> dict[str, tuple[int, ...]]:
+    d, m = robot.dof, robot.n_cables
+    return {"M": (d, d), "G": (d,), "N": (d, d, d), "L": (m, d), "lengths": (m,)}
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
 @pytest.mark.parametrize("batch", [(), (5,), (2, 3)], ids=["scalar", "5", "2x3"])
-def test_batched_equals_single_pose_loop(name: str, batch: tuple[int, ...]) -> None:
+def test_batched_equals_single_pose_loop(
+    name: str, batch: tuple[int, ...], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Chunks of 4 poses: (5,) and (2, 3) run as a full chunk plus a padded one.
+    monkeypatch.setattr(_batch, "DEFAULT_CHUNK", 4)
     robot = ROBOTS[name]()
-    d, m = robot.dof, robot.n_cables
+    d = robot.dof
     n = int(np.prod(batch, dtype=int))
     q = random_q(robot, np.random.default_rng(7), n).reshape((*batch, d))
     dyn = cablecap.dynamics(robot, q)
-    shapes = {"M": (d, d), "G": (d,), "N": (d, d, d), "L": (m, d), "lengths": (m,)}
-    flat_q = q.reshape((n, d))
-    with jax.enable_x64(True):
-        for field, kernel in KERNELS.items():
-            got = getattr(dyn, field)
-            assert isinstance(got, np.ndarray)
-            assert got.shape == (*batch, *shapes[field])
-            assert got.dtype == np.float64
-            single = jax.jit(lambda qq, kernel=kernel: kernel(robot, qq))
-            want = np.stack([np.asarray(single(jnp.asarray(p))) for p in flat_q])
-            np.testing.assert_allclose(
-                got.reshape((n, *shapes[field])), want, rtol=1e-12, atol=1e-12
-            )
+    shapes = _shapes(robot)
+    refs = [single(name, p) for p in q.reshape((n, d))]
+    for field in FIELDS:
+        got = getattr(dyn, field)
+        assert isinstance(got, np.ndarray)
+        assert got.shape == (*batch, *shapes[field])
+        assert got.dtype == np.float64
+        want = np.stack([r[field] for r in refs])
+        np.testing.assert_allclose(got.reshape((n, *shapes[field])), want, rtol=1e-12, atol=1e-12)
+
+
+def test_batched_with_default_chunk() -> None:
+    """The library's own chunk size, on a (2, 2) batch (one unpadded compiled call; 4 poses
+    so that it reuses the kernel compiled for the chunk-of-4 tests above)."""
+    robot = paper_planar()
+    q = random_q(robot, np.random.default_rng(8), 4)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(_batch, "DEFAULT_CHUNK", 8192)
+        dyn = cablecap.dynamics(robot, q.reshape((2, 2, 2)))
+    shapes = _shapes(robot)
+    for k, p in enumerate(q):
+        ref = single("planar", p)
+        for field in FIELDS:
+            got = getattr(dyn, field).reshape((4, *shapes[field]))[k]
+            np.testing.assert_allclose(got, ref[field], rtol=1e-12, atol=1e-12)
+
+
+def test_empty_batch_has_the_right_shapes() -> None:
+    robot = paper_planar()
+    dyn = cablecap.dynamics(robot, np.zeros((0, 2)))
+    assert dyn.M.shape == (0, 2, 2)
+    assert dyn.N.shape == (0, 2, 2, 2)
+    assert dyn.L.shape == (0, 4, 2)
+    assert dyn.lengths.shape == (0, 4)
 
 
 def test_coriolis_broadcasts_over_batch() -> None:
     robot = chain_robot()
-    rng = np.random.default_rng(8)
+    rng = np.random.default_rng(9)
     q = random_q(robot, rng, 6).reshape((2, 3, robot.dof))
     qdot = rng.normal(size=q.shape)
     dyn = cablecap.dynamics(robot, q)
     got = dyn.coriolis(qdot)
     assert got.shape == (2, 3, robot.dof)
     for idx in np.ndindex(2, 3):
-        np.testing.assert_allclose(
-            got[idx], cablecap.dynamics(robot, q[idx]).coriolis(qdot[idx]), rtol=0, atol=1e-12
-        )
+        want = np.einsum("j,ijk,k->i", qdot[idx], dyn.N[idx], qdot[idx])
+        np.testing.assert_allclose(got[idx], want, rtol=0, atol=1e-12)
 
 
 # --------------------------------------------------------------------------------------
@@ -356,10 +414,11 @@ def test_coriolis_broadcasts_over_batch() -> None:
 # --------------------------------------------------------------------------------------
 
 
-def test_zero_length_cable_is_nan_for_that_pose_only() -> None:
+def test_zero_length_cable_is_nan_for_that_pose_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(_batch, "DEFAULT_CHUNK", 4)  # all four poses in one compiled call
     robot = paper_spatial()
     bad = np.array([0.15, 0.1, 0.95, 0.0, 0.0, 0.0])
-    good = random_q(robot, np.random.default_rng(9), 3)
+    good = random_q(robot, np.random.default_rng(10), 3)
     q = np.stack([good[0], bad, good[1], good[2]])
     dyn = cablecap.dynamics(robot, q)  # no exception
     assert dyn.lengths[1, 0] == pytest.approx(0.0, abs=1e-12)
@@ -368,13 +427,14 @@ def test_zero_length_cable_is_nan_for_that_pose_only() -> None:
     assert np.all(np.isfinite(dyn.L[[0, 2, 3]]))
     for field in ("M", "G", "N", "lengths"):
         assert np.all(np.isfinite(getattr(dyn, field))), field
-    # The valid poses are unaffected by sharing a batch with the degenerate one.
-    alone = cablecap.dynamics(robot, good)
-    np.testing.assert_allclose(dyn.L[[0, 2, 3]], alone.L, rtol=1e-13, atol=1e-13)
-    # The degenerate pose alone: same NaN pattern, still no exception.
-    single = cablecap.dynamics(robot, bad)
-    assert np.all(np.isnan(single.L[0]))
-    assert np.all(np.isfinite(single.L[1:]))
+    # The valid poses, and the other cables at the bad pose, are unaffected.
+    for k in (0, 2, 3):
+        np.testing.assert_allclose(dyn.L[k], single("spatial", q[k])["L"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(dyn.L[1, 1:], single("spatial", bad)["L"][1:], rtol=0, atol=1e-12)
+    # The degenerate pose on its own: the same NaN pattern, still no exception.
+    alone = cablecap.dynamics(robot, bad)
+    assert np.all(np.isnan(alone.L[0]))
+    assert np.all(np.isfinite(alone.L[1:]))
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
@@ -409,11 +469,11 @@ def _planar_potential(q: np.ndarray, g: float = 9.81) -> float:
     q1, q2 = q
     z1 = 0.5 * np.cos(q1)
     z2 = np.cos(q1) + 0.5 * np.cos(q1 + q2)
-    return g * (z1 + z2)  # gravity is -g z, masses 1
+    return g * (z1 + z2)  # gravity is (0, 0, -g), unit masses
 
 
 def _planar_mass_matrix(q: np.ndarray) -> np.ndarray:
-    """Closed-form M of two uniform 1 m, 1 kg rods (I = 1/12 about the com)."""
+    """Closed-form M of two uniform 1 m, 1 kg rods (1/12 kg m^2 about the com)."""
     c2 = np.cos(q[1])
     i_c = 1.0 / 12.0
     m11 = (0.25 + i_c) + (1.0 + 0.25 + c2 + i_c)
@@ -422,55 +482,46 @@ def _planar_mass_matrix(q: np.ndarray) -> np.ndarray:
     return np.array([[m11, m12], [m12, m22]])
 
 
-def test_planar_closed_form_mass_matrix() -> None:
+def test_planar_closed_form_mass_matrix_and_gravity() -> None:
     robot = paper_planar()
-    q = random_q(robot, np.random.default_rng(10), 5)
-    dyn = cablecap.dynamics(robot, q)
-    for k in range(5):
-        np.testing.assert_allclose(dyn.M[k], _planar_mass_matrix(q[k]), rtol=0, atol=1e-12)
+    h = 1e-6
+    for q in random_q(robot, np.random.default_rng(11), 5):
+        dyn = cablecap.dynamics(robot, q)
+        np.testing.assert_allclose(dyn.M, _planar_mass_matrix(q), rtol=0, atol=1e-12)
+        g_fd = [
+            (_planar_potential(q + h * e) - _planar_potential(q - h * e)) / (2 * h)
+            for e in np.eye(2)
+        ]
+        np.testing.assert_allclose(dyn.G, g_fd, rtol=0, atol=1e-7)
 
 
 def test_energy_is_conserved_without_cable_forces() -> None:
     robot = paper_planar()
-    rng = np.random.default_rng(11)
-    q0 = rng.uniform(-1.0, 1.0, 2)
-    v0 = rng.uniform(-1.5, 1.5, 2)
+    rng = np.random.default_rng(12)
+    q, v = rng.uniform(-1.0, 1.0, 2), rng.uniform(-1.5, 1.5, 2)
     dt, steps = 2e-3, 300
 
-    with jax.enable_x64(True):
+    def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        dyn = cablecap.dynamics(robot, q)
+        return np.linalg.solve(dyn.M, -dyn.coriolis(v) - dyn.G)
 
-        def accel(q, v):
-            m = mass_matrix_single(robot, q)
-            c = jnp.einsum("j,ijk,k->i", v, christoffel_single(robot, q), v)
-            return jnp.linalg.solve(m, -c - gravity_single(robot, q))
-
-        def rk4(state, _):
-            q, v = state
-            k1q, k1v = v, accel(q, v)
-            k2q, k2v = v + 0.5 * dt * k1v, accel(q + 0.5 * dt * k1q, v + 0.5 * dt * k1v)
-            k3q, k3v = v + 0.5 * dt * k2v, accel(q + 0.5 * dt * k2q, v + 0.5 * dt * k2v)
-            k4q, k4v = v + dt * k3v, accel(q + dt * k3q, v + dt * k3v)
-            q = q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            v = v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            return (q, v), (q, v)
-
-        _, (qs, vs) = jax.jit(lambda s: jax.lax.scan(rk4, s, None, length=steps))(
-            (jnp.asarray(q0), jnp.asarray(v0))
-        )
-        qs, vs = np.asarray(qs), np.asarray(vs)
-    assert qs.dtype == np.float64
-
-    def energy(q, v):
+    def energy(q: np.ndarray, v: np.ndarray) -> float:
         return 0.5 * v @ _planar_mass_matrix(q) @ v + _planar_potential(q)
 
-    e0 = energy(q0, v0)
-    kinetic0 = 0.5 * v0 @ _planar_mass_matrix(q0) @ v0
-    scale = kinetic0 + abs(_planar_potential(q0))
-    energies = np.array([energy(q, v) for q, v in zip(qs, vs, strict=True)])
-    # The motion is non-trivial: the configuration moves and energy is exchanged.
-    assert np.ptp(qs, axis=0).min() > 0.05
-    kinetic = np.array(
-        [0.5 * v @ _planar_mass_matrix(q) @ v for q, v in zip(qs, vs, strict=True)]
-    )
+    e0 = energy(q, v)
+    scale = 0.5 * v @ _planar_mass_matrix(q) @ v + abs(_planar_potential(q))
+    qs, kinetic, drift = [q], [], []
+    for _ in range(steps):
+        k1q, k1v = v, accel(q, v)
+        k2q, k2v = v + 0.5 * dt * k1v, accel(q + 0.5 * dt * k1q, v + 0.5 * dt * k1v)
+        k3q, k3v = v + 0.5 * dt * k2v, accel(q + 0.5 * dt * k2q, v + 0.5 * dt * k2v)
+        k4q, k4v = v + dt * k3v, accel(q + dt * k3q, v + dt * k3v)
+        q = q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        v = v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        qs.append(q)
+        kinetic.append(0.5 * v @ _planar_mass_matrix(q) @ v)
+        drift.append(energy(q, v) - e0)
+    # The motion is non-trivial: both joints move and energy changes form.
+    assert np.ptp(np.array(qs), axis=0).min() > 0.05
     assert np.ptp(kinetic) > 0.05 * scale
-    assert np.max(np.abs(energies - e0)) < 1e-6 * scale
+    assert np.max(np.abs(drift)) < 1e-6 * scale

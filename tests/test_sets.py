@@ -11,7 +11,6 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-from oracles import hull_facets, hull_signed_distance
 from scipy.spatial import ConvexHull
 
 from cablecap._errors import InputError
@@ -26,6 +25,7 @@ from cablecap.sets import (
     support,
     vertices,
 )
+from oracles import hull_facets, hull_signed_distance
 
 RTOL = 1e-9
 
@@ -71,12 +71,12 @@ def assert_same_facets(found, generators, lower, upper, center):
     normals, offsets = hull_facets(generators, lower, upper, center)
     mine = found.normals[found.valid]
     mine_offsets = found.offsets[found.valid]
-    gap = np.linalg.norm(normals[:, None, :] - mine[None, :, :], axis=-1)
-    match = gap < 1e-7
+    # Unit normals: a cosine within 1e-12 of one is an angle below 1.5e-6.
+    match = normals @ mine.T > 1 - 1e-12
     assert match.any(axis=1).all(), "a hull facet is missing"
     assert match.any(axis=0).all(), "a facet is not a hull facet"
-    for k, j in zip(*np.nonzero(match), strict=True):
-        assert abs(offsets[k] - mine_offsets[j]) <= RTOL * size
+    hull, own = np.nonzero(match)
+    np.testing.assert_allclose(offsets[hull], mine_offsets[own], rtol=0, atol=RTOL * size)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -84,31 +84,36 @@ def assert_same_facets(found, generators, lower, upper, center):
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(
-    ("d", "m"), [(d, m) for d in range(2, 7) for m in range(d, d + 4) if (d, m) != (6, 9)]
-)
-def test_matches_hull_oracle(d, m):
-    rng = np.random.default_rng(100 * d + m)
-    zonotope = random_zonotope(rng, d, m)
-    points = sample_points(rng, *zonotope)
-    found = facets(*zonotope)
-    assert not found.flat
-    assert_same_facets(found, *zonotope)
-    expected = hull_signed_distance(*zonotope, points)
+@pytest.mark.parametrize("d", range(2, 7))
+def test_matches_hull_oracle(d):
+    """m = d .. d+3 random generators, in one batch padded to d+3 columns.
+
+    Padding columns are random generators pinned at a random value (lower == upper): they
+    shift the centre and must contribute no facet. The last member, m = d+3, is unpadded.
+    """
+    rng = np.random.default_rng(d)
+    width = d + 3
+    members, padded = [], []
+    for m in range(d, width + 1):
+        generators, lower, upper, center = random_zonotope(rng, d, m)
+        pad = rng.normal(size=(d, width - m))
+        pinned = rng.uniform(-1.0, 1.0, size=width - m)
+        members.append((generators, lower, upper, center + pad @ pinned))
+        padded.append(
+            (np.hstack([generators, pad]), np.r_[lower, pinned], np.r_[upper, pinned], center)
+        )
+    batch = [np.stack(arrays) for arrays in zip(*padded, strict=True)]
+    points = np.stack([sample_points(rng, *zonotope) for zonotope in members])
+    found = facets(*batch)
     got = signed_distance(found, points)
-    np.testing.assert_allclose(got, expected, rtol=0, atol=RTOL * scale(*zonotope))
-    # The sample must exercise both sides of the boundary for the comparison to mean much.
-    assert (got > 0).any() and (got < 0).any()
-    np.testing.assert_array_equal(distance_to_zonotope(*zonotope, points), got)
-
-
-def test_matches_hull_oracle_6d_9_generators():
-    rng = np.random.default_rng(7)
-    zonotope = random_zonotope(rng, 6, 9)
-    points = sample_points(rng, *zonotope)
-    got = distance_to_zonotope(*zonotope, points)
-    expected = hull_signed_distance(*zonotope, points)
-    np.testing.assert_allclose(got, expected, rtol=0, atol=RTOL * scale(*zonotope))
+    assert not found.flat.any()
+    np.testing.assert_array_equal(distance_to_zonotope(*batch, points), got)
+    for k, zonotope in enumerate(members):
+        assert_same_facets(Facets(found.normals[k], found.offsets[k], found.valid[k]), *zonotope)
+        expected = hull_signed_distance(*zonotope, points[k])
+        np.testing.assert_allclose(got[k], expected, rtol=0, atol=RTOL * scale(*zonotope))
+        # The sample must exercise both sides of the boundary for the comparison to mean much.
+        assert (got[k] > 0).any() and (got[k] < 0).any()
 
 
 def test_distance_is_euclidean_inside_a_box():
@@ -123,7 +128,7 @@ def test_distance_is_euclidean_inside_a_box():
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("d", "m"), [(2, 4), (3, 3), (3, 6), (4, 6), (5, 7)])
+@pytest.mark.parametrize(("d", "m"), [(2, 4), (3, 5), (4, 6), (5, 7)])
 def test_facet_certificates(d, m):
     rng = np.random.default_rng(d * m)
     zonotope = random_zonotope(rng, d, m)
@@ -154,7 +159,7 @@ def test_support_of_unnormalised_directions_is_homogeneous():
 
 def test_invalid_rows_are_zero_and_finite():
     rng = np.random.default_rng(4)
-    generators, lower, upper, center = random_zonotope(rng, 3, 4)
+    generators, lower, upper, center = random_zonotope(rng, 3, 5)
     generators[:, 1] = generators[:, 0]
     found = facets(generators, lower, upper, center)
     assert np.isfinite(found.normals).all() and np.isfinite(found.offsets).all()
@@ -166,16 +171,18 @@ def test_invalid_rows_are_zero_and_finite():
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("copy", ["duplicate", "scaled", "negated", "two pairs"])
+@pytest.mark.parametrize("copy", ["duplicate", "scaled", "negated", "two pairs", "nearly"])
 @pytest.mark.parametrize("d", [2, 3, 4])
 def test_parallel_generators_match_oracle(d, copy):
     rng = np.random.default_rng(d)
-    generators, lower, upper, center = random_zonotope(rng, d, d + 1)
+    generators, lower, upper, center = random_zonotope(rng, d, d)
     extra = {
-        "duplicate": generators[:, :1],
-        "scaled": 3.0 * generators[:, :1],
-        "negated": -0.5 * generators[:, :1],
+        "duplicate": np.stack([generators[:, 0], rng.normal(size=d)], axis=1),
+        "scaled": np.stack([3.0 * generators[:, 0], rng.normal(size=d)], axis=1),
+        "negated": np.stack([-0.5 * generators[:, 0], rng.normal(size=d)], axis=1),
         "two pairs": np.stack([generators[:, 0], 2.0 * generators[:, 1]], axis=1),
+        # 1e-4 rad apart: a thin but genuine facet, which the degeneracy mask must keep.
+        "nearly": np.stack([generators[:, 0] + 1e-4 * rng.normal(size=d), rng.normal(size=d)], 1),
     }[copy]
     generators = np.concatenate([generators, extra], axis=1)
     k = extra.shape[1]
@@ -184,7 +191,7 @@ def test_parallel_generators_match_oracle(d, copy):
     zonotope = generators, lower, upper, center
     found = facets(*zonotope)
     assert not found.flat
-    if d > 2:
+    if d > 2 and copy != "nearly":
         # Subsets of parallel columns span no hyperplane; they must be masked, not NaN.
         assert not found.valid[: len(found.valid) - 2 * d].all()
     assert_same_facets(found, *zonotope)
@@ -222,7 +229,7 @@ def flat_zonotope(rng, d, rank, m):
     return (generators, lower, upper, rng.normal(size=d)), basis[:, rank:]
 
 
-@pytest.mark.parametrize(("d", "rank", "m"), [(2, 1, 3), (3, 2, 4), (3, 1, 3), (4, 2, 5)])
+@pytest.mark.parametrize(("d", "rank", "m"), [(2, 1, 4), (3, 2, 5), (3, 1, 5), (4, 2, 6)])
 def test_flat_sets(d, rank, m):
     rng = np.random.default_rng(10 * d + rank)
     zonotope, normal_space = flat_zonotope(rng, d, rank, m)
@@ -231,22 +238,24 @@ def test_flat_sets(d, rank, m):
     found = facets(*zonotope)
     assert found.flat
     mid = midpoint(*zonotope)
+    cloud = corners(*zonotope)
     members = center + rng.uniform(lower, upper, size=(6, m)) @ generators.T
-    members = np.concatenate([members, corners(*zonotope)[:4]])
-    # Z is symmetric about its midpoint, so pushing a vertex away from it leaves Z but stays
-    # in the affine hull.
-    top = vertices(*zonotope) if d <= 3 else corners(*zonotope)
-    if d > 3:
-        top = top[np.argmax(top @ generators[:, 0])][None]
-    beyond = mid + 1.5 * (top - mid)
-    off = members + 1e-3 * size * normal_space[:, :1].T
-    points = np.concatenate([members, beyond, off])
+    members = np.concatenate([members, cloud[:4]])
+    # The corner furthest along an in-hull direction is on the relative boundary, and Z is
+    # symmetric about its midpoint: pushing that corner away from it leaves Z, not the hull.
+    top = cloud[np.argmax(cloud @ generators[:, 0])]
+    beyond = mid + np.array([[1.01], [1.5]]) * (top - mid)
+    # Off the hull by far more, or by a little more, than the tolerance (1e-9 relative).
+    off = members + np.array([1e-3, 1e-7])[:, None, None] * size * normal_space[:, 0]
+    off = off.reshape(-1, d)
+    grazing = members + 1e-12 * size * normal_space[:, 0]
+    points = np.concatenate([members, grazing, beyond, off])
 
     distance = signed_distance(found, points)
     assert (distance <= 0).all()
-    assert (distance[-len(off) :] < -1e-4 * size).all()
+    assert (distance[-len(off) :] < -1e-8 * size).all()
     inside = contains(*zonotope, points)
-    expected = np.r_[np.ones(len(members)), np.zeros(len(beyond) + len(off))].astype(bool)
+    expected = np.r_[np.ones(2 * len(members)), np.zeros(len(beyond) + len(off))].astype(bool)
     np.testing.assert_array_equal(inside, expected)
 
 
@@ -262,14 +271,30 @@ def test_pinned_bounds_make_a_flat_set():
 
 
 def test_all_zero_generators_are_a_point():
-    generators = np.zeros((3, 4))
-    lower, upper, center = -np.ones(4), np.ones(4), np.array([1.0, 2.0, 3.0])
+    generators = np.zeros((3, 5))
+    lower, upper, center = -np.ones(5), np.ones(5), np.array([1.0, 2.0, 3.0])
     found = facets(generators, lower, upper, center)
     assert np.isfinite(found.normals).all() and np.isfinite(found.offsets).all()
     assert found.flat
     points = np.array([center, center + [0.0, 0.0, 0.5]])
     np.testing.assert_allclose(signed_distance(found, points), [0.0, -0.5], atol=1e-15)
     np.testing.assert_array_equal(contains(generators, lower, upper, center, points), [1, 0])
+
+
+def test_every_subset_below_threshold_still_bounds_the_set():
+    # Columns within ~1e-6 of one axis in R^4: every 3-subset spans a volume ~1e-12, below
+    # rtol, yet no singular value is below rtol times the largest. Treated as flat, not empty.
+    rng = np.random.default_rng(13)
+    generators = np.diag([1.0, 1e-6, 1e-6, 1e-6]) @ rng.normal(size=(4, 6))
+    lower, upper = -np.ones(6), np.ones(6)
+    found = facets(generators, lower, upper)
+    assert not found.valid[: -2 * 4].any()
+    assert found.flat
+    points = np.array([[0.0, 0.0, 0.0, 0.0], [100.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    distance = signed_distance(found, points)
+    assert np.isfinite(distance).all()
+    assert distance[2] < 0
+    np.testing.assert_array_equal(contains(generators, lower, upper, None, points), [1, 0, 0])
 
 
 def test_fewer_generators_than_a_facet_needs():
@@ -290,16 +315,16 @@ def test_fewer_generators_than_a_facet_needs():
 def test_one_dimension():
     generators = np.array([[2.0, -1.0, 0.5]])
     lower, upper, center = np.array([0.0, -1.0, 1.0]), np.array([1.0, 2.0, 3.0]), [1.0]
-    # Z = 1 + [0, 2] + [-2, 1] + [0.5, 1.5] = [0.5, 5.5]
+    # Z = 1 + [0, 2] + [-2, 1] + [0.5, 1.5] = [-0.5, 5.5]
     found = facets(generators, lower, upper, center)
     assert found.normals.shape == (2 + 2, 1)
     assert not found.flat
-    points = np.array([[0.5], [3.0], [5.0], [6.0], [-1.0]])
+    points = np.array([[-0.5], [3.0], [5.0], [6.0], [-2.0]])
     np.testing.assert_allclose(signed_distance(found, points), [0.0, 2.5, 0.5, -0.5, -1.5])
     np.testing.assert_array_equal(
         contains(generators, lower, upper, center, points), [1, 1, 1, 0, 0]
     )
-    np.testing.assert_allclose(vertices(generators, lower, upper, center), [[0.5], [5.5]])
+    np.testing.assert_allclose(vertices(generators, lower, upper, center), [[-0.5], [5.5]])
 
 
 def test_one_dimension_point():
@@ -371,8 +396,9 @@ def test_kernels_jit_and_vmap():
         return _signed_distance(*_facets(g, lo, hi, c), p)
 
     with jax.enable_x64(True):
-        mapped = jax.jit(jax.vmap(one))(*map(jnp.asarray, (generators, lower, upper, center)),
-                                        jnp.asarray(points))
+        mapped = jax.jit(jax.vmap(one))(
+            *map(jnp.asarray, (generators, lower, upper, center)), jnp.asarray(points)
+        )
         assert mapped.dtype == jnp.float64
     expected = distance_to_zonotope(generators, lower, upper, center, points)
     np.testing.assert_allclose(np.asarray(mapped), expected, atol=1e-13)
@@ -397,8 +423,10 @@ def test_polygon_vertices_ccw(m):
     cloud = corners(*zonotope)
     same_rows(got, cloud[ConvexHull(cloud).vertices], 1e-12)
     edges = np.roll(got, -1, axis=0) - got
-    turns = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1,
-                                                                                  axis=0)[:, 0]
+    turns = (
+        edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1]
+        - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+    )
     assert (turns > 0).all(), "not strictly convex counter-clockwise"
 
 
@@ -420,7 +448,7 @@ def test_polyhedron_vertices(m):
 
 def test_flat_vertices_in_space():
     rng = np.random.default_rng(30)
-    zonotope, _ = flat_zonotope(rng, 3, 2, 4)
+    zonotope, _ = flat_zonotope(rng, 3, 2, 5)
     got = vertices(*zonotope)
     cloud = corners(*zonotope)
     plane = np.linalg.svd(zonotope[0])[0][:, :2]
@@ -475,8 +503,13 @@ def test_float64_throughout():
     points = rng.normal(size=(5, 3)).astype(np.float32)
     found = facets(*zonotope)
     assert isinstance(found, Facets)
-    for array in (found.normals, found.offsets, signed_distance(found, points),
-                  support(*zonotope, points), vertices(*zonotope)):
+    for array in (
+        found.normals,
+        found.offsets,
+        signed_distance(found, points),
+        support(*zonotope, points),
+        vertices(*zonotope),
+    ):
         assert isinstance(array, np.ndarray)
         assert array.dtype == np.float64
     assert found.valid.dtype == np.bool_

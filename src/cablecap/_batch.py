@@ -2,7 +2,8 @@
 
 Kernels are written for one pose and lifted here with ``jax.vmap`` (one implementation,
 any batch shape). Poses are flattened, cut into chunks of a fixed size (the last one
-padded) so that each robot compiles once, whatever the grid, and peak memory is set by
+padded, small batches to a power of two) so that a robot compiles a few times at most,
+whatever the grid, and peak memory is set by
 the chunk size, not by the number of poses.
 """
 
@@ -71,7 +72,8 @@ def batched(
     batch = arrays[0].shape[:nb]
     n = int(np.prod(batch, dtype=np.int64))
     flat = [np.ascontiguousarray(a).reshape((n, *a.shape[nb:])) for a in arrays]
-    size = max(1, min(chunk or DEFAULT_CHUNK, n))
+    # Small batches are padded to a power of two so that a few compiled shapes serve all.
+    size = min(chunk or DEFAULT_CHUNK, 1 << max(0, n - 1).bit_length())
     kernel = _compiled(fn, robot, static)
     if n == 0:  # still return the right shapes and dtypes
         probe = kernel(*[jnp.ones((1, *a.shape[1:]), a.dtype) for a in flat])

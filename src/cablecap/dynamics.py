@@ -95,9 +95,7 @@ def _segments(robot: Robot, q: Array) -> Array:
 
 def _segment_owner(robot: Robot) -> np.ndarray:
     """Cable index of every segment, ``(total segments,)``."""
-    return np.concatenate(
-        [np.full(len(c.attachments) - 1, i) for i, c in enumerate(robot.cables)]
-    )
+    return np.concatenate([np.full(len(c.attachments) - 1, i) for i, c in enumerate(robot.cables)])
 
 
 def cable_lengths_single(robot: Robot, q: Array) -> Array:

@@ -125,4 +125,3 @@ def joint_type(name: str, *, where: str = "") -> JointType:
     except KeyError:
         known = ", ".join(JOINT_TYPES)
         raise ModelError(f"{where}unknown joint type {name!r} (known: {known})") from None
-

@@ -12,8 +12,6 @@ Every public function takes q of shape (..., d) and returns arrays of shape (...
 
 from __future__ import annotations
 
-from collections.abc import Hashable
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -79,9 +77,7 @@ def _seacm_single(robot: Robot, q: Array, w_ext: float = 0.0) -> Array:
     return _contracted_distance(gens, lo, hi, centre, zero, m_inv, w_ext)
 
 
-def _acm_single(
-    robot: Robot, q: Array, qdot: Array, desired: Array, w_ext: float = 0.0
-) -> Array:
+def _acm_single(robot: Robot, q: Array, qdot: Array, desired: Array, w_ext: float = 0.0) -> Array:
     """ACM (eq. 8): min over desired vertices ``(P, d)`` and facets of A_a(q, qdot)."""
     gens, lo, hi, centre, m_inv = _accel_set(robot, q, qdot)
     return _contracted_distance(gens, lo, hi, centre, desired, m_inv, w_ext)
@@ -96,51 +92,61 @@ def _kappa_single(robot: Robot, q: Array) -> Array:
     return jnp.sqrt(jnp.sum(sig**2))
 
 
-def _wrench_closure_single(robot: Robot, q: Array) -> Array:
-    """Columns of -L^T positively span R^d  <=>  the origin is interior to the zonotope
-    {-L^T f : 0 <= f <= 1} (a small ball around 0 then lies in the cone they generate)."""
-    gens = -cable_jacobian_single(robot, q).T
+def _wrench_closure(gens: Array, normals: Array, valid: Array) -> Array:
+    """Columns of ``gens`` positively span R^d  <=>  the origin is interior to the zonotope
+    {gens f : 0 <= f <= 1} (a small ball around 0 then lies in the cone they generate).
+
+    Positive spanning is invariant under the invertible map M^-1, so the acceleration-set
+    generators -M^-1 L^T serve as well as -L^T, and the facet normals of A_a (which depend
+    only on the generators' directions) are reused: only the offsets change.
+    """
+    zeros = jnp.zeros(gens.shape[-1], dtype=gens.dtype)
+    offsets = sets._support(gens, zeros, zeros + 1.0, zeros[: gens.shape[0]], normals)
+    margin = jnp.min(jnp.where(valid, offsets, jnp.inf))
     scale = jnp.max(jnp.linalg.norm(gens, axis=0))
-    ones = jnp.ones(robot.n_cables, dtype=q.dtype)
+    return _nan_if_undefined(gens, (margin > WCW_RTOL * scale).astype(gens.dtype))
+
+
+def _set_metrics_single(robot: Robot, q: Array) -> dict[str, Array]:
+    """SEACM and wrench closure at one pose, from one set of facets of A_a(q, 0)."""
+    gens, lo, hi, centre, _ = _accel_set(robot, q, None)
+    normals, offsets, valid = sets._facets(gens, lo, hi, centre)
     zero = jnp.zeros((1, robot.dof), dtype=q.dtype)
-    normals, offsets, valid = sets._facets(gens, 0.0 * ones, ones, zero[0])
-    dist = jnp.min(sets._signed_distance(normals, offsets, valid, zero))
-    return _nan_if_undefined(gens, (dist > WCW_RTOL * scale).astype(q.dtype))
-
-
-def _metrics_single(robot: Robot, q: Array, names: tuple[str, ...]) -> dict[str, Array]:
-    """Every requested metric at one pose; shared work (dynamics, the set) done once."""
-    out: dict[str, Array] = {}
-    need_seacm = {"seacm", "speed_bound", "sw", "pcw"} & set(names)
-    if need_seacm:
-        s = _seacm_single(robot, q)
-        out["seacm"] = s
-    if "kappa" in names or "speed_bound" in names:
-        out["kappa"] = _kappa_single(robot, q)
-    if "speed_bound" in names:
-        # eq. (14): ||qdot|| < sqrt(SEACM / kappa); zero outside the PCW, inf without Coriolis.
-        out["speed_bound"] = jnp.sqrt(jnp.maximum(out["seacm"], 0.0) / out["kappa"])
-    if "sw" in names:
-        out["sw"] = out["seacm"] >= 0.0  # eq. (18)
-    if "pcw" in names:
-        out["pcw"] = out["seacm"] > 0.0  # eq. (17)
-    if "wcw" in names:
-        out["wcw"] = _wrench_closure_single(robot, q)
-    return {k: out[k] for k in names}
+    # eq. (9): SEACM = signed distance from a = 0 to the facets of A_a(q, 0).
+    seacm = _nan_if_undefined(gens, sets._signed_distance(normals, offsets, valid, zero)[0])
+    return {"seacm": seacm, "wcw": _wrench_closure(gens, normals, valid)}
 
 
 @float64
-def evaluate(robot: Robot, q: object, names: tuple[str, ...] = METRICS, **kw: Hashable) -> dict:
+def evaluate(
+    robot: Robot, q: object, names: tuple[str, ...] = METRICS, chunk: int | None = None
+) -> dict[str, np.ndarray]:
     """Several metrics at once at poses ``q (..., d)``: a dict of ``(...,)`` arrays.
 
-    ``names`` from :data:`METRICS`. Boolean conditions (sw, pcw, wcw) come back as float
-    arrays with NaN where the pose could not be evaluated (e.g. a zero-length cable).
+    ``names`` from :data:`METRICS`. Conditions (sw, pcw, wcw) come back as float arrays
+    with NaN where the pose could not be evaluated (e.g. a zero-length cable).
     """
     unknown = [n for n in names if n not in METRICS]
     if unknown:
         raise InputError(f"unknown metric(s) {unknown}; known: {', '.join(METRICS)}")
     qa = check_q(robot, q)
-    return batched(robot, _metrics_single, qa, static=(tuple(names),), **kw)  # type: ignore[arg-type]
+    out: dict[str, np.ndarray] = {}
+    # Two compiled programs, not one: with jaxlib 0.10 on CPU a single program holding the
+    # LAPACK calls of both (SVD in the facets, eigh in kappa) deadlocked for batches of a few
+    # thousand poses; separately they run fine.
+    if {"seacm", "speed_bound", "sw", "pcw", "wcw"} & set(names):
+        out.update(batched(robot, _set_metrics_single, qa, chunk=chunk))
+        undefined = np.isnan(out["seacm"])
+        out["sw"] = np.where(undefined, np.nan, out["seacm"] >= 0.0)  # eq. (18)
+        out["pcw"] = np.where(undefined, np.nan, out["seacm"] > 0.0)  # eq. (17)
+    if {"kappa", "speed_bound"} & set(names):
+        out["kappa"] = batched(robot, _kappa_single, qa, chunk=chunk)
+    if "speed_bound" in names:
+        # eq. (14): ||qdot|| < sqrt(SEACM / kappa); zero outside the PCW, inf without Coriolis.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out["speed_bound"] = np.sqrt(np.maximum(out["seacm"], 0.0) / out["kappa"])
+        out["speed_bound"][np.isnan(out["seacm"])] = np.nan
+    return {k: out[k] for k in names}
 
 
 @float64
@@ -181,7 +187,9 @@ def _capacity_single(robot: Robot, q: Array, wrenches: Array) -> Array:
     lo, hi = force_bounds_single(robot, q)
     gens = -cable_jacobian_single(robot, q).T
     normals, offsets, valid = sets._facets(gens, lo, hi, jnp.zeros(robot.dof, dtype=q.dtype))
-    return _nan_if_undefined(gens, jnp.min(sets._signed_distance(normals, offsets, valid, wrenches)))
+    return _nan_if_undefined(
+        gens, jnp.min(sets._signed_distance(normals, offsets, valid, wrenches))
+    )
 
 
 @float64
@@ -197,7 +205,7 @@ def capacity_margin(robot: Robot, q: object, desired_wrenches: object) -> np.nda
 def wrench_closure(robot: Robot, q: object) -> np.ndarray:
     """Whether the columns of -L^T positively span R^d (WCW condition), ``(...,)`` bool.
     Poses that cannot be evaluated (zero-length cable) are False."""
-    out = batched(robot, _wrench_closure_single, check_q(robot, q))
+    out = evaluate(robot, q, ("wcw",))["wcw"]
     return np.nan_to_num(out, nan=0.0).astype(bool)
 
 

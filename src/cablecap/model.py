@@ -150,6 +150,8 @@ class Cable:
             if a.reference not in ("joint", "com"):
                 raise ModelError(f"{what}: attachment {k} has unknown reference {a.reference!r}")
             loc = _vec3(a.location, f"{what} attachment {k} location")
+            if isinstance(a.link, bool) or int(a.link) != a.link:
+                raise ModelError(f"{what}: attachment {k} link must be an integer, got {a.link!r}")
             fixed.append(Attachment(int(a.link), loc, a.reference))
         object.__setattr__(self, "attachments", tuple(fixed))
         lo = _finite(self.f_min, f"{what} f_min")
@@ -197,7 +199,6 @@ class Robot:
             raise ModelError(f"robot {self.name!r}: needs at least one link")
         if not cables:
             raise ModelError(f"robot {self.name!r}: needs at least one cable")
-        names = [lk.name for lk in links]
         for k, lk in enumerate(links, start=1):
             if not isinstance(lk, Link):
                 raise ModelError(f"robot {self.name!r}: link {k} is not a Link: {lk!r}")
@@ -206,6 +207,10 @@ class Robot:
                     f"link {lk.name!r}: parent {lk.parent} must be the base (0) or an earlier "
                     f"link (1..{k - 1})"
                 )
+        for k, c in enumerate(cables, start=1):
+            if not isinstance(c, Cable):
+                raise ModelError(f"robot {self.name!r}: cable {k} is not a Cable: {c!r}")
+        names = [lk.name for lk in links]
         dup = {n for n in names if names.count(n) > 1}
         if dup:
             raise ModelError(f"robot {self.name!r}: duplicate link names {sorted(dup)}")
@@ -289,7 +294,9 @@ class Robot:
         )
 
     def with_force_bounds(
-        self, f_min: float | Sequence[float] | None = None, f_max: float | Sequence[float] | None = None
+        self,
+        f_min: float | Sequence[float] | None = None,
+        f_max: float | Sequence[float] | None = None,
     ) -> Robot:
         """A copy with new constant force bounds (a number for all cables or one per cable)."""
         m = self.n_cables
@@ -297,8 +304,10 @@ class Robot:
         def expand(v: float | Sequence[float] | None, old: np.ndarray, what: str) -> np.ndarray:
             if v is None:
                 return old
-            arr = np.broadcast_to(np.asarray(v, dtype=float), (m,)) if np.ndim(v) == 0 else (
-                np.asarray(v, dtype=float)
+            arr = (
+                np.broadcast_to(np.asarray(v, dtype=float), (m,))
+                if np.ndim(v) == 0
+                else (np.asarray(v, dtype=float))
             )
             if arr.shape != (m,):
                 raise ModelError(f"robot {self.name!r}: {what} needs 1 or {m} values, got {v!r}")

@@ -22,10 +22,10 @@ def paper_planar() -> Robot:
     """
     rod = ((1 / 12, 0.0, 0.0), (0.0, 1 / 12, 0.0), (0.0, 0.0, 0.0))
     links = (
-        Link("link 1", "R_Y", parent=0, location=(0, 0, 0), mass=1.0, com=(0, 0, 0.5),
-             inertia=rod),
-        Link("link 2", "R_Y", parent=1, location=(0, 0, 1.0), mass=1.0, com=(0, 0, 0.5),
-             inertia=rod),
+        Link("link 1", "R_Y", parent=0, location=(0, 0, 0), mass=1.0, com=(0, 0, 0.5), inertia=rod),
+        Link(
+            "link 2", "R_Y", parent=1, location=(0, 0, 1.0), mass=1.0, com=(0, 0, 0.5), inertia=rod
+        ),
     )
     # Table 1: r_OA_i and r_G_jB_i (across the link, along the link).
     table = (

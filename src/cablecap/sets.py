@@ -28,8 +28,9 @@ import numpy as np
 from jax import Array
 from scipy.optimize import linprog
 
-from cablecap._errors import CablecapError, InputError
+from cablecap._errors import InputError
 from cablecap._jax import float64
+from cablecap._minors import maximal_minors
 
 __all__ = [
     "DEFAULT_RTOL",
@@ -75,8 +76,10 @@ class Facets:
     -----
     Rows are laid out as ``[n_1 .. n_C, -n_1 .. -n_C, u_1 .. u_d, -u_1 .. -u_d]``: the
     ``C = C(m, d-1)`` cross-product normals and their negatives, then the left-singular
-    directions ``u_k`` of the effective generators and their negatives. The latter are valid
-    only along null directions, i.e. when the set is flat (has no interior).
+    directions ``u_k`` of the effective generators ``g_i (upper_i - lower_i)`` and their
+    negatives. The latter are valid only along null directions, i.e. when the set is flat
+    (has no interior); their offset is ``n.`` of the set's midpoint, so the signed distance
+    of a flat set is ``-|n.(p - midpoint)| <= 0`` exactly.
     """
 
     normals: np.ndarray
@@ -104,12 +107,6 @@ def _subsets(m: int, k: int) -> np.ndarray:
     """All k-subsets of ``range(m)`` as a static index array, shape ``(C(m, k), k)``."""
     combos = list(itertools.combinations(range(m), k))
     return np.array(combos, dtype=np.intp).reshape(len(combos), k)
-
-
-@functools.cache
-def _minor_rows(d: int) -> np.ndarray:
-    """Row ``k`` lists the rows kept when row ``k`` of a ``(d, d-1)`` matrix is deleted."""
-    return np.array([[r for r in range(d) if r != k] for k in range(d)], dtype=np.intp)
 
 
 def _support(
@@ -159,10 +156,11 @@ def _cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
     # subset containing them degenerate.
     lengths = jnp.linalg.norm(extents, axis=-2, keepdims=True)
     unit = extents / jnp.where(lengths > 0, lengths, 1.0)
-    subset = jnp.moveaxis(unit[..., _subsets(m, d - 1)], -3, -2)  # (..., C, d, d-1)
-    minors = subset[..., _minor_rows(d), :]  # (..., C, d, d-1, d-1)
+    # minors[..., r, s]: rows of combination r of d-1 rows (combination r leaves out row
+    # d-1-r), columns of generator subset s; Laplace expansion, not a pivoted LU per subset.
+    minors = maximal_minors(unit, d - 1)  # (..., d, C)
     signs = jnp.where(jnp.arange(d) % 2 == 0, 1.0, -1.0)
-    normals = signs * jnp.linalg.det(minors)
+    normals = signs * jnp.swapaxes(minors[..., ::-1, :], -1, -2)
     size = jnp.linalg.norm(normals, axis=-1)
     valid = size > rtol
     normals = normals / jnp.where(valid, size, 1.0)[..., None]
@@ -225,6 +223,11 @@ def _facets(
     both = jnp.concatenate([cross, -cross], axis=-2)
     shifted = _support(generators, lower, upper, center, both)
     null, null_valid = _null_directions(extents, rtol)
+    # A set where no (d-1)-subset spans a hyperplane is at most (d-2)-dimensional, even when
+    # its two weakest singular values sit just above the threshold (thin in two directions):
+    # call those null so that some facet always remains and the distance stays finite.
+    hollow = ~cross_valid.any(axis=-1, keepdims=True)
+    null_valid = null_valid | (hollow & (jnp.arange(extents.shape[-2]) >= extents.shape[-2] - 2))
     null = jnp.where(null_valid[..., None], null, 0.0)
     # Along a null direction the set's width is rounding noise by definition; dropping it and
     # using the exact midpoint for both signs makes the distance of a flat set exactly
@@ -252,8 +255,7 @@ def _signed_distance(normals: Array, offsets: Array, valid: Array, points: Array
     Returns
     -------
     Array, shape (..., P)
-        ``+inf`` only if no facet is valid, which the construction of :func:`_facets`
-        rules out.
+        ``+inf`` only if no facet is valid, which :func:`_facets` never returns.
     """
     slack = offsets[..., None, :] - jnp.einsum("...pd,...fd->...pf", points, normals)
     return jnp.min(jnp.where(valid[..., None, :], slack, jnp.inf), axis=-1)
@@ -525,7 +527,7 @@ def _contains_flat(
             cost, A_ub=a_ub, b_ub=np.r_[target, -target], bounds=bounds, method="highs"
         )
         if result.x is None:
-            raise CablecapError(f"containment LP failed: {result.message}")
+            raise RuntimeError(f"containment LP failed: {result.message}")
         # The LP's own objective may undershoot by HiGHS's feasibility tolerance (1e-7),
         # so the decision rests on the residual of the clipped solution, recomputed here.
         share = np.clip(result.x[:m], 0.0, 1.0)

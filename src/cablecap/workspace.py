@@ -182,8 +182,8 @@ def evaluate_grid(
     coords: dict[str, object] = {}
     for a in grid.axes:
         attrs = {"units": units[a.name], "periodic": int(a.periodic), "step": a.step}
-        coords[a.name] = (a.name, np.asarray(a.values), attrs) if not a.fixed else (
-            (), a.values[0], attrs
+        coords[a.name] = (
+            (a.name, np.asarray(a.values), attrs) if not a.fixed else ((), a.values[0], attrs)
         )
     data = {}
     for name, v in raw.items():

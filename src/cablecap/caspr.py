@@ -1,0 +1,516 @@
+"""Read robots from CASPR's XML model files (``NAME_bodies.xml`` + ``NAME_cables.xml``).
+
+CASPR (the MATLAB cable-robot platform) describes a robot by two files: the *bodies* file
+(the kinematic tree: one ``<link_rigid>`` per link with its joint, mass, centre of mass,
+inertia about the centre of mass, parent and location) and the *cables* file (one or more
+``<cable_set>``\\ s of cables, each with force bounds and an ordered list of attachments,
+link 0 being the base). :func:`load_caspr` turns such a pair into a :class:`~cablecap.Robot`.
+
+What is read, and how:
+
+- every joint type of :data:`cablecap.joints.JOINT_TYPES`; ``R_AXIS``, ``P_AXIS``, the
+  quaternion joints and anything else are refused;
+- the inertia must be given about the centre of mass (``<inertia ref="com">``, CASPR's
+  only kind) and becomes the symmetric matrix
+  ``[[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]``, in the link frame. Planar
+  models sometimes give only the moment their joints can excite (``Ixx = Iyy = 0``,
+  ``Izz > 0``), which is not a physical 3-D inertia; when every rotational joint from
+  the base to the link turns about one axis, only that moment enters the dynamics, and
+  the link gets the thin-lamina inertia with that moment (a
+  :class:`CasprInertiaWarning` says so); otherwise the file is refused;
+- ``cable_ideal`` cables only; a spring or variable-stiffness cable in the *selected*
+  cable set is refused (other sets of the same file may hold them);
+- ``attachment_reference`` (``"com"`` or ``"joint"``) is kept on every attachment;
+- ``q_min`` / ``q_max`` joint attributes become the link's limits; ``q_initial``,
+  ``end_location``, display settings, operational spaces and extra cable properties
+  (e.g. ``<diameter>``) are ignored;
+- gravity is CASPR's implicit ``(0, 0, -9.81)`` m/s^2.
+
+Files are parsed with :mod:`defusedxml`: a DOCTYPE is allowed (CASPR files name a DTD)
+but never fetched, and any entity declaration is refused before anything is expanded, so
+a hostile file can neither read local files (external entities, XXE) nor blow up memory
+(entity-expansion "billion laughs"). Every problem raises :class:`~cablecap.LoadError`
+naming the file, the line and the element.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+from xml.etree.ElementTree import Element, ParseError
+
+import defusedxml.ElementTree as _defused_et
+from defusedxml import DefusedXmlException
+
+from ._errors import LoadError, ModelError
+from .joints import JOINT_TYPES
+from .model import Attachment, Cable, Link, Mat3, Robot, Vec3
+
+__all__ = ["CASPR_GRAVITY", "CasprInertiaWarning", "cable_set_ids", "load_caspr"]
+
+#: CASPR models have gravity along -z implicitly, m/s^2.
+CASPR_GRAVITY: Vec3 = (0.0, 0.0, -9.81)
+
+_INERTIA_TAGS = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
+
+PathLike = str | os.PathLike[str]
+
+
+class CasprInertiaWarning(UserWarning):
+    """A link's inertia was completed: the file gives only what its joints can excite."""
+
+
+class _Refused(Exception):
+    """Hostile content met by the parser: (line, why)."""
+
+    def __init__(self, line: int, why: str) -> None:
+        super().__init__(why)
+        self.line = line
+        self.why = why
+
+
+class _LineRecordingParser(_defused_et.DefusedXMLParser):
+    """defusedxml's ElementTree parser (entities and external references forbidden, a
+    DOCTYPE allowed but never fetched) that also records each element's start line."""
+
+    def __init__(self) -> None:
+        super().__init__(forbid_dtd=False, forbid_entities=True, forbid_external=True)
+        self.lines: dict[Element, int] = {}
+        expat = self.parser
+        start = expat.StartElementHandler
+
+        def on_start(tag: str, attrs: Any) -> Element:
+            el: Element = start(tag, attrs)
+            self.lines[el] = expat.CurrentLineNumber
+            return el
+
+        expat.StartElementHandler = on_start
+
+    # The handlers below replace defusedxml's (same names, so its __init__ installs ours)
+    # to record the line and say why the content is refused.
+    def defused_entity_decl(
+        self,
+        name: str,
+        is_parameter_entity: bool,
+        value: str | None,
+        base: str | None,
+        sysid: str | None,
+        pubid: str | None,
+        notation_name: str | None,
+    ) -> None:
+        kind = "parameter entity" if is_parameter_entity else "entity"
+        if sysid or pubid:
+            what = f"external {kind} {name!r} (SYSTEM {sysid!r})"
+        else:
+            what = f"internal {kind} {name!r}"
+        raise _Refused(
+            self.parser.CurrentLineNumber,
+            f"refused {what}: model files may not declare XML entities (an external entity "
+            f"can read local files, XXE; nested entities can expand to gigabytes, "
+            f"'billion laughs'); nothing was expanded or read",
+        )
+
+    def defused_unparsed_entity_decl(
+        self, name: str, base: str | None, sysid: str | None, pubid: str | None, notation: str
+    ) -> None:
+        raise _Refused(
+            self.parser.CurrentLineNumber,
+            f"refused unparsed entity {name!r} (SYSTEM {sysid!r}): model files may not "
+            f"declare XML entities; nothing was read",
+        )
+
+    def defused_external_entity_ref_handler(
+        self, context: str | None, base: str | None, sysid: str | None, pubid: str | None
+    ) -> None:
+        raise _Refused(
+            self.parser.CurrentLineNumber,
+            f"refused external reference {sysid!r}: model files may not pull in external "
+            f"DTDs or entities; nothing was read",
+        )
+
+
+class _Doc:
+    """A parsed XML file: its root, the start line of each element, and error helpers."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        try:
+            data = path.read_bytes()
+        except OSError as e:
+            raise LoadError(f"{path}: cannot read the file: {e.strerror or e}") from None
+        parser = _LineRecordingParser()
+        try:
+            parser.feed(data)  # expat reads the UTF-8 byte-order mark if there is one
+            root = parser.close()
+        except _Refused as e:
+            raise LoadError(f"{path}:{e.line}: hostile XML: {e.why}") from None
+        except ParseError as e:
+            line = e.position[0] if getattr(e, "position", None) else None
+            where = f"{path}:{line}" if line else f"{path}"
+            hint = (
+                " (cablecap never reads a DTD or an external entity, and refuses entity "
+                "declarations)"
+                if "undefined entity" in str(e)
+                else ""
+            )
+            raise LoadError(f"{where}: malformed XML: {e}{hint}") from None
+        except DefusedXmlException as e:  # pragma: no cover - our handlers raise _Refused
+            raise LoadError(f"{path}: hostile XML refused: {e}") from None
+        self.root: Element = root
+        self.lines = parser.lines
+
+    def line(self, el: Element) -> int | None:
+        return self.lines.get(el)
+
+    def error(self, el: Element | None, msg: str) -> LoadError:
+        line = self.line(el) if el is not None else None
+        where = f"{self.path}:{line}" if line else f"{self.path}"
+        return LoadError(f"{where}: {msg}")
+
+    def child(self, el: Element, tag: str, what: str) -> Element:
+        found = el.find(tag)
+        if found is None:
+            raise self.error(el, f"{what}: missing <{tag}>")
+        return found
+
+    def text(self, el: Element, tag: str, what: str) -> tuple[str, Element]:
+        found = self.child(el, tag, what)
+        text = (found.text or "").strip()
+        if not text:
+            raise self.error(found, f"{what}: <{tag}> is empty")
+        return text, found
+
+    def number(self, el: Element, tag: str, what: str) -> float:
+        text, found = self.text(el, tag, what)
+        try:
+            return float(text)
+        except ValueError:
+            raise self.error(found, f"{what}: <{tag}> is not a number: {text!r}") from None
+
+    def integer(self, el: Element, tag: str, what: str) -> int:
+        text, found = self.text(el, tag, what)
+        try:
+            return int(text)
+        except ValueError:
+            raise self.error(found, f"{what}: <{tag}> is not an integer: {text!r}") from None
+
+    def numbers(self, el: Element, text: str, n: int | None, what: str) -> tuple[float, ...]:
+        try:
+            values = tuple(float(t) for t in text.replace(",", " ").split())
+        except ValueError:
+            raise self.error(el, f"{what}: expected numbers, got {text!r}") from None
+        if n is not None and len(values) != n:
+            raise self.error(el, f"{what}: expected {n} numbers, got {len(values)}: {text!r}")
+        return values
+
+    def vec3(self, el: Element, tag: str, what: str) -> Vec3:
+        text, found = self.text(el, tag, what)
+        x, y, z = self.numbers(found, text, 3, f"{what} <{tag}>")
+        return (x, y, z)
+
+    def build(self, el: Element, make: Callable[[], Any]) -> Any:
+        """Call ``make()``; a ModelError from the model's validation gets file and line."""
+        try:
+            return make()
+        except ModelError as e:
+            raise self.error(el, str(e)) from None
+
+
+def _describe(el: Element) -> str:
+    attrs = " ".join(f'{k}="{v}"' for k, v in el.attrib.items() if k in ("num", "name", "id"))
+    return f"<{el.tag}{' ' + attrs if attrs else ''}>"
+
+
+def _read_links(doc: _Doc) -> tuple[Link, ...]:
+    root = doc.root
+    if root.tag == "bodies_system":
+        links_el = doc.child(root, "links", "<bodies_system>")
+    elif root.tag == "links":  # older CASPR files have <links> as their root
+        links_el = root
+    else:
+        raise doc.error(
+            root, f"root element <{root.tag}> is not a CASPR bodies file's <bodies_system>"
+        )
+    links: list[Link] = []
+    for k, el in enumerate(links_el, start=1):
+        if el.tag != "link_rigid":
+            raise doc.error(
+                el, f"{_describe(el)}: unsupported link kind (cablecap reads <link_rigid>)"
+            )
+        links.append(_read_link(doc, el, k, links))
+    if not links:
+        raise doc.error(links_el, "<links> holds no <link_rigid>")
+    return tuple(links)
+
+
+def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
+    what = _describe(el)
+    num = el.get("num")
+    if num is None or num.strip() != str(k):
+        raise doc.error(
+            el,
+            f"{what}: links must be numbered 1..n in file order; this is link {k} of the "
+            f'file, so it needs num="{k}", got {num!r}',
+        )
+    name = el.get("name") or f"link {k}"
+    joint = doc.child(el, "joint", what)
+    jname = joint.get("type")
+    if jname is None:
+        raise doc.error(joint, f"{what}: <joint> has no type attribute")
+    if jname not in JOINT_TYPES:
+        raise doc.error(
+            joint,
+            f"{what}: joint type {jname!r} is not supported by cablecap "
+            f"(supported: {', '.join(JOINT_TYPES)})",
+        )
+    dof = JOINT_TYPES[jname].dof
+    limits: dict[str, tuple[float, ...] | None] = {}
+    for attr in ("q_min", "q_max"):
+        text = joint.get(attr)
+        limits[attr] = (
+            None if text is None else doc.numbers(joint, text, dof, f"{what} <joint {attr}>")
+        )
+    phys = doc.child(el, "physical", what)
+    mass = doc.number(phys, "mass", what)
+    com = doc.vec3(phys, "com_location", what)
+    inertia_el = doc.child(phys, "inertia", what)
+    ref = inertia_el.get("ref")
+    if ref != "com":
+        raise doc.error(
+            inertia_el,
+            f"{what}: <inertia ref={ref!r}> is not supported: CASPR and cablecap take the "
+            f'inertia about the centre of mass, ref="com"',
+        )
+    ixx, iyy, izz, ixy, ixz, iyz = (
+        doc.number(inertia_el, tag, f"{what} <inertia>") for tag in _INERTIA_TAGS
+    )
+    inertia: Mat3 = ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
+    parent_el = doc.child(el, "parent", what)
+    parent = doc.integer(parent_el, "num", f"{what} <parent>")
+    if not 0 <= parent < k:
+        raise doc.error(
+            parent_el,
+            f"{what}: parent {parent} must be the base (0) or an earlier link (1..{k - 1})",
+        )
+    location = doc.vec3(parent_el, "location", f"{what} <parent>")
+
+    def make(inertia: Mat3) -> Link:
+        return Link(
+            name,
+            jname,
+            parent=parent,
+            location=location,
+            mass=mass,
+            com=com,
+            inertia=inertia,
+            q_min=limits["q_min"],
+            q_max=limits["q_max"],
+        )
+
+    try:
+        return make(inertia)
+    except ModelError as first:
+        # A planar CASPR model may give only the inertia its joints can excite (e.g.
+        # KNTU_planar: Ixx = Iyy = 0, Izz = 0.1), which is not a physical 3-D inertia.
+        axes = _rotation_axes(jname, parent, earlier)
+        if axes is None or len(axes) > 1:
+            raise doc.error(el, str(first)) from None
+        completed = _lamina(inertia, axes)
+        try:
+            link = make(completed)
+        except ModelError:
+            raise doc.error(el, str(first)) from None
+        axis = "xyz"[next(iter(axes))] if axes else None
+        warnings.warn(
+            f"{doc.path}:{doc.line(el)}: {what}: inertia {[list(r) for r in inertia]} is not "
+            f"a physical 3-D inertia; "
+            + (
+                f"the link only ever rotates about its {axis} axis, so only I{axis}{axis} "
+                f"matters: using the thin-lamina completion {[list(r) for r in completed]}"
+                if axis
+                else "the link never rotates, so its inertia does not matter: using zero"
+            )
+            + ", which gives the same dynamics",
+            CasprInertiaWarning,
+            stacklevel=4,
+        )
+        return link
+
+
+def _rotation_axes(jname: str, parent: int, earlier: list[Link]) -> set[int] | None:
+    """Link-frame axes (0, 1, 2) about which a link with joint ``jname`` and parent
+    ``parent`` can rotate, when every rotational joint from the base to it turns about one
+    and the same axis (then its body angular velocity stays along that axis); ``None`` when
+    a joint turns about two or more axes (universal, spherical, spatial)."""
+    axes: set[int] = set()
+    names = [jname]
+    k = parent
+    while k > 0:
+        names.append(earlier[k - 1].joint)
+        k = earlier[k - 1].parent
+    for n in names:
+        rots = JOINT_TYPES[n].rotations
+        if len(rots) > 1:
+            return None
+        axes.update("xyz".index(a) for a in rots)
+    return axes
+
+
+def _lamina(inertia: Mat3, axes: set[int]) -> Mat3:
+    """The inertia of a thin lamina normal to the single axis in ``axes`` with the same
+    moment about that axis (the other moments half of it, no products); zero if no axis.
+    Only the moment about the rotation axis enters the dynamics of such a link."""
+    if not axes:
+        z = (0.0, 0.0, 0.0)
+        return (z, z, z)
+    a = next(iter(axes))
+    moment = inertia[a][a]
+    diag = [moment / 2.0] * 3
+    diag[a] = moment
+    return (
+        (diag[0], 0.0, 0.0),
+        (0.0, diag[1], 0.0),
+        (0.0, 0.0, diag[2]),
+    )
+
+
+def _cable_sets(doc: _Doc) -> list[Element]:
+    root = doc.root
+    if root.tag != "cables":
+        raise doc.error(root, f"root element <{root.tag}> is not a CASPR cables file's <cables>")
+    return root.findall("cable_set")
+
+
+def _select_set(doc: _Doc, cable_set: str | None) -> Element:
+    sets = _cable_sets(doc)
+    ids = [s.get("id", "") for s in sets]
+    if not sets:
+        raise doc.error(doc.root, "<cables> holds no <cable_set>")
+    default = doc.root.get("default_cable_set")
+    if cable_set is None:
+        if default is None:
+            if len(sets) == 1:
+                return sets[0]
+            raise doc.error(
+                doc.root,
+                f"<cables> names no default_cable_set; choose one of: {', '.join(ids)}",
+            )
+        cable_set, asked = default, "default cable set"
+    else:
+        asked = "cable set"
+    found = [s for s in sets if s.get("id") == cable_set]
+    if not found:
+        raise doc.error(
+            doc.root,
+            f"{asked} {cable_set!r} not found; available cable sets: {', '.join(ids)}"
+            + (f" (default {default!r})" if default else ""),
+        )
+    if len(found) > 1:
+        raise doc.error(found[1], f"cable set id {cable_set!r} is defined more than once")
+    return found[0]
+
+
+def _read_cables(doc: _Doc, set_el: Element, n_links: int) -> tuple[Cable, ...]:
+    set_id = set_el.get("id")
+    cables: list[Cable] = []
+    for k, el in enumerate(set_el, start=1):
+        what = _describe(el)
+        if el.tag != "cable_ideal":
+            raise doc.error(
+                el,
+                f"{what} in cable set {set_id!r}: cable kind <{el.tag}> is not supported "
+                f"(cablecap models ideal cables, <cable_ideal>, only); choose another cable "
+                f"set (cable_set=...)",
+            )
+        cables.append(_read_cable(doc, el, k, n_links))
+    if not cables:
+        raise doc.error(set_el, f"cable set {set_id!r} holds no cable")
+    return tuple(cables)
+
+
+def _read_cable(doc: _Doc, el: Element, k: int, n_links: int) -> Cable:
+    what = _describe(el)
+    name = el.get("name") or f"cable {k}"
+    ref = el.get("attachment_reference")
+    if ref not in ("com", "joint"):
+        raise doc.error(el, f'{what}: attachment_reference must be "com" or "joint", got {ref!r}')
+    props = doc.child(el, "properties", what)
+    f_min = doc.number(props, "force_min", f"{what} <properties>")
+    f_max = doc.number(props, "force_max", f"{what} <properties>")
+    atts_el = doc.child(el, "attachments", what)
+    atts: list[Attachment] = []
+    for a_el in atts_el:
+        if a_el.tag != "attachment":
+            raise doc.error(a_el, f"{what}: unexpected <{a_el.tag}> in <attachments>")
+        link = doc.integer(a_el, "link", f"{what} <attachment>")
+        if not 0 <= link <= n_links:
+            raise doc.error(
+                a_el,
+                f"{what}: attached to link {link}, which does not exist (links are "
+                f"0..{n_links}, 0 being the base)",
+            )
+        loc = doc.vec3(a_el, "location", f"{what} <attachment>")
+        atts.append(Attachment(link, loc, "com" if ref == "com" else "joint"))
+    cable: Cable = doc.build(el, lambda: Cable(name, tuple(atts), f_min, f_max))
+    return cable
+
+
+def _paths(bodies_path: PathLike, cables_path: PathLike | None) -> tuple[Path, Path, str]:
+    bodies = Path(bodies_path)
+    stem = bodies.name
+    base = stem[: -len("_bodies.xml")] if stem.lower().endswith("_bodies.xml") else None
+    if cables_path is None:
+        if base is None:
+            raise LoadError(
+                f"{bodies}: not named NAME_bodies.xml, so its cables file cannot be found; "
+                f"pass cables_path"
+            )
+        cables = bodies.with_name(f"{base}_cables.xml")
+    else:
+        cables = Path(cables_path)
+    return bodies, cables, base if base is not None else bodies.stem
+
+
+def cable_set_ids(cables_path: PathLike) -> tuple[tuple[str, ...], str | None]:
+    """The cable set ids of a CASPR cables file, in file order, and its default id."""
+    doc = _Doc(Path(cables_path))
+    ids = tuple(s.get("id", "") for s in _cable_sets(doc))
+    return ids, doc.root.get("default_cable_set")
+
+
+def load_caspr(
+    bodies_path: PathLike, cables_path: PathLike | None = None, cable_set: str | None = None
+) -> Robot:
+    """A robot from a CASPR bodies file and cables file.
+
+    Parameters
+    ----------
+    bodies_path : the ``NAME_bodies.xml`` file.
+    cables_path : the cables file; default: the sibling ``NAME_cables.xml``.
+    cable_set : id of the ``<cable_set>`` to use; default: the file's
+        ``default_cable_set`` (or its only set).
+
+    Returns
+    -------
+    Robot named ``NAME``, gravity ``(0, 0, -9.81)``.
+
+    Raises
+    ------
+    LoadError : a missing, malformed, hostile or unsupported file, naming the file, the
+        line and the element (an unknown cable set lists the available ids).
+    """
+    bodies, cables_file, name = _paths(bodies_path, cables_path)
+    bdoc = _Doc(bodies)
+    links = _read_links(bdoc)
+    if cables_path is None and not cables_file.exists():
+        raise LoadError(f"{bodies}: its cables file {cables_file} does not exist")
+    cdoc = _Doc(cables_file)
+    set_el = _select_set(cdoc, cable_set)
+    cables = _read_cables(cdoc, set_el, len(links))
+    try:
+        return Robot(name, links, cables, gravity=CASPR_GRAVITY)
+    except ModelError as e:
+        raise LoadError(f"{bodies} + {cables_file} (cable set {set_el.get('id')!r}): {e}") from None

@@ -54,6 +54,7 @@ def batched(
     static: tuple[Hashable, ...] = (),
     batch_ndim: int | None = None,
     chunk: int | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> Any:
     """Apply the single-pose kernel ``fn(robot, *per_pose_arrays, *static)`` over a batch.
 
@@ -63,6 +64,7 @@ def batched(
         batch shape ``...`` (``batch_ndim`` axes, by default ``q.ndim - 1``).
     static : hashable extra arguments, part of the compilation key.
     chunk : poses per compiled call (default :data:`DEFAULT_CHUNK`).
+    progress : called with the number of poses finished after every chunk.
 
     Returns
     -------
@@ -86,5 +88,7 @@ def batched(
             part = [np.concatenate([p, np.repeat(p[:1], size - got, axis=0)]) for p in part]
         out = kernel(*[jnp.asarray(p) for p in part])
         pieces.append(jax.tree.map(lambda x, g=got: np.asarray(x)[:g], out))
+        if progress is not None:
+            progress(got)
     joined = jax.tree.map(lambda *xs: np.concatenate(xs, axis=0), *pieces)
     return jax.tree.map(lambda x: x.reshape((*batch, *x.shape[1:])), joined)

@@ -12,6 +12,8 @@ Every public function takes q of shape (..., d) and returns arrays of shape (...
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -119,12 +121,18 @@ def _set_metrics_single(robot: Robot, q: Array) -> dict[str, Array]:
 
 @float64
 def evaluate(
-    robot: Robot, q: object, names: tuple[str, ...] = METRICS, chunk: int | None = None
+    robot: Robot,
+    q: object,
+    names: tuple[str, ...] = METRICS,
+    chunk: int | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> dict[str, np.ndarray]:
     """Several metrics at once at poses ``q (..., d)``: a dict of ``(...,)`` arrays.
 
     ``names`` from :data:`METRICS`. Conditions (sw, pcw, wcw) come back as float arrays
     with NaN where the pose could not be evaluated (e.g. a zero-length cable).
+    ``progress`` is called with a number of poses done, per chunk and per kernel (a call
+    needing both the set metrics and kappa reports every pose twice).
     """
     unknown = [n for n in names if n not in METRICS]
     if unknown:
@@ -135,17 +143,17 @@ def evaluate(
     # LAPACK calls of both (SVD in the facets, eigh in kappa) deadlocked for batches of a few
     # thousand poses; separately they run fine.
     if {"seacm", "speed_bound", "sw", "pcw", "wcw"} & set(names):
-        out.update(batched(robot, _set_metrics_single, qa, chunk=chunk))
+        out.update(batched(robot, _set_metrics_single, qa, chunk=chunk, progress=progress))
         undefined = np.isnan(out["seacm"])
         out["sw"] = np.where(undefined, np.nan, out["seacm"] >= 0.0)  # eq. (18)
         out["pcw"] = np.where(undefined, np.nan, out["seacm"] > 0.0)  # eq. (17)
     if {"kappa", "speed_bound"} & set(names):
-        out["kappa"] = batched(robot, _kappa_single, qa, chunk=chunk)
+        out["kappa"] = batched(robot, _kappa_single, qa, chunk=chunk, progress=progress)
     if "speed_bound" in names:
         # eq. (14): ||qdot|| < sqrt(SEACM / kappa); zero outside the PCW, inf without Coriolis.
         with np.errstate(divide="ignore", invalid="ignore"):
-            out["speed_bound"] = np.sqrt(np.maximum(out["seacm"], 0.0) / out["kappa"])
-        out["speed_bound"][np.isnan(out["seacm"])] = np.nan
+            bound = np.sqrt(np.maximum(out["seacm"], 0.0) / out["kappa"])
+        out["speed_bound"] = np.where(np.isnan(out["seacm"]), np.nan, bound)
     return {k: out[k] for k in names}
 
 

@@ -85,8 +85,9 @@ def profile(
     s, q = resample(robot, waypoints, n)
     vals = evaluate(robot, q, ("seacm", "kappa"))
     periodic = np.asarray(robot.periodic)
-    tangent = _wrap(np.gradient(q, s, axis=0), periodic)
-    dtan = np.gradient(tangent, s, axis=0)
+    # Differentiate the unwrapped curve: the folded one jumps by 2 pi at a seam.
+    smooth = np.where(periodic, np.unwrap(q, axis=0), q)
+    dtan = np.gradient(np.gradient(smooth, s, axis=0), s, axis=0)
     data = {
         "q": (("s", "coordinate"), q, {"long_name": "pose along the path"}),
         "u": ("s", s / s[-1], {"long_name": "normalised path parameter"}),

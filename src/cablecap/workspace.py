@@ -11,7 +11,7 @@ summarise a condition, with periodic coordinates wrapping.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,8 +19,12 @@ import xarray as xr
 from scipy import ndimage
 
 from ._errors import InputError
+from .mcs import mcs_dataset
 from .metrics import METRICS, evaluate
 from .model import Robot
+
+#: Metrics computed over the grid rather than pose by pose (Algorithm 1's MCS).
+GRID_METRICS = ("mcs", "mcs_ball")
 
 #: Refuse grids larger than this many poses before allocating anything.
 MAX_POSES = 2_000_000_000
@@ -159,6 +163,7 @@ def evaluate_grid(
     grid: Grid,
     metrics: Sequence[str] = ("seacm", "kappa", "sw", "pcw", "wcw"),
     chunk: int | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> xr.Dataset:
     """Evaluate ``metrics`` (from :data:`cablecap.metrics.METRICS`) at every grid pose.
 
@@ -169,11 +174,16 @@ def evaluate_grid(
     """
     from . import __version__
 
-    bad = [m for m in metrics if m not in METRICS]
+    bad = [m for m in metrics if m not in (*METRICS, *GRID_METRICS)]
     if bad:
-        raise InputError(f"unknown metric(s) {bad}; known: {', '.join(METRICS)}")
+        known = ", ".join((*METRICS, *GRID_METRICS))
+        raise InputError(f"unknown metric(s) {bad}; known: {known}")
+    grid_metrics = [m for m in metrics if m in GRID_METRICS]
+    pose_metrics = [m for m in metrics if m in METRICS]
+    if grid_metrics:  # the MCS filters SEACM and kappa over the grid
+        pose_metrics += [m for m in ("seacm", "kappa") if m not in pose_metrics]
     q = grid.points()
-    raw = evaluate(robot, q, tuple(metrics), chunk=chunk)
+    raw = evaluate(robot, q, tuple(pose_metrics), chunk=chunk, progress=progress)
     valid = np.ones(grid.shape, dtype=bool)
     for v in raw.values():
         valid &= ~np.isnan(v)
@@ -198,7 +208,10 @@ def evaluate_grid(
         valid,
         {"long_name": "pose could be evaluated (no zero-length cable)", "units": "1"},
     )
-    return xr.Dataset(data, coords=coords, attrs=_robot_attrs(robot, __version__))
+    ds = xr.Dataset(data, coords=coords, attrs=_robot_attrs(robot, __version__))
+    for name in grid_metrics:
+        ds[name] = mcs_dataset(ds, "box" if name == "mcs" else "ball")
+    return ds
 
 
 def _robot_attrs(robot: Robot, version: str) -> dict[str, object]:

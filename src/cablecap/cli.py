@@ -1,0 +1,294 @@
+"""The ``cablecap`` command line: the paper's case studies, workspaces, single poses, models.
+
+Every command takes MODEL as a built-in robot name (``cablecap robots`` lists them) or a
+model file (TOML or CASPR ``*_bodies.xml``). Bad usage or bad input exits with code 2 and
+one line on standard error, never a traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import numpy as np
+import typer
+
+from ._errors import CablecapError, InputError
+from .model import Robot
+from .robots import BUILTIN
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Motion capability of cable-driven robots (available acceleration set, SEACM, MCS).",
+)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _fail(message: str) -> None:
+    typer.echo(f"cablecap: error: {message}", err=True)
+    raise typer.Exit(2)
+
+
+def _guard(fn: F) -> F:
+    """Turn the project's errors (and unreadable files) into exit code 2 with one line."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except CablecapError as exc:
+            _fail(str(exc))
+        except OSError as exc:
+            _fail(f"{exc.filename or ''}: {exc.strerror or exc}".lstrip(": "))
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _numbers(text: str, what: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise InputError(f"{what}: expected finite numbers, got {text!r}")
+    return values
+
+
+def load_model(
+    model: str,
+    f_min: str | None = None,
+    f_max: str | None = None,
+    gravity: str | None = None,
+    cable_set: str | None = None,
+) -> Robot:
+    """A built-in robot by name or a model file, with optional overrides."""
+    if model in BUILTIN:
+        robot = BUILTIN[model]()
+    elif Path(model).exists():
+        from .modelfile import load
+
+        robot = load(model, cable_set=cable_set)
+    else:
+        raise InputError(
+            f"MODEL {model!r} is neither a built-in robot ({', '.join(BUILTIN)}) nor a file"
+        )
+    if f_min is not None or f_max is not None:
+        lo = _numbers(f_min, "--f-min") if f_min is not None else None
+        hi = _numbers(f_max, "--f-max") if f_max is not None else None
+        robot = robot.with_force_bounds(
+            lo[0] if lo is not None and len(lo) == 1 else lo,
+            hi[0] if hi is not None and len(hi) == 1 else hi,
+        )
+    if gravity is not None:
+        robot = robot.with_gravity(_numbers(gravity, "--gravity"))
+    return robot
+
+
+ModelArg = Annotated[str, typer.Argument(help="built-in robot name or model file")]
+FMinOpt = Annotated[
+    str | None, typer.Option("--f-min", help="minimum cable force, N: one value or one per cable")
+]
+FMaxOpt = Annotated[
+    str | None, typer.Option("--f-max", help="maximum cable force, N: one value or one per cable")
+]
+GravityOpt = Annotated[str | None, typer.Option(help="gravity vector gx,gy,gz in m/s^2")]
+CableSetOpt = Annotated[str | None, typer.Option(help="CASPR cable set id")]
+
+
+@app.command()
+@_guard
+def robots() -> None:
+    """List the built-in robots."""
+    for name, factory in BUILTIN.items():
+        r = factory()
+        doc = (factory.__doc__ or "").strip().splitlines()[0]
+        typer.echo(f"{name:15s} d={r.dof} m={r.n_cables}  {doc}")
+
+
+@app.command()
+@_guard
+def pose(
+    model: ModelArg,
+    q: Annotated[str, typer.Option("--q", help="pose, comma-separated, in the robot's order")],
+    deg: Annotated[bool, typer.Option("--deg", help="angles given in degrees")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+    f_min: FMinOpt = None,
+    f_max: FMaxOpt = None,
+    gravity: GravityOpt = None,
+    cable_set: CableSetOpt = None,
+) -> None:
+    """Every metric at one pose."""
+    from .metrics import METRICS, evaluate
+
+    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    values = np.asarray(_numbers(q, "--q"))
+    if values.shape != (robot.dof,):
+        raise InputError(
+            f"--q: robot {robot.name!r} needs {robot.dof} values "
+            f"({', '.join(robot.coordinates)}), got {values.size}"
+        )
+    if deg:
+        rad = np.array([u == "rad" for u in robot.units])
+        values = np.where(rad, np.deg2rad(values), values)
+    out = evaluate(robot, values, METRICS)
+    result: dict[str, Any] = {
+        "robot": robot.name,
+        "q": dict(zip(robot.coordinates, values.tolist(), strict=True)),
+    }
+    for name, v in out.items():
+        x = float(v)
+        result[name] = None if math.isnan(x) else (bool(x) if name in ("sw", "pcw", "wcw") else x)
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    typer.echo(
+        f"robot {robot.name}  q = " + ", ".join(f"{k}={v:g}" for k, v in result["q"].items())
+    )
+    for name in METRICS:
+        typer.echo(f"  {name:12s} {result[name]}")
+
+
+def _parse_axis(text: str, deg: bool, units: dict[str, str]) -> tuple[str, tuple[float, ...]]:
+    name, sep, spec = text.partition("=")
+    if not sep:
+        raise InputError(f"--axis {text!r}: expected NAME=START:STOP:STEP")
+    parts = spec.split(":")
+    if len(parts) != 3:
+        raise InputError(f"--axis {text!r}: expected NAME=START:STOP:STEP")
+    nums = tuple(_numbers(p, f"--axis {name}")[0] if p.strip() else math.nan for p in parts)
+    if name in units and deg and units[name] == "rad":
+        nums = tuple(math.radians(v) for v in nums)
+    return name.strip(), nums
+
+
+@app.command()
+@_guard
+def workspace(
+    model: ModelArg,
+    out: Annotated[Path, typer.Option("--out", help="output file, .nc or .zarr")],
+    axis: Annotated[
+        list[str] | None, typer.Option("--axis", help="NAME=START:STOP:STEP (repeatable)")
+    ] = None,
+    fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
+    metrics: Annotated[
+        str, typer.Option(help="comma-separated: seacm,kappa,speed_bound,sw,pcw,wcw,mcs,mcs_ball")
+    ] = "seacm,kappa,sw,pcw,wcw,mcs",
+    deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
+    chunk: Annotated[int | None, typer.Option(help="poses per compiled call")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="no progress bar")] = False,
+    f_min: FMinOpt = None,
+    f_max: FMaxOpt = None,
+    gravity: GravityOpt = None,
+    cable_set: CableSetOpt = None,
+) -> None:
+    """Evaluate metrics over a grid of poses and save an xarray Dataset (NetCDF or Zarr)."""
+    from .workspace import GRID_METRICS, evaluate_grid, make_grid
+
+    suffix = out.suffix.lower()
+    if suffix not in (".nc", ".zarr"):
+        raise InputError(f"--out {str(out)!r}: the file name must end in .nc or .zarr")
+    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    units = dict(zip(robot.coordinates, robot.units, strict=True))
+    ranges = {}
+    for a in axis or []:
+        name, (start, stop, step) = _parse_axis(a, deg, units)
+        ranges[name] = (start, stop, step)
+    fixed = {}
+    for f in fix or []:
+        name, sep, value = f.partition("=")
+        if not sep:
+            raise InputError(f"--fix {f!r}: expected NAME=VALUE")
+        v = _numbers(value, f"--fix {name}")[0]
+        if deg and units.get(name.strip()) == "rad":
+            v = math.radians(v)
+        fixed[name.strip()] = v
+    names = [m.strip() for m in metrics.split(",") if m.strip()]
+    grid = make_grid(robot, ranges, fixed)
+    per_pose = [m for m in names if m not in GRID_METRICS]
+    kernels = (
+        1 if {"seacm", "sw", "pcw", "wcw", "speed_bound"} & set(per_pose + ["seacm"]) else 0
+    ) + (1 if {"kappa", "speed_bound", *GRID_METRICS} & set(names) else 0)
+    t0 = time.perf_counter()
+    if quiet:
+        ds = evaluate_grid(robot, grid, names, chunk=chunk)
+    else:
+        from rich.progress import Progress
+
+        with Progress(transient=True) as bar:
+            task = bar.add_task(f"{robot.name}: {grid.size} poses", total=grid.size * kernels)
+            ds = evaluate_grid(
+                robot, grid, names, chunk=chunk, progress=lambda n: bar.advance(task, n)
+            )
+    if suffix == ".nc":
+        ds.to_netcdf(out)
+    else:
+        ds.to_zarr(out, mode="w", consolidated=False)
+    if not quiet:
+        typer.echo(f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True)
+
+
+@app.command()
+@_guard
+def paper(
+    out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("paper-out"),
+    spatial_step: Annotated[
+        float, typer.Option(help="grid step of the spatial study, m (paper: 0.01)")
+    ] = 0.01,
+) -> None:
+    """Both case studies of the paper end to end: figures, summary.json, report.md."""
+    from .report import paper as run
+
+    if not (spatial_step > 0 and math.isfinite(spatial_step)):
+        raise InputError(f"--spatial-step must be positive, got {spatial_step}")
+    t0 = time.perf_counter()
+    result = run(out, spatial_step=spatial_step, log=lambda m: typer.echo(m, err=True))
+    s = result.summary
+    typer.echo(
+        f"planar: SW {100 * s['sw_fraction']:.1f} % ({s['sw_components']} region), "
+        f"WCW {100 * s['wcw_fraction']:.1f} % ({s['wcw_components']} regions), "
+        f"SEACM(q2) {s['seacm_q2']:.2f}, max {s['seacm_max']:.2f} at "
+        f"({s['seacm_argmax_deg'][0]:g}, {s['seacm_argmax_deg'][1]:g}) deg, "
+        f"MCS {s['mcs_max']:.2f} at ({s['mcs_argmax_deg'][0]:g}, {s['mcs_argmax_deg'][1]:g}) deg"
+    )
+    typer.echo(
+        f"spatial: SW {100 * s['spatial_sw_fraction']:.1f} %, "
+        f"WCW {100 * s['spatial_wcw_fraction']:.1f} %"
+    )
+    typer.echo(
+        f"wrote {len(result.files)} files to {out}; wall time {time.perf_counter() - t0:.1f} s "
+        f"(planar study {s['planar_time_s']:.1f} s)"
+    )
+
+
+@app.command()
+@_guard
+def convert(
+    source: Annotated[str, typer.Argument(help="model file or built-in name")],
+    target: Annotated[Path, typer.Argument(help="output .toml file")],
+    cable_set: CableSetOpt = None,
+    f_min: FMinOpt = None,
+    f_max: FMaxOpt = None,
+    gravity: GravityOpt = None,
+) -> None:
+    """Convert a model (e.g. a CASPR file) to cablecap's TOML format."""
+    from .modelfile import save
+
+    robot = load_model(source, f_min, f_max, gravity, cable_set)
+    save(robot, target)
+    typer.echo(f"wrote {target}", err=True)
+
+
+def main() -> None:  # pragma: no cover - console entry point
+    try:
+        app()
+    except KeyboardInterrupt:
+        sys.exit(130)

@@ -1,22 +1,71 @@
-"""cablecap: how fast and how sharply a cable-driven robot can move, pose by pose."""
+"""cablecap: how fast and how sharply a cable-driven robot can move, pose by pose.
+
+The public surface is what this module exports; data flows one way:
+model -> dynamics -> sets -> metrics -> workspace / mcs / paths -> plot / report / cli.
+"""
 
 from . import robots
 from ._errors import CablecapError, InputError, LoadError, ModelError
 from .dynamics import Dynamics, dynamics
+from .mcs import mcs, mcs_dataset
+from .metrics import (
+    acm,
+    capability_radius,
+    capacity_margin,
+    evaluate,
+    kappa,
+    seacm,
+    speed_bound,
+    static_equilibrium,
+    wrench_closure,
+)
 from .model import Attachment, Cable, Link, Robot
+from .modelfile import load, save
+from .paths import capability_map, profile, resample, task_scaling
+from .workspace import (
+    Grid,
+    components,
+    evaluate_grid,
+    label_components,
+    make_grid,
+    volume_fraction,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Attachment",
-    "CablecapError",
     "Cable",
+    "CablecapError",
     "Dynamics",
+    "Grid",
     "InputError",
     "Link",
     "LoadError",
     "ModelError",
     "Robot",
+    "acm",
+    "capability_map",
+    "capability_radius",
+    "capacity_margin",
+    "components",
     "dynamics",
+    "evaluate",
+    "evaluate_grid",
+    "kappa",
+    "label_components",
+    "load",
+    "make_grid",
+    "mcs",
+    "mcs_dataset",
+    "profile",
+    "resample",
     "robots",
+    "save",
+    "seacm",
+    "speed_bound",
+    "static_equilibrium",
+    "task_scaling",
+    "volume_fraction",
+    "wrench_closure",
 ]

@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -24,7 +25,7 @@ from .paths import capability_map, profile, task_scaling
 from .workspace import components, evaluate_grid, make_grid, volume_fraction
 
 #: The paper's published values (Section 5.2; REPRODUCTION.md).
-PUBLISHED = {
+PUBLISHED: dict[str, Any] = {
     "sw_fraction": 0.871,
     "sw_components": 1,
     "wcw_fraction": 0.674,
@@ -186,7 +187,7 @@ def _spatial(out: Path, step: float, log: Progress) -> tuple[dict, list[Path]]:
         plot.slices(
             var,
             along="z",
-            at=zs,
+            at=zs.tolist(),
             axes=axes,
             boolean=boolean,
             title=f"{name.split('_')[0].replace('fig', 'Fig. ')}: x-y slices",

@@ -153,9 +153,13 @@ def _units(robot: Robot) -> dict[str, str]:
 
 
 def _metric_units(robot: Robot) -> dict[str, str]:
-    homogeneous = set(robot.units)
-    base = homogeneous.pop() if len(homogeneous) == 1 else "m|rad"
-    return {"accel": f"{base}/s^2", "speed": f"{base}/s", "1/unit": f"1/{base}", "1": "1"}
+    kinds = sorted(set(robot.units))
+
+    def per(suffix: str, inverse: bool = False) -> str:
+        # Mixed coordinates (m and rad): each component carries its own unit.
+        return " | ".join(f"1/{u}" if inverse else f"{u}{suffix}" for u in kinds)
+
+    return {"accel": per("/s^2"), "speed": per("/s"), "1/unit": per("", True), "1": "1"}
 
 
 def evaluate_grid(

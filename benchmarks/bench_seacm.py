@@ -1,0 +1,89 @@
+"""SEACM throughput on the paper's grids vs the 2^m-corner + ConvexHull method.
+
+Prints poses/s of cablecap's batched SEACM on the planar robot's 1 deg grid and the spatial
+robot's translation grid at zero rotation (101^3 at the paper's 0.01 m), and the per-pose
+time of the brute-force method (all 2^m corners of A_a, scipy ConvexHull, min facet
+distance) on a sample of the same poses, measured in the same run, with the ratio.
+
+    python benchmarks/bench_seacm.py [--step 0.01] [--sample 40]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import cablecap
+from cablecap import robots
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from oracles import hull_signed_distance  # noqa: E402
+
+
+def grid_poses(robot: cablecap.Robot, step: float) -> np.ndarray:
+    if robot.name == "paper-planar":
+        g = cablecap.make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
+    else:
+        g = cablecap.make_grid(
+            robot,
+            {"x": (0, 1, step), "y": (0, 1, step), "z": (0, 1, step)},
+            fixed={"a": 0.0, "b": 0.0, "c": 0.0},
+        )
+    return g.points().reshape(-1, robot.dof)
+
+
+def hull_seacm(robot: cablecap.Robot, q: np.ndarray) -> float:
+    """The brute-force SEACM of one pose: dynamics, 2^m corners, ConvexHull, facet distance."""
+    d = cablecap.dynamics(robot, q)
+    m_inv = np.linalg.inv(d.M)
+    gens, centre = -m_inv @ d.L.T, -m_inv @ d.G
+    return float(
+        hull_signed_distance(gens, robot.f_min, robot.f_max, centre, np.zeros((1, robot.dof)))[0]
+    )
+
+
+def bench(robot: cablecap.Robot, q: np.ndarray, sample: int) -> None:
+    cablecap.seacm(robot, q[:16])  # compile once outside the timing
+    cablecap.seacm(robot, q)  # full-size chunks compiled too
+    t = time.perf_counter()
+    fast = cablecap.seacm(robot, q)
+    dt = time.perf_counter() - t
+    rate = q.shape[0] / dt
+    rng = np.random.default_rng(0)
+    ok = np.flatnonzero(np.isfinite(fast))
+    pick = rng.choice(ok, size=min(sample, ok.size), replace=False)
+    hull_seacm(robot, q[pick[0]])  # warm the single-pose path
+    t = time.perf_counter()
+    ref = np.array([hull_seacm(robot, q[i]) for i in pick])
+    per_hull = (time.perf_counter() - t) / pick.size
+    err = np.max(np.abs(ref - fast[pick]) / np.maximum(1.0, np.abs(ref)))
+    print(
+        f"{robot.name:14s} {q.shape[0]:>9d} poses  {dt:7.2f} s  {rate:10.0f} poses/s  "
+        f"({1e6 / rate:6.2f} us/pose) | hull {1e3 * per_hull:7.2f} ms/pose on {pick.size} "
+        f"poses | ratio {per_hull * rate:8.0f}x | max rel diff {err:.1e}"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--step", type=float, default=0.01, help="spatial grid step, m")
+    ap.add_argument("--sample", type=int, default=40, help="poses timed with ConvexHull")
+    args = ap.parse_args()
+    print(
+        f"machine: {platform.machine()} {platform.processor() or ''}, "
+        f"{__import__('os').cpu_count()} cores, python {platform.python_version()}, "
+        f"jax {__import__('jax').__version__}"
+    )
+    planar = robots.paper_planar()
+    bench(planar, grid_poses(planar, np.deg2rad(1.0)), args.sample)
+    spatial = robots.paper_spatial()
+    bench(spatial, grid_poses(spatial, args.step), args.sample)
+
+
+if __name__ == "__main__":
+    main()

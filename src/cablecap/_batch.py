@@ -20,8 +20,9 @@ import numpy as np
 from ._errors import InputError
 from .model import Robot
 
-#: Poses per compiled call; bounds peak memory independently of the grid size.
-DEFAULT_CHUNK = 8192
+#: Poses per compiled call; bounds peak memory independently of the grid size. Small
+#: enough that a chunk's intermediate arrays stay in cache (measured fastest on CPU).
+DEFAULT_CHUNK = 2048
 
 
 def check_q(robot: Robot, q: object, name: str = "q") -> np.ndarray:
@@ -47,6 +48,11 @@ def _compiled(fn: Callable[..., Any], robot: Robot, static: tuple[Hashable, ...]
     return jax.jit(jax.vmap(lambda *arrays: fn(robot, *arrays, *static)))
 
 
+@functools.lru_cache(maxsize=64)
+def _jitted(fn: Callable[..., Any]) -> Any:
+    return jax.jit(fn)
+
+
 def batched(
     robot: Robot,
     fn: Callable[..., Any],
@@ -55,6 +61,7 @@ def batched(
     batch_ndim: int | None = None,
     chunk: int | None = None,
     progress: Callable[[int], None] | None = None,
+    post: tuple[Callable[[Any], Any], ...] = (),
 ) -> Any:
     """Apply the single-pose kernel ``fn(robot, *per_pose_arrays, *static)`` over a batch.
 
@@ -65,6 +72,9 @@ def batched(
     static : hashable extra arguments, part of the compilation key.
     chunk : poses per compiled call (default :data:`DEFAULT_CHUNK`).
     progress : called with the number of poses finished after every chunk.
+    post : batch-first functions applied in turn to each chunk's output, each compiled on
+        its own: a separate XLA program materializes its input, which stops XLA from fusing
+        an expensive producer into a consumer that would recompute it.
 
     Returns
     -------
@@ -79,6 +89,8 @@ def batched(
     kernel = _compiled(fn, robot, static)
     if n == 0:  # still return the right shapes and dtypes
         probe = kernel(*[jnp.ones((1, *a.shape[1:]), a.dtype) for a in flat])
+        for stage in post:
+            probe = _jitted(stage)(probe)
         return jax.tree.map(lambda x: np.zeros((*batch, *x.shape[1:]), x.dtype), probe)
     pieces = []
     for start in range(0, n, size):
@@ -87,6 +99,8 @@ def batched(
         if got < size:  # pad with copies of a valid pose so the compiled shape is reused
             part = [np.concatenate([p, np.repeat(p[:1], size - got, axis=0)]) for p in part]
         out = kernel(*[jnp.asarray(p) for p in part])
+        for stage in post:
+            out = _jitted(stage)(out)
         pieces.append(jax.tree.map(lambda x, g=got: np.asarray(x)[:g], out))
         if progress is not None:
             progress(got)

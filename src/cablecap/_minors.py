@@ -60,15 +60,19 @@ def maximal_minors(a: jax.Array, k: int) -> jax.Array:
     and column subsets in ``itertools.combinations`` order.
     """
     n, p = a.shape[-2:]
-    minors = a  # the 1 x 1 minors, rows and columns in combinations order already
+    batch = a.shape[:-2]
+    # Batch axes last: every gather below then picks whole contiguous rows of poses
+    # (measured ~1.7x faster on CPU than gathering inside each pose's small matrix).
+    z = jnp.moveaxis(a.reshape(-1, n, p), 0, -1)  # (n, p, B)
+    minors = z  # the 1 x 1 minors, rows and columns in combinations order already
     for size in range(2, k + 1):
         rows, cols, steps = _tables(n, p, size)
-        total = jnp.zeros((*a.shape[:-2], len(rows), len(cols)), dtype=a.dtype)
+        total = jnp.zeros((len(rows), len(cols), z.shape[-1]), dtype=a.dtype)
         for first, col, rest, others, sign in steps:
-            lead = a[..., first[:, None], col[None, :]]
-            sub = minors[..., rest[:, None], others[None, :]]
+            lead = z[first[:, None], col[None, :]]
+            sub = minors[rest[:, None], others[None, :]]
             total = total + sign * lead * sub
         # Without the barrier XLA fuses all levels into the consumer and recomputes the
         # smaller minors per output element (measured 3-4x slower on CPU).
         minors = jax.lax.optimization_barrier(total)
-    return minors
+    return jnp.moveaxis(minors, -1, 0).reshape(*batch, *minors.shape[:2])

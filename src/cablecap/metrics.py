@@ -109,14 +109,29 @@ def _wrench_closure(gens: Array, normals: Array, valid: Array) -> Array:
     return _nan_if_undefined(gens, (margin > WCW_RTOL * scale).astype(gens.dtype))
 
 
-def _set_metrics_single(robot: Robot, q: Array) -> dict[str, Array]:
-    """SEACM and wrench closure at one pose, from one set of facets of A_a(q, 0)."""
+def _set_inputs_single(robot: Robot, q: Array) -> dict[str, Array]:
+    """A_a(q, 0) at one pose, for the batch-first steps below."""
     gens, lo, hi, centre, _ = _accel_set(robot, q, None)
-    normals, offsets, valid = sets._facets(gens, lo, hi, centre)
-    zero = jnp.zeros((1, robot.dof), dtype=q.dtype)
+    return {"gens": gens, "lo": lo, "hi": hi, "centre": centre}
+
+
+def _add_minors(a: dict[str, Array]) -> dict[str, Array]:
+    """Batch-first step 2: the facet minors, the dominant cost, in a program of their own."""
+    return {**a, "minors": sets._unit_minors(a["gens"] * (a["hi"] - a["lo"])[..., None, :])}
+
+
+def _set_metrics(a: dict[str, Array]) -> dict[str, Array]:
+    """Batch-first step 3: SEACM and wrench closure from one set of facets of A_a(q, 0)."""
+    gens = a["gens"]
+    normals, offsets, valid = sets._facets(gens, a["lo"], a["hi"], a["centre"], minors=a["minors"])
+    zero = jnp.zeros((*gens.shape[:-2], 1, gens.shape[-2]), dtype=gens.dtype)
     # eq. (9): SEACM = signed distance from a = 0 to the facets of A_a(q, 0).
-    seacm = _nan_if_undefined(gens, sets._signed_distance(normals, offsets, valid, zero)[0])
-    return {"seacm": seacm, "wcw": _wrench_closure(gens, normals, valid)}
+    seacm = sets._signed_distance(normals, offsets, valid, zero)[..., 0]
+    undefined = jnp.any(jnp.isnan(gens), axis=(-2, -1))
+    return {
+        "seacm": jnp.where(undefined, jnp.nan, seacm),
+        "wcw": jax.vmap(_wrench_closure)(gens, normals, valid),
+    }
 
 
 @float64
@@ -143,7 +158,16 @@ def evaluate(
     # LAPACK calls of both (SVD in the facets, eigh in kappa) deadlocked for batches of a few
     # thousand poses; separately they run fine.
     if {"seacm", "speed_bound", "sw", "pcw", "wcw"} & set(names):
-        out.update(batched(robot, _set_metrics_single, qa, chunk=chunk, progress=progress))
+        out.update(
+            batched(
+                robot,
+                _set_inputs_single,
+                qa,
+                chunk=chunk,
+                progress=progress,
+                post=(_add_minors, _set_metrics),
+            )
+        )
         undefined = np.isnan(out["seacm"])
         out["sw"] = np.where(undefined, np.nan, out["seacm"] >= 0.0)  # eq. (18)
         out["pcw"] = np.where(undefined, np.nan, out["seacm"] > 0.0)  # eq. (17)
@@ -162,6 +186,8 @@ def seacm(robot: Robot, q: object, w_ext: float = 0.0) -> np.ndarray:
     """SEACM varrho(q) (eq. 9), rad/s^2 (or m/s^2): the radius of the largest ball of
     accelerations about 0 inside A_a(q, 0). ``w_ext`` bounds an unknown external wrench
     (footnote b). q ``(..., d)`` -> ``(...,)``; NaN where a cable has zero length."""
+    if not w_ext:
+        return evaluate(robot, q, ("seacm",))["seacm"]
     qa = check_q(robot, q)
     return batched(robot, _seacm_single, qa, static=(float(w_ext),))
 

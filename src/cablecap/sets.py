@@ -131,13 +131,31 @@ def _support(
     return jnp.einsum("...kd,...d->...k", directions, center) + extreme.sum(axis=-1)
 
 
-def _cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
+def _unit_minors(extents: Array) -> Array:
+    """All (d-1) x (d-1) minors of the generators scaled to unit length, ``(..., d, C)``.
+
+    Unit columns make the cross product's length the sine-volume of the subset, in [0, 1],
+    so one relative threshold serves every scale; zero columns stay zero and so make every
+    subset containing them degenerate. Row r of the result leaves out row d-1-r; column s
+    is generator subset s. This is the expensive part of :func:`_facets`: batch callers may
+    compute it in a separately compiled step and pass it in (see ``minors`` there).
+    """
+    d = extents.shape[-2]
+    lengths = jnp.linalg.norm(extents, axis=-2, keepdims=True)
+    unit = extents / jnp.where(lengths > 0, lengths, 1.0)
+    return maximal_minors(unit, d - 1)
+
+
+def _cross_normals(
+    extents: Array, rtol: float | Array, minors: Array | None = None
+) -> tuple[Array, Array]:
     """Unit normals of the hyperplanes spanned by every (d-1)-subset of generators.
 
     Parameters
     ----------
     extents : Array, shape (..., d, m)
     rtol : float
+    minors : Array, shape (..., d, C), optional — :func:`_unit_minors` of ``extents``.
 
     Returns
     -------
@@ -151,14 +169,9 @@ def _cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
         # The only subset is empty and the determinant of a 0x0 matrix is 1: the "hyperplane"
         # is the origin of the line, with normal +1 (and -1 from the caller).
         return jnp.ones((*batch, 1, 1)), jnp.ones((*batch, 1), dtype=bool)
-    # Unit columns make the cross product's length the sine-volume of the subset, in [0, 1],
-    # so one relative threshold serves every scale; zero columns stay zero and so make every
-    # subset containing them degenerate.
-    lengths = jnp.linalg.norm(extents, axis=-2, keepdims=True)
-    unit = extents / jnp.where(lengths > 0, lengths, 1.0)
-    # minors[..., r, s]: rows of combination r of d-1 rows (combination r leaves out row
-    # d-1-r), columns of generator subset s; Laplace expansion, not a pivoted LU per subset.
-    minors = maximal_minors(unit, d - 1)  # (..., d, C)
+    if minors is None:
+        minors = _unit_minors(extents)
+    # Generalized cross product: component k is (-1)^k times the minor leaving out row k.
     signs = jnp.where(jnp.arange(d) % 2 == 0, 1.0, -1.0)
     normals = signs * jnp.swapaxes(minors[..., ::-1, :], -1, -2)
     size = jnp.linalg.norm(normals, axis=-1)
@@ -197,6 +210,7 @@ def _facets(
     upper: Array,
     center: Array,
     rtol: float | Array = DEFAULT_RTOL,
+    minors: Array | None = None,
 ) -> tuple[Array, Array, Array]:
     """H-representation of zonotopes by hyperplane shifting; see :class:`Facets`.
 
@@ -208,6 +222,8 @@ def _facets(
     center : Array, shape (..., d)
     rtol : float
         See :data:`DEFAULT_RTOL`.
+    minors : Array, shape (..., d, C), optional
+        :func:`_unit_minors` of ``generators * (upper - lower)``, if already computed.
 
     Returns
     -------
@@ -219,7 +235,7 @@ def _facets(
     # The set only sees g_i (upper_i - lower_i): a generator with a zero range spans nothing,
     # and the subsets containing it would give supporting planes that are not facets.
     extents = generators * (upper - lower)[..., None, :]
-    cross, cross_valid = _cross_normals(extents, rtol)
+    cross, cross_valid = _cross_normals(extents, rtol, minors)
     both = jnp.concatenate([cross, -cross], axis=-2)
     shifted = _support(generators, lower, upper, center, both)
     null, null_valid = _null_directions(extents, rtol)

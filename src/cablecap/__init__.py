@@ -12,12 +12,14 @@ from .metrics import (
     acm,
     capability_radius,
     capacity_margin,
+    dynamic_margin,
     evaluate,
     kappa,
     seacm,
     speed_bound,
     static_equilibrium,
     wrench_closure,
+    wrench_feasibility,
 )
 from .model import Attachment, Cable, Link, Robot
 from .modelfile import load, save
@@ -49,6 +51,7 @@ __all__ = [
     "capability_radius",
     "capacity_margin",
     "components",
+    "dynamic_margin",
     "dynamics",
     "evaluate",
     "evaluate_grid",
@@ -68,4 +71,5 @@ __all__ = [
     "task_scaling",
     "volume_fraction",
     "wrench_closure",
+    "wrench_feasibility",
 ]

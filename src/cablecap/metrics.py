@@ -235,6 +235,39 @@ def capacity_margin(robot: Robot, q: object, desired_wrenches: object) -> np.nda
     return batched(robot, _capacity_single, qa, verts)
 
 
+def _wrench_feasible_single(robot: Robot, q: Array, wrenches: Array) -> Array:
+    """Margin of eq. (4) at rest: can -L^T f balance gravity plus every desired external
+    wrench vertex, i.e. is G(q) + W_d inside W_a(q)?"""
+    return _capacity_single(robot, q, wrenches + gravity_single(robot, q)[None, :])
+
+
+@float64
+def wrench_feasibility(robot: Robot, q: object, desired_wrenches: object) -> np.ndarray:
+    """Wrench-feasible workspace margin (eq. 4 with W_d offset by gravity): the capacity
+    margin of G(q) + W_d in W_a(q), for external wrench vertices ``(P, d)``. >= 0 iff the
+    robot can hold pose q at rest against every wrench of W_d (its convex hull)."""
+    qa = check_q(robot, q)
+    verts = _vertices(robot, desired_wrenches, qa.shape[:-1], "desired_wrenches")
+    return batched(robot, _wrench_feasible_single, qa, verts)
+
+
+@float64
+def dynamic_margin(
+    robot: Robot, q: object, desired_accelerations: object = None, speed: float = 0.0
+) -> np.ndarray:
+    """Dynamic-workspace margin: a lower bound on the ACM over every qdot with
+    ||qdot|| <= ``speed`` and every desired acceleration vertex, by eq. (12):
+    rho(q, qdot) >= rho(q, 0) - kappa(q) ||qdot||^2. >= 0 is sufficient for the pose to
+    produce every acceleration of A_d at every such velocity."""
+    if not (np.isfinite(speed) and speed >= 0):
+        raise InputError(f"speed must be a non-negative number, got {speed}")
+    zero = np.zeros(np.shape(np.asarray(q, dtype=float)))
+    rho = acm(robot, q, zero, desired_accelerations)
+    if speed == 0:
+        return rho
+    return rho - kappa(robot, q) * speed**2
+
+
 @float64
 def wrench_closure(robot: Robot, q: object) -> np.ndarray:
     """Whether the columns of -L^T positively span R^d (WCW condition), ``(...,)`` bool.

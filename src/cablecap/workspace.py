@@ -20,11 +20,14 @@ from scipy import ndimage
 
 from ._errors import InputError
 from .mcs import mcs_dataset
-from .metrics import METRICS, evaluate
+from .metrics import METRICS, dynamic_margin, evaluate, wrench_feasibility
 from .model import Robot
 
 #: Metrics computed over the grid rather than pose by pose (Algorithm 1's MCS).
 GRID_METRICS = ("mcs", "mcs_ball")
+
+#: Conditions that take a desired set (wrenches, accelerations and speed).
+SET_CONDITIONS = ("wfw", "dw")
 
 #: Refuse grids larger than this many poses before allocating anything.
 MAX_POSES = 2_000_000_000
@@ -36,6 +39,8 @@ _DESCRIPTIONS = {
     "sw": ("Static workspace: SEACM >= 0 (eq. 18)", "1"),
     "pcw": ("Positive-controllable workspace: SEACM > 0 (eq. 17)", "1"),
     "wcw": ("Wrench-closure workspace: -L^T positively spans R^d", "1"),
+    "wfw": ("Wrench-feasible workspace: G + W_d inside W_a (eq. 4)", "wrench"),
+    "dw": ("Dynamic workspace: A_d available for ||qdot|| <= speed (eq. 12 bound)", "accel"),
 }
 
 
@@ -159,7 +164,13 @@ def _metric_units(robot: Robot) -> dict[str, str]:
         # Mixed coordinates (m and rad): each component carries its own unit.
         return " | ".join(f"1/{u}" if inverse else f"{u}{suffix}" for u in kinds)
 
-    return {"accel": per("/s^2"), "speed": per("/s"), "1/unit": per("", True), "1": "1"}
+    return {
+        "accel": per("/s^2"),
+        "speed": per("/s"),
+        "1/unit": per("", True),
+        "wrench": "N | N m" if len(kinds) > 1 else ("N" if kinds == ["m"] else "N m"),
+        "1": "1",
+    }
 
 
 def evaluate_grid(
@@ -168,6 +179,9 @@ def evaluate_grid(
     metrics: Sequence[str] = ("seacm", "kappa", "sw", "pcw", "wcw"),
     chunk: int | None = None,
     progress: Callable[[int], None] | None = None,
+    desired_wrenches: object = None,
+    desired_accelerations: object = None,
+    desired_speed: float = 0.0,
 ) -> xr.Dataset:
     """Evaluate ``metrics`` (from :data:`cablecap.metrics.METRICS`) at every grid pose.
 
@@ -175,13 +189,20 @@ def evaluate_grid(
     values in the joints' units, a ``valid`` mask (False where a cable has zero length),
     conditions as booleans (False where not valid) and metrics as floats (NaN where not
     valid). Attributes record the robot, its force bounds, gravity and cablecap's version.
+
+    Two more conditions take a desired set: ``wfw`` (wrench-feasible, eq. 4: gravity plus
+    every vertex of ``desired_wrenches (P, d)`` inside W_a; margin ``wfw_margin``) and ``dw``
+    (dynamic: every vertex of ``desired_accelerations (P, d)`` available at every velocity
+    with ||qdot|| <= ``desired_speed``, by the bound of eq. (12); margin ``dw_margin``).
     """
     from . import __version__
 
-    bad = [m for m in metrics if m not in (*METRICS, *GRID_METRICS)]
+    bad = [m for m in metrics if m not in (*METRICS, *GRID_METRICS, *SET_CONDITIONS)]
     if bad:
-        known = ", ".join((*METRICS, *GRID_METRICS))
+        known = ", ".join((*METRICS, *GRID_METRICS, *SET_CONDITIONS))
         raise InputError(f"unknown metric(s) {bad}; known: {known}")
+    if "wfw" in metrics and desired_wrenches is None:
+        raise InputError("metric 'wfw' needs desired_wrenches (vertices or a box)")
     grid_metrics = [m for m in metrics if m in GRID_METRICS]
     pose_metrics = [m for m in metrics if m in METRICS]
     if grid_metrics:  # the MCS filters SEACM and kappa over the grid
@@ -212,6 +233,25 @@ def evaluate_grid(
         valid,
         {"long_name": "pose could be evaluated (no zero-length cable)", "units": "1"},
     )
+    margins = {}
+    if "wfw" in metrics:
+        margins["wfw"] = wrench_feasibility(robot, q, desired_wrenches)
+    if "dw" in metrics:
+        margins["dw"] = dynamic_margin(robot, q, desired_accelerations, desired_speed)
+    for name, margin in margins.items():
+        valid &= ~np.isnan(margin)
+        desc, unit = _DESCRIPTIONS[name]
+        data[f"{name}_margin"] = (
+            grid.dims,
+            margin,
+            {"long_name": f"{desc}: margin", "units": munits[unit]},
+        )
+        data[name] = (
+            grid.dims,
+            np.nan_to_num(margin, nan=-1.0) >= 0.0,
+            {"long_name": desc, "units": "1"},
+        )
+    data["valid"] = (data["valid"][0], valid, data["valid"][2])
     ds = xr.Dataset(data, coords=coords, attrs=_robot_attrs(robot, __version__))
     for name in grid_metrics:
         ds[name] = mcs_dataset(ds, "box" if name == "mcs" else "ball")

@@ -1,0 +1,90 @@
+"""Wrench-feasible and dynamic workspace conditions (workspace.evaluate_grid)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+import cablecap
+from cablecap import InputError
+
+ROBOT = cablecap.robots.paper_planar()
+GRID = cablecap.make_grid(
+    ROBOT, {"q1": (-np.pi, np.pi, np.pi / 9), "q2": (-np.pi, np.pi, np.pi / 9)}
+)
+BOX = np.array([[a, b] for a in (-4.0, 4.0) for b in (-3.0, 3.0)])
+
+
+@pytest.fixture(scope="module")
+def ds():
+    return cablecap.evaluate_grid(
+        ROBOT,
+        GRID,
+        ("seacm", "kappa", "sw", "wfw", "dw"),
+        desired_wrenches=BOX,
+        desired_accelerations=None,
+        desired_speed=1.5,
+    )
+
+
+def _feasible_by_lp(q: np.ndarray, wrench: np.ndarray) -> bool:
+    """Independent check of eq. (4) at rest: is there f in [f_min, f_max] with
+    -L^T f = G + w?"""
+    d = cablecap.dynamics(ROBOT, q)
+    res = linprog(
+        np.zeros(ROBOT.n_cables),
+        A_eq=-d.L.T,
+        b_eq=d.G + wrench,
+        bounds=list(zip(ROBOT.f_min, ROBOT.f_max, strict=True)),
+        method="highs",
+    )
+    return res.status == 0
+
+
+def test_wfw_matches_linear_programs(ds) -> None:
+    q = GRID.points().reshape(-1, 2)
+    wfw = ds.wfw.values.reshape(-1)
+    margin = ds.wfw_margin.values.reshape(-1)
+    for k in range(q.shape[0]):
+        if abs(margin[k]) < 1e-6:  # on the boundary the LP's tolerance decides
+            continue
+        expected = all(_feasible_by_lp(q[k], w) for w in BOX)
+        assert wfw[k] == expected, (np.rad2deg(q[k]), margin[k])
+
+
+def test_wfw_with_zero_wrench_is_the_static_workspace() -> None:
+    # W_d = {0}: eq. (4) becomes G in W_a, the static workspace (eq. 18) computed in the
+    # acceleration space; the two computations share no kernel beyond the facets.
+    ds0 = cablecap.evaluate_grid(ROBOT, GRID, ("sw", "wfw"), desired_wrenches=np.zeros((1, 2)))
+    assert np.array_equal(ds0.wfw.values, ds0.sw.values)
+
+
+def test_wfw_shrinks_with_the_desired_set(ds) -> None:
+    big = cablecap.evaluate_grid(ROBOT, GRID, ("wfw",), desired_wrenches=2 * BOX)
+    assert np.all(big.wfw_margin.values <= ds.wfw_margin.values + 1e-9)
+    assert big.wfw.sum() < ds.wfw.sum()
+
+
+def test_dw_margin_is_the_eq12_bound(ds) -> None:
+    # A_d = {0}: the bound of eq. (12) at speed v is SEACM - kappa v^2.
+    expected = ds.seacm.values - ds.kappa.values * 1.5**2
+    np.testing.assert_allclose(ds.dw_margin.values, expected, rtol=1e-12, atol=1e-9)
+    assert np.array_equal(ds.dw.values, expected >= 0)
+
+
+def test_dw_with_accelerations_is_an_acm_bound() -> None:
+    accel = np.array([[5.0, 5.0], [-5.0, 5.0], [0.0, -7.0]])
+    q = GRID.points()
+    got = cablecap.dynamic_margin(ROBOT, q, accel, speed=0.0)
+    per_vertex = np.stack([cablecap.acm(ROBOT, q, np.zeros_like(q), v) for v in accel])
+    np.testing.assert_allclose(got, per_vertex.min(axis=0), rtol=1e-12, atol=1e-9)
+
+
+def test_condition_inputs_are_checked() -> None:
+    with pytest.raises(InputError, match="desired_wrenches"):
+        cablecap.evaluate_grid(ROBOT, GRID, ("wfw",))
+    with pytest.raises(InputError, match="speed"):
+        cablecap.dynamic_margin(ROBOT, GRID.points(), None, speed=-1.0)
+    with pytest.raises(InputError, match="desired_wrenches"):
+        cablecap.wrench_feasibility(ROBOT, GRID.points(), np.zeros((2, 3)))

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
@@ -91,7 +91,8 @@ def mcs(
     periodic: Sequence[bool],
     shape: Shape = "box",
     max_steps: int = 1000,
-) -> np.ndarray:
+    return_steps: bool = False,
+) -> Any:
     """V_max on a grid by Algorithm 1.
 
     Parameters
@@ -102,10 +103,13 @@ def mcs(
     periodic : per axis, whether it wraps.
     shape : ``"box"`` (paper) or ``"ball"``.
     max_steps : cap on i.
+    return_steps : also return, per pose, the i that gave V_max (0 where V_max = 0): the
+        neighbourhood radius r = i * step within which eq. (24) says the robot stops.
 
     Returns
     -------
-    array, same shape: the largest V_i over i (0 outside the PCW).
+    array, same shape: the largest V_i over i (0 outside the PCW); with ``return_steps``
+    a tuple (V_max, i).
     """
     seacm = np.asarray(seacm, dtype=float)
     kappa = np.asarray(kappa, dtype=float)
@@ -121,6 +125,7 @@ def mcs(
     kap0 = np.where(np.isnan(kappa), np.inf, kappa)
     modes = ["wrap" if p else "nearest" for p in periodic]
     best = np.zeros_like(rho0)
+    best_i = np.zeros(rho0.shape, dtype=np.int64)
     rho, kap = rho0, kap0
     for i in range(1, max_steps + 1):
         if shape == "box":
@@ -131,11 +136,13 @@ def mcs(
         with np.errstate(invalid="ignore", divide="ignore"):
             v = np.sqrt(2.0 * rho * r / (1.0 + 2.0 * kap * r))  # eq. (24)
             v = np.where(np.isfinite(kap), v, 0.0)
-            best = np.maximum(best, v)
+            better = v > best
+            best_i = np.where(better, i, best_i)
+            best = np.where(better, v, best)
             ceiling = np.sqrt(rho / kap)  # V_j < ceiling for every j >= i
         if np.all(ceiling <= best):
             break
-    return best
+    return (best, best_i) if return_steps else best
 
 
 def mcs_dataset(ds: xr.Dataset, shape: Shape = "box", max_steps: int = 1000) -> xr.DataArray:

@@ -1,0 +1,143 @@
+"""Check the MCS by simulation: below V_max the robot can always be brought to rest.
+
+From random states — q a grid pose of the PCW, qdot in a random direction with
+||qdot|| = V_max(q) — a braking controller asks for the constant deceleration of eq. (23),
+a = varrho_min - kappa_max V_max^2, along -qdot, where varrho_min and kappa_max are taken
+over the neighbourhood of radius r = i* dq that gave V_max (Algorithm 1). Eq. (24) is
+exactly V_max^2 = 2 a r, so the robot should stop within r, with every requested
+acceleration inside the available set (the bounded least-squares forces then have zero
+residual). A violation is a state where the forces could not produce the braking
+acceleration, or where the robot left the neighbourhood before stopping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from ._errors import InputError
+from .mcs import mcs
+from .model import Robot
+from .simulate import simulate
+
+#: A braking step counts as produced when its wrench residual is below this fraction of
+#: the wrench needed (bounded least squares stops at ~1e-10 relative).
+RESIDUAL_RTOL = 1e-6
+
+
+@dataclass(frozen=True)
+class MCSValidation:
+    """Outcome of :func:`validate_mcs`.
+
+    Attributes
+    ----------
+    samples : number of simulated states.
+    violations : states where braking failed (residual) or left the neighbourhood.
+    residual_violations, excursion_violations : the two kinds, counted separately.
+    worst_residual : largest relative wrench residual over all steps and states.
+    worst_excursion : largest (distance travelled before rest) / r, per axis box norm;
+        <= 1 means the robot stopped inside its neighbourhood.
+    mean_stop_time : mean time to rest, s.
+    """
+
+    samples: int
+    violations: int
+    residual_violations: int
+    excursion_violations: int
+    worst_residual: float
+    worst_excursion: float
+    mean_stop_time: float
+
+
+def _box_extreme(a: np.ndarray, idx: tuple[int, ...], i: int, periodic: list[bool], op) -> float:
+    """min or max of ``a`` over the box of i cells around ``idx`` (wrap or clip per axis)."""
+    sl = []
+    for ax, (c, n) in enumerate(zip(idx, a.shape, strict=True)):
+        r = np.arange(c - i, c + i + 1)
+        sl.append(np.mod(r, n) if periodic[ax] else np.unique(np.clip(r, 0, n - 1)))
+    return float(op(a[np.ix_(*sl)]))
+
+
+def validate_mcs(
+    robot: Robot,
+    ds: xr.Dataset,
+    samples: int = 1000,
+    steps: int = 100,
+    seed: int = 0,
+) -> MCSValidation:
+    """Simulate ``samples`` braking manoeuvres from V_max (see the module docstring).
+
+    ``ds`` is a workspace Dataset with ``seacm`` and ``kappa`` over a grid
+    (:func:`cablecap.workspace.evaluate_grid`); the MCS is recomputed from it with the box
+    neighbourhood (the paper's setting) so that the radius of each pose is known.
+    """
+    if samples < 1 or steps < 2:
+        raise InputError(f"validate_mcs: need samples >= 1 and steps >= 2, got {samples}, {steps}")
+    for need in ("seacm", "kappa"):
+        if need not in ds:
+            raise InputError(f"validate_mcs needs the {need!r} variable in the dataset")
+    dims = [str(d) for d in ds["seacm"].dims]
+    periodic = [bool(ds[d].attrs.get("periodic", 0)) for d in dims]
+    step = min(float(ds[d].attrs["step"]) for d in dims)
+    seacm = ds["seacm"].values
+    kappa = ds["kappa"].values
+    v_max, best_i = mcs(seacm, kappa, step, periodic, "box", return_steps=True)
+    rho = np.where(np.isnan(seacm), 0.0, np.maximum(seacm, 0.0))
+    kap = np.where(np.isnan(kappa), np.inf, kappa)
+    candidates = np.argwhere(v_max > 0)
+    if candidates.size == 0:
+        raise InputError("validate_mcs: the grid has no pose with a positive MCS")
+    rng = np.random.default_rng(seed)
+    picks = candidates[rng.integers(0, len(candidates), samples)]
+    coord_index = [robot.coordinates.index(d) for d in dims]
+    q0 = np.zeros((samples, robot.dof))
+    for name in robot.coordinates:  # fixed coordinates (e.g. a constant orientation)
+        if name not in dims:
+            q0[:, robot.coordinates.index(name)] = float(ds[name].values)
+    v0 = np.zeros_like(q0)
+    decel = np.empty(samples)
+    radius = np.empty(samples)
+    for k, idx in enumerate(map(tuple, picks)):
+        for ax, d in enumerate(dims):
+            q0[k, coord_index[ax]] = float(ds[d].values[idx[ax]])
+        i = int(best_i[idx])
+        rho_min = _box_extreme(rho, idx, i, periodic, np.min)
+        kap_max = _box_extreme(kap, idx, i, periodic, np.max)
+        v = float(v_max[idx])
+        decel[k] = rho_min - kap_max * v * v  # eq. (23)
+        radius[k] = i * step
+        u = rng.normal(size=len(dims))
+        v0[k, coord_index] = v * u / np.linalg.norm(u)
+    direction = v0 / np.linalg.norm(v0, axis=1, keepdims=True)
+    dt = np.linalg.norm(v0, axis=1) / decel / steps
+
+    def brake(_t: np.ndarray, _q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        speed = np.linalg.norm(qdot, axis=1, keepdims=True)
+        return -decel[:, None] * qdot / np.where(speed > 0, speed, 1.0)
+
+    def at_rest(_q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        # Stopped once the velocity no longer points forward (the braking overshoots by at
+        # most one step): constant deceleration along -qdot keeps the direction fixed.
+        return np.einsum("nd,nd->n", qdot, direction) <= 1e-12 * np.linalg.norm(v0, axis=1)
+
+    traj = simulate(robot, q0, v0, dt, steps + 2, desired=brake, stop=at_rest, record_forces=False)
+    # Residuals are wrenches; relative to the braking wrench scale (decel ~ M^-1 w).
+    rel_res = traj.residual / (np.abs(decel) + 1.0)[None, :]
+    worst_res = rel_res.max(axis=0)
+    per = np.asarray(periodic)
+    delta = traj.q[:, :, coord_index] - q0[None, :, coord_index]
+    delta = np.where(per, (delta + np.pi) % (2 * np.pi) - np.pi, delta)
+    excursion = np.abs(delta).max(axis=(0, 2)) / radius
+    res_bad = worst_res > RESIDUAL_RTOL
+    exc_bad = excursion > 1.0 + 2.0 / steps  # one step of overshoot
+    return MCSValidation(
+        samples=samples,
+        violations=int(np.sum(res_bad | exc_bad)),
+        residual_violations=int(res_bad.sum()),
+        excursion_violations=int(exc_bad.sum()),
+        worst_residual=float(worst_res.max()),
+        worst_excursion=float(excursion.max()),
+        mean_stop_time=float(traj.t[-1].mean()),
+    )

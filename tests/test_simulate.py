@@ -1,0 +1,80 @@
+"""Forward dynamics (cablecap.simulate) and the MCS check by simulation (cablecap.validate)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cablecap
+from cablecap import InputError
+from cablecap.simulate import simulate
+from cablecap.validate import validate_mcs
+
+PLANAR = cablecap.robots.paper_planar()
+
+
+def _planar_energy(q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+    """Kinetic + potential energy of the planar robot, the potential from its geometry
+    written out here (1 m, 1 kg rods, centres at 0.5 m, XZ plane, gravity -z)."""
+    d = cablecap.dynamics(PLANAR, q)
+    kinetic = 0.5 * np.einsum("ni,nij,nj->n", qdot, d.M, qdot)
+    height = 0.5 * np.cos(q[:, 0]) + np.cos(q[:, 0]) + 0.5 * np.cos(q[:, 0] + q[:, 1])
+    return kinetic + 9.81 * height
+
+
+def test_energy_is_conserved_without_cable_forces() -> None:
+    free = PLANAR.with_force_bounds(0.0, 0.0)
+    q0 = np.array([[0.3, -0.5], [1.0, 2.0]])
+    v0 = np.array([[1.0, -2.0], [0.5, 0.1]])
+    traj = simulate(free, q0, v0, dt=2e-3, steps=300)
+    energy = np.array([_planar_energy(traj.q[k], traj.qdot[k]) for k in range(0, 301, 30)])
+    assert np.ptp(energy, axis=0).max() < 1e-6 * np.abs(energy).max()
+    assert np.abs(traj.q[-1] - q0).min() > 0.05  # it really moved
+    assert np.all(traj.f == 0.0)
+
+
+def test_holding_a_static_pose_within_bounds() -> None:
+    q0 = np.deg2rad([[0.0, 150.0]])  # SEACM 141.91 > 0: the robot can hold it
+    traj = simulate(PLANAR, q0, np.zeros_like(q0), dt=1e-3, steps=50)
+    np.testing.assert_allclose(traj.q[-1], q0, atol=1e-9)
+    assert np.all(traj.residual < 1e-8)
+    assert np.all(traj.f >= PLANAR.f_min - 1e-9) and np.all(traj.f <= PLANAR.f_max + 1e-9)
+
+
+def test_an_infeasible_demand_shows_a_residual() -> None:
+    q0 = np.deg2rad([[0.0, 150.0]])
+    huge = lambda t, q, v: np.full_like(q, 1e4)  # noqa: E731 - far beyond the set
+    traj = simulate(PLANAR, q0, np.zeros_like(q0), dt=1e-3, steps=3, desired=huge)
+    assert np.all(traj.residual > 1.0)
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    # The paper's 1 deg grid: on a 3 deg grid the sampled neighbourhood minimum of the SEACM
+    # can overstate the continuous one, and a braking manoeuvre may then fail (seen: 1 of 60).
+    step = np.deg2rad(1.0)
+    grid = cablecap.make_grid(PLANAR, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
+    return cablecap.evaluate_grid(PLANAR, grid, ("seacm", "kappa"))
+
+
+def test_braking_from_the_mcs_stops_in_the_neighbourhood(coarse) -> None:
+    out = validate_mcs(PLANAR, coarse, samples=60, seed=1)
+    assert out.samples == 60
+    assert out.violations == 0
+    assert out.worst_residual < 1e-6
+    assert out.worst_excursion <= 1.0 + 2.0 / 100
+
+
+def test_an_overstated_capability_is_caught(coarse) -> None:
+    # Triple the SEACM: the MCS and the braking demand grow beyond what the cables give.
+    fake = coarse.copy()
+    fake["seacm"] = coarse["seacm"] * 3.0
+    out = validate_mcs(PLANAR, fake, samples=60, seed=1)
+    assert out.residual_violations > 0
+
+
+def test_bad_input() -> None:
+    with pytest.raises(InputError, match="q0"):
+        simulate(PLANAR, np.zeros((1, 3)), np.zeros((1, 3)), dt=1e-3, steps=1)
+    with pytest.raises(InputError, match="dt"):
+        simulate(PLANAR, np.zeros((1, 2)), np.zeros((1, 2)), dt=0.0, steps=1)

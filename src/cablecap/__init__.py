@@ -24,6 +24,8 @@ from .metrics import (
 from .model import Attachment, Cable, Link, Robot
 from .modelfile import load, save
 from .paths import capability_map, profile, resample, task_scaling
+from .simulate import Trajectory, simulate
+from .validate import MCSValidation, validate_mcs
 from .workspace import (
     Grid,
     components,
@@ -44,8 +46,10 @@ __all__ = [
     "InputError",
     "Link",
     "LoadError",
+    "MCSValidation",
     "ModelError",
     "Robot",
+    "Trajectory",
     "acm",
     "capability_map",
     "capability_radius",
@@ -66,9 +70,11 @@ __all__ = [
     "robots",
     "save",
     "seacm",
+    "simulate",
     "speed_bound",
     "static_equilibrium",
     "task_scaling",
+    "validate_mcs",
     "volume_fraction",
     "wrench_closure",
     "wrench_feasibility",

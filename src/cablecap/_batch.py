@@ -9,6 +9,7 @@ the chunk size, not by the number of poses.
 
 from __future__ import annotations
 
+import contextvars
 import functools
 from collections.abc import Callable, Hashable
 from typing import Any
@@ -23,6 +24,13 @@ from .model import Robot
 #: Poses per compiled call; bounds peak memory independently of the grid size. Small
 #: enough that a chunk's intermediate arrays stay in cache (measured fastest on CPU).
 DEFAULT_CHUNK = 2048
+
+#: When set, every chunk is compiled (and padded) at exactly this many poses. XLA's rounding
+#: depends on the compiled batch size, so cablecap.store pins it to the size a one-call
+#: evaluation of the whole grid would use: blocks then match it bit for bit.
+FIXED_BATCH: contextvars.ContextVar[int | None] = contextvars.ContextVar(
+    "cablecap_fixed_batch", default=None
+)
 
 
 def check_q(robot: Robot, q: object, name: str = "q") -> np.ndarray:
@@ -85,7 +93,7 @@ def batched(
     n = int(np.prod(batch, dtype=np.int64))
     flat = [np.ascontiguousarray(a).reshape((n, *a.shape[nb:])) for a in arrays]
     # Small batches are padded to a power of two so that a few compiled shapes serve all.
-    size = min(chunk or DEFAULT_CHUNK, 1 << max(0, n - 1).bit_length())
+    size = FIXED_BATCH.get() or min(chunk or DEFAULT_CHUNK, 1 << max(0, n - 1).bit_length())
     kernel = _compiled(fn, robot, static)
     if n == 0:  # still return the right shapes and dtypes
         probe = kernel(*[jnp.ones((1, *a.shape[1:]), a.dtype) for a in flat])

@@ -189,9 +189,29 @@ def workspace(
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
     cable_set: CableSetOpt = None,
+    chunk_poses: Annotated[
+        int | None, typer.Option(help=".zarr: poses per block (Zarr chunk); default automatic")
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(help=".zarr: dask.distributed scheduler ADDRESS; default local threads"),
+    ] = None,
+    device: Annotated[
+        str | None, typer.Option(help="cpu or gpu (JAX platform); default JAX's choice")
+    ] = None,
 ) -> None:
-    """Evaluate metrics over a grid of poses and save an xarray Dataset (NetCDF or Zarr)."""
+    """Evaluate metrics over a grid of poses and save an xarray Dataset (NetCDF or Zarr).
+
+    A .zarr output is written block by block and is resumable: the same command after an
+    interruption skips the finished blocks; other settings into the same store are refused.
+    """
+    from .store import DEVICES, device_scope, run_grid
     from .workspace import GRID_METRICS, evaluate_grid, make_grid
+
+    if device is not None and device not in DEVICES:
+        raise InputError(f"--device must be one of {', '.join(DEVICES)}, got {device!r}")
+    if chunk_poses is not None and chunk_poses < 1:
+        raise InputError(f"--chunk-poses must be at least 1, got {chunk_poses}")
 
     suffix = out.suffix.lower()
     if suffix not in (".nc", ".zarr"):
@@ -218,20 +238,54 @@ def workspace(
         1 if {"seacm", "sw", "pcw", "wcw", "speed_bound"} & set(per_pose + ["seacm"]) else 0
     ) + (1 if {"kappa", "speed_bound", *GRID_METRICS} & set(names) else 0)
     t0 = time.perf_counter()
+    if suffix == ".zarr":
+        if quiet:
+            run_grid(robot, grid, names, out, chunk_poses, scheduler, None, chunk, device)
+        else:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            columns = (
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("chunks"),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+            )
+            with Progress(*columns, transient=True) as bar:
+                task = bar.add_task(f"{robot.name}: {grid.size} poses", total=None)
+
+                def show(done: int, total: int) -> None:
+                    bar.update(task, completed=done, total=total)
+
+                run_grid(robot, grid, names, out, chunk_poses, scheduler, show, chunk, device)
+            typer.echo(
+                f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True
+            )
+        return
+    if scheduler is not None or chunk_poses is not None:
+        raise InputError("--scheduler and --chunk-poses need a .zarr output")
     if quiet:
-        ds = evaluate_grid(robot, grid, names, chunk=chunk)
+        with device_scope(device):
+            ds = evaluate_grid(robot, grid, names, chunk=chunk)
     else:
         from rich.progress import Progress
 
         with Progress(transient=True) as bar:
             task = bar.add_task(f"{robot.name}: {grid.size} poses", total=grid.size * kernels)
-            ds = evaluate_grid(
-                robot, grid, names, chunk=chunk, progress=lambda n: bar.advance(task, n)
-            )
-    if suffix == ".nc":
-        ds.to_netcdf(out)
-    else:
-        ds.to_zarr(out, mode="w", consolidated=False)
+            with device_scope(device):
+                ds = evaluate_grid(
+                    robot, grid, names, chunk=chunk, progress=lambda n: bar.advance(task, n)
+                )
+    ds.to_netcdf(out)
     if not quiet:
         typer.echo(f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True)
 

@@ -1,0 +1,426 @@
+"""Large grids: chunked, resumable, parallel evaluation into a Zarr store.
+
+:func:`run_grid` evaluates the same Dataset as :func:`cablecap.workspace.evaluate_grid`,
+but block by block into a Zarr store, so that
+
+- peak memory is set by the block size (``chunk_poses``), not by the grid size (except
+  for the MCS, below);
+- a run killed at any moment (even SIGKILL) and started again with the same arguments
+  resumes: finished blocks are skipped and the store ends bit-identical to an
+  uninterrupted run (a block always holds the same poses, evaluated the same way);
+- blocks run in parallel: on the local threaded scheduler by default (JAX releases the GIL
+  while XLA runs), or on a ``dask.distributed`` cluster (``scheduler="tcp://..."`` or a
+  :class:`distributed.Client`; the store's path must be reachable from the workers).
+
+Block layout. The grid's varying axes are cut into Zarr chunks in C order: trailing axes
+are kept whole while they fit in ``chunk_poses``, the next axis is cut into pieces of
+``chunk_poses // (trailing size)`` cells, and the leading axes into single cells. A block is
+exactly one Zarr chunk of every variable, so no two blocks ever write the same chunk file:
+concurrent and repeated writes are safe. ``chunk_poses`` defaults to ``size / 32`` clipped to
+[4096, 262144] poses: it depends on the grid alone, so a resumed run finds the same layout.
+
+Completion markers. The store is created once (a template: coordinates, attributes and
+empty arrays) in a temporary directory renamed into place, so a store either exists whole
+or not at all. After a block's data is written, an empty file
+``STORE/.cablecap/done/<block>`` is created atomically (``os.replace``); a restart skips
+the blocks with a marker and recomputes the others (a half-written chunk is overwritten).
+``.cablecap`` is a Zarr group, so Zarr and xarray ignore its contents.
+
+Settings. The attribute ``cablecap_settings`` (JSON) records the robot (its TOML text from
+:func:`cablecap.modelfile.dumps`), the grid axes, the metrics, the block layout, the
+kernel chunk, the JAX platform and cablecap's version. Running into an existing store with
+other settings raises :class:`InputError` naming what differs, instead of mixing results.
+
+MCS. Algorithm 1 is a neighbourhood filter over the whole grid. It is computed after all
+pose blocks are stored, from the stored ``seacm`` and ``kappa`` loaded whole: exact across
+block borders, but memory proportional to the grid (16 bytes per pose plus the filter's
+work arrays, about 50 bytes per pose in all) -- the one step that is not memory-flat. It is
+then written and marked done like a block.
+
+Device. ``device="cpu"`` or ``"gpu"`` runs the kernels under ``jax.default_device`` of that
+platform; with jax's CUDA build installed (``pip install cablecap[gpu]``) ``"gpu"`` runs the
+same code on the GPU. ``None`` keeps JAX's default (the GPU when there is one; the
+environment variable ``JAX_PLATFORMS=cpu`` forces the CPU). Workers of a distributed
+cluster apply the same choice on their own machines.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import xarray as xr
+
+from ._batch import DEFAULT_CHUNK, FIXED_BATCH
+from ._errors import InputError
+from .metrics import METRICS
+from .model import Robot
+from .workspace import GRID_METRICS, Axis, Grid, evaluate_grid
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+#: Dataset attribute holding the JSON settings a store was made with.
+SETTINGS_ATTR = "cablecap_settings"
+#: Bounds and target count of the automatic block size (poses per block).
+MIN_BLOCK, MAX_BLOCK, TARGET_BLOCKS = 4096, 262_144, 32
+#: Devices :func:`run_grid` accepts (JAX platforms).
+DEVICES = ("cpu", "gpu")
+
+_META = ".cablecap"
+Progress = Callable[[int, int], None]
+
+
+def auto_chunk_poses(size: int) -> int:
+    """Default poses per block for a grid of ``size`` poses (a function of the grid only)."""
+    return int(min(MAX_BLOCK, max(MIN_BLOCK, -(-size // TARGET_BLOCKS))))
+
+
+def block_chunks(shape: Sequence[int], chunk_poses: int) -> tuple[int, ...]:
+    """Zarr chunk shape (= block shape) of at most ``chunk_poses`` cells, in C order."""
+    if chunk_poses < 1:
+        raise InputError(f"chunk_poses must be at least 1, got {chunk_poses}")
+    chunks = list(shape)
+    inner = 1
+    for ax in reversed(range(len(shape))):
+        if inner * shape[ax] <= chunk_poses:
+            inner *= shape[ax]
+            continue
+        chunks[ax] = max(1, chunk_poses // inner)
+        for j in range(ax):
+            chunks[j] = 1
+        break
+    return tuple(chunks)
+
+
+def _block_region(shape: Sequence[int], chunks: Sequence[int], index: int) -> tuple[slice, ...]:
+    counts = [-(-n // c) for n, c in zip(shape, chunks, strict=True)]
+    pos = np.unravel_index(index, counts) if counts else ()
+    return tuple(
+        slice(int(p) * c, min(n, (int(p) + 1) * c))
+        for p, c, n in zip(pos, chunks, shape, strict=True)
+    )
+
+
+def _n_blocks(shape: Sequence[int], chunks: Sequence[int]) -> int:
+    return int(np.prod([-(-n // c) for n, c in zip(shape, chunks, strict=True)], dtype=np.int64))
+
+
+def _subgrid(grid: Grid, region: Sequence[slice]) -> Grid:
+    """The grid restricted to ``region`` on its varying axes (fixed axes kept)."""
+    it = iter(region)
+    axes = []
+    for a in grid.axes:
+        if a.fixed:
+            axes.append(a)
+        else:
+            s = next(it)
+            axes.append(Axis(a.name, a.values[s], a.periodic, a.step))
+    return Grid(tuple(axes))
+
+
+@contextlib.contextmanager
+def device_scope(device: str | None) -> Iterator[None]:
+    """Run JAX computations on ``device`` ("cpu", "gpu") or JAX's default (``None``)."""
+    if device is None:
+        yield
+        return
+    import jax
+
+    if device not in DEVICES:
+        raise InputError(f"device must be one of {', '.join(DEVICES)}, got {device!r}")
+    try:
+        dev = jax.devices(device)[0]
+    except RuntimeError as exc:
+        hint = " (install jax's CUDA build: pip install 'cablecap[gpu]')" if device == "gpu" else ""
+        raise InputError(f"device {device!r} is not available to JAX{hint}: {exc}") from None
+    with jax.default_device(dev):
+        yield
+
+
+class _Job:
+    """What every block needs; a plain class so that dask does not traverse it."""
+
+    def __init__(
+        self,
+        path: str,
+        robot: Robot,
+        grid: Grid,
+        metrics: tuple[str, ...],
+        chunks: tuple[int, ...],
+        chunk: int | None,
+        device: str | None,
+    ) -> None:
+        self.path, self.robot, self.grid, self.metrics = path, robot, grid, metrics
+        self.chunks, self.chunk, self.device = chunks, chunk, device
+        # The batch size evaluate_grid compiles for the whole grid (see _batch.batched).
+        self.batch = min(chunk or DEFAULT_CHUNK, 1 << max(0, grid.size - 1).bit_length())
+
+
+def _marker(path: str, name: str) -> Path:
+    return Path(path) / _META / "done" / name
+
+
+def _mark(path: str, name: str) -> None:
+    final = _marker(path, name)
+    tmp = final.with_name(f".{name}.{uuid.uuid4().hex}")
+    tmp.write_bytes(b"")
+    os.replace(tmp, final)
+
+
+def _pose_metrics(metrics: Sequence[str]) -> tuple[str, ...]:
+    pose = [m for m in metrics if m not in GRID_METRICS]
+    if len(pose) < len(metrics):
+        pose += [m for m in ("seacm", "kappa") if m not in pose]
+    return tuple(pose)
+
+
+def _run_block(job: _Job, index: int) -> int:
+    """Evaluate block ``index``, write it into the store, then mark it done."""
+    if _marker(job.path, str(index)).exists():
+        return index
+    region = _block_region(job.grid.shape, job.chunks, index)
+    # XLA's rounding depends on the compiled batch size: compile every chunk at the size a
+    # one-call evaluate_grid of the whole grid uses, so every pose sees the same program.
+    token = FIXED_BATCH.set(job.batch)
+    try:
+        with device_scope(job.device):
+            ds = evaluate_grid(job.robot, _subgrid(job.grid, region), job.metrics, job.batch)
+    finally:
+        FIXED_BATCH.reset(token)
+    _write_region(ds, job.path, dict(zip(job.grid.dims, region, strict=True)))
+    _mark(job.path, str(index))
+    return index
+
+
+def _write_region(ds: xr.Dataset, path: str, region: dict[str, slice]) -> None:
+    ds = ds.drop_vars(list(ds.coords))
+    ds.attrs = {}
+    for v in ds.data_vars.values():
+        v.attrs = {}
+    ds.to_zarr(path, region=region, consolidated=False)
+
+
+def _settings(
+    robot: Robot,
+    grid: Grid,
+    metrics: Sequence[str],
+    chunks: tuple[int, ...],
+    chunk: int | None,
+    device: str | None,
+) -> dict[str, Any]:
+    import jax
+
+    from . import __version__
+    from .modelfile import dumps
+
+    return {
+        "robot": dumps(robot),
+        "grid": [
+            {"name": a.name, "values": list(a.values), "periodic": a.periodic, "step": a.step}
+            for a in grid.axes
+        ],
+        "metrics": list(metrics),
+        "chunks": list(chunks),
+        "chunk": chunk,
+        "device": device or jax.default_backend(),
+        "version": __version__,
+    }
+
+
+def _template(
+    robot: Robot, grid: Grid, metrics: Sequence[str], chunks: tuple[int, ...]
+) -> xr.Dataset:
+    """Empty (dask) arrays with the names, dtypes, attributes and coordinates of the
+    result, from a one-pose evaluation."""
+    import dask.array as da
+
+    probe = evaluate_grid(robot, _subgrid(grid, [slice(0, 1)] * len(grid.shape)), metrics)
+    coords: dict[str, xr.Variable] = {}
+    for a in grid.axes:
+        var = probe[a.name].variable
+        coords[a.name] = var if a.fixed else xr.Variable(a.name, np.asarray(a.values), var.attrs)
+    data = {
+        name: xr.Variable(grid.dims, da.empty(grid.shape, dtype=v.dtype, chunks=chunks), v.attrs)
+        for name, v in probe.data_vars.items()
+    }
+    return xr.Dataset(data, coords=coords, attrs=dict(probe.attrs))
+
+
+def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    labels = {
+        "robot": "robot (model, force bounds or gravity)",
+        "grid": "grid",
+        "metrics": f"metrics ({','.join(old.get('metrics', []))} vs {','.join(new['metrics'])})",
+        "chunks": f"block layout ({old.get('chunks')} vs {new['chunks']}; --chunk-poses)",
+        "chunk": f"kernel chunk ({old.get('chunk')} vs {new['chunk']})",
+        "device": f"device ({old.get('device')} vs {new['device']})",
+        "version": f"cablecap version ({old.get('version')} vs {new['version']})",
+    }
+    keys = list(dict.fromkeys([*new, *old]))
+    return [labels.get(k, k) for k in keys if old.get(k) != new.get(k)]
+
+
+def _open_or_create(
+    path: Path, template: Callable[[], xr.Dataset], settings: dict[str, Any]
+) -> None:
+    text = json.dumps(settings, sort_keys=True)
+    if path.exists():
+        import zarr
+
+        try:
+            old_text = zarr.open_group(str(path), mode="r").attrs.get(SETTINGS_ATTR)
+        except Exception:  # noqa: BLE001 - any unreadable store gets the same message
+            old_text = None
+        if not isinstance(old_text, str) or not (path / _META / "done").is_dir():
+            raise InputError(
+                f"{path} exists and is not a cablecap store; remove it or choose another path"
+            )
+        old = json.loads(old_text)
+        diff = _differences(old, settings)
+        if diff:
+            raise InputError(
+                f"{path} was made with other settings ({'; '.join(diff)}); "
+                f"refusing to mix results: remove it or choose another path"
+            )
+        return
+    tmp = path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex}")
+    try:
+        ds = template()
+        ds.attrs[SETTINGS_ATTR] = text
+        ds.to_zarr(str(tmp), compute=False, mode="w-", consolidated=False)
+        import zarr
+
+        zarr.open_group(str(tmp), mode="r+").require_group(_META)
+        (tmp / _META / "done").mkdir()
+        os.rename(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _execute(
+    job: _Job, todo: list[int], scheduler: str | Client | None, on_done: Callable[[], None]
+) -> None:
+    if not todo:
+        return
+    if scheduler is None or scheduler == "threads":
+        import dask
+        from dask.callbacks import Callback
+
+        tasks = [dask.delayed(_run_block, pure=False)(job, i) for i in todo]
+        keys = {t.key for t in tasks}
+
+        class _Count(Callback):
+            def _posttask(self, key: Any, *args: Any) -> None:
+                if key in keys:
+                    on_done()
+
+        with _Count():
+            dask.compute(*tasks, scheduler="threads", num_workers=os.cpu_count() or 1)
+        return
+    from distributed import Client, as_completed
+
+    own = not isinstance(scheduler, Client)
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        futures = client.map(_run_block, [job] * len(todo), todo, pure=False)
+        try:
+            for fut in as_completed(futures):
+                fut.result()
+                on_done()
+        except BaseException:
+            client.cancel(futures)
+            raise
+    finally:
+        if own:
+            client.close()
+
+
+def run_grid(
+    robot: Robot,
+    grid: Grid,
+    metrics: Sequence[str],
+    store: str | os.PathLike[str],
+    chunk_poses: int | None = None,
+    scheduler: str | Client | None = None,
+    progress: Progress | None = None,
+    chunk: int | None = None,
+    device: str | None = None,
+) -> xr.Dataset:
+    """Evaluate ``metrics`` over ``grid`` into the Zarr store ``store``, resumably.
+
+    Parameters
+    ----------
+    chunk_poses : poses per block (= Zarr chunk); default :func:`auto_chunk_poses`.
+    scheduler : ``None`` (local threads, all cores), a ``dask.distributed`` address
+        (``"tcp://host:8786"``) or a :class:`distributed.Client`.
+    progress : called with ``(blocks done, blocks in all)``, first with the blocks already
+        done in the store, then after every block.
+    chunk : poses per compiled call inside a block (see :func:`cablecap.metrics.evaluate`).
+    device : ``"cpu"``, ``"gpu"`` or ``None`` (JAX's default).
+
+    Returns
+    -------
+    The store opened lazily (dask-backed), the same variables, coordinates and attributes
+    as :func:`cablecap.workspace.evaluate_grid` plus the ``cablecap_settings`` attribute.
+    """
+    path = Path(store)
+    metrics = tuple(metrics)
+    bad = [m for m in metrics if m not in (*METRICS, *GRID_METRICS)]
+    if bad or not metrics:
+        known = ", ".join((*METRICS, *GRID_METRICS))
+        raise InputError(f"unknown or no metric(s) {list(bad)}; known: {known}")
+    if chunk is not None and chunk < 1:
+        raise InputError(f"chunk must be at least 1, got {chunk}")
+    with device_scope(device):  # refuse an unavailable device before anything is written
+        pass
+    shape = grid.shape
+    chunks = block_chunks(shape, chunk_poses or auto_chunk_poses(grid.size))
+    settings = _settings(robot, grid, metrics, chunks, chunk, device)
+    with device_scope(device):
+        _open_or_create(path, lambda: _template(robot, grid, metrics, chunks), settings)
+    total = _n_blocks(shape, chunks)
+    todo = [i for i in range(total) if not _marker(str(path), str(i)).exists()]
+    done = total - len(todo)
+    if progress is not None:
+        progress(done, total)
+
+    def tick() -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total)
+
+    job = _Job(str(path.resolve()), robot, grid, _pose_metrics(metrics), chunks, chunk, device)
+    _execute(job, todo, scheduler, tick)
+    grid_metrics = [m for m in metrics if m in GRID_METRICS]
+    if grid_metrics and not _marker(str(path), "mcs").exists():
+        _store_mcs(str(path), grid, grid_metrics)
+        _mark(str(path), "mcs")
+    if not _marker(str(path), "complete").exists():
+        _mark(str(path), "complete")
+    # decode_coords=False: keep the "coordinates" attribute (the robot's coordinate names).
+    return xr.open_zarr(str(path), consolidated=False, decode_coords=False)
+
+
+def _store_mcs(path: str, grid: Grid, names: Sequence[str]) -> None:
+    """MCS from the stored SEACM and kappa, loaded whole (memory proportional to the grid)."""
+    from .mcs import mcs_dataset
+
+    stored = xr.open_zarr(path, consolidated=False)
+    ds = stored[["seacm", "kappa"]].load()
+    out = xr.Dataset({n: mcs_dataset(ds, "box" if n == "mcs" else "ball") for n in names})
+    _write_region(out, path, {d: slice(None) for d in grid.dims})
+
+
+def is_complete(store: str | os.PathLike[str]) -> bool:
+    """Whether ``store`` holds a finished :func:`run_grid` run."""
+    return _marker(str(store), "complete").exists()

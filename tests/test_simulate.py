@@ -78,3 +78,18 @@ def test_bad_input() -> None:
         simulate(PLANAR, np.zeros((1, 3)), np.zeros((1, 3)), dt=1e-3, steps=1)
     with pytest.raises(InputError, match="dt"):
         simulate(PLANAR, np.zeros((1, 2)), np.zeros((1, 2)), dt=0.0, steps=1)
+
+
+def test_validate_mcs_command() -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from cablecap.cli import app
+
+    run = CliRunner().invoke(app, ["validate-mcs", "paper-planar", "--samples", "20", "--json"])
+    assert run.exit_code == 0, run.output
+    out = json.loads(run.output)
+    assert out["samples"] == 20 and out["violations"] == 0 and out["grid_poses"] == 129600
+    bad = CliRunner().invoke(app, ["validate-mcs", "paper-planar", "--samples", "0"])
+    assert bad.exit_code == 2

@@ -341,6 +341,76 @@ def convert(
     typer.echo(f"wrote {target}", err=True)
 
 
+#: Default grids of the MCS check for the built-in robots (the paper's, the spatial one
+#: at 0.02 m to keep the check quick).
+_VALIDATION_GRIDS = {
+    "paper-planar": (
+        {"q1": (-math.pi, math.pi, math.pi / 180), "q2": (-math.pi, math.pi, math.pi / 180)},
+        {},
+    ),
+    "paper-spatial": (
+        {"x": (0.0, 1.0, 0.02), "y": (0.0, 1.0, 0.02), "z": (0.0, 1.0, 0.02)},
+        {"a": 0.0, "b": 0.0, "c": 0.0},
+    ),
+}
+
+
+@app.command("validate-mcs")
+@_guard
+def validate_mcs_command(
+    model: ModelArg,
+    samples: Annotated[int, typer.Option(help="number of simulated states")] = 1000,
+    axis: Annotated[
+        list[str] | None, typer.Option("--axis", help="NAME=START:STOP:STEP (repeatable)")
+    ] = None,
+    fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
+    deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
+    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+    f_min: FMinOpt = None,
+    f_max: FMaxOpt = None,
+    gravity: GravityOpt = None,
+    cable_set: CableSetOpt = None,
+) -> None:
+    """Check the MCS by simulation: brake from V_max(q) and count failures."""
+    from dataclasses import asdict
+
+    from .validate import validate_mcs
+    from .workspace import evaluate_grid, make_grid
+
+    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    if samples < 1:
+        raise InputError(f"--samples must be at least 1, got {samples}")
+    if axis:
+        units = dict(zip(robot.coordinates, robot.units, strict=True))
+        ranges: dict[str, Any] = dict(_parse_axis(a, deg, units) for a in axis)
+        fixed = {}
+        for f in fix or []:
+            name, sep, value = f.partition("=")
+            if not sep:
+                raise InputError(f"--fix {f!r}: expected NAME=VALUE")
+            v = _numbers(value, f"--fix {name}")[0]
+            fixed[name.strip()] = math.radians(v) if deg and units.get(name.strip()) == "rad" else v
+    elif model in _VALIDATION_GRIDS:
+        ranges, fixed = _VALIDATION_GRIDS[model]
+    else:
+        raise InputError(f"MODEL {model!r}: give the grid with --axis (and --fix)")
+    grid = make_grid(robot, ranges, fixed)
+    t0 = time.perf_counter()
+    ds = evaluate_grid(robot, grid, ("seacm", "kappa"))
+    out = asdict(validate_mcs(robot, ds, samples=samples, seed=seed))
+    out.update(robot=robot.name, grid_poses=grid.size, wall_time_s=time.perf_counter() - t0)
+    if as_json:
+        typer.echo(json.dumps(out, indent=2))
+    else:
+        typer.echo(
+            f"{robot.name}: {out['violations']} violations in {samples} braking manoeuvres "
+            f"from V_max (residual {out['residual_violations']}, excursion "
+            f"{out['excursion_violations']}); worst residual {out['worst_residual']:.2e}, "
+            f"worst excursion {out['worst_excursion']:.4f} of the radius"
+        )
+
+
 def main() -> None:  # pragma: no cover - console entry point
     try:
         app()

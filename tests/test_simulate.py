@@ -93,3 +93,16 @@ def test_validate_mcs_command() -> None:
     assert out["samples"] == 20 and out["violations"] == 0 and out["grid_poses"] == 129600
     bad = CliRunner().invoke(app, ["validate-mcs", "paper-planar", "--samples", "0"])
     assert bad.exit_code == 2
+
+
+def test_nearby_poses_are_reached_from_the_pcw(coarse) -> None:
+    from cablecap.validate import positive_controllability
+
+    out = positive_controllability(PLANAR, coarse, samples=40, seed=2)
+    assert out.samples == 40 and out.success_rate == 1.0 and out.worst_residual < 1e-6
+    # Asking for more than the set holds (share close to 1 at a coarse offset) must not
+    # pass silently: the residual shows it.
+    fake = coarse.copy()
+    fake["seacm"] = coarse["seacm"] * 50.0
+    bad = positive_controllability(PLANAR, fake, samples=40, seed=2)
+    assert bad.success_rate < 1.0

@@ -25,7 +25,7 @@ from .model import Attachment, Cable, Link, Robot
 from .modelfile import load, save
 from .paths import capability_map, profile, resample, task_scaling
 from .simulate import Trajectory, simulate
-from .validate import MCSValidation, validate_mcs
+from .validate import ControllabilityCheck, MCSValidation, positive_controllability, validate_mcs
 from .workspace import (
     Grid,
     components,
@@ -40,6 +40,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Attachment",
     "Cable",
+    "ControllabilityCheck",
     "CablecapError",
     "Dynamics",
     "Grid",
@@ -65,6 +66,7 @@ __all__ = [
     "make_grid",
     "mcs",
     "mcs_dataset",
+    "positive_controllability",
     "profile",
     "resample",
     "robots",

@@ -367,6 +367,9 @@ def validate_mcs_command(
     deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+    controllability: Annotated[
+        bool, typer.Option(help="also reach random nearby poses from rest (Theorem 2)")
+    ] = False,
     f_min: FMinOpt = None,
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
@@ -375,7 +378,7 @@ def validate_mcs_command(
     """Check the MCS by simulation: brake from V_max(q) and count failures."""
     from dataclasses import asdict
 
-    from .validate import validate_mcs
+    from .validate import positive_controllability, validate_mcs
     from .workspace import evaluate_grid, make_grid
 
     robot = load_model(model, f_min, f_max, gravity, cable_set)
@@ -399,6 +402,10 @@ def validate_mcs_command(
     t0 = time.perf_counter()
     ds = evaluate_grid(robot, grid, ("seacm", "kappa"))
     out = asdict(validate_mcs(robot, ds, samples=samples, seed=seed))
+    if controllability:
+        check = positive_controllability(robot, ds, samples=samples, seed=seed)
+        out["controllability_success_rate"] = check.success_rate
+        out["controllability_worst_residual"] = check.worst_residual
     out.update(robot=robot.name, grid_poses=grid.size, wall_time_s=time.perf_counter() - t0)
     if as_json:
         typer.echo(json.dumps(out, indent=2))
@@ -409,6 +416,11 @@ def validate_mcs_command(
             f"{out['excursion_violations']}); worst residual {out['worst_residual']:.2e}, "
             f"worst excursion {out['worst_excursion']:.4f} of the radius"
         )
+        if controllability:
+            typer.echo(
+                f"{robot.name}: nearby poses reached from rest (Theorem 2) in "
+                f"{100 * out['controllability_success_rate']:.1f} % of {samples} trials"
+            )
 
 
 def main() -> None:  # pragma: no cover - console entry point

@@ -141,3 +141,78 @@ def validate_mcs(
         worst_excursion=float(excursion.max()),
         mean_stop_time=float(traj.t[-1].mean()),
     )
+
+
+@dataclass(frozen=True)
+class ControllabilityCheck:
+    """Outcome of :func:`positive_controllability`.
+
+    Attributes
+    ----------
+    samples : number of (start, target) pairs simulated.
+    reached : pairs where the robot came to rest at the target (within ``tol`` of the
+        offset) with every commanded acceleration produced by forces within bounds.
+    success_rate : reached / samples.
+    worst_residual : largest relative wrench residual over all steps and pairs.
+    """
+
+    samples: int
+    reached: int
+    success_rate: float
+    worst_residual: float
+
+
+def positive_controllability(
+    robot: Robot,
+    ds: xr.Dataset,
+    samples: int = 200,
+    offset_cells: float = 2.0,
+    share: float = 0.5,
+    steps: int = 300,
+    tol: float = 1e-2,
+    seed: int = 0,
+) -> ControllabilityCheck:
+    """Theorem 2 in simulation: from rest at PCW grid poses, reach random nearby poses.
+
+    Each start q0 has SEACM > 0; the target is q0 plus a random offset of ``offset_cells``
+    grid steps. A critically damped PD law asks for qdd = w^2 (q_t - q) - 2 w qdot, with w
+    chosen so that the largest command, w^2 |offset|, is ``share`` of the SEACM at q0: by
+    eq. (15) such accelerations are available at q0 in every direction. A pair counts as
+    reached when the robot ends within ``tol`` of the offset from the target, nearly at
+    rest, and every command was produced (non-negative forces within their bounds).
+    """
+    if samples < 1 or not 0 < share < 1 or offset_cells <= 0:
+        raise InputError("positive_controllability: need samples >= 1, 0 < share < 1, offset > 0")
+    dims = [str(d) for d in ds["seacm"].dims]
+    step = min(float(ds[d].attrs["step"]) for d in dims)
+    seacm = ds["seacm"].values
+    starts = np.argwhere(np.nan_to_num(seacm, nan=0.0) > 0)
+    if starts.size == 0:
+        raise InputError("positive_controllability: the grid has no pose with SEACM > 0")
+    rng = np.random.default_rng(seed)
+    picks = starts[rng.integers(0, len(starts), samples)]
+    index = [robot.coordinates.index(d) for d in dims]
+    q0 = np.zeros((samples, robot.dof))
+    for name in robot.coordinates:
+        if name not in dims:
+            q0[:, robot.coordinates.index(name)] = float(ds[name].values)
+    for ax, d in enumerate(dims):
+        q0[:, index[ax]] = ds[d].values[picks[:, ax]]
+    u = rng.normal(size=(samples, len(dims)))
+    offset = np.zeros_like(q0)
+    offset[:, index] = offset_cells * step * u / np.linalg.norm(u, axis=1, keepdims=True)
+    target = q0 + offset
+    cap = share * seacm[tuple(picks.T)]
+    size = offset_cells * step
+    omega = np.sqrt(cap / size)
+
+    def pd(_t: np.ndarray, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        return omega[:, None] ** 2 * (target - q) - 2.0 * omega[:, None] * qdot
+
+    dt = 12.0 / omega / steps  # 12 time constants: the error decays to ~1e-4
+    traj = simulate(robot, q0, np.zeros_like(q0), dt, steps, desired=pd, record_forces=False)
+    rel_res = (traj.residual / (cap + 1.0)[None, :]).max(axis=0)
+    error = np.linalg.norm(traj.q[-1] - target, axis=1) / size
+    speed = np.linalg.norm(traj.qdot[-1], axis=1) / (omega * size)
+    ok = (rel_res <= RESIDUAL_RTOL) & (error <= tol) & (speed <= tol)
+    return ControllabilityCheck(samples, int(ok.sum()), float(ok.mean()), float(rel_res.max()))

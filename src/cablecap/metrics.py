@@ -33,6 +33,10 @@ from .model import Robot
 
 Array = jax.Array
 
+#: |SEACM| below this fraction of the set's size (sum of generator extents) is a point on a
+#: facet: rounding, not capability.
+ON_FACET_RTOL = 1e-12
+
 #: Relative tolerance of the wrench-closure test (the origin strictly inside).
 WCW_RTOL = 1e-9
 
@@ -127,6 +131,10 @@ def _set_metrics(a: dict[str, Array]) -> dict[str, Array]:
     zero = jnp.zeros((*gens.shape[:-2], 1, gens.shape[-2]), dtype=gens.dtype)
     # eq. (9): SEACM = signed distance from a = 0 to the facets of A_a(q, 0).
     seacm = sets._signed_distance(normals, offsets, valid, zero)[..., 0]
+    # The origin exactly on a facet (e.g. a = 0 at a corner, f = f_min and no gravity) comes
+    # out as +-1e-16 from rounding; snap it to 0 so the pose is in the SW but not the PCW.
+    scale = jnp.sum(jnp.linalg.norm(gens, axis=-2) * (a["hi"] - a["lo"]), axis=-1)
+    seacm = jnp.where(jnp.abs(seacm) <= ON_FACET_RTOL * scale, 0.0, seacm)
     undefined = jnp.any(jnp.isnan(gens), axis=(-2, -1))
     return {
         "seacm": jnp.where(undefined, jnp.nan, seacm),

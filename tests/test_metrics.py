@@ -40,6 +40,9 @@ ROBOTS = {"planar": PLANAR, "spatial": SPATIAL}
 #: The published grid's metrics (REPRODUCTION.md: SW, WCW, SEACM and box MCS).
 GRID_METRICS = ("seacm", "kappa", "sw", "pcw", "wcw", "mcs")
 
+#: The library's own chunk size, read before any test shrinks it (see below).
+GRID_CHUNK = _batch.DEFAULT_CHUNK
+
 
 @functools.cache
 def planar_grid() -> xr.Dataset:
@@ -47,8 +50,8 @@ def planar_grid() -> xr.Dataset:
     of Section 5.2. Computed once per session (~5 s); callers must not modify it."""
     step = math.pi / 180
     grid = make_grid(PLANAR, {"q1": (-math.pi, math.pi, step), "q2": (-math.pi, math.pi, step)})
-    # An explicit chunk: some test modules shrink the default to share compiled kernels.
-    return evaluate_grid(PLANAR, grid, GRID_METRICS, chunk=8192)
+    # An explicit chunk: this module shrinks the default to share compiled kernels.
+    return evaluate_grid(PLANAR, grid, GRID_METRICS, chunk=GRID_CHUNK)
 
 
 @pytest.fixture(autouse=True)
@@ -136,11 +139,9 @@ def test_grid_is_mirror_symmetric() -> None:
     for name in ("seacm", "kappa", "mcs"):
         v = ds[name].values
         np.testing.assert_allclose(v[np.ix_(mirror, mirror)], v, rtol=1e-9, atol=1e-9)
-    for name in ("sw", "wcw"):
+    for name in ("sw", "pcw", "wcw"):
         v = ds[name].values
-        # Conditions may flip only where the metric behind them is ~0 (the boundary).
-        flips = v[np.ix_(mirror, mirror)] != v
-        assert flips.sum() <= 4, name
+        np.testing.assert_array_equal(v[np.ix_(mirror, mirror)], v, err_msg=name)
 
 
 # --------------------------------------------------------------------------------------
@@ -163,28 +164,41 @@ def test_seacm_equals_hull_oracle(name: str) -> None:
     assert signs == {True, False}, "need poses inside and outside the static workspace"
 
 
-@pytest.mark.parametrize("name", list(ROBOTS))
-def test_acm_equals_hull_oracle_with_vertices(name: str) -> None:
-    """ACM (eq. 8): min over desired vertices and facets of A_a(q, qdot); and the ACM of a
-    vertex set is the min of the ACMs of its single vertices."""
-    robot = ROBOTS[name]
+def test_acm_equals_hull_oracle() -> None:
+    """ACM (eq. 8) for a single desired vertex: its signed distance to the facets of
+    A_a(q, qdot), whose centre moves with the Coriolis term -M^-1 C(q, qdot). The ACM tests
+    use the planar robot only: the ACM kernel is a compilation of its own (~3 s spatial),
+    and C itself is checked against pinocchio for both robots in test_dynamics."""
+    robot = PLANAR
     rng = np.random.default_rng(2)
     q = random_q(robot, rng, 4)
     qdot = rng.normal(scale=2.0, size=q.shape)
-    verts = rng.normal(scale=5.0, size=(3, robot.dof))
-    got = metrics.acm(robot, q, qdot, verts)
-    each = np.stack([metrics.acm(robot, q, qdot, v) for v in verts], axis=-1)
+    vertex = rng.normal(scale=5.0, size=robot.dof)
+    got = metrics.acm(robot, q, qdot, vertex)
     for k in range(len(q)):
         gens, lo, hi, centre, _ = accel_set(robot, q[k], qdot[k])
+        want = hull_signed_distance(gens, lo, hi, centre, vertex[None, :])[0]
+        assert got[k] == pytest.approx(want, rel=0, abs=1e-9 * extent(gens, hi))
+
+
+def test_acm_of_vertex_set_is_min_over_vertices() -> None:
+    """eq. (8): the min over the vertices of A_d; against the hull oracle and against one
+    call per vertex. Planar only: each number of vertices is a compilation of its own."""
+    rng = np.random.default_rng(12)
+    q = random_q(PLANAR, rng, 4)
+    qdot = rng.normal(scale=2.0, size=q.shape)
+    verts = rng.normal(scale=20.0, size=(3, 2))
+    got = metrics.acm(PLANAR, q, qdot, verts)
+    each = np.stack([metrics.acm(PLANAR, q, qdot, v) for v in verts], axis=-1)
+    np.testing.assert_allclose(got, each.min(axis=-1), rtol=1e-12)
+    for k in range(len(q)):
+        gens, lo, hi, centre, _ = accel_set(PLANAR, q[k], qdot[k])
         want = hull_signed_distance(gens, lo, hi, centre, verts).min()
-        tol = 1e-9 * extent(gens, hi)
-        assert got[k] == pytest.approx(want, rel=0, abs=tol)
-        assert got[k] == pytest.approx(each[k].min(), rel=0, abs=tol)
+        assert got[k] == pytest.approx(want, rel=0, abs=1e-9 * extent(gens, hi))
 
 
-@pytest.mark.parametrize("name", list(ROBOTS))
-def test_acm_at_rest_is_seacm_and_eq12_holds(name: str) -> None:
-    robot = ROBOTS[name]
+def test_acm_at_rest_is_seacm_and_eq12_holds() -> None:
+    robot = PLANAR
     rng = np.random.default_rng(3)
     q = random_q(robot, rng, 6)
     seacm = metrics.seacm(robot, q)
@@ -228,7 +242,7 @@ def test_capacity_margin_hull_oracle_and_static_equilibrium_duality(name: str) -
     held = metrics.static_equilibrium(robot, q)
     for k in range(len(q)):
         gens = -dyn.L[k].T
-        want = hull_signed_distance(gens, robot.f_min, robot.f_max, np.zeros(robot.dof), dyn.G[k])
+        want = hull_signed_distance(gens, robot.f_min, robot.f_max, 0 * dyn.G[k], dyn.G[k][None])
         assert margin[k] == pytest.approx(want[0], rel=0, abs=1e-9 * extent(gens, robot.f_max))
     assert np.all(np.abs(seacm) > 1e-6), "a pose on the boundary would make signs ambiguous"
     np.testing.assert_array_equal(np.sign(margin), np.sign(seacm))
@@ -438,12 +452,6 @@ def test_bad_input_raises_input_error() -> None:
         metrics.acm(PLANAR, q, [np.nan, 0.0])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ValueError,
-    reason="metrics.acm broadcasts qdot with np.broadcast_to before check_q, so a qdot "
-    "that does not broadcast to q's shape raises numpy's bare ValueError, not InputError",
-)
 def test_acm_qdot_of_wrong_shape_raises_input_error() -> None:
     with pytest.raises(cablecap.InputError, match="qdot"):
         metrics.acm(PLANAR, np.zeros(2), np.zeros(3))

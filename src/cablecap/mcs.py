@@ -58,15 +58,16 @@ def _ball(a: np.ndarray, radius: int, op: str, periodic: Sequence[bool]) -> np.n
 
     The ball is a union of chords along the last axis: for each offset on the leading axes,
     a 1-D window of half-width ``isqrt(radius^2 - |offset|^2)``. Chords of every half-width
-    come from one padded copy by repeated pairwise reduction (window w = two windows w-1
-    one cell apart), so a call costs O(radius^(d-1)) array operations.
+    come from one padded copy by repeated reduction: window w is the three windows w-1
+    centred one cell left, on and right (the outer two alone would skip the centre at
+    w = 1). A call costs O(radius^(d-1)) array operations.
     """
     reduce = np.minimum if op == "min" else np.maximum
     padded = _pad(a, radius, periodic)
     chords = [padded]  # chords[w][..., x] covers padded cells x .. x + 2w on the last axis
     for _ in range(radius):
         prev = chords[-1]
-        chords.append(reduce(prev[..., :-2], prev[..., 2:]))
+        chords.append(reduce(reduce(prev[..., :-2], prev[..., 1:-1]), prev[..., 2:]))
     lead = a.ndim - 1
     n_last = a.shape[-1]
     out = None

@@ -219,7 +219,12 @@ def acm(
     w_ext : bound on an unknown external wrench (footnote b).
     """
     qa = check_q(robot, q)
-    qd = check_q(robot, np.broadcast_to(np.asarray(qdot, dtype=float), qa.shape), "qdot")
+    try:
+        qd = np.broadcast_to(np.asarray(qdot, dtype=float), qa.shape)
+    except (TypeError, ValueError):
+        shape = np.shape(qdot)
+        raise InputError(f"qdot: shape {shape} does not broadcast to q's {qa.shape}") from None
+    qd = check_q(robot, qd, "qdot")
     verts = _vertices(robot, desired, qa.shape[:-1], "desired")
     return batched(robot, _acm_single, qa, qd, verts, static=(float(w_ext),))
 

@@ -187,7 +187,9 @@ def task_scaling(
     drag = kap + c
     with np.errstate(divide="ignore", invalid="ignore"):
         cap = np.where(drag > 0, np.sqrt(rho / drag), np.inf)
-    limit = np.minimum(cap, np.nan_to_num(vmax, nan=0.0))
+    # No capability (SEACM <= 0 or undefined) allows no motion, Coriolis terms or not.
+    cap = np.where(rho > 0, cap, 0.0)
+    limit = np.minimum(cap, np.nan_to_num(vmax, nan=0.0, posinf=np.inf))
     u_lim = limit**2
 
     def a_max(u: float, k: int) -> float:

@@ -407,8 +407,7 @@ def run_grid(
         _mark(str(path), "mcs")
     if not _marker(str(path), "complete").exists():
         _mark(str(path), "complete")
-    # decode_coords=False: keep the "coordinates" attribute (the robot's coordinate names).
-    return xr.open_zarr(str(path), consolidated=False, decode_coords=False)
+    return xr.open_zarr(str(path), consolidated=False)
 
 
 def _store_mcs(path: str, grid: Grid, names: Sequence[str]) -> None:

@@ -261,7 +261,8 @@ def evaluate_grid(
 def _robot_attrs(robot: Robot, version: str) -> dict[str, object]:
     return {
         "robot": robot.name,
-        "coordinates": " ".join(robot.coordinates),
+        # Not "coordinates": xarray reserves that attribute name and drops it on reading.
+        "robot_coordinates": " ".join(robot.coordinates),
         "f_min": [float(x) for x in robot.f_min],
         "f_max": [float(x) for x in robot.f_max],
         "gravity": list(robot.gravity),

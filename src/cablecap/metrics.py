@@ -222,7 +222,7 @@ def acm(
     try:
         qd = np.broadcast_to(np.asarray(qdot, dtype=float), qa.shape)
     except (TypeError, ValueError):
-        shape = np.shape(qdot)
+        shape = np.shape(np.asarray(qdot, dtype=object))
         raise InputError(f"qdot: shape {shape} does not broadcast to q's {qa.shape}") from None
     qd = check_q(robot, qd, "qdot")
     verts = _vertices(robot, desired, qa.shape[:-1], "desired")

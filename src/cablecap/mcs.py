@@ -38,10 +38,12 @@ from ._errors import InputError
 Shape = Literal["box", "ball"]
 
 
-def _box_grow(a: np.ndarray, op: str, modes: Sequence[str]) -> np.ndarray:
-    """One more cell of box neighbourhood: a 3-wide min or max along every axis."""
+def box_extreme(a: np.ndarray, cells: int, periodic: Sequence[bool], op: str = "min") -> np.ndarray:
+    """Min (or max) of ``a`` over the box of ``cells`` cells around every cell (periodic
+    axes wrap, the others are clipped)."""
+    modes = ["wrap" if p else "nearest" for p in periodic]
     f = ndimage.minimum_filter if op == "min" else ndimage.maximum_filter
-    return f(a, size=3, mode=list(modes))
+    return f(a, size=2 * cells + 1, mode=modes)
 
 
 def _pad(a: np.ndarray, width: int, periodic: Sequence[bool]) -> np.ndarray:
@@ -124,13 +126,13 @@ def mcs(
         raise InputError(f"mcs: shape must be 'box' or 'ball', got {shape!r}")
     rho0 = np.where(np.isnan(seacm), 0.0, np.maximum(seacm, 0.0))
     kap0 = np.where(np.isnan(kappa), np.inf, kappa)
-    modes = ["wrap" if p else "nearest" for p in periodic]
     best = np.zeros_like(rho0)
     best_i = np.zeros(rho0.shape, dtype=np.int64)
     rho, kap = rho0, kap0
     for i in range(1, max_steps + 1):
         if shape == "box":
-            rho, kap = _box_grow(rho, "min", modes), _box_grow(kap, "max", modes)
+            # One more cell of box: a 3-wide min/max along every axis (separable, O(N)).
+            rho, kap = box_extreme(rho, 1, periodic, "min"), box_extreme(kap, 1, periodic, "max")
         else:
             rho, kap = _ball(rho0, i, "min", periodic), _ball(kap0, i, "max", periodic)
         r = i * step

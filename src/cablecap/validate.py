@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ._errors import InputError
-from .mcs import mcs
+from .mcs import box_extreme, mcs
 from .model import Robot
 from .simulate import simulate
 
@@ -174,21 +174,28 @@ def positive_controllability(
 ) -> ControllabilityCheck:
     """Theorem 2 in simulation: from rest at PCW grid poses, reach random nearby poses.
 
-    Each start q0 has SEACM > 0; the target is q0 plus a random offset of ``offset_cells``
-    grid steps. A critically damped PD law asks for qdd = w^2 (q_t - q) - 2 w qdot, with w
-    chosen so that the largest command, w^2 |offset|, is ``share`` of the SEACM at q0: by
-    eq. (15) such accelerations are available at q0 in every direction. A pair counts as
+    Each start q0 has SEACM > 0 on the whole box of ``offset_cells`` grid steps around it,
+    and the target is q0 plus a random offset of that length. A critically damped PD law
+    asks for qdd = w^2 (q_t - q) - 2 w qdot, with w chosen so that the largest command,
+    w^2 |offset|, is ``share`` of the smallest SEACM over that box: by eq. (15) such
+    accelerations are available at rest in every direction there (the velocities stay
+    small, so the Coriolis terms of eq. (12) take little of the rest). A pair counts as
     reached when the robot ends within ``tol`` of the offset from the target, nearly at
     rest, and every command was produced (non-negative forces within their bounds).
     """
     if samples < 1 or not 0 < share < 1 or offset_cells <= 0:
         raise InputError("positive_controllability: need samples >= 1, 0 < share < 1, offset > 0")
     dims = [str(d) for d in ds["seacm"].dims]
+    periodic = [bool(ds[d].attrs.get("periodic", 0)) for d in dims]
     step = min(float(ds[d].attrs["step"]) for d in dims)
-    seacm = ds["seacm"].values
-    starts = np.argwhere(np.nan_to_num(seacm, nan=0.0) > 0)
+    seacm = np.nan_to_num(ds["seacm"].values, nan=0.0)
+    # The capability the manoeuvre may rely on: the smallest SEACM over the box that holds
+    # every pose of the motion (offset_cells around the start; the PD path stays in it).
+    reach = int(np.ceil(offset_cells))
+    floor = box_extreme(seacm, reach, periodic)
+    starts = np.argwhere(floor > 0)
     if starts.size == 0:
-        raise InputError("positive_controllability: the grid has no pose with SEACM > 0")
+        raise InputError("positive_controllability: no grid pose has SEACM > 0 around it")
     rng = np.random.default_rng(seed)
     picks = starts[rng.integers(0, len(starts), samples)]
     index = [robot.coordinates.index(d) for d in dims]
@@ -202,7 +209,7 @@ def positive_controllability(
     offset = np.zeros_like(q0)
     offset[:, index] = offset_cells * step * u / np.linalg.norm(u, axis=1, keepdims=True)
     target = q0 + offset
-    cap = share * seacm[tuple(picks.T)]
+    cap = share * floor[tuple(picks.T)]
     size = offset_cells * step
     omega = np.sqrt(cap / size)
 

@@ -16,6 +16,14 @@ GRID = cablecap.make_grid(
 BOX = np.array([[a, b] for a in (-4.0, 4.0) for b in (-3.0, 3.0)])
 
 
+def test_box_vertices() -> None:
+    got = cablecap.box([4.0, 3.0])
+    assert sorted(map(tuple, got)) == sorted(map(tuple, BOX))
+    np.testing.assert_allclose(cablecap.box([1.0], center=[2.0]).ravel(), [1.0, 3.0])
+    with pytest.raises(InputError, match="box"):
+        cablecap.box([-1.0, 2.0])
+
+
 @pytest.fixture(scope="module")
 def ds():
     return cablecap.evaluate_grid(

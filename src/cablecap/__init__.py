@@ -10,6 +10,7 @@ from .dynamics import Dynamics, dynamics
 from .mcs import mcs, mcs_dataset
 from .metrics import (
     acm,
+    box,
     capability_radius,
     capacity_margin,
     dynamic_margin,
@@ -52,6 +53,7 @@ __all__ = [
     "Robot",
     "Trajectory",
     "acm",
+    "box",
     "capability_map",
     "capability_radius",
     "capacity_margin",

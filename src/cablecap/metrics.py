@@ -307,6 +307,18 @@ def capability_radius(seacm_value: np.ndarray) -> np.ndarray:
     return np.maximum(np.asarray(seacm_value, dtype=float), 0.0)
 
 
+def box(half_widths: object, center: object = None) -> np.ndarray:
+    """Vertices ``(2^d, d)`` of the box ``center +- half_widths``: a desired wrench or
+    acceleration set given as a box (for :func:`wrench_feasibility`, :func:`acm`,
+    :func:`dynamic_margin` and ``evaluate_grid``'s desired sets)."""
+    h = np.atleast_1d(np.asarray(half_widths, dtype=float))
+    c = np.zeros_like(h) if center is None else np.asarray(center, dtype=float)
+    if h.ndim != 1 or c.shape != h.shape or not np.all(np.isfinite(h)) or np.any(h < 0):
+        raise InputError(f"box: half-widths must be finite, >= 0 and match the centre, got {h}")
+    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * h.size, indexing="ij")).reshape(h.size, -1).T
+    return c + signs * h
+
+
 def _vertices(robot: Robot, v: object, batch: tuple[int, ...], name: str) -> np.ndarray:
     d = robot.dof
     arr = np.zeros((1, d)) if v is None else np.asarray(v, dtype=float)

@@ -170,6 +170,22 @@ def _parse_axis(text: str, deg: bool, units: dict[str, str]) -> tuple[str, tuple
     return name.strip(), nums
 
 
+def _grid(robot: Robot, axis: list[str] | None, fix: list[str] | None, deg: bool) -> Any:
+    """The grid of ``--axis NAME=START:STOP:STEP`` and ``--fix NAME=VALUE`` options."""
+    from .workspace import make_grid
+
+    units = dict(zip(robot.coordinates, robot.units, strict=True))
+    ranges = dict(_parse_axis(a, deg, units) for a in axis or [])
+    fixed = {}
+    for f in fix or []:
+        name, sep, value = f.partition("=")
+        if not sep:
+            raise InputError(f"--fix {f!r}: expected NAME=VALUE")
+        v = _numbers(value, f"--fix {name}")[0]
+        fixed[name.strip()] = math.radians(v) if deg and units.get(name.strip()) == "rad" else v
+    return make_grid(robot, ranges, fixed)  # type: ignore[arg-type]
+
+
 @app.command()
 @_guard
 def workspace(
@@ -206,7 +222,7 @@ def workspace(
     interruption skips the finished blocks; other settings into the same store are refused.
     """
     from .store import DEVICES, device_scope, run_grid
-    from .workspace import GRID_METRICS, evaluate_grid, make_grid
+    from .workspace import GRID_METRICS, evaluate_grid
 
     if device is not None and device not in DEVICES:
         raise InputError(f"--device must be one of {', '.join(DEVICES)}, got {device!r}")
@@ -217,22 +233,8 @@ def workspace(
     if suffix not in (".nc", ".zarr"):
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc or .zarr")
     robot = load_model(model, f_min, f_max, gravity, cable_set)
-    units = dict(zip(robot.coordinates, robot.units, strict=True))
-    ranges = {}
-    for a in axis or []:
-        name, (start, stop, step) = _parse_axis(a, deg, units)
-        ranges[name] = (start, stop, step)
-    fixed = {}
-    for f in fix or []:
-        name, sep, value = f.partition("=")
-        if not sep:
-            raise InputError(f"--fix {f!r}: expected NAME=VALUE")
-        v = _numbers(value, f"--fix {name}")[0]
-        if deg and units.get(name.strip()) == "rad":
-            v = math.radians(v)
-        fixed[name.strip()] = v
     names = [m.strip() for m in metrics.split(",") if m.strip()]
-    grid = make_grid(robot, ranges, fixed)
+    grid = _grid(robot, axis, fix, deg)
     per_pose = [m for m in names if m not in GRID_METRICS]
     kernels = (
         1 if {"seacm", "sw", "pcw", "wcw", "speed_bound"} & set(per_pose + ["seacm"]) else 0
@@ -385,20 +387,11 @@ def validate_mcs_command(
     if samples < 1:
         raise InputError(f"--samples must be at least 1, got {samples}")
     if axis:
-        units = dict(zip(robot.coordinates, robot.units, strict=True))
-        ranges: dict[str, Any] = dict(_parse_axis(a, deg, units) for a in axis)
-        fixed = {}
-        for f in fix or []:
-            name, sep, value = f.partition("=")
-            if not sep:
-                raise InputError(f"--fix {f!r}: expected NAME=VALUE")
-            v = _numbers(value, f"--fix {name}")[0]
-            fixed[name.strip()] = math.radians(v) if deg and units.get(name.strip()) == "rad" else v
+        grid = _grid(robot, axis, fix, deg)
     elif model in _VALIDATION_GRIDS:
-        ranges, fixed = _VALIDATION_GRIDS[model]
+        grid = make_grid(robot, *_VALIDATION_GRIDS[model])
     else:
         raise InputError(f"MODEL {model!r}: give the grid with --axis (and --fix)")
-    grid = make_grid(robot, ranges, fixed)
     t0 = time.perf_counter()
     ds = evaluate_grid(robot, grid, ("seacm", "kappa"))
     out = asdict(validate_mcs(robot, ds, samples=samples, seed=seed))

@@ -60,6 +60,21 @@ def _box_extreme(a: np.ndarray, idx: tuple[int, ...], i: int, periodic: list[boo
     return float(op(a[np.ix_(*sl)]))
 
 
+def _grid_poses(
+    robot: Robot, ds: xr.Dataset, dims: list[str], picks: np.ndarray
+) -> tuple[np.ndarray, list[int]]:
+    """Poses ``(n, d)`` of the grid cells ``picks (n, len(dims))``, fixed coordinates (e.g.
+    a constant orientation) filled in, and the robot-coordinate index of every dim."""
+    q0 = np.zeros((picks.shape[0], robot.dof))
+    for name in robot.coordinates:
+        if name not in dims:
+            q0[:, robot.coordinates.index(name)] = float(ds[name].values)
+    index = [robot.coordinates.index(d) for d in dims]
+    for ax, d in enumerate(dims):
+        q0[:, index[ax]] = ds[d].values[picks[:, ax]]
+    return q0, index
+
+
 def validate_mcs(
     robot: Robot,
     ds: xr.Dataset,
@@ -91,17 +106,11 @@ def validate_mcs(
         raise InputError("validate_mcs: the grid has no pose with a positive MCS")
     rng = np.random.default_rng(seed)
     picks = candidates[rng.integers(0, len(candidates), samples)]
-    coord_index = [robot.coordinates.index(d) for d in dims]
-    q0 = np.zeros((samples, robot.dof))
-    for name in robot.coordinates:  # fixed coordinates (e.g. a constant orientation)
-        if name not in dims:
-            q0[:, robot.coordinates.index(name)] = float(ds[name].values)
+    q0, coord_index = _grid_poses(robot, ds, dims, picks)
     v0 = np.zeros_like(q0)
     decel = np.empty(samples)
     radius = np.empty(samples)
     for k, idx in enumerate(map(tuple, picks)):
-        for ax, d in enumerate(dims):
-            q0[k, coord_index[ax]] = float(ds[d].values[idx[ax]])
         i = int(best_i[idx])
         rho_min = _box_extreme(rho, idx, i, periodic, np.min)
         kap_max = _box_extreme(kap, idx, i, periodic, np.max)
@@ -198,13 +207,7 @@ def positive_controllability(
         raise InputError("positive_controllability: no grid pose has SEACM > 0 around it")
     rng = np.random.default_rng(seed)
     picks = starts[rng.integers(0, len(starts), samples)]
-    index = [robot.coordinates.index(d) for d in dims]
-    q0 = np.zeros((samples, robot.dof))
-    for name in robot.coordinates:
-        if name not in dims:
-            q0[:, robot.coordinates.index(name)] = float(ds[name].values)
-    for ax, d in enumerate(dims):
-        q0[:, index[ax]] = ds[d].values[picks[:, ax]]
+    q0, index = _grid_poses(robot, ds, dims, picks)
     u = rng.normal(size=(samples, len(dims)))
     offset = np.zeros_like(q0)
     offset[:, index] = offset_cells * step * u / np.linalg.norm(u, axis=1, keepdims=True)

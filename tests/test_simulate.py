@@ -104,5 +104,6 @@ def test_nearby_poses_are_reached_from_the_pcw(coarse) -> None:
     # pass silently: the residual shows it.
     fake = coarse.copy()
     fake["seacm"] = coarse["seacm"] * 50.0
-    bad = positive_controllability(PLANAR, fake, samples=40, seed=2)
+    # Infeasible commands take the slow bounded least-squares path: few samples suffice.
+    bad = positive_controllability(PLANAR, fake, samples=4, seed=2, steps=60)
     assert bad.success_rate < 1.0

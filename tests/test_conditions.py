@@ -96,3 +96,28 @@ def test_condition_inputs_are_checked() -> None:
         cablecap.dynamic_margin(ROBOT, GRID.points(), None, speed=-1.0)
     with pytest.raises(InputError, match="desired_wrenches"):
         cablecap.wrench_feasibility(ROBOT, GRID.points(), np.zeros((2, 3)))
+
+
+def test_cli_wrench_and_acceleration_boxes(tmp_path) -> None:
+    import xarray as xr
+    from typer.testing import CliRunner
+
+    from cablecap.cli import app
+
+    out = tmp_path / "w.nc"
+    args = ["workspace", "paper-planar", "--axis", "q1=-180:180:20", "--axis", "q2=-180:180:20",
+            "--deg", "--metrics", "wfw,dw", "--wrench-box", "4,3", "--speed", "1.5",
+            "--out", str(out), "--quiet"]  # fmt: skip
+    run = CliRunner().invoke(app, args)
+    assert run.exit_code == 0, run.output
+    got = xr.open_dataset(out)
+    grid = cablecap.make_grid(
+        ROBOT, {"q1": (-np.pi, np.pi, np.pi / 9), "q2": (-np.pi, np.pi, np.pi / 9)}
+    )
+    ref = cablecap.evaluate_grid(
+        ROBOT, grid, ("wfw", "dw"), desired_wrenches=BOX, desired_speed=1.5
+    )
+    np.testing.assert_allclose(got.wfw_margin.values, ref.wfw_margin.values, rtol=1e-12)
+    np.testing.assert_allclose(got.dw_margin.values, ref.dw_margin.values, rtol=1e-12)
+    bad = CliRunner().invoke(app, [*args[:-3], "--wrench-box", "1", "--out", str(out)])
+    assert bad.exit_code == 2

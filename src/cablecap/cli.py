@@ -186,6 +186,25 @@ def _grid(robot: Robot, axis: list[str] | None, fix: list[str] | None, deg: bool
     return make_grid(robot, ranges, fixed)  # type: ignore[arg-type]
 
 
+def _desired_sets(
+    robot: Robot, wrench_box: str | None, accel_box: str | None, speed: float
+) -> dict[str, Any]:
+    """evaluate_grid's desired sets from --wrench-box, --accel-box and --speed."""
+    from .metrics import box
+
+    out: dict[str, Any] = {"desired_speed": speed}
+    for key, text, flag in (
+        ("desired_wrenches", wrench_box, "--wrench-box"),
+        ("desired_accelerations", accel_box, "--accel-box"),
+    ):
+        if text is not None:
+            half = _numbers(text, flag)
+            if len(half) != robot.dof:
+                raise InputError(f"{flag}: needs {robot.dof} half-widths, got {len(half)}")
+            out[key] = box(half)
+    return out
+
+
 @app.command()
 @_guard
 def workspace(
@@ -196,7 +215,10 @@ def workspace(
     ] = None,
     fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
     metrics: Annotated[
-        str, typer.Option(help="comma-separated: seacm,kappa,speed_bound,sw,pcw,wcw,mcs,mcs_ball")
+        str,
+        typer.Option(
+            help="comma-separated: seacm,kappa,speed_bound,sw,pcw,wcw,mcs,mcs_ball,wfw,dw"
+        ),
     ] = "seacm,kappa,sw,pcw,wcw,mcs",
     deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
     chunk: Annotated[int | None, typer.Option(help="poses per compiled call")] = None,
@@ -215,6 +237,14 @@ def workspace(
     device: Annotated[
         str | None, typer.Option(help="cpu or gpu (JAX platform); default JAX's choice")
     ] = None,
+    wrench_box: Annotated[
+        str | None,
+        typer.Option(help="wfw: desired external wrench box, half-widths w1,...,wd (N, N m)"),
+    ] = None,
+    accel_box: Annotated[
+        str | None, typer.Option(help="dw: desired acceleration box, half-widths a1,...,ad")
+    ] = None,
+    speed: Annotated[float, typer.Option(help="dw: joint speed bound ||qdot||")] = 0.0,
 ) -> None:
     """Evaluate metrics over a grid of poses and save an xarray Dataset (NetCDF or Zarr).
 
@@ -241,6 +271,8 @@ def workspace(
     ) + (1 if {"kappa", "speed_bound", *GRID_METRICS} & set(names) else 0)
     t0 = time.perf_counter()
     if suffix == ".zarr":
+        if {"wfw", "dw"} & set(names):
+            raise InputError("metrics wfw and dw are not supported for .zarr stores yet; use .nc")
         if quiet:
             run_grid(robot, grid, names, out, chunk_poses, scheduler, None, chunk, device)
         else:
@@ -275,9 +307,10 @@ def workspace(
         return
     if scheduler is not None or chunk_poses is not None:
         raise InputError("--scheduler and --chunk-poses need a .zarr output")
+    sets = _desired_sets(robot, wrench_box, accel_box, speed)
     if quiet:
         with device_scope(device):
-            ds = evaluate_grid(robot, grid, names, chunk=chunk)
+            ds = evaluate_grid(robot, grid, names, chunk=chunk, **sets)
     else:
         from rich.progress import Progress
 
@@ -285,7 +318,12 @@ def workspace(
             task = bar.add_task(f"{robot.name}: {grid.size} poses", total=grid.size * kernels)
             with device_scope(device):
                 ds = evaluate_grid(
-                    robot, grid, names, chunk=chunk, progress=lambda n: bar.advance(task, n)
+                    robot,
+                    grid,
+                    names,
+                    chunk=chunk,
+                    progress=lambda n: bar.advance(task, n),
+                    **sets,
                 )
     ds.to_netcdf(out)
     if not quiet:

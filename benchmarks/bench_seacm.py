@@ -5,7 +5,10 @@ robot's translation grid at zero rotation (101^3 at the paper's 0.01 m), and the
 time of the brute-force method (all 2^m corners of A_a, scipy ConvexHull, min facet
 distance) on a sample of the same poses, measured in the same run, with the ratio.
 
-    python benchmarks/bench_seacm.py [--step 0.01] [--sample 40]
+    python benchmarks/bench_seacm.py [--step 0.01] [--sample 40] [--all]
+
+``--all`` times SEACM, WCW and kappa together (the ratio is then against SEACM by the hull
+method alone, so it understates the advantage).
 """
 
 from __future__ import annotations
@@ -47,11 +50,11 @@ def hull_seacm(robot: cablecap.Robot, q: np.ndarray) -> float:
     )
 
 
-def bench(robot: cablecap.Robot, q: np.ndarray, sample: int) -> None:
-    cablecap.seacm(robot, q[:16])  # compile once outside the timing
-    cablecap.seacm(robot, q)  # full-size chunks compiled too
+def bench(robot: cablecap.Robot, q: np.ndarray, sample: int, names: tuple[str, ...]) -> None:
+    cablecap.evaluate(robot, q[:16], names)  # compile once outside the timing
+    cablecap.evaluate(robot, q[:4096], names)  # full-size chunks compiled too
     t = time.perf_counter()
-    fast = cablecap.seacm(robot, q)
+    fast = cablecap.evaluate(robot, q, names)["seacm"]
     dt = time.perf_counter() - t
     rate = q.shape[0] / dt
     rng = np.random.default_rng(0)
@@ -63,7 +66,8 @@ def bench(robot: cablecap.Robot, q: np.ndarray, sample: int) -> None:
     per_hull = (time.perf_counter() - t) / pick.size
     err = np.max(np.abs(ref - fast[pick]) / np.maximum(1.0, np.abs(ref)))
     print(
-        f"{robot.name:14s} {q.shape[0]:>9d} poses  {dt:7.2f} s  {rate:10.0f} poses/s  "
+        f"{robot.name:14s} {'+'.join(names):16s} {q.shape[0]:>9d} poses  {dt:7.2f} s  "
+        f"{rate:10.0f} poses/s  "
         f"({1e6 / rate:6.2f} us/pose) | hull {1e3 * per_hull:7.2f} ms/pose on {pick.size} "
         f"poses | ratio {per_hull * rate:8.0f}x | max rel diff {err:.1e}"
     )
@@ -73,16 +77,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--step", type=float, default=0.01, help="spatial grid step, m")
     ap.add_argument("--sample", type=int, default=40, help="poses timed with ConvexHull")
+    ap.add_argument(
+        "--all", action="store_true", help="time SEACM + WCW + kappa together (issue: scale)"
+    )
     args = ap.parse_args()
+    names = ("seacm", "wcw", "kappa") if args.all else ("seacm",)
     print(
         f"machine: {platform.machine()} {platform.processor() or ''}, "
         f"{__import__('os').cpu_count()} cores, python {platform.python_version()}, "
         f"jax {__import__('jax').__version__}"
     )
     planar = robots.paper_planar()
-    bench(planar, grid_poses(planar, np.deg2rad(1.0)), args.sample)
+    bench(planar, grid_poses(planar, np.deg2rad(1.0)), args.sample, names)
     spatial = robots.paper_spatial()
-    bench(spatial, grid_poses(spatial, args.step), args.sample)
+    bench(spatial, grid_poses(spatial, args.step), args.sample, names)
 
 
 if __name__ == "__main__":

@@ -33,7 +33,11 @@ metrics = ("seacm", "kappa", "sw", "pcw", "wcw")
 scheduler = None
 cluster = None
 if mode.startswith("workers"):
+    import os
     from distributed import LocalCluster
+    # One compute thread per worker process (XLA would otherwise spread each worker over
+    # every core, so 1 worker already uses both and 2 workers cannot double the speed).
+    os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
     cluster = LocalCluster(n_workers=int(mode[7:]), threads_per_worker=1, processes=True)
     scheduler = cluster.scheduler_address
 with tempfile.TemporaryDirectory() as tmp:

@@ -148,18 +148,24 @@ def mcs(
     return (best, best_i) if return_steps else best
 
 
+def grid_axes(da: xr.DataArray) -> tuple[list[str], list[bool], float]:
+    """The varying grid axes of a workspace variable: their names, whether each wraps, and
+    the radius increment dq of Algorithm 1 (the smallest step)."""
+    dims = [str(d) for d in da.dims]
+    steps = [float(da[d].attrs.get("step", 0.0)) for d in dims]
+    if not dims or min(steps) <= 0:
+        raise InputError("mcs needs at least one varying grid axis with a step")
+    return dims, [bool(da[d].attrs.get("periodic", 0)) for d in dims], min(steps)
+
+
 def mcs_dataset(ds: xr.Dataset, shape: Shape = "box", max_steps: int = 1000) -> xr.DataArray:
     """V_max from a workspace Dataset holding ``seacm`` and ``kappa`` (see
     :func:`cablecap.workspace.evaluate_grid`), as a labelled DataArray."""
     for need in ("seacm", "kappa"):
         if need not in ds:
             raise InputError(f"mcs needs the {need!r} variable in the dataset")
-    dims = ds["seacm"].dims
-    steps = [float(ds[d].attrs.get("step", 0.0)) for d in dims]
-    if not dims or min(steps) <= 0:
-        raise InputError("mcs needs at least one varying grid axis with a step")
-    periodic = [bool(ds[d].attrs.get("periodic", 0)) for d in dims]
-    v = mcs(ds["seacm"].values, ds["kappa"].values, min(steps), periodic, shape, max_steps)
+    dims, periodic, step = grid_axes(ds["seacm"])
+    v = mcs(ds["seacm"].values, ds["kappa"].values, step, periodic, shape, max_steps)
     units = ds["seacm"].attrs.get("units", "").replace("/s^2", "/s")
     return xr.DataArray(
         v,

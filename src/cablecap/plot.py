@@ -229,6 +229,18 @@ def _figure(ax: Axes) -> Figure:
 # --------------------------------------------------------------------------- Fig. 6
 
 
+def _legend_below(ax: Axes, handles: list[Any]) -> None:
+    """A compact legend under the axes, out of the way of the map or contours."""
+    ax.legend(
+        handles=handles,
+        loc="upper left",
+        bbox_to_anchor=(0.0, -0.12),
+        ncol=3,
+        fontsize="small",
+        frameon=False,
+    )
+
+
 def condition_map(da: xr.DataArray, ax: Axes | None = None, title: str | None = None) -> Axes:
     """A boolean workspace condition (SW, PCW or WCW) over two coordinates (Fig. 6).
 
@@ -380,14 +392,7 @@ def metric_map(
             Line2D([], [], ls="none", marker="s", color="0.5", mec="k", label="end"),
             *handles,
         ]
-    ax.legend(
-        handles=handles,
-        loc="upper left",
-        bbox_to_anchor=(0.0, -0.12),
-        ncol=3,
-        fontsize="small",
-        frameon=False,
-    )
+    _legend_below(ax, handles)
     _finish_map(ax, cx, cy)
     if title is None:
         title = _default_title(da, cx, cy, name)
@@ -611,14 +616,7 @@ def capability_map(
             )
         (line,) = ax.plot(ps, pv, color="#d62728", lw=2, label="speed profile", gid="profile")
         handles.append(line)
-    ax.legend(
-        handles=handles,
-        loc="upper left",
-        bbox_to_anchor=(0.0, -0.12),
-        ncol=3,
-        fontsize="small",
-        frameon=False,
-    )
+    _legend_below(ax, handles)
     ax.set_xlim(s_arr[0], s_arr[-1])
     ax.set_ylim(v_arr[0], v_arr[-1])
     ax.set_xlabel("path parameter s [-]")

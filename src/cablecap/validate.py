@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ._errors import InputError
-from .mcs import box_extreme, mcs
+from .mcs import box_extreme, grid_axes, mcs
 from .model import Robot
 from .simulate import simulate
 
@@ -93,9 +93,7 @@ def validate_mcs(
     for need in ("seacm", "kappa"):
         if need not in ds:
             raise InputError(f"validate_mcs needs the {need!r} variable in the dataset")
-    dims = [str(d) for d in ds["seacm"].dims]
-    periodic = [bool(ds[d].attrs.get("periodic", 0)) for d in dims]
-    step = min(float(ds[d].attrs["step"]) for d in dims)
+    dims, periodic, step = grid_axes(ds["seacm"])
     seacm = ds["seacm"].values
     kappa = ds["kappa"].values
     v_max, best_i = mcs(seacm, kappa, step, periodic, "box", return_steps=True)
@@ -194,9 +192,7 @@ def positive_controllability(
     """
     if samples < 1 or not 0 < share < 1 or offset_cells <= 0:
         raise InputError("positive_controllability: need samples >= 1, 0 < share < 1, offset > 0")
-    dims = [str(d) for d in ds["seacm"].dims]
-    periodic = [bool(ds[d].attrs.get("periodic", 0)) for d in dims]
-    step = min(float(ds[d].attrs["step"]) for d in dims)
+    dims, periodic, step = grid_axes(ds["seacm"])
     seacm = np.nan_to_num(ds["seacm"].values, nan=0.0)
     # The capability the manoeuvre may rely on: the smallest SEACM over the box that holds
     # every pose of the motion (offset_cells around the start; the PD path stays in it).

@@ -15,11 +15,15 @@ from scipy.spatial import ConvexHull
 
 from cablecap._errors import InputError
 from cablecap.sets import (
+    FALLBACK_BATCH,
     Facets,
+    _directions,
     _facets,
+    _pivoted_directions,
     _signed_distance,
     contains,
     distance_to_zonotope,
+    facet_directions,
     facets,
     signed_distance,
     support,
@@ -402,6 +406,65 @@ def test_kernels_jit_and_vmap():
         assert mapped.dtype == jnp.float64
     expected = distance_to_zonotope(generators, lower, upper, center, points)
     np.testing.assert_allclose(np.asarray(mapped), expected, atol=1e-13)
+
+
+def same_up_to_sign(a, b, atol):
+    """Rows of ``a`` and ``b`` (..., C, d) equal up to a sign per row (zero rows included)."""
+    sign = np.where(np.sum(a * b, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    np.testing.assert_allclose(a, sign * b, atol=atol)
+
+
+@pytest.mark.parametrize("d", [2, 3, 4, 5, 6])
+@pytest.mark.parametrize("extra", [0, 1])
+def test_pivoted_directions_equal_the_minors(d, extra):
+    """The one-elimination normals for m = d, d + 1 are the generalized cross products of
+    all minors (same rows, same validity), with no null direction, and trusted."""
+    rng = np.random.default_rng(40 + 2 * d + extra)
+    extents = rng.normal(size=(50, d, d + extra)) * rng.uniform(0.1, 10.0, size=(50, 1, d + extra))
+    if extra:  # a zero generator (m = d would then be flat): subsets holding it are degenerate
+        extents[:5, :, 0] = 0.0
+    with jax.enable_x64(True):
+        (cross, valid, null, null_valid), trusted = _pivoted_directions(jnp.asarray(extents), 1e-10)
+        ref_cross, ref_valid, _, ref_null_valid = _directions(jnp.asarray(extents), 1e-10)
+    assert np.asarray(trusted).all()
+    np.testing.assert_array_equal(np.asarray(valid), np.asarray(ref_valid))
+    same_up_to_sign(np.asarray(cross), np.asarray(ref_cross), atol=1e-12)
+    assert not np.asarray(ref_null_valid).any() and not np.asarray(null_valid).any()
+    assert not np.asarray(null).any()
+
+
+def test_untrusted_sets_fall_back_to_the_general_kernel():
+    """A batch of d = 3, m = 4 sets mixing well-conditioned, flat (rank 2), nearly flat and
+    non-finite ones, more of them than one fallback call holds: every set gets exactly what
+    the general kernel gives it alone, and the full-dimensional ones match the hull."""
+    rng = np.random.default_rng(77)
+    d, m, n = 3, 4, 3 * FALLBACK_BATCH + 17
+    extents = rng.normal(size=(n, d, m))
+    kind = rng.integers(0, 3, size=n)  # 0 fine, 1 flat, 2 nearly flat
+    flat_basis = np.linalg.qr(rng.normal(size=(n, d, d)))[0][..., :2]
+    flat = np.einsum("nij,njm->nim", flat_basis, rng.normal(size=(n, 2, m)))
+    extents[kind == 1] = flat[kind == 1]
+    nearly = flat + 1e-9 * rng.normal(size=(n, d, m))
+    extents[kind == 2] = nearly[kind == 2]
+    extents[5] = np.nan
+    order = rng.permutation(n)
+    with jax.enable_x64(True):
+        got = facet_directions(jnp.asarray(extents))
+        shuffled = facet_directions(jnp.asarray(extents[order]))
+        _, trusted = _pivoted_directions(jnp.asarray(extents), 1e-10)
+        alone = [_directions(jnp.asarray(e), 1e-10) for e in extents]
+    trusted = np.asarray(trusted)
+    assert not trusted[kind > 0].any() and not trusted[5]
+    assert (~trusted).sum() > FALLBACK_BATCH  # at least two fallback calls
+    # Bit for bit whatever shares the call (cablecap.store relies on it).
+    for part, other in zip(got, shuffled, strict=True):
+        np.testing.assert_array_equal(np.asarray(part)[order], np.asarray(other))
+    for i in np.flatnonzero(~trusted):
+        for part, ref in zip(got, alone[i], strict=True):
+            np.testing.assert_allclose(np.asarray(part[i]), np.asarray(ref), rtol=0, atol=1e-14)
+    for i in np.flatnonzero(trusted)[:10]:
+        zonotope = (extents[i], np.zeros(m), np.ones(m), np.zeros(d))
+        assert_same_facets(facets(*zonotope), *zonotope)
 
 
 # ---------------------------------------------------------------------------------------------

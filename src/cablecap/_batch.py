@@ -56,11 +56,6 @@ def _compiled(fn: Callable[..., Any], robot: Robot, static: tuple[Hashable, ...]
     return jax.jit(jax.vmap(lambda *arrays: fn(robot, *arrays, *static)))
 
 
-@functools.lru_cache(maxsize=64)
-def _jitted(fn: Callable[..., Any]) -> Any:
-    return jax.jit(fn)
-
-
 def batched(
     robot: Robot,
     fn: Callable[..., Any],
@@ -80,9 +75,10 @@ def batched(
     static : hashable extra arguments, part of the compilation key.
     chunk : poses per compiled call (default :data:`DEFAULT_CHUNK`).
     progress : called with the number of poses finished after every chunk.
-    post : batch-first functions applied in turn to each chunk's output, each compiled on
-        its own: a separate XLA program materializes its input, which stops XLA from fusing
-        an expensive producer into a consumer that would recompute it.
+    post : batch-first functions applied in turn to each chunk's output (jitted by the
+        caller, or plain Python around jitted kernels): a separate XLA program materializes
+        its input, which stops XLA from fusing an expensive producer into a consumer that
+        would recompute it.
 
     Returns
     -------
@@ -98,7 +94,7 @@ def batched(
     if n == 0:  # still return the right shapes and dtypes
         probe = kernel(*[jnp.ones((1, *a.shape[1:]), a.dtype) for a in flat])
         for stage in post:
-            probe = _jitted(stage)(probe)
+            probe = stage(probe)
         return jax.tree.map(lambda x: np.zeros((*batch, *x.shape[1:]), x.dtype), probe)
     pieces = []
     for start in range(0, n, size):
@@ -108,7 +104,7 @@ def batched(
             part = [np.concatenate([p, np.repeat(p[:1], size - got, axis=0)]) for p in part]
         out = kernel(*[jnp.asarray(p) for p in part])
         for stage in post:
-            out = _jitted(stage)(out)
+            out = stage(out)
         pieces.append(jax.tree.map(lambda x, g=got: np.asarray(x)[:g], out))
         if progress is not None:
             progress(got)

@@ -13,6 +13,7 @@ Every public function takes q of shape (..., d) and returns arrays of shape (...
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -119,15 +120,20 @@ def _set_inputs_single(robot: Robot, q: Array) -> dict[str, Array]:
     return {"gens": gens, "lo": lo, "hi": hi, "centre": centre}
 
 
-def _add_minors(a: dict[str, Array]) -> dict[str, Array]:
-    """Batch-first step 2: the facet minors, the dominant cost, in a program of their own."""
-    return {**a, "minors": sets._unit_minors(a["gens"] * (a["hi"] - a["lo"])[..., None, :])}
+def _add_directions(a: dict[str, Any]) -> dict[str, Any]:
+    """Batch-first step 2: the facet directions of A_a, the dominant cost, in calls of their
+    own (the pivoted kernel, with the general one for the sets it does not trust)."""
+    extents = a["gens"] * (a["hi"] - a["lo"])[..., None, :]
+    return {**a, "directions": sets.facet_directions(extents)}
 
 
-def _set_metrics(a: dict[str, Array]) -> dict[str, Array]:
+@jax.jit
+def _set_metrics(a: dict[str, Any]) -> dict[str, Array]:
     """Batch-first step 3: SEACM and wrench closure from one set of facets of A_a(q, 0)."""
     gens = a["gens"]
-    normals, offsets, valid = sets._facets(gens, a["lo"], a["hi"], a["centre"], minors=a["minors"])
+    normals, offsets, valid = sets._facets(
+        gens, a["lo"], a["hi"], a["centre"], directions=a["directions"]
+    )
     zero = jnp.zeros((*gens.shape[:-2], 1, gens.shape[-2]), dtype=gens.dtype)
     # eq. (9): SEACM = signed distance from a = 0 to the facets of A_a(q, 0).
     seacm = sets._signed_distance(normals, offsets, valid, zero)[..., 0]
@@ -173,7 +179,7 @@ def evaluate(
                 qa,
                 chunk=chunk,
                 progress=progress,
-                post=(_add_minors, _set_metrics),
+                post=(_add_directions, _set_metrics),
             )
         )
         undefined = np.isnan(out["seacm"])

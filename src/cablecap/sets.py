@@ -7,7 +7,9 @@ robots: the available wrench and acceleration sets are built elsewhere and hande
 The H-representation comes from the hyperplane-shifting construction. Every (d-1)-subset of
 the generators spans a hyperplane; its normal ``n`` (the generalized cross product) is a facet
 normal of ``Z``, both ``n`` and ``-n``, with offset ``h(n) = max_{z in Z} n.z``. This costs
-``C(m, d-1)`` small determinants instead of the ``2^m`` corners and a convex hull.
+``C(m, d-1)`` small determinants instead of the ``2^m`` corners and a convex hull; for
+``m <= d + 1`` generators (e.g. a 6-DoF robot with 7 cables) one pivoted elimination gives
+them all (:func:`_pivoted_directions`).
 
 Everything is batch-first: every array may carry leading batch axes ``...`` that broadcast
 against each other. Public functions validate, run in JAX float64 and return numpy arrays;
@@ -131,36 +133,23 @@ def _support(
     return jnp.einsum("...kd,...d->...k", directions, center) + extreme.sum(axis=-1)
 
 
-def _unit_minors(extents: Array) -> Array:
-    """All (d-1) x (d-1) minors of the generators scaled to unit length, ``(..., d, C)``.
+def _cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
+    """Unit normals of the hyperplanes spanned by every (d-1)-subset of generators, from all
+    (d-1) x (d-1) minors of the generators scaled to unit length.
 
     Unit columns make the cross product's length the sine-volume of the subset, in [0, 1],
     so one relative threshold serves every scale; zero columns stay zero and so make every
-    subset containing them degenerate. Row r of the result leaves out row d-1-r; column s
-    is generator subset s. This is the expensive part of :func:`_facets`: batch callers may
-    compute it in a separately compiled step and pass it in (see ``minors`` there).
-    """
-    d = extents.shape[-2]
-    lengths = jnp.linalg.norm(extents, axis=-2, keepdims=True)
-    unit = extents / jnp.where(lengths > 0, lengths, 1.0)
-    return maximal_minors(unit, d - 1)
-
-
-def _cross_normals(
-    extents: Array, rtol: float | Array, minors: Array | None = None
-) -> tuple[Array, Array]:
-    """Unit normals of the hyperplanes spanned by every (d-1)-subset of generators.
+    subset containing them degenerate.
 
     Parameters
     ----------
     extents : Array, shape (..., d, m)
     rtol : float
-    minors : Array, shape (..., d, C), optional — :func:`_unit_minors` of ``extents``.
 
     Returns
     -------
     normals : Array, shape (..., C, d)
-        Zero where the subset is degenerate.
+        Zero where the subset is degenerate; subsets in ``itertools.combinations`` order.
     valid : Array of bool, shape (..., C)
     """
     d, m = extents.shape[-2:]
@@ -169,11 +158,17 @@ def _cross_normals(
         # The only subset is empty and the determinant of a 0x0 matrix is 1: the "hyperplane"
         # is the origin of the line, with normal +1 (and -1 from the caller).
         return jnp.ones((*batch, 1, 1)), jnp.ones((*batch, 1), dtype=bool)
-    if minors is None:
-        minors = _unit_minors(extents)
-    # Generalized cross product: component k is (-1)^k times the minor leaving out row k.
+    lengths = jnp.linalg.norm(extents, axis=-2, keepdims=True)
+    minors = maximal_minors(extents / jnp.where(lengths > 0, lengths, 1.0), d - 1)
+    # Generalized cross product: component k is (-1)^k times the minor leaving out row k
+    # (row r of the minors leaves out row d-1-r).
     signs = jnp.where(jnp.arange(d) % 2 == 0, 1.0, -1.0)
     normals = signs * jnp.swapaxes(minors[..., ::-1, :], -1, -2)
+    return _unit_rows(normals, rtol)
+
+
+def _unit_rows(normals: Array, rtol: float | Array) -> tuple[Array, Array]:
+    """``normals (..., C, d)`` scaled to unit length where longer than ``rtol``, else zero."""
     size = jnp.linalg.norm(normals, axis=-1)
     valid = size > rtol
     normals = normals / jnp.where(valid, size, 1.0)[..., None]
@@ -204,13 +199,179 @@ def _null_directions(extents: Array, rtol: float | Array) -> tuple[Array, Array]
     return jnp.swapaxes(left, -1, -2), singular <= rtol * largest
 
 
+#: Facet directions of a batch of zonotopes: cross-product normals ``(..., C, d)`` and which
+#: are valid ``(..., C)``, null directions ``(..., d, d)`` (zero unless valid) and which are
+#: valid ``(..., d)``. See :class:`Facets` for their meaning.
+Directions = tuple[Array, Array, Array, Array]
+
+
+def _directions(extents: Array, rtol: float | Array) -> Directions:
+    """Facet directions of any zonotope: all minors for the normals, an SVD for flatness.
+
+    Parameters
+    ----------
+    extents : Array, shape (..., d, m) — generators times their ranges.
+    rtol : float
+    """
+    cross, cross_valid = _cross_normals(extents, rtol)
+    null, null_valid = _null_directions(extents, rtol)
+    # A set where no (d-1)-subset spans a hyperplane is at most (d-2)-dimensional, even when
+    # its two weakest singular values sit just above the threshold (thin in two directions):
+    # call those null so that some facet always remains and the distance stays finite.
+    d = extents.shape[-2]
+    hollow = ~cross_valid.any(axis=-1, keepdims=True)
+    null_valid = null_valid | (hollow & (jnp.arange(d) >= d - 2))
+    return cross, cross_valid, jnp.where(null_valid[..., None], null, 0.0), null_valid
+
+
+#: :func:`_pivoted_directions` is trusted where ``min basis length / (|B^-1|_F |X|_F)``, a
+#: lower bound on ``sigma_min / sigma_max`` of the extents ``X`` (B: the pivoted basis of
+#: unit columns), exceeds this many times ``rtol``: the set is then certainly not flat and
+#: the normals carry a relative error of at most ~1e-12.
+PIVOTED_MARGIN = 1e4
+
+
+def _pick(stack: Array, index: Array) -> Array:
+    """``stack[index[b], ..., b]`` for ``stack (K, ..., B)`` and ``index (B,)``.
+
+    A chain of selects: XLA on CPU vectorizes it over the batch, while a masked sum over the
+    leading axis was measured ~30x slower.
+    """
+    out = stack[0]
+    for i in range(1, stack.shape[0]):
+        out = jnp.where(index == i, stack[i], out)
+    return out
+
+
+def _lead_sum(x: Array) -> Array:
+    """``x.sum(axis=0)`` as a chain of adds (see :func:`_pick` for why)."""
+    return functools.reduce(jnp.add, [x[i] for i in range(x.shape[0])])
+
+
+def _pivoted_directions(extents: Array, rtol: float | Array) -> tuple[Directions, Array]:
+    """Facet directions for ``m`` in ``(d, d + 1)`` generators from one Gauss-Jordan
+    elimination, and where that is trusted.
+
+    With unit columns ``U`` and complete pivoting, ``E U = H`` where the pivoted columns of
+    ``H`` are unit vectors (``E = B^-1`` up to a row permutation, ``B`` the d pivoted
+    columns). A (d-1)-subset leaving out columns ``j, k`` has the normal
+    ``z_k E_j - z_j E_k``, with ``E_c`` the row of ``E`` pivoted on column ``c`` (zero for
+    the free column) and ``z`` the null vector of ``H`` (``-1`` on the free column); for
+    ``m = d`` the subset leaving out ``k`` has ``E_k``. Multiplied by ``|det B|`` (the
+    product of the pivots) this is the generalized cross product of the subset's unit
+    columns itself, so validity is decided exactly as in :func:`_cross_normals`. Cost:
+    ``O(d^2 m)`` per set instead of the ``C(d + m, d)`` minors.
+
+    Parameters
+    ----------
+    extents : Array, shape (B, d, m), d >= 2
+    rtol : float
+
+    Returns
+    -------
+    directions : Directions, as :func:`_directions` for a set that is not flat.
+    trusted : Array of bool, shape (B,) — see :data:`PIVOTED_MARGIN`; false where the
+        extents are not finite. Use :func:`_directions` for the others.
+    """
+    nb, d, m = extents.shape
+    x = jnp.moveaxis(extents, 0, -1)  # (d, m, B): batch last, vectorized over poses
+    lengths = jnp.sqrt(_lead_sum(x * x))  # (m, B)
+    unit = x / jnp.where(lengths > 0, lengths, 1.0)
+    eye = jnp.broadcast_to(jnp.eye(d, dtype=x.dtype)[:, :, None], (d, d, nb))
+    rows, cols = jnp.arange(d)[:, None], jnp.arange(m)[:, None]
+
+    def step(_: Any, state: tuple[Array, Array, Array, Array]) -> tuple[Array, ...]:
+        a, row_of, free_row, det = state
+        # Complete pivoting: the largest entry among the rows and columns not yet pivoted,
+        # the first one on ties so that the choice depends on this pose alone.
+        cand = jnp.where(free_row[:, None] & (row_of < 0)[None], jnp.abs(a[:, :m]), -1.0)
+        flat = cand.reshape(d * m, nb)
+        top = jnp.max(flat, axis=0)
+        first = jnp.min(jnp.where(flat == top, jnp.arange(d * m)[:, None], d * m), axis=0)
+        r, c = first // m, first % m
+        prow = _pick(a, r)  # (m + d, B)
+        pcol = _pick(jnp.moveaxis(a[:, :m], 1, 0), c)  # (d, B)
+        pivot = _pick(pcol, r)
+        prow = prow / jnp.where(pivot != 0, pivot, 1.0)
+        a = jnp.where((rows == r)[:, None], prow[None], a - pcol[:, None] * prow[None])
+        return a, jnp.where(cols == c, r, row_of), free_row & (rows != r), det * jnp.abs(pivot)
+
+    # A loop, not unrolled steps: unrolled, XLA fused across steps and ran ~8x slower.
+    start = (
+        jnp.concatenate([unit, eye], axis=1),
+        jnp.full((m, nb), -1),
+        jnp.ones((d, nb), dtype=bool),
+        jnp.ones(nb, dtype=x.dtype),
+    )
+    a, row_of, _, det = jax.lax.fori_loop(0, d, step, start)
+    inverse = a[:, m:]  # (d, d, B)
+    free = row_of < 0  # (m, B): the column left out of the basis (none when m = d)
+    dual = jnp.stack([jnp.where(free[c], 0.0, _pick(inverse, row_of[c])) for c in range(m)])
+    left_out = [sorted(set(range(m)) - set(s)) for s in _subsets(m, d - 1)]
+    if m == d:
+        cross = jnp.stack([dual[k] for (k,) in left_out])
+    else:
+        column = _pick(jnp.moveaxis(a[:, :m], 1, 0), jnp.argmax(free, axis=0))  # (d, B)
+        null = [jnp.where(free[c], -1.0, _pick(column, row_of[c])) for c in range(m)]
+        cross = jnp.stack([null[k] * dual[j] - null[j] * dual[k] for j, k in left_out])
+    # Static slices and sums over the leading axes: XLA on CPU runs gathers and reductions
+    # across leading axes of batch-last arrays far slower than elementwise chains.
+    cross = cross * det
+    size = jnp.sqrt(_lead_sum(jnp.moveaxis(cross, 1, 0) ** 2))  # (C, B)
+    cross_valid = size > rtol
+    cross = jnp.where(cross_valid[:, None], cross / jnp.where(cross_valid, size, 1.0)[:, None], 0.0)
+    cross, cross_valid = jnp.moveaxis(cross, -1, 0), jnp.moveaxis(cross_valid, -1, 0)
+    basis_length = functools.reduce(jnp.minimum, list(jnp.where(free, jnp.inf, lengths)))
+    spread = jnp.sqrt(_lead_sum((inverse * inverse).reshape(d * d, nb)) * _lead_sum(lengths**2))
+    trusted = basis_length > PIVOTED_MARGIN * rtol * spread  # False for NaN
+    trusted = jnp.moveaxis(trusted, -1, 0) & cross_valid.any(axis=-1)
+    none = jnp.zeros((nb, d, d), dtype=x.dtype), jnp.zeros((nb, d), dtype=bool)
+    return (cross, cross_valid, *none), trusted
+
+
+_directions_jit = jax.jit(_directions)
+_pivoted_jit = jax.jit(_pivoted_directions)
+
+#: Poses per call of the general kernel on the sets the pivoted one does not trust: a fixed
+#: compiled size, so that a set's result never depends on which others share its call.
+FALLBACK_BATCH = 64
+
+
+def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
+    """:func:`_directions` of a batch, fast: the pivoted kernel where it applies and is
+    trusted, the general one for the rest (flat, ill-conditioned or non-finite sets).
+
+    Batch-first and not traceable (it decides in Python which sets need the general
+    kernel); inside ``jit``/``vmap`` use :func:`_directions`.
+
+    Parameters
+    ----------
+    extents : Array, shape (..., d, m)
+    rtol : float
+    """
+    d, m = extents.shape[-2:]
+    batch = extents.shape[:-2]
+    flat = jnp.reshape(jnp.asarray(extents), (-1, d, m))
+    if d < 2 or m not in (d, d + 1) or flat.shape[0] == 0:
+        out = _directions_jit(flat, rtol)
+    else:
+        out, trusted = _pivoted_jit(flat, rtol)
+        rest = np.flatnonzero(~np.asarray(trusted))
+        for start in range(0, rest.size, FALLBACK_BATCH):
+            index = rest[start : start + FALLBACK_BATCH]
+            padded = np.resize(index, FALLBACK_BATCH)  # repeats: same results, written twice
+            general = _directions_jit(flat[padded], rtol)
+            out = tuple(o.at[index].set(g[: index.size]) for o, g in zip(out, general, strict=True))
+    return tuple(jnp.reshape(o, (*batch, *o.shape[1:])) for o in out)  # type: ignore[return-value]
+
+
 def _facets(
     generators: Array,
     lower: Array,
     upper: Array,
     center: Array,
     rtol: float | Array = DEFAULT_RTOL,
-    minors: Array | None = None,
+    directions: Directions | None = None,
 ) -> tuple[Array, Array, Array]:
     """H-representation of zonotopes by hyperplane shifting; see :class:`Facets`.
 
@@ -222,8 +383,9 @@ def _facets(
     center : Array, shape (..., d)
     rtol : float
         See :data:`DEFAULT_RTOL`.
-    minors : Array, shape (..., d, C), optional
-        :func:`_unit_minors` of ``generators * (upper - lower)``, if already computed.
+    directions : Directions, optional
+        :func:`facet_directions` (or :func:`_directions`) of the extents
+        ``generators * (upper - lower)``, if already computed.
 
     Returns
     -------
@@ -232,19 +394,13 @@ def _facets(
     valid : Array of bool, shape (..., F)
         ``F = 2 C(m, d-1) + 2 d``; the row layout is described in :class:`Facets`.
     """
-    # The set only sees g_i (upper_i - lower_i): a generator with a zero range spans nothing,
-    # and the subsets containing it would give supporting planes that are not facets.
-    extents = generators * (upper - lower)[..., None, :]
-    cross, cross_valid = _cross_normals(extents, rtol, minors)
+    if directions is None:
+        # The set only sees g_i (upper_i - lower_i): a generator with a zero range spans
+        # nothing, and the subsets containing it would give supporting planes, not facets.
+        directions = _directions(generators * (upper - lower)[..., None, :], rtol)
+    cross, cross_valid, null, null_valid = directions
     both = jnp.concatenate([cross, -cross], axis=-2)
     shifted = _support(generators, lower, upper, center, both)
-    null, null_valid = _null_directions(extents, rtol)
-    # A set where no (d-1)-subset spans a hyperplane is at most (d-2)-dimensional, even when
-    # its two weakest singular values sit just above the threshold (thin in two directions):
-    # call those null so that some facet always remains and the distance stays finite.
-    hollow = ~cross_valid.any(axis=-1, keepdims=True)
-    null_valid = null_valid | (hollow & (jnp.arange(extents.shape[-2]) >= extents.shape[-2] - 2))
-    null = jnp.where(null_valid[..., None], null, 0.0)
     # Along a null direction the set's width is rounding noise by definition; dropping it and
     # using the exact midpoint for both signs makes the distance of a flat set exactly
     # -|n.(p - midpoint)| <= 0, rather than a few ulps above zero on the set.
@@ -392,7 +548,8 @@ def facets(
         ``lower > upper``.
     """
     gens, low, high, mid, _ = _zonotope(generators, lower, upper, center)
-    normals, offsets, valid = _facets_jit(gens, low, high, mid, rtol)
+    directions = facet_directions(jnp.asarray(gens * (high - low)[..., None, :]), rtol)
+    normals, offsets, valid = _facets_jit(gens, low, high, mid, rtol, directions)
     return Facets(np.asarray(normals), np.asarray(offsets), np.asarray(valid))
 
 
@@ -498,7 +655,8 @@ def contains(
     d = gens.shape[-2]
     pts = _points("points", points, d)
     batch = _batch(zonotope=batch, points=pts.shape[:-2])
-    normals, offsets, valid = _facets_jit(gens, low, high, mid, rtol)
+    directions = facet_directions(jnp.asarray(gens * (high - low)[..., None, :]), rtol)
+    normals, offsets, valid = _facets_jit(gens, low, high, mid, rtol, directions)
     distance = np.asarray(_signed_distance_jit(normals, offsets, valid, pts))
     radius = _radius(gens, low, high, mid)
     inside = distance >= -tol * radius[..., None]

@@ -415,10 +415,11 @@ def same_up_to_sign(a, b, atol):
 
 
 @pytest.mark.parametrize("d", [2, 3, 4, 5, 6])
-@pytest.mark.parametrize("extra", [0, 1])
+@pytest.mark.parametrize("extra", [0, 1, 2])
 def test_pivoted_directions_equal_the_minors(d, extra):
     """The one-elimination normals for m = d, d + 1 are the generalized cross products of
-    all minors (same rows, same validity), with no null direction, and trusted."""
+    all minors (same rows, same validity); none of these sets is flat, and the elimination
+    certifies that without an SVD."""
     rng = np.random.default_rng(40 + 2 * d + extra)
     extents = rng.normal(size=(50, d, d + extra)) * rng.uniform(0.1, 10.0, size=(50, 1, d + extra))
     if extra:  # a zero generator (m = d would then be flat): subsets holding it are degenerate

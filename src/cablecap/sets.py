@@ -248,9 +248,49 @@ def _lead_sum(x: Array) -> Array:
     return functools.reduce(jnp.add, [x[i] for i in range(x.shape[0])])
 
 
+def _eliminated_normals(
+    a: Array, row_of: Array, det: Array, rtol: float | Array
+) -> tuple[Array, Array]:
+    """The cross-product normals of :func:`_pivoted_directions` for ``m <= d + 1``.
+
+    Parameters
+    ----------
+    a : Array, shape (d, m + d, B) — the eliminated ``[H | E]``.
+    row_of : Array of int, shape (m, B) — the row pivoted on each column, -1 if none.
+    det : Array, shape (B,) — ``|det B|``.
+    rtol : float
+
+    Returns
+    -------
+    normals : Array, shape (B, C, d); valid : Array of bool, shape (B, C)
+    """
+    d = a.shape[0]
+    m = a.shape[1] - d
+    inverse = a[:, m:]
+    free = row_of < 0
+    dual = jnp.stack([jnp.where(free[c], 0.0, _pick(inverse, row_of[c])) for c in range(m)])
+    left_out = [sorted(set(range(m)) - set(s)) for s in _subsets(m, d - 1)]
+    if m == d:
+        cross = jnp.stack([dual[k] for (k,) in left_out])
+    else:
+        column = _pick(jnp.moveaxis(a[:, :m], 1, 0), jnp.argmax(free, axis=0))  # (d, B)
+        null = [jnp.where(free[c], -1.0, _pick(column, row_of[c])) for c in range(m)]
+        cross = jnp.stack([null[k] * dual[j] - null[j] * dual[k] for j, k in left_out])
+    # Static slices and sums over the leading axes: XLA on CPU runs gathers and reductions
+    # across leading axes of batch-last arrays far slower than elementwise chains.
+    cross = cross * det
+    size = jnp.sqrt(_lead_sum(jnp.moveaxis(cross, 1, 0) ** 2))  # (C, B)
+    valid = size > rtol
+    cross = jnp.where(valid[:, None], cross / jnp.where(valid, size, 1.0)[:, None], 0.0)
+    return jnp.moveaxis(cross, -1, 0), jnp.moveaxis(valid, -1, 0)
+
+
 def _pivoted_directions(extents: Array, rtol: float | Array) -> tuple[Directions, Array]:
-    """Facet directions for ``m`` in ``(d, d + 1)`` generators from one Gauss-Jordan
-    elimination, and where that is trusted.
+    """Facet directions of sets with ``m >= d`` generators from one Gauss-Jordan
+    elimination, without an SVD, and where that is trusted.
+
+    The elimination certifies that a set is not flat (see :data:`PIVOTED_MARGIN`), so no
+    null direction is needed; for ``m <= d + 1`` it also gives the normals:
 
     With unit columns ``U`` and complete pivoting, ``E U = H`` where the pivoted columns of
     ``H`` are unit vectors (``E = B^-1`` up to a row permutation, ``B`` the d pivoted
@@ -260,7 +300,8 @@ def _pivoted_directions(extents: Array, rtol: float | Array) -> tuple[Directions
     ``m = d`` the subset leaving out ``k`` has ``E_k``. Multiplied by ``|det B|`` (the
     product of the pivots) this is the generalized cross product of the subset's unit
     columns itself, so validity is decided exactly as in :func:`_cross_normals`. Cost:
-    ``O(d^2 m)`` per set instead of the ``C(d + m, d)`` minors.
+    ``O(d^2 m)`` per set instead of the ``C(d + m, d)`` minors. For ``m > d + 1`` the
+    normals come from the minors.
 
     Parameters
     ----------
@@ -305,26 +346,15 @@ def _pivoted_directions(extents: Array, rtol: float | Array) -> tuple[Directions
     )
     a, row_of, _, det = jax.lax.fori_loop(0, d, step, start)
     inverse = a[:, m:]  # (d, d, B)
-    free = row_of < 0  # (m, B): the column left out of the basis (none when m = d)
-    dual = jnp.stack([jnp.where(free[c], 0.0, _pick(inverse, row_of[c])) for c in range(m)])
-    left_out = [sorted(set(range(m)) - set(s)) for s in _subsets(m, d - 1)]
-    if m == d:
-        cross = jnp.stack([dual[k] for (k,) in left_out])
+    free = row_of < 0  # (m, B): the columns left out of the basis
+    if m > d + 1:
+        cross, cross_valid = _cross_normals(extents, rtol)
     else:
-        column = _pick(jnp.moveaxis(a[:, :m], 1, 0), jnp.argmax(free, axis=0))  # (d, B)
-        null = [jnp.where(free[c], -1.0, _pick(column, row_of[c])) for c in range(m)]
-        cross = jnp.stack([null[k] * dual[j] - null[j] * dual[k] for j, k in left_out])
-    # Static slices and sums over the leading axes: XLA on CPU runs gathers and reductions
-    # across leading axes of batch-last arrays far slower than elementwise chains.
-    cross = cross * det
-    size = jnp.sqrt(_lead_sum(jnp.moveaxis(cross, 1, 0) ** 2))  # (C, B)
-    cross_valid = size > rtol
-    cross = jnp.where(cross_valid[:, None], cross / jnp.where(cross_valid, size, 1.0)[:, None], 0.0)
-    cross, cross_valid = jnp.moveaxis(cross, -1, 0), jnp.moveaxis(cross_valid, -1, 0)
+        cross, cross_valid = _eliminated_normals(a, row_of, det, rtol)
     basis_length = functools.reduce(jnp.minimum, list(jnp.where(free, jnp.inf, lengths)))
     spread = jnp.sqrt(_lead_sum((inverse * inverse).reshape(d * d, nb)) * _lead_sum(lengths**2))
-    trusted = basis_length > PIVOTED_MARGIN * rtol * spread  # False for NaN
-    trusted = jnp.moveaxis(trusted, -1, 0) & cross_valid.any(axis=-1)
+    trusted = jnp.moveaxis(basis_length > PIVOTED_MARGIN * rtol * spread, -1, 0)  # NaN: False
+    trusted = trusted & cross_valid.any(axis=-1)
     none = jnp.zeros((nb, d, d), dtype=x.dtype), jnp.zeros((nb, d), dtype=bool)
     return (cross, cross_valid, *none), trusted
 
@@ -338,8 +368,8 @@ FALLBACK_BATCH = 64
 
 
 def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
-    """:func:`_directions` of a batch, fast: the pivoted kernel where it applies and is
-    trusted, the general one for the rest (flat, ill-conditioned or non-finite sets).
+    """:func:`_directions` of a batch, fast: the pivoted kernel where it is trusted, the
+    general one (with an SVD) for the rest (flat, ill-conditioned or non-finite sets).
 
     Batch-first and not traceable (it decides in Python which sets need the general
     kernel); inside ``jit``/``vmap`` use :func:`_directions`.
@@ -352,7 +382,7 @@ def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
     d, m = extents.shape[-2:]
     batch = extents.shape[:-2]
     flat = jnp.reshape(jnp.asarray(extents), (-1, d, m))
-    if d < 2 or m not in (d, d + 1) or flat.shape[0] == 0:
+    if d < 2 or m < d or flat.shape[0] == 0:
         out = _directions_jit(flat, rtol)
     else:
         out, trusted = _pivoted_jit(flat, rtol)

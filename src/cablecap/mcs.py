@@ -19,14 +19,23 @@ wrap, the others are clipped at the grid's edge. Two shapes:
   practical for d <= 3 grids.
 
 Iteration stops when no pose can improve: V_i < sqrt(varrho_min / kappa_max), and that
-bound only shrinks as i grows, so once it is below every pose's best V the answer is
-final. ``max_steps`` caps the loop (robots without Coriolis terms keep growing).
+bound only shrinks as i grows, so once it is below a pose's best V that pose is final (and
+left alone from then on, which keeps it so in floating point too); the loop ends when every
+pose is. ``max_steps`` caps the loop (robots without Coriolis terms keep growing).
+
+Blocks. A pose's V_max thus depends only on its neighbourhoods up to the step at which it
+converged. :func:`mcs_region` uses that to compute one block of a grid too large to filter
+whole (see :mod:`cablecap.store`) from the block and a halo of D cells around it, doubling
+D until every pose of the block converged within D steps: the same bits as :func:`mcs`
+on the whole grid, in memory set by the block and its halo.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -73,9 +82,9 @@ def _ball(a: np.ndarray, radius: int, op: str, periodic: Sequence[bool]) -> np.n
     lead = a.ndim - 1
     n_last = a.shape[-1]
     out = None
-    rng = range(-radius, radius + 1)
-    for offset in np.array(np.meshgrid(*[rng] * lead, indexing="ij")).reshape(lead, -1).T:
-        rest = radius * radius - int(np.sum(offset**2))
+    # Every offset on the leading axes; on a 1-D grid (lead = 0) just ().
+    for offset in itertools.product(range(-radius, radius + 1), repeat=lead):
+        rest = radius * radius - sum(o * o for o in offset)
         if rest < 0:
             continue
         w = math.isqrt(rest)
@@ -85,6 +94,76 @@ def _ball(a: np.ndarray, radius: int, op: str, periodic: Sequence[bool]) -> np.n
         out = chords[w][idx] if out is None else reduce(out, chords[w][idx])
     assert out is not None  # offset 0 always qualifies
     return out
+
+
+def _clean(seacm: np.ndarray, kappa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """SEACM clipped at 0 and NaN as no capability (0); kappa with NaN as infinite."""
+    seacm = np.asarray(seacm, dtype=float)
+    kappa = np.asarray(kappa, dtype=float)
+    rho = np.where(np.isnan(seacm), 0.0, np.maximum(seacm, 0.0))
+    return rho, np.where(np.isnan(kappa), np.inf, kappa)
+
+
+def _check(ndim: int, periodic: Sequence[bool], step: float, shape: str) -> None:
+    if len(periodic) != ndim:
+        raise InputError(f"mcs: {len(periodic)} periodic flags for {ndim} axes")
+    if not (step > 0 and math.isfinite(step)):
+        raise InputError(f"mcs: step must be positive, got {step}")
+    if shape not in ("box", "ball"):
+        raise InputError(f"mcs: shape must be 'box' or 'ball', got {shape!r}")
+
+
+def _iterate(
+    rho0: np.ndarray,
+    kap0: np.ndarray,
+    step: float,
+    periodic: Sequence[bool],
+    shape: Shape,
+    steps: int,
+    inner: tuple[slice, ...],
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Algorithm 1's loop, for i = 1 .. ``steps``, on the cells ``inner`` of a grid.
+
+    Parameters
+    ----------
+    rho0, kap0 : array, shape (m_1, ..., m_k) — SEACM and kappa from :func:`_clean`.
+    periodic : per axis, whether the filters wrap (else they clip at the array's edge).
+    steps : the last i.
+    inner : per axis, the cells whose V_max is wanted; the loop stops once all converged.
+
+    Returns
+    -------
+    best, best_i : arrays, shape of ``rho0[inner]`` — V_max and the i that gave it.
+    converged : whether every inner cell converged (ceiling <= best) at some i <= ``steps``.
+
+    A cell that converged is frozen: its V_max is then the largest V_i over i <= i_conv,
+    a function of its own neighbourhoods up to i_conv alone. V_j < ceiling_j <= ceiling_i
+    for j > i says nothing is lost, and the freeze makes that exact in floating point too,
+    so that a cell gets the same bits whatever else is in the array (whole grid or a block
+    with its halo) and however long the others keep the loop going.
+    """
+    best = np.zeros_like(rho0[inner])
+    best_i = np.zeros(best.shape, dtype=np.int64)
+    done = np.zeros(best.shape, dtype=bool)
+    rho, kap = rho0, kap0
+    for i in range(1, steps + 1):
+        if shape == "box":
+            # One more cell of box: a 3-wide min/max along every axis (separable, O(N)).
+            rho, kap = box_extreme(rho, 1, periodic, "min"), box_extreme(kap, 1, periodic, "max")
+        else:
+            rho, kap = _ball(rho0, i, "min", periodic), _ball(kap0, i, "max", periodic)
+        rho_in, kap_in = rho[inner], kap[inner]
+        r = i * step
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v = np.sqrt(2.0 * rho_in * r / (1.0 + 2.0 * kap_in * r))  # eq. (24)
+            v = np.where(np.isfinite(kap_in), v, 0.0)
+            better = (v > best) & ~done
+            best_i = np.where(better, i, best_i)
+            best = np.where(better, v, best)
+            done |= np.sqrt(rho_in / kap_in) <= best  # V_j < this ceiling for every j >= i
+        if np.all(done):
+            return best, best_i, True
+    return best, best_i, False
 
 
 def mcs(
@@ -114,38 +193,133 @@ def mcs(
     array, same shape: the largest V_i over i (0 outside the PCW); with ``return_steps``
     a tuple (V_max, i).
     """
-    seacm = np.asarray(seacm, dtype=float)
-    kappa = np.asarray(kappa, dtype=float)
+    seacm = np.asarray(seacm)
+    kappa = np.asarray(kappa)
     if seacm.shape != kappa.shape:
         raise InputError(f"mcs: seacm {seacm.shape} and kappa {kappa.shape} differ in shape")
-    if len(periodic) != seacm.ndim:
-        raise InputError(f"mcs: {len(periodic)} periodic flags for {seacm.ndim} axes")
-    if not (step > 0 and math.isfinite(step)):
-        raise InputError(f"mcs: step must be positive, got {step}")
-    if shape not in ("box", "ball"):
-        raise InputError(f"mcs: shape must be 'box' or 'ball', got {shape!r}")
-    rho0 = np.where(np.isnan(seacm), 0.0, np.maximum(seacm, 0.0))
-    kap0 = np.where(np.isnan(kappa), np.inf, kappa)
-    best = np.zeros_like(rho0)
-    best_i = np.zeros(rho0.shape, dtype=np.int64)
-    rho, kap = rho0, kap0
-    for i in range(1, max_steps + 1):
-        if shape == "box":
-            # One more cell of box: a 3-wide min/max along every axis (separable, O(N)).
-            rho, kap = box_extreme(rho, 1, periodic, "min"), box_extreme(kap, 1, periodic, "max")
-        else:
-            rho, kap = _ball(rho0, i, "min", periodic), _ball(kap0, i, "max", periodic)
-        r = i * step
-        with np.errstate(invalid="ignore", divide="ignore"):
-            v = np.sqrt(2.0 * rho * r / (1.0 + 2.0 * kap * r))  # eq. (24)
-            v = np.where(np.isfinite(kap), v, 0.0)
-            better = v > best
-            best_i = np.where(better, i, best_i)
-            best = np.where(better, v, best)
-            ceiling = np.sqrt(rho / kap)  # V_j < ceiling for every j >= i
-        if np.all(ceiling <= best):
-            break
+    _check(seacm.ndim, periodic, step, shape)
+    rho0, kap0 = _clean(seacm, kappa)
+    whole = (slice(None),) * rho0.ndim
+    best, best_i, _ = _iterate(rho0, kap0, step, periodic, shape, max_steps, whole)
     return (best, best_i) if return_steps else best
+
+
+#: Initial halo width (cells) of :func:`mcs_region`; doubled while a block needs more.
+HALO = 8
+
+#: Reads SEACM and kappa at the outer product of per-axis grid indices (one int array per
+#: axis, of lengths m_1 .. m_k): two arrays of shape (m_1, ..., m_k).
+Reader = Callable[[tuple[np.ndarray, ...]], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class _Halo:
+    """A block of a grid and the cells within ``depth`` of it.
+
+    index : per axis, int array (m,): the grid indices of block and halo, in order (wrapped
+        round a periodic axis, cut at the edge of the others).
+    inner : per axis, where the block lies in those m.
+    periodic : per axis, whether the filters wrap on the block-and-halo array: only on a
+        periodic axis taken whole, where the array is that axis exactly.
+    bounded : whether some axis is taken in part; then the array holds every neighbourhood
+        of the block's cells for i <= depth only.
+    """
+
+    index: tuple[np.ndarray, ...]
+    inner: tuple[slice, ...]
+    periodic: tuple[bool, ...]
+    bounded: bool
+    depth: int
+
+
+def _halo(
+    grid_shape: Sequence[int], periodic: Sequence[bool], region: Sequence[slice], depth: int
+) -> _Halo:
+    index, inner, wraps = [], [], []
+    bounded = False
+    for n, per, s in zip(grid_shape, periodic, region, strict=True):
+        start, stop, _ = s.indices(n)
+        if per and stop - start + 2 * depth >= n:
+            # The halo would meet itself: take the axis once, and wrap on it as the grid does.
+            index.append(np.arange(n))
+            inner.append(slice(start, stop))
+            wraps.append(True)
+        elif per:
+            # Not wrapped on the array: its ends are halo edges (see mcs_region).
+            index.append(np.arange(start - depth, stop + depth) % n)
+            inner.append(slice(depth, depth + stop - start))
+            wraps.append(False)
+            bounded = True
+        else:
+            lo, hi = max(0, start - depth), min(n, stop + depth)
+            index.append(np.arange(lo, hi))
+            inner.append(slice(start - lo, stop - lo))
+            wraps.append(False)
+            bounded |= lo > 0 or hi < n
+    return _Halo(tuple(index), tuple(inner), tuple(wraps), bounded, depth)
+
+
+def mcs_region(
+    read: Reader,
+    grid_shape: Sequence[int],
+    region: Sequence[slice],
+    step: float,
+    periodic: Sequence[bool],
+    shape: Shape = "box",
+    max_steps: int = 1000,
+    depth: int = HALO,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """V_max of one block of a grid, from the block and a halo of ``depth`` cells around it:
+    bit-identical to the block's part of :func:`mcs` on the whole grid, in memory set by the
+    block and its halo.
+
+    A cell's V_max is fixed by its neighbourhoods up to the i at which it converges (see
+    :func:`_iterate`). The halo follows the grid: wrapped round periodic axes, cut at the
+    grid's edge on the others, so for i <= depth every neighbourhood of a block cell lies
+    inside block and halo, and min and max over it are the same numbers. When a block
+    cell has not converged by i = depth (nor reached ``max_steps``) the depth is doubled
+    and the block done again; a depth of ``max_steps`` or of the grid's longest axis (the
+    whole grid) always suffices.
+
+    Filter modes at the array's edge: at a grid edge of a non-periodic axis the filters
+    clip (``"nearest"``, edge padding) exactly as in :func:`mcs`. At a halo edge inside the
+    grid they clip too, but the mode does not matter there: after i steps it has changed
+    only cells within i of that edge, and the block's cells are depth >= i away.
+
+    Parameters
+    ----------
+    read : gives SEACM and kappa at per-axis grid indices (see :data:`Reader`).
+    grid_shape : (n_1, ..., n_k), the whole grid's.
+    region : per axis, a slice (step 1): the block.
+    step, periodic, shape, max_steps : as for :func:`mcs`.
+    depth : the first halo width, in cells.
+
+    Returns
+    -------
+    best, best_i : arrays, the block's shape — V_max and the i that gave it (as
+        :func:`mcs` with ``return_steps``).
+    depth : the halo width that sufficed.
+    """
+    grid_shape = tuple(int(n) for n in grid_shape)
+    _check(len(grid_shape), periodic, step, shape)
+    if len(region) != len(grid_shape):
+        raise InputError(f"mcs: {len(region)} region slices for {len(grid_shape)} axes")
+    if depth < 1:
+        raise InputError(f"mcs: depth must be at least 1, got {depth}")
+    cap = max(1, min(max_steps, max(grid_shape)))
+    depth = min(depth, cap)
+    while True:
+        h = _halo(grid_shape, periodic, region, depth)
+        seacm, kappa = read(h.index)
+        want = tuple(len(ix) for ix in h.index)
+        if np.shape(seacm) != want or np.shape(kappa) != want:
+            raise InputError(f"mcs: read gave {np.shape(seacm)}, {np.shape(kappa)}, not {want}")
+        rho0, kap0 = _clean(seacm, kappa)
+        steps = min(depth, max_steps) if h.bounded else max_steps
+        best, best_i, converged = _iterate(rho0, kap0, step, h.periodic, shape, steps, h.inner)
+        if converged or steps >= max_steps:
+            return best, best_i, depth
+        depth = min(2 * depth, cap)
 
 
 def grid_axes(da: xr.DataArray) -> tuple[list[str], list[bool], float]:

@@ -3,8 +3,7 @@
 :func:`run_grid` evaluates the same Dataset as :func:`cablecap.workspace.evaluate_grid`,
 but block by block into a Zarr store, so that
 
-- peak memory is set by the block size (``chunk_poses``), not by the grid size (except
-  for the MCS, below);
+- peak memory is set by the block size (``chunk_poses``), not by the grid size;
 - a run killed at any moment (even SIGKILL) and started again with the same arguments
   resumes: finished blocks are skipped and the store ends bit-identical to an
   uninterrupted run (a block always holds the same poses, evaluated the same way);
@@ -31,11 +30,14 @@ Settings. The attribute ``cablecap_settings`` (JSON) records the robot (its TOML
 kernel chunk, the JAX platform and cablecap's version. Running into an existing store with
 other settings raises :class:`InputError` naming what differs, instead of mixing results.
 
-MCS. Algorithm 1 is a neighbourhood filter over the whole grid. It is computed after all
-pose blocks are stored, from the stored ``seacm`` and ``kappa`` loaded whole: exact across
-block borders, but memory proportional to the grid (16 bytes per pose plus the filter's
-work arrays, about 50 bytes per pose in all) -- the one step that is not memory-flat. It is
-then written and marked done like a block.
+MCS. Algorithm 1 is a neighbourhood filter over the grid. It is computed after all pose
+blocks are stored, one tile at a time (whole blocks, :data:`MCS_TILE_POSES` poses or more;
+a grid that small is one tile), from the stored ``seacm`` and ``kappa`` of the tile and a
+halo around it (wrapped round periodic axes, cut at the grid's edge on the others),
+:data:`cablecap.mcs.HALO` cells wide at first and doubled for a tile whose poses need more
+(:func:`cablecap.mcs.mcs_region`): bit-identical to the whole-grid filter, in memory set by
+one tile and its halo. When every tile is written the MCS is marked done (a killed run
+computes it again).
 
 Device. ``device="cpu"`` or ``"gpu"`` runs the kernels under ``jax.default_device`` of that
 platform; with jax's CUDA build installed (``pip install cablecap[gpu]``) ``"gpu"`` runs the
@@ -60,6 +62,7 @@ import xarray as xr
 
 from ._batch import DEFAULT_CHUNK, FIXED_BATCH
 from ._errors import InputError
+from .mcs import Shape, grid_axes, mcs_dataset, mcs_region
 from .metrics import METRICS
 from .model import Robot
 from .workspace import GRID_METRICS, Axis, Grid, evaluate_grid
@@ -71,10 +74,16 @@ if TYPE_CHECKING:
 SETTINGS_ATTR = "cablecap_settings"
 #: Bounds and target count of the automatic block size (poses per block).
 MIN_BLOCK, MAX_BLOCK, TARGET_BLOCKS = 4096, 262_144, 32
+#: Poses per tile of the MCS step (see :func:`_mcs_tiles`); a tile and its halo are in
+#: memory at once. Tiles of single blocks would be slow: the halo Algorithm 1 needs (tens
+#: to hundreds of cells on fine grids) is filtered again for every tile.
+MCS_TILE_POSES = 1 << 20
 #: Devices :func:`run_grid` accepts (JAX platforms).
 DEVICES = ("cpu", "gpu")
 
 _META = ".cablecap"
+#: The neighbourhood of each grid metric (see cablecap.workspace.GRID_METRICS).
+_MCS_SHAPES: dict[str, Shape] = {"mcs": "box", "mcs_ball": "ball"}
 Progress = Callable[[int, int], None]
 
 
@@ -242,7 +251,13 @@ def _template(
     result, from a one-pose evaluation."""
     import dask.array as da
 
-    probe = evaluate_grid(robot, _subgrid(grid, [slice(0, 1)] * len(grid.shape)), metrics)
+    one = _subgrid(grid, [slice(0, 1)] * len(grid.shape))
+    probe = evaluate_grid(robot, one, _pose_metrics(metrics))
+    for name in metrics:
+        if name in GRID_METRICS:
+            # One step is enough for the labels: on one pose Algorithm 1 never converges
+            # (the neighbourhood cannot grow), and the ball would run all max_steps.
+            probe[name] = mcs_dataset(probe, _MCS_SHAPES[name], max_steps=1)
     coords: dict[str, xr.Variable] = {}
     for a in grid.axes:
         var = probe[a.name].variable
@@ -403,21 +418,49 @@ def run_grid(
     _execute(job, todo, scheduler, tick)
     grid_metrics = [m for m in metrics if m in GRID_METRICS]
     if grid_metrics and not _marker(str(path), "mcs").exists():
-        _store_mcs(str(path), grid, grid_metrics)
+        _store_mcs(str(path), grid, grid_metrics, chunks)
         _mark(str(path), "mcs")
     if not _marker(str(path), "complete").exists():
         _mark(str(path), "complete")
     return xr.open_zarr(str(path), consolidated=False)
 
 
-def _store_mcs(path: str, grid: Grid, names: Sequence[str]) -> None:
-    """MCS from the stored SEACM and kappa, loaded whole (memory proportional to the grid)."""
-    from .mcs import mcs_dataset
+def _mcs_tiles(shape: Sequence[int], chunks: Sequence[int]) -> tuple[int, ...]:
+    """Tile shape of the MCS step: whole blocks, :data:`MCS_TILE_POSES` poses or more where
+    the grid has them, cut in C order like :func:`block_chunks`."""
+    tile = list(block_chunks(shape, max(MCS_TILE_POSES, int(np.prod(chunks)))))
+    for ax, (t, c, n) in enumerate(zip(tile, chunks, shape, strict=True)):
+        if t < n:  # a cut axis: tile borders on block borders
+            tile[ax] = max(c, t // c * c)
+    return tuple(tile)
 
-    stored = xr.open_zarr(path, consolidated=False)
-    ds = stored[["seacm", "kappa"]].load()
-    out = xr.Dataset({n: mcs_dataset(ds, "box" if n == "mcs" else "ball") for n in names})
-    _write_region(out, path, {d: slice(None) for d in grid.dims})
+
+def _store_mcs(path: str, grid: Grid, names: Sequence[str], chunks: tuple[int, ...]) -> None:
+    """MCS from the stored SEACM and kappa, tile by tile (:func:`_mcs_tiles`), each from its
+    tile and a halo around it (:func:`cablecap.mcs.mcs_region`): memory is one tile and
+    its halo."""
+    # chunks=None: lazily indexed arrays, so an isel reads only the chunks it touches.
+    source = xr.open_zarr(path, consolidated=False, chunks=None)[["seacm", "kappa"]]
+    dims, periodic, step = grid_axes(source["seacm"])
+    cache: dict[tuple[bytes, ...], tuple[np.ndarray, np.ndarray]] = {}
+
+    def read(index: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+        # Both shapes of a tile start from the same halo: read it once.
+        key = tuple(ix.tobytes() for ix in index)
+        if key not in cache:
+            part = source.isel(dict(zip(dims, index, strict=True)))  # outer indexing
+            cache[key] = part["seacm"].values, part["kappa"].values
+        return cache[key]
+
+    tiles = _mcs_tiles(grid.shape, chunks)
+    for t in range(_n_blocks(grid.shape, tiles)):
+        region = _block_region(grid.shape, tiles, t)
+        cache.clear()
+        out = {
+            n: (dims, mcs_region(read, grid.shape, region, step, periodic, _MCS_SHAPES[n])[0])
+            for n in names
+        }
+        _write_region(xr.Dataset(out), path, dict(zip(dims, region, strict=True)))
 
 
 def is_complete(store: str | os.PathLike[str]) -> bool:

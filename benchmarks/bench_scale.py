@@ -1,8 +1,9 @@
 """Scaling of cablecap.store.run_grid: time and peak memory vs grid size, 1 vs 2 workers.
 
 Each measurement runs in a fresh subprocess (peak RSS from resource.getrusage), on the
-planar robot's (q1, q2) grid, metrics seacm,kappa,sw,pcw,wcw (no MCS: its whole-grid filter
-is the one step whose memory grows with the grid). Targets: time linear, memory flat.
+planar robot's (q1, q2) grid, metrics seacm,kappa,sw,pcw,wcw (no MCS: its cost is set by
+how far the neighbourhoods of Algorithm 1 grow, in cells, not by the number of poses).
+Targets: time linear, memory flat.
 
     python benchmarks/bench_scale.py [--big] [--workers]
 

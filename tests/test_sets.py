@@ -17,9 +17,9 @@ from cablecap._errors import InputError
 from cablecap.sets import (
     FALLBACK_BATCH,
     Facets,
-    _directions,
+    _directions_jit,
     _facets,
-    _pivoted_directions,
+    _pivoted_jit,
     _signed_distance,
     contains,
     distance_to_zonotope,
@@ -425,8 +425,8 @@ def test_pivoted_directions_equal_the_minors(d, extra):
     if extra:  # a zero generator (m = d would then be flat): subsets holding it are degenerate
         extents[:5, :, 0] = 0.0
     with jax.enable_x64(True):
-        (cross, valid, null, null_valid), trusted = _pivoted_directions(jnp.asarray(extents), 1e-10)
-        ref_cross, ref_valid, _, ref_null_valid = _directions(jnp.asarray(extents), 1e-10)
+        (cross, valid, null, null_valid), trusted = _pivoted_jit(jnp.asarray(extents), 1e-10)
+        ref_cross, ref_valid, _, ref_null_valid = _directions_jit(jnp.asarray(extents), 1e-10)
     assert np.asarray(trusted).all()
     np.testing.assert_array_equal(np.asarray(valid), np.asarray(ref_valid))
     same_up_to_sign(np.asarray(cross), np.asarray(ref_cross), atol=1e-12)
@@ -452,8 +452,8 @@ def test_untrusted_sets_fall_back_to_the_general_kernel():
     with jax.enable_x64(True):
         got = facet_directions(jnp.asarray(extents))
         shuffled = facet_directions(jnp.asarray(extents[order]))
-        _, trusted = _pivoted_directions(jnp.asarray(extents), 1e-10)
-        alone = [_directions(jnp.asarray(e), 1e-10) for e in extents]
+        _, trusted = _pivoted_jit(jnp.asarray(extents), 1e-10)
+        alone = [_directions_jit(jnp.asarray(e), 1e-10) for e in extents]
     trusted = np.asarray(trusted)
     assert not trusted[kind > 0].any() and not trusted[5]
     assert (~trusted).sum() > FALLBACK_BATCH  # at least two fallback calls

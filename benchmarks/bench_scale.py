@@ -8,7 +8,7 @@ Targets: time linear, memory flat.
     python benchmarks/bench_scale.py [--big] [--workers]
 
 --big adds 10^7 poses; --workers compares 1 and 2 workers of a distributed LocalCluster
-and the default threaded scheduler at 10^6 poses.
+(one compute thread each, each pinned to its own core) at 10^6 poses.
 """
 
 from __future__ import annotations
@@ -41,6 +41,13 @@ if mode.startswith("workers"):
     os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
     cluster = LocalCluster(n_workers=int(mode[7:]), threads_per_worker=1, processes=True)
     scheduler = cluster.scheduler_address
+    # ... and each worker on a core of its own: XLA's runtime threads still spread a worker
+    # over both cores (CPU time 1.3x wall), so unpinned workers contend for the same cores
+    # and 1 worker is not "one core of compute" (measured: 1.42x unpinned, 1.86x pinned).
+    from distributed import Client
+    with Client(scheduler) as client:
+        for k, address in enumerate(sorted(client.scheduler_info()["workers"])):
+            client.run(lambda k=k: os.sched_setaffinity(0, {k % os.cpu_count()}), workers=[address])
 with tempfile.TemporaryDirectory() as tmp:
     store.run_grid(robot, grid, metrics, tmp + "/warm.zarr", chunk_poses=4096,
                    scheduler=scheduler)  # compile

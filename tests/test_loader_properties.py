@@ -7,11 +7,11 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import cablecap
-from cablecap import Attachment, Cable, CablecapError, Link, Robot
+from cablecap import Attachment, Cable, CablecapError, Link, ModelError, Robot
 from cablecap.joints import JOINT_TYPES
 from cablecap.modelfile import dumps, load, save
 
@@ -56,9 +56,14 @@ def robots(draw):
         ]
         lo = draw(st.floats(0, 100))
         cables.append(Cable(f"cable {i}", tuple(path), lo, lo + draw(st.floats(0, 500))))
-    return Robot(
-        draw(st.text("abcxyz -", min_size=1, max_size=12)), links, tuple(cables), gravity=draw(vec3)
-    )
+    name = draw(st.text("abcxyz -", min_size=1, max_size=12))
+    try:
+        return Robot(name, links, tuple(cables), gravity=draw(vec3))
+    except ModelError as err:
+        # Two consecutive attachments drawn at the same point of one link (e.g. both at
+        # its origin) are rightly refused; that is not the round trip under test.
+        assume("coincide" not in str(err))
+        raise
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -24,10 +24,7 @@ import cablecap
 import cablecap._batch as _batch
 from cablecap import Attachment, Cable, Link, Robot
 from cablecap.dynamics import (
-    cable_jacobian_single,
-    cable_lengths_single,
-    christoffel_single,
-    gravity_single,
+    _dynamics_single,
     mass_matrix_single,
 )
 from cablecap.robots import paper_planar, paper_spatial
@@ -268,11 +265,7 @@ def single_pose_terms(name: str):
 
     def terms(q):
         return {
-            "M": mass_matrix_single(robot, q),
-            "G": gravity_single(robot, q),
-            "N": christoffel_single(robot, q),
-            "L": cable_jacobian_single(robot, q),
-            "lengths": cable_lengths_single(robot, q),
+            **_dynamics_single(robot, q),
             "dM_fwd": jax.jacfwd(mass)(q),  # [i, j, k] = dM_ij/dq_k
             "dM_rev": jax.jacrev(mass)(q),
         }

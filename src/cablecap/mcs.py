@@ -229,7 +229,6 @@ class _Halo:
     inner: tuple[slice, ...]
     periodic: tuple[bool, ...]
     bounded: bool
-    depth: int
 
 
 def _halo(
@@ -256,7 +255,7 @@ def _halo(
             inner.append(slice(start - lo, stop - lo))
             wraps.append(False)
             bounded |= lo > 0 or hi < n
-    return _Halo(tuple(index), tuple(inner), tuple(wraps), bounded, depth)
+    return _Halo(tuple(index), tuple(inner), tuple(wraps), bounded)
 
 
 def mcs_region(

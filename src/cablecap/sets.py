@@ -133,6 +133,21 @@ def _support(
     return jnp.einsum("...kd,...d->...k", directions, center) + extreme.sum(axis=-1)
 
 
+def _lead_sum(x: Array) -> Array:
+    """``x.sum(axis=0)`` as a chain of adds: XLA on CPU runs reductions across the leading
+    axis of batch-last arrays far slower than elementwise chains (see :func:`_pick`)."""
+    return functools.reduce(jnp.add, [x[i] for i in range(x.shape[0])])
+
+
+def _unit_rows(components: Array, rtol: float | Array) -> tuple[Array, Array]:
+    """Vectors with their components on the leading axis, ``(d, ...)``, scaled to unit
+    length where longer than ``rtol`` and zero elsewhere; also which were, ``(...)``."""
+    size = jnp.sqrt(_lead_sum(components**2))
+    valid = size > rtol
+    unit = components / jnp.where(valid, size, 1.0)
+    return jnp.where(valid, unit, 0.0), valid
+
+
 def _cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
     """Unit normals of the hyperplanes spanned by every (d-1)-subset of generators, from all
     (d-1) x (d-1) minors of the generators scaled to unit length.
@@ -162,17 +177,9 @@ def _cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
     minors = maximal_minors(extents / jnp.where(lengths > 0, lengths, 1.0), d - 1)
     # Generalized cross product: component k is (-1)^k times the minor leaving out row k
     # (row r of the minors leaves out row d-1-r).
-    signs = jnp.where(jnp.arange(d) % 2 == 0, 1.0, -1.0)
-    normals = signs * jnp.swapaxes(minors[..., ::-1, :], -1, -2)
-    return _unit_rows(normals, rtol)
-
-
-def _unit_rows(normals: Array, rtol: float | Array) -> tuple[Array, Array]:
-    """``normals (..., C, d)`` scaled to unit length where longer than ``rtol``, else zero."""
-    size = jnp.linalg.norm(normals, axis=-1)
-    valid = size > rtol
-    normals = normals / jnp.where(valid, size, 1.0)[..., None]
-    return jnp.where(valid[..., None], normals, 0.0), valid
+    signs = jnp.where(jnp.arange(d) % 2 == 0, 1.0, -1.0)[:, None]
+    normals, valid = _unit_rows(jnp.moveaxis(signs * minors[..., ::-1, :], -2, 0), rtol)
+    return jnp.moveaxis(normals, 0, -1), valid
 
 
 def _null_directions(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
@@ -243,11 +250,6 @@ def _pick(stack: Array, index: Array) -> Array:
     return out
 
 
-def _lead_sum(x: Array) -> Array:
-    """``x.sum(axis=0)`` as a chain of adds (see :func:`_pick` for why)."""
-    return functools.reduce(jnp.add, [x[i] for i in range(x.shape[0])])
-
-
 def _eliminated_normals(
     a: Array, row_of: Array, det: Array, rtol: float | Array
 ) -> tuple[Array, Array]:
@@ -270,19 +272,16 @@ def _eliminated_normals(
     free = row_of < 0
     dual = jnp.stack([jnp.where(free[c], 0.0, _pick(inverse, row_of[c])) for c in range(m)])
     left_out = [sorted(set(range(m)) - set(s)) for s in _subsets(m, d - 1)]
+    # Static slices, not gathers: XLA on CPU runs gathers across the leading axes of
+    # batch-last arrays far slower than elementwise chains.
     if m == d:
         cross = jnp.stack([dual[k] for (k,) in left_out])
     else:
         column = _pick(jnp.moveaxis(a[:, :m], 1, 0), jnp.argmax(free, axis=0))  # (d, B)
         null = [jnp.where(free[c], -1.0, _pick(column, row_of[c])) for c in range(m)]
         cross = jnp.stack([null[k] * dual[j] - null[j] * dual[k] for j, k in left_out])
-    # Static slices and sums over the leading axes: XLA on CPU runs gathers and reductions
-    # across leading axes of batch-last arrays far slower than elementwise chains.
-    cross = cross * det
-    size = jnp.sqrt(_lead_sum(jnp.moveaxis(cross, 1, 0) ** 2))  # (C, B)
-    valid = size > rtol
-    cross = jnp.where(valid[:, None], cross / jnp.where(valid, size, 1.0)[:, None], 0.0)
-    return jnp.moveaxis(cross, -1, 0), jnp.moveaxis(valid, -1, 0)
+    normals, valid = _unit_rows(jnp.moveaxis(cross * det, 1, 0), rtol)  # (d, C, B), (C, B)
+    return jnp.transpose(normals, (2, 1, 0)), valid.T
 
 
 def _pivoted_directions(extents: Array, rtol: float | Array) -> tuple[Directions, Array]:
@@ -464,6 +463,16 @@ def _signed_distance(normals: Array, offsets: Array, valid: Array, points: Array
 
 
 _facets_jit = jax.jit(_facets)
+
+
+def _checked_facets(
+    gens: np.ndarray, low: np.ndarray, high: np.ndarray, mid: np.ndarray, rtol: float
+) -> tuple[Array, Array, Array]:
+    """:func:`_facets` of validated arrays, with the fast :func:`facet_directions`."""
+    directions = facet_directions(jnp.asarray(gens * (high - low)[..., None, :]), rtol)
+    return _facets_jit(gens, low, high, mid, rtol, directions)
+
+
 _signed_distance_jit = jax.jit(_signed_distance)
 _support_jit = jax.jit(_support)
 
@@ -578,8 +587,7 @@ def facets(
         ``lower > upper``.
     """
     gens, low, high, mid, _ = _zonotope(generators, lower, upper, center)
-    directions = facet_directions(jnp.asarray(gens * (high - low)[..., None, :]), rtol)
-    normals, offsets, valid = _facets_jit(gens, low, high, mid, rtol, directions)
+    normals, offsets, valid = _checked_facets(gens, low, high, mid, rtol)
     return Facets(np.asarray(normals), np.asarray(offsets), np.asarray(valid))
 
 
@@ -685,8 +693,7 @@ def contains(
     d = gens.shape[-2]
     pts = _points("points", points, d)
     batch = _batch(zonotope=batch, points=pts.shape[:-2])
-    directions = facet_directions(jnp.asarray(gens * (high - low)[..., None, :]), rtol)
-    normals, offsets, valid = _facets_jit(gens, low, high, mid, rtol, directions)
+    normals, offsets, valid = _checked_facets(gens, low, high, mid, rtol)
     distance = np.asarray(_signed_distance_jit(normals, offsets, valid, pts))
     radius = _radius(gens, low, high, mid)
     inside = distance >= -tol * radius[..., None]

@@ -10,15 +10,11 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import ParamSpec, TypeVar
 
 import jax
 
-P = ParamSpec("P")
-R = TypeVar("R")
 
-
-def float64(fn: Callable[P, R]) -> Callable[P, R]:
+def float64[**P, R](fn: Callable[P, R]) -> Callable[P, R]:
     """Run ``fn`` with JAX's 64-bit mode on (scoped, not global)."""
 
     @functools.wraps(fn)

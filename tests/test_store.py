@@ -39,30 +39,41 @@ def _assert_same(a: xr.Dataset, b: xr.Dataset, attrs: bool = True) -> None:
         assert a.attrs == b.attrs
 
 
-def _cli(out: Path, *extra: str) -> list[str]:
-    return [
-        CABLECAP,
-        "workspace",
+#: The resumable runs killed and resumed: the planar robot's 0.5 deg grid (72 blocks of
+#: 7200 poses), and the spatial one's README command (on dask's threads, the 6-DoF robot
+#: of issue 14) on 11^3 poses in 33 blocks of 4 x 11 poses or fewer (a block's poses are
+#: padded to one 2048-pose batch: more blocks would cost time, not coverage).
+KILLED_RUNS = {
+    "planar": (
         "paper-planar",
-        "--out",
-        str(out),
-        "--deg",
-        "--axis",
-        "q1=-180:180:0.5",
-        "--axis",
-        "q2=-180:180:0.5",
-        "--chunk-poses",
-        "7200",
-        "--quiet",
-        *extra,
-    ]
+        ["--deg", "--axis", "q1=-180:180:0.5", "--axis", "q2=-180:180:0.5"],
+        ["--chunk-poses", "7200"],
+        len(range(0, 720, 10)),  # 7200 poses per block = 10 rows of 720
+    ),
+    "spatial": (
+        "paper-spatial",
+        [*(f"--axis={c}=0:1:0.1" for c in "xyz"), *(f"--fix={c}=0" for c in "abc")],
+        ["--metrics", "seacm,wcw,kappa,mcs", "--chunk-poses", "44"],
+        11 * len(range(0, 11, 4)),  # 44 poses per block = 4 z columns of 11
+    ),
+}
 
 
-def test_sigkill_and_resume_is_bit_identical(tmp_path: Path) -> None:
+def _cli(out: Path, robot: str, *extra: str) -> list[str]:
+    return [CABLECAP, "workspace", robot, "--out", str(out), "--quiet", *extra]
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("which", list(KILLED_RUNS))
+def test_sigkill_and_resume_is_bit_identical(tmp_path: Path, which: str) -> None:
+    robot, grid, options, total = KILLED_RUNS[which]
     killed, clean = tmp_path / "killed.zarr", tmp_path / "clean.zarr"
     done = killed / ".cablecap" / "done"
-    proc = subprocess.Popen(_cli(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 60
+    args = (*grid, *options)
+    proc = subprocess.Popen(
+        _cli(killed, robot, *args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.monotonic() + 120
     n_done = 0
     while time.monotonic() < deadline and proc.poll() is None:
         n_done = len(list(done.glob("[0-9]*"))) if done.is_dir() else 0
@@ -72,17 +83,16 @@ def test_sigkill_and_resume_is_bit_identical(tmp_path: Path) -> None:
     assert proc.poll() is None, "the run finished before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    total = len(range(0, 720, 10))  # 7200 poses per block = 10 rows of 720
     n_done = len(list(done.glob("[0-9]*")))
     assert 1 <= n_done < total
     assert not store.is_complete(killed)
-    subprocess.run(_cli(killed), check=True, timeout=120)
-    subprocess.run(_cli(clean), check=True, timeout=120)
+    subprocess.run(_cli(killed, robot, *args), check=True, timeout=240)
+    subprocess.run(_cli(clean, robot, *args), check=True, timeout=240)
     assert store.is_complete(killed) and len(list(done.glob("[0-9]*"))) == total
     a = xr.open_zarr(killed, consolidated=False, decode_coords=False).load()
     b = xr.open_zarr(clean, consolidated=False, decode_coords=False).load()
     _assert_same(a, b)
-    assert "mcs" in a and a.attrs["robot"] == "paper-planar"
+    assert "mcs" in a and a.attrs["robot"] == robot
 
 
 def test_chunk_sizes_and_cluster_match_serial(tmp_path: Path) -> None:

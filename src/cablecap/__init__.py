@@ -2,41 +2,146 @@
 
 The public surface is what this module exports; data flows one way:
 model -> dynamics -> sets -> metrics -> workspace / mcs / paths -> plot / report / cli.
+
+``import cablecap`` loads only the model classes and the built-in robots; every other
+public name is imported on first use (PEP 562), so xarray, dask, matplotlib, zarr and SciPy's
+optimizers load only when something needs them. ``from cablecap import X``,
+``cablecap.X`` and ``dir(cablecap)`` work as if everything were imported eagerly.
 """
 
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING, Any
+
 from . import robots
+from ._cache import enable_compilation_cache
 from ._errors import CablecapError, InputError, LoadError, ModelError
-from .dynamics import Dynamics, dynamics
-from .mcs import mcs, mcs_dataset
-from .metrics import (
-    acm,
-    box,
-    capability_radius,
-    capacity_margin,
-    dynamic_margin,
-    evaluate,
-    kappa,
-    seacm,
-    speed_bound,
-    static_equilibrium,
-    wrench_closure,
-    wrench_feasibility,
-)
 from .model import Attachment, Cable, Link, Robot
-from .modelfile import load, save
-from .paths import capability_map, profile, resample, task_scaling
-from .simulate import Trajectory, simulate
-from .validate import ControllabilityCheck, MCSValidation, positive_controllability, validate_mcs
-from .workspace import (
-    Grid,
-    components,
-    evaluate_grid,
-    label_components,
-    make_grid,
-    volume_fraction,
-)
+
+if TYPE_CHECKING:
+    from .dynamics import Dynamics, dynamics
+    from .mcs import mcs, mcs_dataset
+    from .metrics import (
+        acm,
+        box,
+        capability_radius,
+        capacity_margin,
+        dynamic_margin,
+        evaluate,
+        kappa,
+        seacm,
+        speed_bound,
+        static_equilibrium,
+        wrench_closure,
+        wrench_feasibility,
+    )
+    from .modelfile import load, save
+    from .paths import capability_map, profile, resample, task_scaling
+    from .simulate import Trajectory, simulate
+    from .validate import (
+        ControllabilityCheck,
+        MCSValidation,
+        positive_controllability,
+        validate_mcs,
+    )
+    from .workspace import (
+        Grid,
+        components,
+        evaluate_grid,
+        label_components,
+        make_grid,
+        volume_fraction,
+    )
 
 __version__ = "0.1.0"
+
+#: Public name -> the submodule defining it, imported when the name is first looked up.
+_LAZY: dict[str, str] = {
+    "Dynamics": "dynamics",
+    "dynamics": "dynamics",
+    "mcs": "mcs",
+    "mcs_dataset": "mcs",
+    **dict.fromkeys(
+        (
+            "acm",
+            "box",
+            "capability_radius",
+            "capacity_margin",
+            "dynamic_margin",
+            "evaluate",
+            "kappa",
+            "seacm",
+            "speed_bound",
+            "static_equilibrium",
+            "wrench_closure",
+            "wrench_feasibility",
+        ),
+        "metrics",
+    ),
+    "load": "modelfile",
+    "save": "modelfile",
+    **dict.fromkeys(("capability_map", "profile", "resample", "task_scaling"), "paths"),
+    "Trajectory": "simulate",
+    "simulate": "simulate",
+    **dict.fromkeys(
+        ("ControllabilityCheck", "MCSValidation", "positive_controllability", "validate_mcs"),
+        "validate",
+    ),
+    **dict.fromkeys(
+        (
+            "Grid",
+            "components",
+            "evaluate_grid",
+            "label_components",
+            "make_grid",
+            "volume_fraction",
+        ),
+        "workspace",
+    ),
+}
+
+#: Functions named like the submodule that defines them (``cablecap.dynamics`` is the
+#: function, as it was when everything was imported eagerly).
+_SHADOWED = frozenset(name for name, module in _LAZY.items() if name == module)
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's submodule on first use (or a submodule by its name)."""
+    module = _LAZY.get(name)
+    if module is not None:
+        value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    elif name.startswith("__"):
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    else:
+        try:
+            value = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+class _Package(types.ModuleType):
+    """The package's module type: importing a submodule such as ``cablecap.mcs`` sets the
+    package attribute of that name to the module, which would hide the function ``mcs``;
+    the function keeps the name instead."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _SHADOWED and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "Attachment",
@@ -60,6 +165,7 @@ __all__ = [
     "components",
     "dynamic_margin",
     "dynamics",
+    "enable_compilation_cache",
     "evaluate",
     "evaluate_grid",
     "kappa",

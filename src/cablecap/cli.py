@@ -3,6 +3,11 @@
 Every command takes MODEL as a built-in robot name (``cablecap robots`` lists them) or a
 model file (TOML or CASPR ``*_bodies.xml``). Bad usage or bad input exits with code 2 and
 one line on standard error, never a traceback.
+
+Compiled kernels are kept in JAX's persistent compilation cache (``$CABLECAP_CACHE_DIR``,
+else the user's cache directory), so only the first run of a command compiles; the global
+``--no-cache`` option or ``CABLECAP_NO_CACHE=1`` turn that off. Heavy modules (xarray,
+dask, matplotlib) are imported by the commands that need them, not here.
 """
 
 from __future__ import annotations
@@ -14,11 +19,12 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any
 
 import numpy as np
 import typer
 
+from . import _cache
 from ._errors import CablecapError, InputError
 from .model import Robot
 from .robots import BUILTIN
@@ -30,7 +36,51 @@ app = typer.Typer(
     help="Motion capability of cable-driven robots (available acceleration set, SEACM, MCS).",
 )
 
-F = TypeVar("F", bound=Callable[..., Any])
+
+def _print_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"cablecap {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    ctx: typer.Context,
+    no_cache: Annotated[
+        bool,
+        typer.Option(
+            "--no-cache",
+            envvar=_cache.NO_CACHE_ENV,
+            help="do not keep compiled kernels in JAX's persistent compilation cache",
+        ),
+    ] = False,
+    cache_dir: Annotated[
+        Path | None,
+        typer.Option(
+            envvar=_cache.CACHE_DIR_ENV,
+            help="compilation cache folder (default: the user's cache directory)",
+        ),
+    ] = None,
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_print_version, is_eager=True, help="print the version"),
+    ] = False,
+) -> None:
+    if no_cache:
+        return
+    folder = cache_dir.expanduser() if cache_dir is not None else _cache.default_cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        # Not worth failing the command for: it just compiles, as with --no-cache.
+        reason = exc.strerror or str(exc)
+        typer.echo(f"cablecap: warning: no compilation cache ({folder}: {reason})", err=True)
+        return
+    # Restored when the command ends: the app run inside a Python process (tests,
+    # notebooks) leaves that process's JAX options as they were.
+    ctx.call_on_close(_cache.scoped_compilation_cache(folder))
 
 
 def _fail(message: str) -> None:
@@ -38,7 +88,7 @@ def _fail(message: str) -> None:
     raise typer.Exit(2)
 
 
-def _guard(fn: F) -> F:
+def _guard[F: Callable[..., Any]](fn: F) -> F:
     """Turn the project's errors (and unreadable files) into exit code 2 with one line."""
 
     @functools.wraps(fn)

@@ -1,4 +1,4 @@
-"""Test-suite set-up: hypothesis profiles.
+"""Test-suite set-up: hypothesis profiles, a private compilation cache.
 
 With the environment variable ``CI`` set (``.ci/run`` runs with ``CI=true``) hypothesis is
 derandomized: every run draws the same examples, so CI cannot fail on an example no other
@@ -13,7 +13,9 @@ the profile loaded here (conftest.py is imported before the test modules).
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 
+import pytest
 from hypothesis import settings
 
 settings.register_profile(
@@ -26,3 +28,15 @@ settings.register_profile(
 )
 settings.register_profile("dev", deadline=None)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_compilation_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """The CLI turns JAX's persistent compilation cache on by default, in the user's cache
+    folder: the suite's CLI calls (in process and in subprocesses) use a folder of their own
+    instead, so a test run neither reads nor fills the user's cache. Tests of the cache set
+    the variables themselves."""
+    folder = tmp_path_factory.mktemp("jax-cache")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CABLECAP_CACHE_DIR", str(folder))
+        yield

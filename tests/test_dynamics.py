@@ -23,10 +23,7 @@ import pytest
 import cablecap
 import cablecap._batch as _batch
 from cablecap import Attachment, Cable, Link, Robot
-from cablecap.dynamics import (
-    _dynamics_single,
-    mass_matrix_single,
-)
+from cablecap.dynamics import _dynamics_last
 from cablecap.robots import paper_planar, paper_spatial
 
 
@@ -256,16 +253,17 @@ def test_cable_jacobian_matches_finite_differences(name: str) -> None:
 
 @functools.cache
 def single_pose_terms(name: str):
-    """A jitted ``q (d,) -> dict`` of every single-pose kernel plus dM/dq by jacfwd and by
-    jacrev; call it inside ``jax.enable_x64(True)`` with a float64 q."""
+    """A jitted ``q (d,) -> dict`` of the batch-last kernel on one pose (a batch of 1) plus
+    dM/dq by jacfwd and by jacrev through it; call it inside ``jax.enable_x64(True)`` with a
+    float64 q."""
     robot = ROBOTS[name]()
 
     def mass(qq):
-        return mass_matrix_single(robot, qq)
+        return _dynamics_last(robot, qq[:, None], christoffel=False)["M"][..., 0]
 
     def terms(q):
         return {
-            **_dynamics_single(robot, q),
+            **{k: v[..., 0] for k, v in _dynamics_last(robot, q[:, None]).items()},
             "dM_fwd": jax.jacfwd(mass)(q),  # [i, j, k] = dM_ij/dq_k
             "dM_rev": jax.jacrev(mass)(q),
         }

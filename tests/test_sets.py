@@ -19,7 +19,7 @@ from cablecap.sets import (
     Facets,
     _directions_jit,
     _facets,
-    _pivoted_jit,
+    _fast_jit,
     _signed_distance,
     contains,
     distance_to_zonotope,
@@ -416,18 +416,21 @@ def same_up_to_sign(a, b, atol):
 
 @pytest.mark.parametrize("d", [2, 3, 4, 5, 6])
 @pytest.mark.parametrize("extra", [0, 1, 2])
-def test_pivoted_directions_equal_the_minors(d, extra):
-    """The one-elimination normals for m = d, d + 1 are the generalized cross products of
-    all minors (same rows, same validity); none of these sets is flat, and the elimination
-    certifies that without an SVD."""
+def test_householder_directions_equal_the_minors(d, extra):
+    """The normals of one Householder QR for m = d, d + 1 (and those of the minors for
+    m > d + 1) are the generalized cross products of all minors (same rows, same
+    validity); none of these sets is flat, and the QR certifies that without an SVD, except
+    for the sets with a zero generator, which the general kernel decides."""
     rng = np.random.default_rng(40 + 2 * d + extra)
     extents = rng.normal(size=(50, d, d + extra)) * rng.uniform(0.1, 10.0, size=(50, 1, d + extra))
     if extra:  # a zero generator (m = d would then be flat): subsets holding it are degenerate
         extents[:5, :, 0] = 0.0
     with jax.enable_x64(True):
-        (cross, valid, null, null_valid), trusted = _pivoted_jit(jnp.asarray(extents), 1e-10)
+        _, trusted = _fast_jit(jnp.asarray(extents), 1e-10)
+        cross, valid, null, null_valid = facet_directions(jnp.asarray(extents), 1e-10)
         ref_cross, ref_valid, _, ref_null_valid = _directions_jit(jnp.asarray(extents), 1e-10)
-    assert np.asarray(trusted).all()
+    assert np.asarray(trusted)[5 if extra else 0 :].all()
+    assert not extra or not np.asarray(trusted)[:5].any()
     np.testing.assert_array_equal(np.asarray(valid), np.asarray(ref_valid))
     same_up_to_sign(np.asarray(cross), np.asarray(ref_cross), atol=1e-12)
     assert not np.asarray(ref_null_valid).any() and not np.asarray(null_valid).any()
@@ -452,7 +455,7 @@ def test_untrusted_sets_fall_back_to_the_general_kernel():
     with jax.enable_x64(True):
         got = facet_directions(jnp.asarray(extents))
         shuffled = facet_directions(jnp.asarray(extents[order]))
-        _, trusted = _pivoted_jit(jnp.asarray(extents), 1e-10)
+        _, trusted = _fast_jit(jnp.asarray(extents), 1e-10)
         alone = [_directions_jit(jnp.asarray(e), 1e-10) for e in extents]
     trusted = np.asarray(trusted)
     assert not trusted[kind > 0].any() and not trusted[5]

@@ -1,10 +1,10 @@
-"""Batching: one single-pose kernel, vmapped, jitted once per robot, run in fixed chunks.
+"""Batching: one batch-last kernel, jitted once per robot, run in fixed chunks.
 
-Kernels are written for one pose and lifted here with ``jax.vmap`` (one implementation,
-any batch shape). Poses are flattened, cut into chunks of a fixed size (the last one
-padded, small batches to a power of two) so that a robot compiles a few times at most,
-whatever the grid, and peak memory is set by
-the chunk size, not by the number of poses.
+Kernels take every per-pose input with the batch on its *last* axis (q as ``(d, B)``) and
+return arrays whose last axis is the batch (see :mod:`cablecap._soa` for why). Poses are
+flattened, cut into chunks of a fixed size (the last one padded, small batches to a power
+of two) so that a robot compiles a few times at most, whatever the grid, and peak memory is
+set by the chunk size, not by the number of poses. Callers see batch-first numpy arrays.
 """
 
 from __future__ import annotations
@@ -53,7 +53,11 @@ def check_q(robot: Robot, q: object, name: str = "q") -> np.ndarray:
 
 @functools.lru_cache(maxsize=64)
 def _compiled(fn: Callable[..., Any], robot: Robot, static: tuple[Hashable, ...]) -> Any:
-    return jax.jit(jax.vmap(lambda *arrays: fn(robot, *arrays, *static)))
+    def last(*arrays: jax.Array) -> Any:
+        out = fn(robot, *[jnp.moveaxis(a, 0, -1) for a in arrays], *static)
+        return jax.tree.map(lambda x: jnp.moveaxis(x, -1, 0), out)
+
+    return jax.jit(last)
 
 
 def batched(
@@ -66,12 +70,14 @@ def batched(
     progress: Callable[[int], None] | None = None,
     post: tuple[Callable[[Any], Any], ...] = (),
 ) -> Any:
-    """Apply the single-pose kernel ``fn(robot, *per_pose_arrays, *static)`` over a batch.
+    """Apply the batch-last kernel ``fn(robot, *per_pose_arrays, *static)`` over a batch.
 
     Parameters
     ----------
     arrays : per-pose inputs; the first is q ``(..., d)``, and every array shares its leading
-        batch shape ``...`` (``batch_ndim`` axes, by default ``q.ndim - 1``).
+        batch shape ``...`` (``batch_ndim`` axes, by default ``q.ndim - 1``). ``fn`` gets
+        each chunk with the batch moved last (q as ``(d, B)``) and returns leaves whose last
+        axis is the batch.
     static : hashable extra arguments, part of the compilation key.
     chunk : poses per compiled call (default :data:`DEFAULT_CHUNK`).
     progress : called with the number of poses finished after every chunk.

@@ -10,14 +10,19 @@ with ``L = d(cable lengths)/dq``: a cable pulling with tension f does work ``-f 
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.extend import core as jcore
 
+from . import _soa as s
 from ._batch import batched, check_q
 from ._jax import float64
+from ._soa import Mat, Scalar, Vec
 from .model import Robot
 
 Array = jax.Array
@@ -26,100 +31,229 @@ Array = jax.Array
 ZERO_LENGTH = 1e-12
 
 
-def _frames(robot: Robot, q: Array) -> tuple[list[Array], list[Array]]:
-    """World rotation ``(3, 3)`` and origin ``(3,)`` of every link's joint frame, base first."""
-    rots, origins = [jnp.eye(3, dtype=q.dtype)], [jnp.zeros(3, dtype=q.dtype)]
+# ---------------------------------------------------------------------------------------------
+# Forward kinematics, batch-last: every coordinate q_j is an array over the batch, every
+# transform a nested list of such arrays (see cablecap._soa), the tree unrolled while tracing.
+# ---------------------------------------------------------------------------------------------
+
+
+def _frames(robot: Robot, qs: Sequence[Scalar]) -> tuple[list[Mat], list[Vec]]:
+    """World rotation (3 x 3) and origin (3) of every link's joint frame, base first."""
+    rots: list[Mat] = [s.identity(3)]
+    origins: list[Vec] = [[0.0, 0.0, 0.0]]
     k0 = 0
     for lk in robot.links:
         jt = lk.joint_type
-        r_j, p_j = jt.transform(q[k0 : k0 + jt.dof])
+        # Materialized once: otherwise XLA recomputes the sines and cosines inside every
+        # consumer's fusion (every point and every derivative of the link).
+        r_j, p_j = s.barrier(jt.transform(qs[k0 : k0 + jt.dof]))
         k0 += jt.dof
         r_p, o_p = rots[lk.parent], origins[lk.parent]
-        origins.append(o_p + r_p @ (jnp.asarray(lk.location, dtype=q.dtype) + p_j))
-        rots.append(r_p @ r_j)
+        offset = [s.add(float(x), p) for x, p in zip(lk.location, p_j, strict=True)]
+        origin = [s.add(o, r) for o, r in zip(o_p, s.apply(r_p, offset), strict=True)]
+        origin, rot = s.barrier((origin, s.matmul(r_p, r_j)))
+        origins.append(origin)
+        rots.append(rot)
     return rots, origins
 
 
-def _coms_and_rotations(robot: Robot, q: Array) -> tuple[Array, Array]:
-    """World centre of mass ``(n, 3)`` and rotation ``(n, 3, 3)`` of the n links."""
-    rots, origins = _frames(robot, q)
-    coms = [origins[k] + rots[k] @ jnp.asarray(lk.com) for k, lk in enumerate(robot.links, 1)]
-    return jnp.stack(coms), jnp.stack(rots[1:])
+def _point(rot: Mat, origin: Vec, local: Sequence[float]) -> Vec:
+    """World position of a point fixed in a frame."""
+    moved = s.apply(rot, [float(x) for x in local])
+    return [s.add(o, m) for o, m in zip(origin, moved, strict=True)]
 
 
-def mass_matrix_single(robot: Robot, q: Array) -> Array:
-    """M(q) ``(d, d)`` at one pose ``q (d,)``: kinetic energy of each link's centre-of-mass
-    translation plus its rotation, with the body-frame angular velocity."""
-    coms, rots = _coms_and_rotations(robot, q)
-    jv, drots = jax.jacfwd(lambda qq: _coms_and_rotations(robot, qq))(q)
-    # Body angular velocity Jacobian: omega_b^ = R^T dR/dq_j (skew), column j = vee of it.
-    skew = jnp.einsum("nab,nacj->nbcj", rots, drots)
-    jw = jnp.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=1)  # (n, 3, d)
-    mass = jnp.asarray([lk.mass for lk in robot.links])
-    inertia = jnp.asarray([lk.inertia for lk in robot.links])
-    return jnp.einsum("n,nai,naj->ij", mass, jv, jv) + jnp.einsum(
-        "nai,nab,nbj->ij", jw, inertia, jw
+def _bodies(robot: Robot, qs: Sequence[Scalar]) -> list[Scalar]:
+    """Per link, its centre of mass (3 entries) then its rotation (9, row-major), flat."""
+    rots, origins = _frames(robot, qs)
+    out: list[Scalar] = []
+    for k, lk in enumerate(robot.links, 1):
+        out += _point(rots[k], origins[k], lk.com)
+        out += [e for row in rots[k] for e in row]
+    return out
+
+
+def _segments(robot: Robot, qs: Sequence[Scalar]) -> list[Scalar]:
+    """Length of every cable segment, cables in order."""
+    rots, origins = _frames(robot, qs)
+    lengths: list[Scalar] = []
+    for path in robot.attachment_points():
+        pts = [_point(rots[k], origins[k], loc) for k, loc in path]
+        for a, b in zip(pts, pts[1:], strict=False):
+            diff = [s.sub(y, x) for x, y in zip(a, b, strict=True)]
+            sq = jnp.asarray(s.dot(diff, diff))
+            # sqrt of a sum of squares with a safe gradient at 0: the pose is NaN'd later.
+            lengths.append(jnp.sqrt(jnp.where(sq > 0, sq, 1.0)) * (sq > 0))
+    return lengths
+
+
+def _cable_lengths(robot: Robot, qs: Sequence[Scalar]) -> list[Scalar]:
+    """Cable lengths: the sum of each cable's segments."""
+    seg = iter(_segments(robot, qs))
+    return [s.total([next(seg) for _ in c.attachments[1:]]) for c in robot.cables]
+
+
+# ---------------------------------------------------------------------------------------------
+# Forward-mode derivatives: one jvp per coordinate, structural zeros kept as constants
+# ---------------------------------------------------------------------------------------------
+
+
+def _dependencies(f: Callable[..., list[Array]], like: Array, n: int) -> list[set[int]]:
+    """For each output of ``f(x_0, ..., x_{n-1})``, the inputs it depends on, read off its
+    jaxpr (an equation's outputs depend on all of its inputs: conservative, never wrong)."""
+    spec = jax.ShapeDtypeStruct(like.shape, like.dtype)
+    jaxpr = jax.make_jaxpr(f)(*[spec] * n).jaxpr
+    deps: dict[jcore.Var, set[int]] = {v: {i} for i, v in enumerate(jaxpr.invars)}
+
+    def of(v: object) -> set[int]:
+        return set() if isinstance(v, jcore.Literal) else deps.get(v, set())  # type: ignore[call-overload]
+
+    for eqn in jaxpr.eqns:
+        used = set().union(*(of(v) for v in eqn.invars))
+        for v in eqn.outvars:
+            deps[v] = used
+    return [of(v) for v in jaxpr.outvars]
+
+
+def _partials(
+    f: Callable[[Sequence[Array]], list[Scalar]], qs: Sequence[Array]
+) -> tuple[list[Scalar], list[list[Scalar]]]:
+    """``f(qs)`` and its partial derivatives ``[df/dq_0, ..., df/dq_{d-1}]`` by ``jax.jvp``,
+    one coordinate at a time; outputs that do not depend on q_j get the constant 0.0, so
+    sparsity (a link that q_j does not move) costs nothing downstream."""
+    like = qs[0]
+
+    def arrays(*xs: Array) -> list[Array]:
+        return [s.as_array(v, like) for v in f(xs)]
+
+    deps = _dependencies(arrays, like, len(qs))
+    values = f(qs)
+    partials: list[list[Scalar]] = []
+    for j in range(len(qs)):
+        if not any(j in dep for dep in deps):
+            partials.append([0.0] * len(values))
+            continue
+
+        def along(x: Array, j: int = j) -> list[Array]:
+            return arrays(*qs[:j], x, *qs[j + 1 :])
+
+        _, tangent = jax.jvp(along, (qs[j],), (jnp.ones_like(qs[j]),))
+        row: list[Scalar] = [t if j in dep else 0.0 for t, dep in zip(tangent, deps, strict=True)]
+        partials.append(row)
+    return values, partials
+
+
+def _mass_and_gravity(robot: Robot, qs: Sequence[Array]) -> tuple[Mat, Vec]:
+    """M(q) (d x d) and G(q) (d): kinetic energy of each link's centre-of-mass translation
+    plus its rotation with the body-frame angular velocity; G = dV/dq with the potential
+    V = -sum_k m_k g . c_k(q)."""
+    d = robot.dof
+    values, partials = _partials(lambda x: _bodies(robot, x), qs)
+    m_lower: Mat = [[0.0] * (i + 1) for i in range(d)]
+    grav: Vec = [0.0] * d
+    for k, lk in enumerate(robot.links):
+        rot = [values[12 * k + 3 + 3 * a : 12 * k + 6 + 3 * a] for a in range(3)]
+        jv = [p[12 * k : 12 * k + 3] for p in partials]  # jv[j]: d com / dq_j
+        jw = []  # jw[j]: body angular velocity per unit qdot_j, vee(R^T dR/dq_j)
+        for p in partials:
+            drot = [p[12 * k + 3 + 3 * a : 12 * k + 6 + 3 * a] for a in range(3)]
+            rel = s.matmul(s.transpose(rot), drot)
+            jw.append([rel[2][1], rel[0][2], rel[1][0]])
+        inertia: Mat = [[float(x) for x in row] for row in lk.inertia]
+        for i in range(d):
+            spin = s.apply(inertia, jw[i])
+            for j in range(i + 1):
+                term = s.add(s.mul(float(lk.mass), s.dot(jv[i], jv[j])), s.dot(spin, jw[j]))
+                m_lower[i][j] = s.add(m_lower[i][j], term)
+            weight = s.dot([float(g) for g in robot.gravity], jv[i])
+            grav[i] = s.sub(grav[i], s.mul(float(lk.mass), weight))
+    full = [[m_lower[max(i, j)][min(i, j)] for j in range(d)] for i in range(d)]
+    return full, grav
+
+
+def _lower(m: Mat) -> list[Scalar]:
+    return [m[i][j] for i in range(len(m)) for j in range(i + 1)]
+
+
+def _christoffel(robot: Robot, qs: Sequence[Array]) -> list[Mat]:
+    """N (d x d x d) with C_i = qdot^T N[i] qdot: Christoffel symbols of the first kind,
+    N[i][j][k] = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2 (symmetric in j, k)."""
+    d = robot.dof
+    _, dm_flat = _partials(lambda x: _lower(_mass_and_gravity(robot, x)[0]), qs)
+
+    def dm(i: int, j: int, k: int) -> Scalar:  # dM_ij / dq_k
+        a, b = max(i, j), min(i, j)
+        return dm_flat[k][a * (a + 1) // 2 + b]
+
+    return [
+        [
+            [s.mul(0.5, s.sub(s.add(dm(i, j, k), dm(i, k, j)), dm(j, k, i))) for k in range(d)]
+            for j in range(d)
+        ]
+        for i in range(d)
+    ]
+
+
+def _cable_jacobian(robot: Robot, qs: Sequence[Array]) -> tuple[list[Scalar], Mat]:
+    """Cable lengths (m) and L = d(lengths)/dq (m x d); rows of cables with a zero-length
+    segment are NaN (no defined direction), so the pose is flagged instead of silently
+    wrong."""
+    lengths, partials = _partials(lambda x: _cable_lengths(robot, x), qs)
+    seg = iter(_segments(robot, qs))
+    rows: Mat = []
+    for c, cable in enumerate(robot.cables):
+        short = functools.reduce(
+            jnp.logical_or, [next(seg) < ZERO_LENGTH for _ in cable.attachments[1:]]
+        )
+        rows.append([jnp.where(short, jnp.nan, s.as_array(p[c], qs[0])) for p in partials])
+    return lengths, rows
+
+
+def force_bounds(robot: Robot, qs: Sequence[Array]) -> tuple[list[Array], list[Array]]:
+    """Cable force bounds ``(f_min, f_max)``, m entries each, at the poses ``qs``: the
+    cables' constants, or the robot's pose-dependent ``force_bounds`` function (written for
+    one pose ``q (d,)``, mapped over the batch here)."""
+    like = qs[0]
+    if robot.force_bounds is None:
+        return (
+            [s.as_array(float(c.f_min), like) for c in robot.cables],
+            [s.as_array(float(c.f_max), like) for c in robot.cables],
+        )
+    fn = robot.force_bounds
+    q = jnp.stack(list(qs), axis=-1).reshape(-1, len(qs))
+
+    def one(x: Array) -> tuple[Array, Array]:
+        lo, hi = fn(x)
+        m = robot.n_cables
+        return (
+            jnp.broadcast_to(jnp.asarray(lo, like.dtype), (m,)),
+            jnp.broadcast_to(jnp.asarray(hi, like.dtype), (m,)),
+        )
+
+    lo, hi = jax.vmap(one)(q)
+    return (
+        [lo[:, c].reshape(like.shape) for c in range(robot.n_cables)],
+        [hi[:, c].reshape(like.shape) for c in range(robot.n_cables)],
     )
 
 
-def gravity_single(robot: Robot, q: Array) -> Array:
-    """G(q) ``(d,)`` = dV/dq with potential V = -sum_k m_k g . c_k(q)."""
-
-    def potential(qq: Array) -> Array:
-        coms, _ = _coms_and_rotations(robot, qq)
-        mass = jnp.asarray([lk.mass for lk in robot.links])
-        return -jnp.sum(mass * (coms @ jnp.asarray(robot.gravity)))
-
-    return jax.grad(potential)(q)
-
-
-def christoffel_single(robot: Robot, q: Array) -> Array:
-    """N(q) ``(d, d, d)`` with ``C_i = qdot^T N[i] qdot``: Christoffel symbols of the first
-    kind, N[i, j, k] = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2 (symmetric in j, k)."""
-    dm = jax.jacfwd(lambda qq: mass_matrix_single(robot, qq))(q)  # dm[i, j, k] = dM_ij/dq_k
-    return 0.5 * (dm + jnp.swapaxes(dm, 1, 2) - jnp.transpose(dm, (2, 0, 1)))
-
-
-def _segments(robot: Robot, q: Array) -> Array:
-    """Length of every cable segment, ``(total segments,)``, cables in order."""
-    rots, origins = _frames(robot, q)
-    lengths = []
-    for path in robot.attachment_points():
-        pts = [origins[k] + rots[k] @ jnp.asarray(loc) for k, loc in path]
-        for a, b in zip(pts, pts[1:], strict=False):
-            # sqrt of a sum of squares with a safe gradient at 0: the pose is NaN'd below.
-            sq = jnp.sum((b - a) ** 2)
-            lengths.append(jnp.sqrt(jnp.where(sq > 0, sq, 1.0)) * (sq > 0))
-    return jnp.stack(lengths)
-
-
-def _segment_owner(robot: Robot) -> np.ndarray:
-    """Cable index of every segment, ``(total segments,)``."""
-    return np.concatenate([np.full(len(c.attachments) - 1, i) for i, c in enumerate(robot.cables)])
-
-
-def cable_lengths_single(robot: Robot, q: Array) -> Array:
-    """Cable lengths ``(m,)``: the sum of each cable's segments."""
-    seg = _segments(robot, q)
-    return jax.ops.segment_sum(seg, jnp.asarray(_segment_owner(robot)), robot.n_cables)
-
-
-def cable_jacobian_single(robot: Robot, q: Array) -> Array:
-    """L(q) ``(m, d)`` = d(cable lengths)/dq; rows of cables with a zero-length segment are
-    NaN (no defined direction), so the pose is flagged instead of silently wrong."""
-    seg = _segments(robot, q)
-    owner = jnp.asarray(_segment_owner(robot))
-    bad = jax.ops.segment_max((seg < ZERO_LENGTH).astype(q.dtype), owner, robot.n_cables) > 0
-    jac = jax.jacfwd(lambda qq: cable_lengths_single(robot, qq))(q)
-    return jnp.where(bad[:, None], jnp.nan, jac)
-
-
-def force_bounds_single(robot: Robot, q: Array) -> tuple[Array, Array]:
-    """Cable force bounds ``(f_min (m,), f_max (m,))`` at pose q (constant or robot-given)."""
-    if robot.force_bounds is not None:
-        lo, hi = robot.force_bounds(q)
-        return jnp.asarray(lo, dtype=q.dtype), jnp.asarray(hi, dtype=q.dtype)
-    return jnp.asarray(robot.f_min, dtype=q.dtype), jnp.asarray(robot.f_max, dtype=q.dtype)
+def _dynamics_last(robot: Robot, q: Array, christoffel: bool = True) -> dict[str, Array]:
+    """Every dynamics term at poses ``q (d, B)``, batch last: M ``(d, d, B)``, G ``(d, B)``,
+    N ``(d, d, d, B)`` (when asked for), L ``(m, d, B)``, lengths ``(m, B)``."""
+    qs = list(q)
+    like = qs[0]
+    mass, grav = _mass_and_gravity(robot, qs)
+    lengths, jac = _cable_jacobian(robot, qs)
+    out = {
+        "M": jnp.stack([s.stack(row, like) for row in mass]),
+        "G": s.stack(grav, like),
+        "L": jnp.stack([s.stack(row, like) for row in jac]),
+        "lengths": s.stack(lengths, like),
+    }
+    if christoffel:
+        n = _christoffel(robot, qs)
+        out["N"] = jnp.stack([jnp.stack([s.stack(r, like) for r in m]) for m in n])
+    return out
 
 
 @dataclass(frozen=True)
@@ -147,16 +281,6 @@ class Dynamics:
         return np.einsum("...j,...ijk,...k->...i", qdot, self.N, qdot)
 
 
-def _dynamics_single(robot: Robot, q: Array) -> dict[str, Array]:
-    return {
-        "M": mass_matrix_single(robot, q),
-        "G": gravity_single(robot, q),
-        "N": christoffel_single(robot, q),
-        "L": cable_jacobian_single(robot, q),
-        "lengths": cable_lengths_single(robot, q),
-    }
-
-
 @float64
 def dynamics(robot: Robot, q: object) -> Dynamics:
     """M, G, N and L at poses ``q``.
@@ -171,5 +295,4 @@ def dynamics(robot: Robot, q: object) -> Dynamics:
     Dynamics with arrays of shapes (..., d, d), (..., d), (..., d, d, d), (..., m, d), (..., m).
     """
     qa = check_q(robot, q)
-    out = batched(robot, _dynamics_single, qa)
-    return Dynamics(**out)
+    return Dynamics(**batched(robot, _dynamics_last, qa))

@@ -8,34 +8,28 @@ is ``Rx(a) Ry(b) Rz(c)`` (moving axes) and ``S_FIXED_XYZ`` is ``Rz(c) Ry(b) Rx(a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import jax
 import jax.numpy as jnp
 
 from ._errors import ModelError
+from ._soa import Mat, Scalar, Vec, identity, matmul
 
-Array = jnp.ndarray
+Array = jax.Array
 
 
-def _rx(t: Array) -> Array:
+def _rot(axis: str, t: Scalar) -> Mat:
+    """Rotation by ``t`` about a coordinate axis, its structural zeros and ones as constants."""
     c, s = jnp.cos(t), jnp.sin(t)
-    o, z = jnp.ones_like(t), jnp.zeros_like(t)
-    return jnp.array([[o, z, z], [z, c, -s], [z, s, c]])
+    if axis == "x":
+        return [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
+    if axis == "y":
+        return [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]
+    return [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
 
 
-def _ry(t: Array) -> Array:
-    c, s = jnp.cos(t), jnp.sin(t)
-    o, z = jnp.ones_like(t), jnp.zeros_like(t)
-    return jnp.array([[c, z, s], [z, o, z], [-s, z, c]])
-
-
-def _rz(t: Array) -> Array:
-    c, s = jnp.cos(t), jnp.sin(t)
-    o, z = jnp.ones_like(t), jnp.zeros_like(t)
-    return jnp.array([[c, -s, z], [s, c, z], [z, z, o]])
-
-
-_ROT = {"x": _rx, "y": _ry, "z": _rz}
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
 
@@ -73,18 +67,20 @@ class JointType:
         """Revolute angles are periodic by default; translations are not."""
         return (False,) * len(self.translations) + (True,) * len(self.rotations)
 
-    def transform(self, qj: Array) -> tuple[Array, Array]:
-        """Rotation ``R (3, 3)`` and translation ``p (3,)`` for coordinates ``qj (dof,)``."""
+    def transform(self, qj: Sequence[Scalar]) -> tuple[Mat, Vec]:
+        """Rotation ``R`` (3 x 3 nested list) and translation ``p`` (3 entries) for the
+        joint's coordinates ``qj`` (``dof`` entries, each an array over the batch; see
+        :mod:`cablecap._soa`)."""
         nt = len(self.translations)
-        p = jnp.zeros(3, dtype=qj.dtype)
+        p: Vec = [0.0, 0.0, 0.0]
         for k, ax in enumerate(self.translations):
-            p = p.at[_AXIS[ax]].set(qj[k])
-        mats = [_ROT[ax](qj[nt + k]) for k, ax in enumerate(self.rotations)]
+            p[_AXIS[ax]] = qj[k]
+        mats = [_rot(ax, qj[nt + k]) for k, ax in enumerate(self.rotations)]
         if self.fixed_axes:
             mats = mats[::-1]
-        rot = jnp.eye(3, dtype=qj.dtype)
+        rot = identity(3)
         for m in mats:
-            rot = rot @ m
+            rot = matmul(rot, m)
         return rot, p
 
 

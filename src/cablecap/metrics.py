@@ -12,6 +12,7 @@ Every public function takes q of shape (..., d) and returns arrays of shape (...
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -19,16 +20,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _soa as s
 from . import sets
 from ._batch import batched, check_q
 from ._errors import InputError
 from ._jax import float64
+from ._soa import Mat, Scalar, Vec
 from .dynamics import (
-    cable_jacobian_single,
-    christoffel_single,
-    force_bounds_single,
-    gravity_single,
-    mass_matrix_single,
+    _cable_jacobian,
+    _christoffel,
+    _mass_and_gravity,
+    force_bounds,
 )
 from .model import Robot
 
@@ -44,64 +46,153 @@ WCW_RTOL = 1e-9
 METRICS = ("seacm", "kappa", "speed_bound", "wcw", "sw", "pcw")
 
 
+# ---------------------------------------------------------------------------------------------
+# Batch-last kernels: q (d, B); see cablecap._soa
+# ---------------------------------------------------------------------------------------------
+
+
 def _accel_set(
-    robot: Robot, q: Array, qdot: Array | None
-) -> tuple[Array, Array, Array, Array, Array]:
-    """A_a(q, qdot) (eq. 7) as generators ``(d, m)``, bounds ``(m,)``, ``(m,)``, centre ``(d,)``;
-    also M^-1 ``(d, d)``. Generators are the columns of -M^-1 L^T, the centre -M^-1 (C + G)."""
-    m_inv = jnp.linalg.inv(mass_matrix_single(robot, q))
-    lt = cable_jacobian_single(robot, q).T
-    rhs = gravity_single(robot, q)
+    robot: Robot, q: Array, qdot: Array | None = None
+) -> tuple[Mat, list[Array], list[Array], Vec, Mat, Vec]:
+    """A_a(q, qdot) (eq. 7): generators (d x m), bounds (m), (m), centre (d); also the
+    Cholesky factor of M and the gravity term G. Generators are the columns of -M^-1 L^T,
+    the centre -M^-1 (C + G): M is factorized once (unrolled, no LAPACK) and solved for
+    each column."""
+    qs = list(q)
+    mass, grav = _mass_and_gravity(robot, qs)
+    _, jac = _cable_jacobian(robot, qs)
+    rhs = grav
     if qdot is not None:
-        n = christoffel_single(robot, q)
-        rhs = rhs + jnp.einsum("j,ijk,k->i", qdot, n, qdot)
-    lo, hi = force_bounds_single(robot, q)
-    return -m_inv @ lt, lo, hi, -m_inv @ rhs, m_inv
+        n = _christoffel(robot, qs)
+        qd = list(qdot)
+        rhs = [s.add(g, s.dot(qd, s.apply(n_i, qd))) for g, n_i in zip(grav, n, strict=True)]
+    mass, rhs, jac = s.barrier((mass, rhs, jac))
+    low = s.barrier(s.cholesky(mass))
+    cols = [
+        [s.neg(x) for x in s.cho_solve(low, row)] for row in jac
+    ]  # row i of L = column i of L^T
+    centre = [s.neg(x) for x in s.cho_solve(low, rhs)]
+    lo, hi = force_bounds(robot, qs)
+    return s.barrier((s.transpose(cols), lo, hi, centre, low, grav))
 
 
-def _contracted_distance(
-    gens: Array, lo: Array, hi: Array, centre: Array, points: Array, m_inv: Array, w_ext: float
-) -> Array:
-    """min over facets of the signed distance of ``points (P, d)`` to A_a shrunk by
-    M^-1 B(w_ext): footnote b. The support of M^-1 B(w) along n is w ||M^-1 n||."""
-    normals, offsets, valid = sets._facets(gens, lo, hi, centre)
-    if w_ext:
-        offsets = offsets - w_ext * jnp.linalg.norm(normals @ m_inv, axis=-1)
-    dist = jnp.min(sets._signed_distance(normals, offsets, valid, points), axis=-1)
-    return _nan_if_undefined(gens, dist)
+def _rows(a: Mat, like: Array) -> Array:
+    return jnp.stack([s.stack(row, like) for row in a])
 
 
-def _nan_if_undefined(gens: Array, value: Array) -> Array:
-    """NaN where a generator is NaN (a zero-length cable has no direction): the set is
-    undefined there, and the facet kernel would otherwise see no valid facet."""
-    return jnp.where(jnp.any(jnp.isnan(gens)), jnp.nan, value)
+def _min_valid(values: list[Scalar], valid: list[Array]) -> Array:
+    """min of ``values`` where ``valid`` (inf where none is)."""
+    return functools.reduce(
+        jnp.minimum, [jnp.where(ok, v, jnp.inf) for v, ok in zip(values, valid, strict=True)]
+    )
 
 
-def _seacm_single(robot: Robot, q: Array, w_ext: float = 0.0) -> Array:
-    """SEACM (eq. 9): signed distance from a = 0 to the facets of A_a(q, 0)."""
-    gens, lo, hi, centre, m_inv = _accel_set(robot, q, None)
-    zero = jnp.zeros((1, robot.dof), dtype=q.dtype)
-    return _contracted_distance(gens, lo, hi, centre, zero, m_inv, w_ext)
+def _set_metrics(robot: Robot, q: Array) -> dict[str, Array]:
+    """SEACM (eq. 9) and wrench closure of A_a(q, 0) at poses ``q (d, B)``, from the facet
+    normals of the Householder kernel (``trusted`` says where they hold; the caller
+    recomputes the rest with the general kernel from the set it also returns)."""
+    gens, lo, hi, centre_v, _, _ = _accel_set(robot, q)
+    like = q[0]
+    d, m = len(gens), len(gens[0])
+    centre = [s.as_array(c, like) for c in centre_v]
+    out: dict[str, Array] = {
+        "gens": _rows(gens, like),
+        "lo": jnp.stack(lo),
+        "hi": jnp.stack(hi),
+        "centre": jnp.stack(centre),
+    }
+    undefined = functools.reduce(
+        jnp.logical_or, [jnp.isnan(s.as_array(g, like)) for row in gens for g in row]
+    )
+    if d < 2 or m < d:  # no fast kernel: the general one decides every set
+        out["trusted"] = jnp.zeros(like.shape, bool)
+        out["seacm"] = out["wcw"] = jnp.full(like.shape, jnp.nan, like.dtype)
+        return out
+    ranges = [b - a for a, b in zip(lo, hi, strict=True)]
+    extents = [[s.mul(g, r) for g, r in zip(row, ranges, strict=True)] for row in gens]
+    rows = s.barrier(sets._householder_facets(extents, sets.DEFAULT_RTOL))
+    # The set is c0 + sum_i [0, x_i] with c0 = c + G f_min: its support along n is
+    # h(n) = n.c0 + sum_i max(0, n.x_i).
+    c0 = [s.add(c, s.dot(row, lo)) for c, row in zip(centre, gens, strict=True)]
+    sizes = [jnp.sqrt(s.dot(col, col)) for col in zip(*gens, strict=True)]  # |g_i|
+    along: list[Scalar] = []
+    against: list[Scalar] = []
+    spread: list[Scalar] = []
+    on_x: list[Scalar]
+    on_g: list[Scalar]
+    for c, normal in enumerate(rows.normals):
+        if rows.reach is not None:
+            hits = rows.reach[c]  # n.u_i, nonzero only off the subset
+            on_x = [h * rows.lengths[i] for i, h in hits.items()]
+            on_g = [h * sizes[i] for i, h in hits.items()]
+        else:
+            on_x = [s.dot(normal, [x[i] for x in extents]) for i in range(m)]
+            on_g = [s.dot(normal, [g[i] for g in gens]) for i in range(m)]
+        level = s.dot(normal, c0)
+        up = s.total([jnp.maximum(t, 0.0) for t in on_x])
+        down = s.total([jnp.minimum(t, 0.0) for t in on_x])
+        along.append(s.add(level, up))  # h(n)
+        against.append(s.sub(s.neg(level), down))  # h(-n)
+        gain = s.total([jnp.maximum(t, 0.0) for t in on_g])
+        loss = s.total([jnp.maximum(-t, 0.0) for t in on_g])
+        spread.append(jnp.minimum(gain, loss))
+    # eq. (9): SEACM = signed distance from a = 0 to the facets +-n of A_a(q, 0).
+    seacm = jnp.minimum(_min_valid(along, rows.valid), _min_valid(against, rows.valid))
+    # The origin exactly on a facet (e.g. a = 0 at a corner, f = f_min and no gravity) comes
+    # out as +-1e-16 from rounding; snap it to 0 so the pose is in the SW but not the PCW.
+    scale = s.total(rows.lengths)
+    seacm = jnp.where(jnp.abs(seacm) <= ON_FACET_RTOL * scale, 0.0, seacm)
+    # Wrench closure (see _wrench_closure): the origin interior to {G f : 0 <= f <= 1},
+    # whose support along +-n is sum_i max(+-n.g_i, 0).
+    margin = _min_valid(spread, rows.valid)
+    wcw = (margin > WCW_RTOL * functools.reduce(jnp.maximum, sizes)).astype(like.dtype)
+    out["trusted"] = rows.trusted & ~undefined
+    out["seacm"] = jnp.where(undefined, jnp.nan, seacm)
+    out["wcw"] = jnp.where(undefined, jnp.nan, wcw)
+    return out
 
 
-def _acm_single(robot: Robot, q: Array, qdot: Array, desired: Array, w_ext: float = 0.0) -> Array:
-    """ACM (eq. 8): min over desired vertices ``(P, d)`` and facets of A_a(q, qdot)."""
-    gens, lo, hi, centre, m_inv = _accel_set(robot, q, qdot)
-    return _contracted_distance(gens, lo, hi, centre, desired, m_inv, w_ext)
+def _kappa(robot: Robot, q: Array) -> Array:
+    """kappa (eq. 22) = sqrt(sum_i sigma_max(P_i)^2), P_i = sum_j (M^-1)_ij N_j, at poses
+    ``q (d, B)``. Each P_i is symmetric (so is each N_j), hence sigma_max is its largest
+    |eigenvalue| (Jacobi rotations, cablecap._soa)."""
+    qs = list(q)
+    d = robot.dof
+    mass, _ = _mass_and_gravity(robot, qs)
+    n = _christoffel(robot, qs)
+    m_inv = s.cho_inverse(s.cholesky(mass))
+    total: Scalar = 0.0
+    for i in range(d):
+        p = [
+            [s.total([s.mul(m_inv[i][j], n[j][a][b]) for j in range(d)]) for b in range(d)]
+            for a in range(d)
+        ]
+        if all(isinstance(e, float) and e == 0.0 for row in p for e in row):
+            continue
+        sig = functools.reduce(jnp.maximum, [jnp.abs(e) for e in s.symmetric_eigenvalues(p)])
+        total = s.add(total, sig * sig)
+    return s.as_array(jnp.sqrt(total) if not isinstance(total, float) else 0.0, q[0])
 
 
-def _kappa_single(robot: Robot, q: Array) -> Array:
-    """kappa (eq. 22) = sqrt(sum_i sigma_max(P_i)^2), P_i = sum_j (M^-1)_ij N_j. Each P_i is
-    symmetric (so is each N_j), hence sigma_max is its largest |eigenvalue|."""
-    m_inv = jnp.linalg.inv(mass_matrix_single(robot, q))
-    p = jnp.einsum("ij,jab->iab", m_inv, christoffel_single(robot, q))
-    sig = jnp.max(jnp.abs(jnp.linalg.eigvalsh(p)), axis=-1)
-    return jnp.sqrt(jnp.sum(sig**2))
+def _metrics_kernel(
+    robot: Robot, q: Array, sets_wanted: bool, kappa_wanted: bool
+) -> dict[str, Array]:
+    """The batch-last program behind :func:`evaluate`: one XLA program, dynamics shared."""
+    out = _set_metrics(robot, q) if sets_wanted else {}
+    if kappa_wanted:
+        out["kappa"] = _kappa(robot, q)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The general kernel, for the sets the pivoted elimination does not trust (flat, nearly flat)
+# ---------------------------------------------------------------------------------------------
 
 
 def _wrench_closure(gens: Array, normals: Array, valid: Array) -> Array:
-    """Columns of ``gens`` positively span R^d  <=>  the origin is interior to the zonotope
-    {gens f : 0 <= f <= 1} (a small ball around 0 then lies in the cone they generate).
+    """Columns of ``gens (d, m)`` positively span R^d  <=>  the origin is interior to the
+    zonotope {gens f : 0 <= f <= 1} (a small ball around 0 then lies in the cone they
+    generate).
 
     Positive spanning is invariant under the invertible map M^-1, so the acceleration-set
     generators -M^-1 L^T serve as well as -L^T, and the facet normals of A_a (which depend
@@ -111,41 +202,109 @@ def _wrench_closure(gens: Array, normals: Array, valid: Array) -> Array:
     offsets = sets._support(gens, zeros, zeros + 1.0, zeros[: gens.shape[0]], normals)
     margin = jnp.min(jnp.where(valid, offsets, jnp.inf))
     scale = jnp.max(jnp.linalg.norm(gens, axis=0))
-    return _nan_if_undefined(gens, (margin > WCW_RTOL * scale).astype(gens.dtype))
-
-
-def _set_inputs_single(robot: Robot, q: Array) -> dict[str, Array]:
-    """A_a(q, 0) at one pose, for the batch-first steps below."""
-    gens, lo, hi, centre, _ = _accel_set(robot, q, None)
-    return {"gens": gens, "lo": lo, "hi": hi, "centre": centre}
-
-
-def _add_directions(a: dict[str, Any]) -> dict[str, Any]:
-    """Batch-first step 2: the facet directions of A_a, the dominant cost, in calls of their
-    own (the pivoted kernel, with the general one for the sets it does not trust)."""
-    extents = a["gens"] * (a["hi"] - a["lo"])[..., None, :]
-    return {**a, "directions": sets.facet_directions(extents)}
+    return (margin > WCW_RTOL * scale).astype(gens.dtype)
 
 
 @jax.jit
-def _set_metrics(a: dict[str, Any]) -> dict[str, Array]:
-    """Batch-first step 3: SEACM and wrench closure from one set of facets of A_a(q, 0)."""
-    gens = a["gens"]
-    normals, offsets, valid = sets._facets(
-        gens, a["lo"], a["hi"], a["centre"], directions=a["directions"]
-    )
+def _general_set_metrics(a: dict[str, Array]) -> dict[str, Array]:
+    """SEACM and wrench closure of sets ``gens (P, d, m)`` ... by the general facet kernel
+    (all minors, an SVD for flatness): exact for every set, slower."""
+    gens, lo, hi, centre = a["gens"], a["lo"], a["hi"], a["centre"]
+    normals, offsets, valid = sets._facets(gens, lo, hi, centre)
     zero = jnp.zeros((*gens.shape[:-2], 1, gens.shape[-2]), dtype=gens.dtype)
-    # eq. (9): SEACM = signed distance from a = 0 to the facets of A_a(q, 0).
     seacm = sets._signed_distance(normals, offsets, valid, zero)[..., 0]
-    # The origin exactly on a facet (e.g. a = 0 at a corner, f = f_min and no gravity) comes
-    # out as +-1e-16 from rounding; snap it to 0 so the pose is in the SW but not the PCW.
-    scale = jnp.sum(jnp.linalg.norm(gens, axis=-2) * (a["hi"] - a["lo"]), axis=-1)
+    scale = jnp.sum(jnp.linalg.norm(gens, axis=-2) * (hi - lo), axis=-1)
     seacm = jnp.where(jnp.abs(seacm) <= ON_FACET_RTOL * scale, 0.0, seacm)
-    undefined = jnp.any(jnp.isnan(gens), axis=(-2, -1))
-    return {
-        "seacm": jnp.where(undefined, jnp.nan, seacm),
-        "wcw": jax.vmap(_wrench_closure)(gens, normals, valid),
-    }
+    return {"seacm": seacm, "wcw": jax.vmap(_wrench_closure)(gens, normals, valid)}
+
+
+def _first(x: Array) -> Array:
+    """Batch axis from last to first, for the batch-first general facet kernel."""
+    return jnp.moveaxis(x, -1, 0)
+
+
+def _general_distance(
+    gens: Array, lo: Array, hi: Array, centre: Array, points: Array, shrink: Array | None
+) -> Array:
+    """min over the points ``(B, P, d)`` and the facets of {c + G f} (``gens (B, d, m)``) of
+    the signed distance, each facet pulled in by ``|n^T shrink|`` when given (footnote b:
+    the support of M^-1 B(w) along n is w ||M^-T n||); NaN where a generator is NaN (a
+    zero-length cable has no direction)."""
+    normals, offsets, valid = sets._facets(gens, lo, hi, centre)
+    if shrink is not None:
+        offsets = offsets - jnp.linalg.norm(
+            jnp.einsum("...fd,...de->...fe", normals, shrink), axis=-1
+        )
+    dist = jnp.min(sets._signed_distance(normals, offsets, valid, points), axis=-1)
+    return jnp.where(jnp.any(jnp.isnan(gens), axis=(-2, -1)), jnp.nan, dist)
+
+
+def _acm_kernel(robot: Robot, q: Array, *rest: Any) -> Array:
+    """ACM (eq. 8) at poses ``q (d, B)``: ``rest`` is ``(qdot (d, B), desired (P, d, B),
+    w_ext)`` or, for the SEACM with an external wrench bound, ``(None, w_ext)``."""
+    if rest[0] is None:
+        qdot, desired, w_ext = None, jnp.zeros((1, robot.dof, q.shape[-1]), q.dtype), rest[1]
+    else:
+        qdot, desired, w_ext = rest
+    gens, lo, hi, centre, low, _ = _accel_set(robot, q, qdot)
+    like = q[0]
+    shrink = None
+    if w_ext:
+        shrink = w_ext * _first(_rows(s.cho_inverse(low), like))
+    return _general_distance(
+        _first(_rows(gens, like)),
+        _first(jnp.stack(lo)),
+        _first(jnp.stack(hi)),
+        _first(s.stack(centre, like)),
+        _first(desired),
+        shrink,
+    )
+
+
+def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool) -> Array:
+    """Capacity margin (eq. 5) of W_a = {-L^T f} (eq. 3) against desired wrench vertices
+    ``(P, d, B)``; with gravity, of G(q) + W_d (eq. 4 at rest)."""
+    qs = list(q)
+    like = qs[0]
+    _, jac = _cable_jacobian(robot, qs)
+    lo, hi = force_bounds(robot, qs)
+    gens = -jnp.swapaxes(_rows(jac, like), 0, 1)  # (d, m, B)
+    if with_gravity:
+        wrenches = wrenches + s.stack(_mass_and_gravity(robot, qs)[1], like)[None]
+    return _general_distance(
+        _first(gens),
+        _first(jnp.stack(lo)),
+        _first(jnp.stack(hi)),
+        jnp.zeros((like.shape[-1], robot.dof), like.dtype),
+        _first(wrenches),
+        None,
+    )
+
+
+def _patch_untrusted(out: dict[str, Any]) -> dict[str, Any]:
+    """Per chunk: recompute the sets the pivoted kernel did not trust with the general one,
+    in fixed-size calls (so a set's result never depends on which others share its call),
+    and drop the sets themselves."""
+    out = dict(out)
+    if "seacm" not in out:
+        return out
+    batch = {k: out.pop(k) for k in ("gens", "lo", "hi", "centre")}
+    trusted = np.asarray(out.pop("trusted"))
+    seacm, wcw = np.array(out["seacm"]), np.array(out["wcw"])
+    undefined = np.isnan(np.asarray(batch["gens"])).any(axis=(-2, -1))
+    rest = np.flatnonzero(~trusted & ~undefined)
+    size = sets.FALLBACK_BATCH
+    for start in range(0, rest.size, size):
+        index = rest[start : start + size]
+        padded = np.resize(index, size)  # repeats: same results, written twice
+        # batch-first (P, d, m) etc. from the chunk's batch-first leaves
+        general = _general_set_metrics(
+            {k: jnp.asarray(np.asarray(v)[padded]) for k, v in batch.items()}
+        )
+        seacm[index] = np.asarray(general["seacm"])[: index.size]
+        wcw[index] = np.asarray(general["wcw"])[: index.size]
+    out["seacm"], out["wcw"] = seacm, wcw
+    return out
 
 
 @float64
@@ -160,33 +319,30 @@ def evaluate(
 
     ``names`` from :data:`METRICS`. Conditions (sw, pcw, wcw) come back as float arrays
     with NaN where the pose could not be evaluated (e.g. a zero-length cable).
-    ``progress`` is called with a number of poses done, per chunk and per kernel (a call
-    needing both the set metrics and kappa reports every pose twice).
+    ``progress`` is called with the number of poses done after every chunk.
     """
     unknown = [n for n in names if n not in METRICS]
     if unknown:
         raise InputError(f"unknown metric(s) {unknown}; known: {', '.join(METRICS)}")
     qa = check_q(robot, q)
     out: dict[str, np.ndarray] = {}
-    # Two compiled programs, not one: with jaxlib 0.10 on CPU a single program holding the
-    # LAPACK calls of both (SVD in the facets, eigh in kappa) deadlocked for batches of a few
-    # thousand poses; separately they run fine.
-    if {"seacm", "speed_bound", "sw", "pcw", "wcw"} & set(names):
-        out.update(
-            batched(
-                robot,
-                _set_inputs_single,
-                qa,
-                chunk=chunk,
-                progress=progress,
-                post=(_add_directions, _set_metrics),
-            )
+    want_sets = bool({"seacm", "speed_bound", "sw", "pcw", "wcw"} & set(names))
+    want_kappa = bool({"kappa", "speed_bound"} & set(names))
+    out.update(
+        batched(
+            robot,
+            _metrics_kernel,
+            qa,
+            static=(want_sets, want_kappa),
+            chunk=chunk,
+            progress=progress,
+            post=(_patch_untrusted,),
         )
+    )
+    if want_sets:
         undefined = np.isnan(out["seacm"])
         out["sw"] = np.where(undefined, np.nan, out["seacm"] >= 0.0)  # eq. (18)
         out["pcw"] = np.where(undefined, np.nan, out["seacm"] > 0.0)  # eq. (17)
-    if {"kappa", "speed_bound"} & set(names):
-        out["kappa"] = batched(robot, _kappa_single, qa, chunk=chunk, progress=progress)
     if "speed_bound" in names:
         # eq. (14): ||qdot|| < sqrt(SEACM / kappa); zero outside the PCW, inf without Coriolis.
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -203,13 +359,13 @@ def seacm(robot: Robot, q: object, w_ext: float = 0.0) -> np.ndarray:
     if not w_ext:
         return evaluate(robot, q, ("seacm",))["seacm"]
     qa = check_q(robot, q)
-    return batched(robot, _seacm_single, qa, static=(float(w_ext),))
+    return batched(robot, _acm_kernel, qa, static=(None, float(w_ext)))
 
 
 @float64
 def kappa(robot: Robot, q: object) -> np.ndarray:
     """kappa(q) (eq. 22): ||M^-1 C(q, qdot)|| <= kappa ||qdot||^2. q ``(..., d)`` -> ``(...,)``."""
-    return batched(robot, _kappa_single, check_q(robot, q))
+    return evaluate(robot, q, ("kappa",))["kappa"]
 
 
 @float64
@@ -232,17 +388,7 @@ def acm(
         raise InputError(f"qdot: shape {shape} does not broadcast to q's {qa.shape}") from None
     qd = check_q(robot, qd, "qdot")
     verts = _vertices(robot, desired, qa.shape[:-1], "desired")
-    return batched(robot, _acm_single, qa, qd, verts, static=(float(w_ext),))
-
-
-def _capacity_single(robot: Robot, q: Array, wrenches: Array) -> Array:
-    """Capacity margin (eq. 5): W_a = {-L^T f} (eq. 3) against desired wrench vertices."""
-    lo, hi = force_bounds_single(robot, q)
-    gens = -cable_jacobian_single(robot, q).T
-    normals, offsets, valid = sets._facets(gens, lo, hi, jnp.zeros(robot.dof, dtype=q.dtype))
-    return _nan_if_undefined(
-        gens, jnp.min(sets._signed_distance(normals, offsets, valid, wrenches))
-    )
+    return batched(robot, _acm_kernel, qa, qd, verts, static=(float(w_ext),))
 
 
 @float64
@@ -251,13 +397,7 @@ def capacity_margin(robot: Robot, q: object, desired_wrenches: object) -> np.nda
     ``(..., P, d)`` (N or N m). q ``(..., d)`` -> ``(...,)``; >= 0 iff W_d is inside W_a."""
     qa = check_q(robot, q)
     verts = _vertices(robot, desired_wrenches, qa.shape[:-1], "desired_wrenches")
-    return batched(robot, _capacity_single, qa, verts)
-
-
-def _wrench_feasible_single(robot: Robot, q: Array, wrenches: Array) -> Array:
-    """Margin of eq. (4) at rest: can -L^T f balance gravity plus every desired external
-    wrench vertex, i.e. is G(q) + W_d inside W_a(q)?"""
-    return _capacity_single(robot, q, wrenches + gravity_single(robot, q)[None, :])
+    return batched(robot, _capacity_kernel, qa, verts, static=(False,))
 
 
 @float64
@@ -267,7 +407,7 @@ def wrench_feasibility(robot: Robot, q: object, desired_wrenches: object) -> np.
     robot can hold pose q at rest against every wrench of W_d (its convex hull)."""
     qa = check_q(robot, q)
     verts = _vertices(robot, desired_wrenches, qa.shape[:-1], "desired_wrenches")
-    return batched(robot, _wrench_feasible_single, qa, verts)
+    return batched(robot, _capacity_kernel, qa, verts, static=(True,))
 
 
 @float64

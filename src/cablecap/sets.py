@@ -19,6 +19,7 @@ return jnp arrays so that other modules can call them inside their own ``jit``/`
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 from dataclasses import dataclass
@@ -28,8 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
-from scipy.optimize import linprog
 
+from cablecap import _soa as soa
 from cablecap._errors import InputError
 from cablecap._jax import float64
 from cablecap._minors import maximal_minors
@@ -231,135 +232,166 @@ def _directions(extents: Array, rtol: float | Array) -> Directions:
     return cross, cross_valid, jnp.where(null_valid[..., None], null, 0.0), null_valid
 
 
-#: :func:`_pivoted_directions` is trusted where ``min basis length / (|B^-1|_F |X|_F)``, a
-#: lower bound on ``sigma_min / sigma_max`` of the extents ``X`` (B: the pivoted basis of
+#: :func:`_householder_facets` is trusted where ``min_i |x_i| / (|R^-1|_F |X|_F)``, a lower
+#: bound on ``sigma_min / sigma_max`` of the extents ``X`` (R: the triangular factor of the
 #: unit columns), exceeds this many times ``rtol``: the set is then certainly not flat and
 #: the normals carry a relative error of at most ~1e-12.
-PIVOTED_MARGIN = 1e4
+TRUST_MARGIN = 1e4
 
 
-def _pick(stack: Array, index: Array) -> Array:
-    """``stack[index[b], ..., b]`` for ``stack (K, ..., B)`` and ``index (B,)``.
+@functools.partial(
+    jax.tree_util.register_dataclass,
+    data_fields=["normals", "valid", "reach", "lengths", "trusted"],
+    meta_fields=[],
+)
+@dataclass(frozen=True)
+class FacetRows:
+    """The cross-product facet normals of a batch of zonotopes, batch last (the entries are
+    arrays over the batch, see :mod:`cablecap._soa`), from :func:`_householder_facets`.
 
-    A chain of selects: XLA on CPU vectorizes it over the batch, while a masked sum over the
-    leading axis was measured ~30x slower.
-    """
-    out = stack[0]
-    for i in range(1, stack.shape[0]):
-        out = jnp.where(index == i, stack[i], out)
-    return out
-
-
-def _eliminated_normals(
-    a: Array, row_of: Array, det: Array, rtol: float | Array
-) -> tuple[Array, Array]:
-    """The cross-product normals of :func:`_pivoted_directions` for ``m <= d + 1``.
-
-    Parameters
+    Attributes
     ----------
-    a : Array, shape (d, m + d, B) — the eliminated ``[H | E]``.
-    row_of : Array of int, shape (m, B) — the row pivoted on each column, -1 if none.
-    det : Array, shape (B,) — ``|det B|``.
-    rtol : float
-
-    Returns
-    -------
-    normals : Array, shape (B, C, d); valid : Array of bool, shape (B, C)
+    normals : C unit normals of d entries each (zero where not valid), in the order of
+        :func:`_subsets` ``(m, d - 1)``.
+    valid : C flags.
+    reach : per normal, ``n.u_i`` for the unit extents ``u_i`` where known in closed form
+        (``m <= d + 1``: nonzero for the one or two generators outside the subset only,
+        so the support needs no dot products), else None.
+    lengths : the m extents' lengths ``|x_i|``.
+    trusted : which sets the construction holds for (see :data:`TRUST_MARGIN`); false where
+        the extents are not finite. Use :func:`_directions` for the others.
     """
-    d = a.shape[0]
-    m = a.shape[1] - d
-    inverse = a[:, m:]
-    free = row_of < 0
-    dual = jnp.stack([jnp.where(free[c], 0.0, _pick(inverse, row_of[c])) for c in range(m)])
-    left_out = [sorted(set(range(m)) - set(s)) for s in _subsets(m, d - 1)]
-    # Static slices, not gathers: XLA on CPU runs gathers across the leading axes of
-    # batch-last arrays far slower than elementwise chains.
-    if m == d:
-        cross = jnp.stack([dual[k] for (k,) in left_out])
-    else:
-        column = _pick(jnp.moveaxis(a[:, :m], 1, 0), jnp.argmax(free, axis=0))  # (d, B)
-        null = [jnp.where(free[c], -1.0, _pick(column, row_of[c])) for c in range(m)]
-        cross = jnp.stack([null[k] * dual[j] - null[j] * dual[k] for j, k in left_out])
-    normals, valid = _unit_rows(jnp.moveaxis(cross * det, 1, 0), rtol)  # (d, C, B), (C, B)
-    return jnp.transpose(normals, (2, 1, 0)), valid.T
+
+    normals: list[list[Array]]
+    valid: list[Array]
+    reach: list[dict[int, Array]] | None
+    lengths: list[Array]
+    trusted: Array
 
 
-def _pivoted_directions(extents: Array, rtol: float | Array) -> tuple[Directions, Array]:
-    """Facet directions of sets with ``m >= d`` generators from one Gauss-Jordan
-    elimination, without an SVD, and where that is trusted.
+def _householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
+    """Facet normals of zonotopes with extents ``x`` (d x m entries, ``m >= d >= 2``) from
+    one Householder QR of the unit columns, unrolled: no LAPACK call, no pivoting, every
+    step elementwise over the batch.
 
-    The elimination certifies that a set is not flat (see :data:`PIVOTED_MARGIN`), so no
-    null direction is needed; for ``m <= d + 1`` it also gives the normals:
-
-    With unit columns ``U`` and complete pivoting, ``E U = H`` where the pivoted columns of
-    ``H`` are unit vectors (``E = B^-1`` up to a row permutation, ``B`` the d pivoted
-    columns). A (d-1)-subset leaving out columns ``j, k`` has the normal
-    ``z_k E_j - z_j E_k``, with ``E_c`` the row of ``E`` pivoted on column ``c`` (zero for
-    the free column) and ``z`` the null vector of ``H`` (``-1`` on the free column); for
-    ``m = d`` the subset leaving out ``k`` has ``E_k``. Multiplied by ``|det B|`` (the
-    product of the pivots) this is the generalized cross product of the subset's unit
-    columns itself, so validity is decided exactly as in :func:`_cross_normals`. Cost:
-    ``O(d^2 m)`` per set instead of the ``C(d + m, d)`` minors. For ``m > d + 1`` the
-    normals come from the minors.
-
-    Parameters
-    ----------
-    extents : Array, shape (B, d, m), d >= 2
-    rtol : float
-
-    Returns
-    -------
-    directions : Directions, as :func:`_directions` for a set that is not flat.
-    trusted : Array of bool, shape (B,) — see :data:`PIVOTED_MARGIN`; false where the
-        extents are not finite. Use :func:`_directions` for the others.
+    With unit columns ``U = R^T Q_1^T`` (``U^T = Q R``), the rows of ``pinv U`` are
+    ``p_i = R^-1 Q_1[i]`` and, for ``m = d + 1``, ``z = Q[:, d]`` spans ``ker U``. Since
+    ``p_i . u_l = delta_il - z_i z_l``, the (d-1)-subset leaving out columns ``j < k`` has
+    the normal ``n = z_k p_j - z_j p_k``, with ``n.u_j = z_k``, ``n.u_k = -z_j`` and
+    ``n.u_l = 0`` on the subset; by Jacobi's complementary-minor theorem the generalized
+    cross product of the subset's unit columns is ``|det R| n``, so validity is decided
+    exactly as in :func:`_cross_normals` (``|det R| |n| > rtol``). For ``m = d`` the
+    subset leaving out ``k`` has ``p_k`` (``p_k . u_l = delta_kl``). For ``m > d + 1`` the
+    normals come from the minors, and the QR only certifies the set.
     """
-    nb, d, m = extents.shape
-    x = jnp.moveaxis(extents, 0, -1)  # (d, m, B): batch last, vectorized over poses
-    lengths = jnp.sqrt(_lead_sum(x * x))  # (m, B)
-    unit = x / jnp.where(lengths > 0, lengths, 1.0)
-    eye = jnp.broadcast_to(jnp.eye(d, dtype=x.dtype)[:, :, None], (d, d, nb))
-    rows, cols = jnp.arange(d)[:, None], jnp.arange(m)[:, None]
-
-    def step(_: Any, state: tuple[Array, Array, Array, Array]) -> tuple[Array, ...]:
-        a, row_of, free_row, det = state
-        # Complete pivoting: the largest entry among the rows and columns not yet pivoted,
-        # the first one on ties so that the choice depends on this pose alone.
-        cand = jnp.where(free_row[:, None] & (row_of < 0)[None], jnp.abs(a[:, :m]), -1.0)
-        flat = cand.reshape(d * m, nb)
-        top = jnp.max(flat, axis=0)
-        first = jnp.min(jnp.where(flat == top, jnp.arange(d * m)[:, None], d * m), axis=0)
-        r, c = first // m, first % m
-        prow = _pick(a, r)  # (m + d, B)
-        pcol = _pick(jnp.moveaxis(a[:, :m], 1, 0), c)  # (d, B)
-        pivot = _pick(pcol, r)
-        prow = prow / jnp.where(pivot != 0, pivot, 1.0)
-        a = jnp.where((rows == r)[:, None], prow[None], a - pcol[:, None] * prow[None])
-        return a, jnp.where(cols == c, r, row_of), free_row & (rows != r), det * jnp.abs(pivot)
-
-    # A loop, not unrolled steps: unrolled, XLA fused across steps and ran ~8x slower.
-    start = (
-        jnp.concatenate([unit, eye], axis=1),
-        jnp.full((m, nb), -1),
-        jnp.ones((d, nb), dtype=bool),
-        jnp.ones(nb, dtype=x.dtype),
-    )
-    a, row_of, _, det = jax.lax.fori_loop(0, d, step, start)
-    inverse = a[:, m:]  # (d, d, B)
-    free = row_of < 0  # (m, B): the columns left out of the basis
+    d, m = len(x), len(x[0])
+    lengths = [
+        jnp.sqrt(soa.dot([x[a][i] for a in range(d)], [x[a][i] for a in range(d)]))
+        for i in range(m)
+    ]
+    safe = [jnp.where(n > 0, n, 1.0) for n in lengths]
+    a_t = [[x[a][i] / safe[i] for a in range(d)] for i in range(m)]  # U^T, m x d
+    # Householder QR of U^T: reflect column c below the diagonal onto e_c.
+    reflectors = []
+    for c in range(d):
+        col = [a_t[r][c] for r in range(c, m)]
+        size = jnp.sqrt(soa.dot(col, col))
+        alpha = -jnp.where(col[0] >= 0, 1.0, -1.0) * size
+        v = [col[0] - alpha, *col[1:]]
+        norm2 = soa.dot(v, v)
+        beta = jnp.where(norm2 > 0, 2.0 / jnp.where(norm2 > 0, norm2, 1.0), 0.0)
+        for c2 in range(c + 1, d):
+            w = beta * soa.dot(v, [a_t[r][c2] for r in range(c, m)])
+            for r in range(c, m):
+                a_t[r][c2] = a_t[r][c2] - v[r - c] * w
+        a_t[c][c] = alpha
+        reflectors.append((v, beta))
+        a_t, reflectors = soa.barrier((a_t, reflectors))
+    # Q = H_0 ... H_{d-1}, accumulated backwards onto the identity (columns 0..d, as needed).
+    width = min(m, d + 1)
+    q: list[list[soa.Scalar]] = [[1.0 if r == k else 0.0 for k in range(width)] for r in range(m)]
+    for c, (v, beta) in reversed(list(enumerate(reflectors))):
+        for k in range(width):
+            wq = soa.mul(beta, soa.dot(v, [q[r][k] for r in range(c, m)]))
+            if isinstance(wq, float) and wq == 0.0:
+                continue
+            for r in range(c, m):
+                q[r][k] = soa.sub(q[r][k], soa.mul(v[r - c], wq))
+        q = soa.barrier(q)
+    q = soa.barrier(q)
+    diag = [a_t[c][c] for c in range(d)]
+    inv_diag = [1.0 / jnp.where(r != 0, r, 1.0) for r in diag]
+    det = jnp.abs(functools.reduce(jnp.multiply, diag))
+    # p_i = R^-1 Q_1[i]: back substitution, R upper triangular (rows of a_t above the diagonal).
+    pinv = []
+    for i in range(m):
+        p: list[soa.Scalar] = [0.0] * d
+        for r in reversed(range(d)):
+            rest = soa.total([soa.mul(a_t[r][k], p[k]) for k in range(r + 1, d)])
+            p[r] = soa.mul(soa.sub(q[i][r], rest), inv_diag[r])
+        pinv.append(p)
+    pinv = soa.barrier(pinv)
+    inv_fro = jnp.sqrt(soa.total([soa.dot(p, p) for p in pinv]))
+    shortest = functools.reduce(jnp.minimum, lengths)
+    spread = jnp.sqrt(soa.total([n * n for n in lengths]))
+    trusted = shortest > TRUST_MARGIN * rtol * inv_fro * spread  # NaN: False
+    trusted = trusted & functools.reduce(jnp.logical_and, [r != 0 for r in diag])
+    subsets = _subsets(m, d - 1)
+    normals, valid, reach = [], [], []
     if m > d + 1:
-        cross, cross_valid = _cross_normals(extents, rtol)
+        stacked = jnp.stack([soa.stack(row, det) for row in x])  # (d, m, B)
+        cross, ok = _cross_normals(jnp.moveaxis(stacked, -1, 0), rtol)  # (B, C, d), (B, C)
+        normals = [[cross[:, c, a] for a in range(d)] for c in range(len(subsets))]
+        valid = [ok[:, c] for c in range(len(subsets))]
+        rows = FacetRows(normals, valid, None, lengths, trusted)
     else:
-        cross, cross_valid = _eliminated_normals(a, row_of, det, rtol)
-    basis_length = functools.reduce(jnp.minimum, list(jnp.where(free, jnp.inf, lengths)))
-    spread = jnp.sqrt(_lead_sum((inverse * inverse).reshape(d * d, nb)) * _lead_sum(lengths**2))
-    trusted = jnp.moveaxis(basis_length > PIVOTED_MARGIN * rtol * spread, -1, 0)  # NaN: False
-    trusted = trusted & cross_valid.any(axis=-1)
-    none = jnp.zeros((nb, d, d), dtype=x.dtype), jnp.zeros((nb, d), dtype=bool)
-    return (cross, cross_valid, *none), trusted
+        z = [q[i][d] for i in range(m)] if m == d + 1 else None
+        for subset in subsets:
+            left = sorted(set(range(m)) - set(subset.tolist()))
+            if z is None:
+                (k,) = left
+                n: list[soa.Scalar] = list(pinv[k])
+                hits: dict[int, soa.Scalar] = {k: 1.0}
+            else:
+                j, k = left
+                n = [
+                    soa.sub(soa.mul(z[k], pj), soa.mul(z[j], pk))
+                    for pj, pk in zip(pinv[j], pinv[k], strict=True)
+                ]
+                hits = {j: z[k], k: soa.neg(z[j])}
+            size = jnp.sqrt(soa.dot(n, n))
+            ok = det * size > rtol
+            scale = jnp.where(ok, 1.0 / jnp.where(size > 0, size, 1.0), 0.0)
+            normals.append([soa.as_array(n_a, det) * scale for n_a in n])
+            valid.append(ok)
+            reach.append({i: soa.as_array(h, det) * scale for i, h in hits.items()})
+        rows = FacetRows(normals, valid, reach, lengths, trusted)
+    # a flat set has no facet among these: never trusted
+    rows = dataclasses.replace(
+        rows, trusted=rows.trusted & functools.reduce(jnp.logical_or, rows.valid)
+    )
+    return rows
+
+
+def _fast_directions(extents: Array, rtol: float | Array) -> tuple[Directions, Array]:
+    """:func:`_householder_facets` of a batch-first batch ``extents (B, d, m)``, as
+    :data:`Directions` ``(B, ...)`` of sets that are not flat, and ``trusted (B,)``."""
+    nb, d, m = extents.shape
+    rows = _householder_facets([[extents[:, a, i] for i in range(m)] for a in range(d)], rtol)
+    cross = jnp.stack(
+        [
+            jnp.stack([soa.as_array(e, rows.trusted.astype(extents.dtype)) for e in n], axis=-1)
+            for n in rows.normals
+        ],
+        axis=1,
+    )
+    valid = jnp.stack(rows.valid, axis=1)
+    none = jnp.zeros((nb, d, d), dtype=extents.dtype), jnp.zeros((nb, d), dtype=bool)
+    return (cross, valid, *none), rows.trusted
 
 
 _directions_jit = jax.jit(_directions)
-_pivoted_jit = jax.jit(_pivoted_directions)
+_fast_jit = jax.jit(_fast_directions)
 
 #: Poses per call of the general kernel on the sets the pivoted one does not trust: a fixed
 #: compiled size, so that a set's result never depends on which others share its call.
@@ -384,7 +416,7 @@ def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
     if d < 2 or m < d or flat.shape[0] == 0:
         out = _directions_jit(flat, rtol)
     else:
-        out, trusted = _pivoted_jit(flat, rtol)
+        out, trusted = _fast_jit(flat, rtol)
         rest = np.flatnonzero(~np.asarray(trusted))
         for start in range(0, rest.size, FALLBACK_BATCH):
             index = rest[start : start + FALLBACK_BATCH]
@@ -723,6 +755,8 @@ def _contains_flat(
     Variables are ``s in [0, 1]^m`` with ``f = lower + (upper - lower) s``, and the problem is
     divided by the radius, so that HiGHS's absolute tolerances act as relative ones.
     """
+    from scipy.optimize import linprog  # lazily: 0.25 s of every CLI call otherwise
+
     d, m = gens.shape
     radius = float(_radius(gens, low, high, mid))
     unit = radius if radius > 0 else 1.0

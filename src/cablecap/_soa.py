@@ -164,7 +164,11 @@ def symmetric_eigenvalues(a: Mat, sweeps: int | None = None) -> Vec:
     ``fori_loop``: no LAPACK call (jaxlib's batched LAPACK kernels have deadlocked under
     threads), every rotation elementwise over the batch. A fixed number of sweeps, not a
     convergence test over the batch, so that a pose's result never depends on which poses
-    share its call."""
+    share its call.
+
+    One sweep is unrolled inside the loop: the fastest form measured (one rotation per
+    loop step on a dense array, with its rows picked dynamically, compiled in 0.7 s
+    instead of 11 s at n = 9 but ran 7x slower), at a compile time growing as n^4."""
     n = len(a)
     if n == 1:
         return [a[0][0]]
@@ -187,8 +191,7 @@ def symmetric_eigenvalues(a: Mat, sweeps: int | None = None) -> Vec:
             t = jnp.where(theta >= 0.0, 1.0, -1.0) / (jnp.abs(theta) + jnp.sqrt(theta**2 + 1.0))
             t = jnp.where(zero, 0.0, t)
             c = 1.0 / jnp.sqrt(t * t + 1.0)
-            # Materialized: each of the 2n updates below would otherwise recompute them.
-            t, c, sn = jax.lax.optimization_barrier((t, c, t * c))
+            sn = t * c
             for r in range(n):
                 if r in (p, q):
                     continue

@@ -116,11 +116,16 @@ def _dependencies(f: Callable[..., list[Array]], like: Array, n: int) -> list[se
 
 
 def _partials(
-    f: Callable[[Sequence[Array]], list[Scalar]], qs: Sequence[Array]
+    f: Callable[[Sequence[Array]], list[Scalar]], qs: Sequence[Array], vectorized: bool = False
 ) -> tuple[list[Scalar], list[list[Scalar]]]:
-    """``f(qs)`` and its partial derivatives ``[df/dq_0, ..., df/dq_{d-1}]`` by ``jax.jvp``,
-    one coordinate at a time; outputs that do not depend on q_j get the constant 0.0, so
-    sparsity (a link that q_j does not move) costs nothing downstream."""
+    """``f(qs)`` and its partial derivatives ``[df/dq_0, ..., df/dq_{d-1}]`` by ``jax.jvp``;
+    outputs that do not depend on q_j get the constant 0.0, so sparsity (a link that q_j
+    does not move) costs nothing downstream.
+
+    One jvp per coordinate, unrolled (fastest to run), or, ``vectorized``, one jvp vmapped
+    over the tangents of the coordinates ``f`` depends on: a d times smaller program, for
+    derivatives of derivatives (the Christoffel symbols), whose unrolled form grows as d^2
+    copies of the kinematics and compiles for minutes at d = 9."""
     like = qs[0]
 
     def arrays(*xs: Array) -> list[Array]:
@@ -129,6 +134,25 @@ def _partials(
     deps = _dependencies(arrays, like, len(qs))
     values = f(qs)
     partials: list[list[Scalar]] = []
+    if vectorized:
+        moving = [j for j in range(len(qs)) if any(j in dep for dep in deps)]
+        if not moving:
+            return values, [[0.0] * len(values) for _ in qs]
+        rows = {j: r for r, j in enumerate(moving)}
+        basis = [
+            jnp.broadcast_to(
+                (jnp.arange(len(moving)) == rows[j])[:, None], (len(moving), *like.shape)
+            ).astype(like.dtype)
+            if j in rows
+            else jnp.zeros((len(moving), *like.shape), like.dtype)
+            for j in range(len(qs))
+        ]
+        tangent = jax.vmap(lambda *ts: jax.jvp(arrays, tuple(qs), ts)[1])(*basis)
+        for j in range(len(qs)):
+            partials.append(
+                [t[rows[j]] if j in dep else 0.0 for t, dep in zip(tangent, deps, strict=True)]
+            )
+        return values, partials
     for j in range(len(qs)):
         if not any(j in dep for dep in deps):
             partials.append([0.0] * len(values))

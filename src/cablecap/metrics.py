@@ -87,6 +87,27 @@ def _min_valid(values: list[Scalar], valid: list[Array]) -> Array:
     )
 
 
+def _closed_form_margins(rows: sets.FacetRows, c0: Vec, sizes: list[Array]) -> tuple[Array, Array]:
+    """For ``m <= d + 1``: the signed distance of the origin to c0 + sum_i [0, x_i] (eq. 9
+    for A_a(q, 0)) and the wrench-closure margin min_{+-n} sum_i max(0, +-n.g_i), from the
+    normals and closed-form reaches of :func:`cablecap.sets._householder_facets`."""
+    assert rows.reach is not None
+    along: list[Scalar] = []
+    against: list[Scalar] = []
+    spread: list[Scalar] = []
+    for normal, hits in zip(rows.normals, rows.reach, strict=True):
+        on_x = [h * rows.lengths[i] for i, h in hits.items()]  # n.x_i, nonzero off the subset
+        on_g = [h * sizes[i] for i, h in hits.items()]
+        level = s.dot(normal, c0)
+        along.append(s.add(level, s.total([jnp.maximum(t, 0.0) for t in on_x])))  # h(n)
+        against.append(s.sub(s.total([jnp.maximum(-t, 0.0) for t in on_x]), level))  # h(-n)
+        gain = s.total([jnp.maximum(t, 0.0) for t in on_g])
+        loss = s.total([jnp.maximum(-t, 0.0) for t in on_g])
+        spread.append(jnp.minimum(gain, loss))
+    distance = jnp.minimum(_min_valid(along, rows.valid), _min_valid(against, rows.valid))
+    return distance, _min_valid(spread, rows.valid)
+
+
 def _set_metrics(robot: Robot, q: Array) -> dict[str, Array]:
     """SEACM (eq. 9) and wrench closure of A_a(q, 0) at poses ``q (d, B)``, from the facet
     normals of the Householder kernel (``trusted`` says where they hold; the caller
@@ -115,38 +136,20 @@ def _set_metrics(robot: Robot, q: Array) -> dict[str, Array]:
     # h(n) = n.c0 + sum_i max(0, n.x_i).
     c0 = [s.add(c, s.dot(row, lo)) for c, row in zip(centre, gens, strict=True)]
     sizes = [jnp.sqrt(s.dot(col, col)) for col in zip(*gens, strict=True)]  # |g_i|
-    along: list[Scalar] = []
-    against: list[Scalar] = []
-    spread: list[Scalar] = []
-    on_x: list[Scalar]
-    on_g: list[Scalar]
-    for c, normal in enumerate(rows.normals):
-        if rows.reach is not None:
-            hits = rows.reach[c]  # n.u_i, nonzero only off the subset
-            on_x = [h * rows.lengths[i] for i, h in hits.items()]
-            on_g = [h * sizes[i] for i, h in hits.items()]
-        else:
-            on_x = [s.dot(normal, [x[i] for x in extents]) for i in range(m)]
-            on_g = [s.dot(normal, [g[i] for g in gens]) for i in range(m)]
-        level = s.dot(normal, c0)
-        up = s.total([jnp.maximum(t, 0.0) for t in on_x])
-        down = s.total([jnp.minimum(t, 0.0) for t in on_x])
-        along.append(s.add(level, up))  # h(n)
-        against.append(s.sub(s.neg(level), down))  # h(-n)
-        gain = s.total([jnp.maximum(t, 0.0) for t in on_g])
-        loss = s.total([jnp.maximum(-t, 0.0) for t in on_g])
-        spread.append(jnp.minimum(gain, loss))
-    # eq. (9): SEACM = signed distance from a = 0 to the facets +-n of A_a(q, 0).
-    seacm = jnp.minimum(_min_valid(along, rows.valid), _min_valid(against, rows.valid))
+    trusted = rows.trusted
+    if rows.reach is None:  # m > d + 1: every (d-1)-subset, in a loop
+        seacm, margin = sets._scan_margins(extents, c0, gens, sets.DEFAULT_RTOL)
+        trusted = trusted & jnp.isfinite(seacm)
+    else:
+        seacm, margin = _closed_form_margins(rows, c0, sizes)
     # The origin exactly on a facet (e.g. a = 0 at a corner, f = f_min and no gravity) comes
     # out as +-1e-16 from rounding; snap it to 0 so the pose is in the SW but not the PCW.
     scale = s.total(rows.lengths)
     seacm = jnp.where(jnp.abs(seacm) <= ON_FACET_RTOL * scale, 0.0, seacm)
     # Wrench closure (see _wrench_closure): the origin interior to {G f : 0 <= f <= 1},
     # whose support along +-n is sum_i max(+-n.g_i, 0).
-    margin = _min_valid(spread, rows.valid)
     wcw = (margin > WCW_RTOL * functools.reduce(jnp.maximum, sizes)).astype(like.dtype)
-    out["trusted"] = rows.trusted & ~undefined
+    out["trusted"] = trusted & ~undefined
     out["seacm"] = jnp.where(undefined, jnp.nan, seacm)
     out["wcw"] = jnp.where(undefined, jnp.nan, wcw)
     return out
@@ -157,21 +160,37 @@ def _kappa(robot: Robot, q: Array) -> Array:
     ``q (d, B)``. Each P_i is symmetric (so is each N_j), hence sigma_max is its largest
     |eigenvalue| (Jacobi rotations, cablecap._soa)."""
     qs = list(q)
+    like = qs[0]
     d = robot.dof
     mass, _ = _mass_and_gravity(robot, qs)
     n = _christoffel(robot, qs)
     m_inv = s.cho_inverse(s.cholesky(mass))
-    total: Scalar = 0.0
-    for i in range(d):
-        p = [
+    p = [
+        [
             [s.total([s.mul(m_inv[i][j], n[j][a][b]) for j in range(d)]) for b in range(d)]
             for a in range(d)
         ]
-        if all(isinstance(e, float) and e == 0.0 for row in p for e in row):
-            continue
-        sig = functools.reduce(jnp.maximum, [jnp.abs(e) for e in s.symmetric_eigenvalues(p)])
-        total = s.add(total, sig * sig)
-    return s.as_array(jnp.sqrt(total) if not isinstance(total, float) else 0.0, q[0])
+        for i in range(d)
+    ]
+    # The d matrices P_i share one Jacobi loop: each entry an array (d, B) over i and poses.
+    stacked: Mat = [
+        [
+            0.0
+            if all(_is_zero(p[i][a][b]) for i in range(d))
+            else jnp.stack([s.as_array(p[i][a][b], like) for i in range(d)])
+            for b in range(d)
+        ]
+        for a in range(d)
+    ]
+    if all(_is_zero(e) for row in stacked for e in row):
+        return jnp.zeros_like(like)
+    eig = s.symmetric_eigenvalues(stacked)
+    sig = functools.reduce(jnp.maximum, [jnp.abs(jnp.asarray(e)) for e in eig])  # (d, B)
+    return jnp.sqrt(functools.reduce(jnp.add, list(sig * sig)))
+
+
+def _is_zero(x: Scalar) -> bool:
+    return isinstance(x, float) and x == 0.0
 
 
 def _metrics_kernel(

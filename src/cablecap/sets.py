@@ -19,9 +19,9 @@ return jnp arrays so that other modules can call them inside their own ``jit``/`
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -269,6 +269,58 @@ class FacetRows:
     trusted: Array
 
 
+def _householder_qr(a: soa.Mat) -> tuple[soa.Mat, list[tuple[soa.Vec, Array]]]:
+    """Householder QR of a ``p x k`` nested-list matrix (``p >= k``), unrolled: returns the
+    matrix with R in its upper triangle (entries below it are not meaningful) and the
+    reflectors ``(v, beta)``, ``H_c = I - beta v v^T`` acting on rows ``c..p-1``."""
+    a = [list(row) for row in a]
+    p, k = len(a), len(a[0])
+    reflectors = []
+    for c in range(k):
+        col = [a[r][c] for r in range(c, p)]
+        size = jnp.sqrt(soa.dot(col, col))
+        alpha = -jnp.where(col[0] >= 0, 1.0, -1.0) * size
+        v = [col[0] - alpha, *col[1:]]
+        norm2 = soa.dot(v, v)
+        beta = jnp.where(norm2 > 0, 2.0 / jnp.where(norm2 > 0, norm2, 1.0), 0.0)
+        for c2 in range(c + 1, k):
+            w = beta * soa.dot(v, [a[r][c2] for r in range(c, p)])
+            for r in range(c, p):
+                a[r][c2] = soa.sub(a[r][c2], soa.mul(v[r - c], w))
+        a[c][c] = alpha
+        reflectors.append((v, beta))
+        a, reflectors = soa.barrier((a, reflectors))
+    return a, reflectors
+
+
+def _q_times(reflectors: list[tuple[soa.Vec, Array]], vec: Sequence[soa.Scalar]) -> soa.Vec:
+    """``Q vec`` for ``Q = H_0 H_1 ...``: the reflectors applied last to first."""
+    out = list(vec)
+    for c, (v, beta) in reversed(list(enumerate(reflectors))):
+        w = soa.mul(beta, soa.dot(v, out[c:]))
+        if isinstance(w, float) and w == 0.0:
+            continue
+        out[c:] = [soa.sub(o, soa.mul(vr, w)) for o, vr in zip(out[c:], v, strict=True)]
+        out = soa.barrier(out)
+    return out
+
+
+def _q_columns(reflectors: list[tuple[soa.Vec, Array]], p: int, width: int) -> soa.Mat:
+    """The first ``width`` columns of ``Q = H_0 H_1 ...``, as a ``p x width`` matrix."""
+    eye = [[1.0 if r == k else 0.0 for r in range(p)] for k in range(width)]
+    return soa.transpose([_q_times(reflectors, e) for e in eye])
+
+
+def _back_substitute(r_mat: soa.Mat, inv_diag: list[Array], b: Sequence[soa.Scalar]) -> soa.Vec:
+    """``R^-1 b`` for the upper triangle of ``r_mat`` (d x d)."""
+    d = len(inv_diag)
+    x: soa.Vec = [0.0] * d
+    for r in reversed(range(d)):
+        rest = soa.total([soa.mul(r_mat[r][k], x[k]) for k in range(r + 1, d)])
+        x[r] = soa.mul(soa.sub(b[r], rest), inv_diag[r])
+    return x
+
+
 def _householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
     """Facet normals of zonotopes with extents ``x`` (d x m entries, ``m >= d >= 2``) from
     one Householder QR of the unit columns, unrolled: no LAPACK call, no pivoting, every
@@ -282,112 +334,127 @@ def _householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
     cross product of the subset's unit columns is ``|det R| n``, so validity is decided
     exactly as in :func:`_cross_normals` (``|det R| |n| > rtol``). For ``m = d`` the
     subset leaving out ``k`` has ``p_k`` (``p_k . u_l = delta_kl``). For ``m > d + 1`` the
-    normals come from the minors, and the QR only certifies the set.
+    QR only certifies the set (no normals: see :func:`_scan_margins`).
     """
     d, m = len(x), len(x[0])
-    lengths = [
-        jnp.sqrt(soa.dot([x[a][i] for a in range(d)], [x[a][i] for a in range(d)]))
-        for i in range(m)
-    ]
+    lengths = [jnp.sqrt(soa.dot([row[i] for row in x], [row[i] for row in x])) for i in range(m)]
     safe = [jnp.where(n > 0, n, 1.0) for n in lengths]
-    a_t = [[x[a][i] / safe[i] for a in range(d)] for i in range(m)]  # U^T, m x d
-    # Householder QR of U^T: reflect column c below the diagonal onto e_c.
-    reflectors = []
-    for c in range(d):
-        col = [a_t[r][c] for r in range(c, m)]
-        size = jnp.sqrt(soa.dot(col, col))
-        alpha = -jnp.where(col[0] >= 0, 1.0, -1.0) * size
-        v = [col[0] - alpha, *col[1:]]
-        norm2 = soa.dot(v, v)
-        beta = jnp.where(norm2 > 0, 2.0 / jnp.where(norm2 > 0, norm2, 1.0), 0.0)
-        for c2 in range(c + 1, d):
-            w = beta * soa.dot(v, [a_t[r][c2] for r in range(c, m)])
-            for r in range(c, m):
-                a_t[r][c2] = a_t[r][c2] - v[r - c] * w
-        a_t[c][c] = alpha
-        reflectors.append((v, beta))
-        a_t, reflectors = soa.barrier((a_t, reflectors))
-    # Q = H_0 ... H_{d-1}, accumulated backwards onto the identity (columns 0..d, as needed).
-    width = min(m, d + 1)
-    q: list[list[soa.Scalar]] = [[1.0 if r == k else 0.0 for k in range(width)] for r in range(m)]
-    for c, (v, beta) in reversed(list(enumerate(reflectors))):
-        for k in range(width):
-            wq = soa.mul(beta, soa.dot(v, [q[r][k] for r in range(c, m)]))
-            if isinstance(wq, float) and wq == 0.0:
-                continue
-            for r in range(c, m):
-                q[r][k] = soa.sub(q[r][k], soa.mul(v[r - c], wq))
-        q = soa.barrier(q)
-    q = soa.barrier(q)
-    diag = [a_t[c][c] for c in range(d)]
+    # U^T (m x d): the unit columns as rows.
+    r_mat, reflectors = _householder_qr([[row[i] / safe[i] for row in x] for i in range(m)])
+    diag = [r_mat[c][c] for c in range(d)]
     inv_diag = [1.0 / jnp.where(r != 0, r, 1.0) for r in diag]
     det = jnp.abs(functools.reduce(jnp.multiply, diag))
-    # p_i = R^-1 Q_1[i]: back substitution, R upper triangular (rows of a_t above the diagonal).
-    pinv = []
-    for i in range(m):
-        p: list[soa.Scalar] = [0.0] * d
-        for r in reversed(range(d)):
-            rest = soa.total([soa.mul(a_t[r][k], p[k]) for k in range(r + 1, d)])
-            p[r] = soa.mul(soa.sub(q[i][r], rest), inv_diag[r])
-        pinv.append(p)
-    pinv = soa.barrier(pinv)
-    inv_fro = jnp.sqrt(soa.total([soa.dot(p, p) for p in pinv]))
+    if m <= d + 1:
+        q = _q_columns(reflectors, m, m)
+        # p_i = R^-1 Q_1[i]; the p_i carry |R^-1|_F too (Q_1 has orthonormal columns).
+        pinv = soa.barrier([_back_substitute(r_mat, inv_diag, q[i][:d]) for i in range(m)])
+        inv_fro = jnp.sqrt(soa.total([soa.dot(p, p) for p in pinv]))
+    else:
+        eye = [[1.0 if i == j else 0.0 for i in range(d)] for j in range(d)]
+        columns = [_back_substitute(r_mat, inv_diag, e) for e in eye]  # of R^-1
+        inv_fro = jnp.sqrt(soa.total([soa.dot(c, c) for c in columns]))
     shortest = functools.reduce(jnp.minimum, lengths)
     spread = jnp.sqrt(soa.total([n * n for n in lengths]))
     trusted = shortest > TRUST_MARGIN * rtol * inv_fro * spread  # NaN: False
     trusted = trusted & functools.reduce(jnp.logical_and, [r != 0 for r in diag])
+    if m > d + 1:
+        return FacetRows([], [], None, lengths, trusted)
     subsets = _subsets(m, d - 1)
     normals, valid, reach = [], [], []
-    if m > d + 1:
-        stacked = jnp.stack([soa.stack(row, det) for row in x])  # (d, m, B)
-        cross, ok = _cross_normals(jnp.moveaxis(stacked, -1, 0), rtol)  # (B, C, d), (B, C)
-        normals = [[cross[:, c, a] for a in range(d)] for c in range(len(subsets))]
-        valid = [ok[:, c] for c in range(len(subsets))]
-        rows = FacetRows(normals, valid, None, lengths, trusted)
-    else:
-        z = [q[i][d] for i in range(m)] if m == d + 1 else None
-        for subset in subsets:
-            left = sorted(set(range(m)) - set(subset.tolist()))
-            if z is None:
-                (k,) = left
-                n: list[soa.Scalar] = list(pinv[k])
-                hits: dict[int, soa.Scalar] = {k: 1.0}
-            else:
-                j, k = left
-                n = [
-                    soa.sub(soa.mul(z[k], pj), soa.mul(z[j], pk))
-                    for pj, pk in zip(pinv[j], pinv[k], strict=True)
-                ]
-                hits = {j: z[k], k: soa.neg(z[j])}
-            size = jnp.sqrt(soa.dot(n, n))
-            ok = det * size > rtol
-            scale = jnp.where(ok, 1.0 / jnp.where(size > 0, size, 1.0), 0.0)
-            normals.append([soa.as_array(n_a, det) * scale for n_a in n])
-            valid.append(ok)
-            reach.append({i: soa.as_array(h, det) * scale for i, h in hits.items()})
-        rows = FacetRows(normals, valid, reach, lengths, trusted)
-    # a flat set has no facet among these: never trusted
-    rows = dataclasses.replace(
-        rows, trusted=rows.trusted & functools.reduce(jnp.logical_or, rows.valid)
-    )
-    return rows
+    z = [q[i][d] for i in range(m)] if m == d + 1 else None
+    for subset in subsets:
+        left = sorted(set(range(m)) - set(subset.tolist()))
+        if z is None:
+            (k,) = left
+            n: list[soa.Scalar] = list(pinv[k])
+            hits: dict[int, soa.Scalar] = {k: 1.0}
+        else:
+            j, k = left
+            n = [
+                soa.sub(soa.mul(z[k], pj), soa.mul(z[j], pk))
+                for pj, pk in zip(pinv[j], pinv[k], strict=True)
+            ]
+            hits = {j: z[k], k: soa.neg(z[j])}
+        size = jnp.sqrt(soa.dot(n, n))
+        ok = det * size > rtol
+        scale = jnp.where(ok, 1.0 / jnp.where(size > 0, size, 1.0), 0.0)
+        normals.append([soa.as_array(n_a, det) * scale for n_a in n])
+        valid.append(ok)
+        reach.append({i: soa.as_array(h, det) * scale for i, h in hits.items()})
+    # A flat set has no facet among these: never trusted.
+    trusted = trusted & functools.reduce(jnp.logical_or, valid)
+    return FacetRows(normals, valid, reach, lengths, trusted)
 
 
 def _fast_directions(extents: Array, rtol: float | Array) -> tuple[Directions, Array]:
-    """:func:`_householder_facets` of a batch-first batch ``extents (B, d, m)``, as
-    :data:`Directions` ``(B, ...)`` of sets that are not flat, and ``trusted (B,)``."""
+    """:func:`_householder_facets` of a batch-first batch ``extents (B, d, m)`` (the minors'
+    normals for ``m > d + 1``), as :data:`Directions` ``(B, ...)`` of sets that are not flat,
+    and ``trusted (B,)``."""
     nb, d, m = extents.shape
     rows = _householder_facets([[extents[:, a, i] for i in range(m)] for a in range(d)], rtol)
-    cross = jnp.stack(
-        [
-            jnp.stack([soa.as_array(e, rows.trusted.astype(extents.dtype)) for e in n], axis=-1)
-            for n in rows.normals
-        ],
-        axis=1,
-    )
-    valid = jnp.stack(rows.valid, axis=1)
+    if m > d + 1:
+        cross, valid = _cross_normals(extents, rtol)
+        trusted = rows.trusted & valid.any(axis=-1)
+    else:
+        cross = jnp.stack([jnp.stack(n, axis=-1) for n in rows.normals], axis=1)
+        valid, trusted = jnp.stack(rows.valid, axis=1), rows.trusted
     none = jnp.zeros((nb, d, d), dtype=extents.dtype), jnp.zeros((nb, d), dtype=bool)
-    return (cross, valid, *none), rows.trusted
+    return (cross, valid, *none), trusted
+
+
+#: Subsets per step of :func:`_scan_margins`.
+SCAN_SUBSETS = 64
+
+
+def _scan_margins(x: soa.Mat, c0: soa.Vec, g: soa.Mat, rtol: float | Array) -> tuple[Array, Array]:
+    """For ``m > d + 1`` generators: the signed distance of the origin to the zonotope
+    ``c0 + sum_i [0, x_i]`` (min over its facets ``+-n`` of ``h(+-n)``) and the margin
+    ``min_{+-n} sum_i max(0, +-n.g_i)`` of the origin in ``{G f : 0 <= f <= 1}`` (``g``
+    spans the same directions as ``x``), batch last, over every (d-1)-subset of the
+    generators in a ``fori_loop`` of :data:`SCAN_SUBSETS` subsets a step: memory and
+    compile time stay flat however many subsets there are (C(18, 8) = 43,758 for a
+    9-DoF robot with 18 cables).
+
+    A subset's unit normal is the last column of Q in a Householder QR of its unit columns
+    (orthogonal to all of them), and the generalized cross product's length is
+    ``|det R|``, the (d-1)-volume of the subset: valid when above ``rtol``, as in
+    :func:`_cross_normals`. Both margins are ``inf`` where no subset is valid.
+    """
+    d, m = len(x), len(x[0])
+    like = next(e for row in x for e in row if not isinstance(e, float))
+    ex = jnp.stack([soa.stack(row, like) for row in x])  # (d, m, B)
+    gs = jnp.stack([soa.stack(row, like) for row in g])
+    centre = soa.stack(c0, like)  # (d, B)
+    size = jnp.sqrt(functools.reduce(jnp.add, [ex[a] ** 2 for a in range(d)]))  # (m, B)
+    unit = ex / jnp.where(size > 0, size, 1.0)
+    subsets = _subsets(m, d - 1)
+    steps = -(-len(subsets) // SCAN_SUBSETS)
+    # Padded with repeats of the last subset: a repeated facet changes no minimum.
+    pad = np.repeat(subsets[-1:], steps * SCAN_SUBSETS - len(subsets), axis=0)
+    table = jnp.asarray(np.concatenate([subsets, pad]).reshape(steps, SCAN_SUBSETS, d - 1))
+    last = [1.0 if a == d - 1 else 0.0 for a in range(d)]
+
+    def step(k: Array, best: tuple[Array, Array]) -> tuple[Array, Array]:
+        picked = jnp.take(unit, table[k], axis=1)  # (d, K, d-1, B)
+        r_mat, reflectors = _householder_qr(
+            [[picked[a, :, c] for c in range(d - 1)] for a in range(d)]
+        )
+        normal = _q_times(reflectors, last)  # d entries (K, B), orthogonal to the subset
+        volume = jnp.abs(functools.reduce(jnp.multiply, [r_mat[c][c] for c in range(d - 1)]))
+        valid = volume > rtol
+        on_x = [soa.dot(normal, [ex[a, i][None] for a in range(d)]) for i in range(m)]
+        on_g = [soa.dot(normal, [gs[a, i][None] for a in range(d)]) for i in range(m)]
+        level = soa.dot(normal, [centre[a][None] for a in range(d)])
+        along = soa.add(level, soa.total([jnp.maximum(t, 0.0) for t in on_x]))
+        against = soa.sub(soa.total([jnp.maximum(-t, 0.0) for t in on_x]), level)
+        gain = soa.total([jnp.maximum(t, 0.0) for t in on_g])
+        loss = soa.total([jnp.maximum(-t, 0.0) for t in on_g])
+        dist = jnp.min(jnp.where(valid, jnp.minimum(along, against), jnp.inf), axis=0)
+        spread = jnp.min(jnp.where(valid, jnp.minimum(gain, loss), jnp.inf), axis=0)
+        return jnp.minimum(best[0], dist), jnp.minimum(best[1], spread)
+
+    inf = jnp.full(like.shape, jnp.inf, like.dtype)
+    return jax.lax.fori_loop(0, steps, step, (inf, inf))
 
 
 _directions_jit = jax.jit(_directions)

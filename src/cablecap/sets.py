@@ -428,10 +428,11 @@ def _scan_margins(x: soa.Mat, c0: soa.Vec, g: soa.Mat, rtol: float | Array) -> t
     size = jnp.sqrt(functools.reduce(jnp.add, [ex[a] ** 2 for a in range(d)]))  # (m, B)
     unit = ex / jnp.where(size > 0, size, 1.0)
     subsets = _subsets(m, d - 1)
-    steps = -(-len(subsets) // SCAN_SUBSETS)
+    per_step = min(SCAN_SUBSETS, len(subsets))
+    steps = -(-len(subsets) // per_step)
     # Padded with repeats of the last subset: a repeated facet changes no minimum.
-    pad = np.repeat(subsets[-1:], steps * SCAN_SUBSETS - len(subsets), axis=0)
-    table = jnp.asarray(np.concatenate([subsets, pad]).reshape(steps, SCAN_SUBSETS, d - 1))
+    pad = np.repeat(subsets[-1:], steps * per_step - len(subsets), axis=0)
+    table = jnp.asarray(np.concatenate([subsets, pad]).reshape(steps, per_step, d - 1))
     last = [1.0 if a == d - 1 else 0.0 for a in range(d)]
 
     def step(k: Array, best: tuple[Array, Array]) -> tuple[Array, Array]:

@@ -1,0 +1,112 @@
+"""The batch-last engine against the general construction, robot by robot.
+
+``cablecap.evaluate`` runs one XLA program per robot: dynamics by jvp, M^-1 by an unrolled
+Cholesky, facets of m <= d + 1 sets from one Householder QR, of m > d + 1 sets from a loop
+over every (d-1)-subset, kappa's eigenvalues by Jacobi rotations. Here every number is
+recomputed by the general route from cablecap.dynamics (batch-first): numpy's inverse,
+the general facet kernel (all minors, an SVD for flatness) and numpy's eigvalsh, and the
+two must agree to 1e-9 relative on the built-in robots and on every CASPR robot.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cablecap
+from cablecap import robots
+from cablecap.caspr import load_caspr
+from cablecap.model import Robot
+from cablecap.sets import _facets, _signed_distance
+
+CASPR = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
+
+
+def _cases() -> list[object]:
+    cases: list[object] = [
+        pytest.param("paper-planar", id="paper-planar"),
+        pytest.param("paper-spatial", id="paper-spatial"),
+    ]
+    if CASPR.is_dir():
+        for bodies in sorted(CASPR.rglob("*_bodies.xml")):
+            if "templates" not in bodies.parts:
+                cases.append(pytest.param(bodies, id=str(bodies.relative_to(CASPR).parent)))
+    return cases
+
+
+def _robot(which: str | Path) -> Robot:
+    if isinstance(which, str):
+        return robots.BUILTIN[which]()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_caspr(which)
+
+
+def _poses(robot: Robot, n: int, seed: int) -> np.ndarray:
+    """n random poses within the joint limits (else +-pi rad, +-1 m); the spatial paper
+    robot inside its frame, rotations up to 0.3 rad."""
+    rng = np.random.default_rng(seed)
+    if robot.name == "paper-spatial":
+        return np.concatenate(
+            [rng.uniform(0.2, 0.8, (n, 3)), rng.uniform(-0.3, 0.3, (n, 3))], axis=1
+        )
+    lo, hi = [], []
+    for lk in robot.links:
+        for k, unit in enumerate(lk.joint_type.units):
+            box = math.pi if unit == "rad" else 1.0
+            a = lk.q_min[k] if lk.q_min is not None and math.isfinite(lk.q_min[k]) else -box
+            b = lk.q_max[k] if lk.q_max is not None and math.isfinite(lk.q_max[k]) else box
+            lo.append(a)
+            hi.append(b)
+    return rng.uniform(lo, hi, size=(n, robot.dof))
+
+
+def _general(robot: Robot, q: np.ndarray) -> dict[str, np.ndarray]:
+    """SEACM, WCW and kappa by the general route, from cablecap.dynamics."""
+    dyn = cablecap.dynamics(robot, q)
+    m_inv = np.linalg.inv(dyn.M)
+    gens = -m_inv @ np.swapaxes(dyn.L, -1, -2)
+    centre = -np.einsum("nij,nj->ni", m_inv, dyn.G)
+    n, d, m = gens.shape
+    lo, hi = np.broadcast_to(robot.f_min, (n, m)), np.broadcast_to(robot.f_max, (n, m))
+    with jax.enable_x64(True):
+        normals, offsets, valid = jax.jit(_facets)(gens, lo, hi, centre)
+        seacm = np.asarray(_signed_distance(normals, offsets, valid, jnp.zeros((n, 1, d))))[:, 0]
+        zero, one = np.zeros((n, m)), np.ones((n, m))
+        _, w_offsets, _ = jax.jit(_facets)(gens, zero, one, np.zeros((n, d)))
+        margin = np.min(np.where(np.asarray(valid), np.asarray(w_offsets), np.inf), axis=-1)
+    scale = np.max(np.linalg.norm(gens, axis=-2), axis=-1)
+    p = np.einsum("nij,njab->niab", m_inv, dyn.N)
+    sig = np.max(np.abs(np.linalg.eigvalsh(p)), axis=-1)
+    return {
+        "seacm": seacm,
+        "wcw": (margin > 1e-9 * scale).astype(float),
+        "kappa": np.sqrt(np.sum(sig**2, axis=-1)),
+        "size": np.sum(np.linalg.norm(gens, axis=-2) * (hi - lo), axis=-1),
+    }
+
+
+@pytest.mark.parametrize("which", _cases())
+def test_engine_equals_the_general_construction(which: str | Path) -> None:
+    robot = _robot(which)
+    q = _poses(robot, 24, seed=3)
+    fast = cablecap.evaluate(robot, q, ("seacm", "wcw", "kappa"))
+    ref = _general(robot, q)
+    ok = np.isfinite(ref["seacm"])
+    assert ok.sum() >= 12, "too few poses where the set is defined"
+    np.testing.assert_array_equal(np.isnan(fast["seacm"]), ~ok)
+    # SEACM to 1e-9 of the set's size (the scale its rounding lives at); on-facet snapping
+    # aside, the same sign.
+    np.testing.assert_allclose(
+        fast["seacm"][ok], ref["seacm"][ok], rtol=0, atol=1e-9 * ref["size"][ok].max()
+    )
+    np.testing.assert_array_equal(fast["wcw"][ok], ref["wcw"][ok])
+    # kappa is exactly 0 where M is constant (the engine folds the zeros; the general route
+    # leaves rounding of ~1e-17): an absolute floor far below any physical value.
+    np.testing.assert_allclose(fast["kappa"], ref["kappa"], rtol=1e-9, atol=1e-12)

@@ -110,3 +110,32 @@ def test_engine_equals_the_general_construction(which: str | Path) -> None:
     # kappa is exactly 0 where M is constant (the engine folds the zeros; the general route
     # leaves rounding of ~1e-17): an absolute floor far below any physical value.
     np.testing.assert_allclose(fast["kappa"], ref["kappa"], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3, 6, 9])
+@pytest.mark.parametrize("scale", [1e-150, 1.0, 1e150])
+def test_spectral_radius_equals_eigvalsh(n: int, scale: float) -> None:
+    """The LAPACK-free spectral radius (tridiagonalization + Sturm bisection) against numpy's
+    eigvalsh: random spectra, clustered ones (eigenvalues rounded to 0.1, some all zero or
+    all equal), at any scale."""
+    from cablecap import _soa
+
+    rng = np.random.default_rng(n)
+    b = 400
+    dense = rng.normal(size=(b, n, n))
+    dense = dense + np.swapaxes(dense, 1, 2)
+    basis = np.linalg.qr(rng.normal(size=(b, n, n)))[0]
+    spectrum = np.round(rng.normal(size=(b, n)), 1)
+    spectrum[:20] = 0.0
+    spectrum[20:40] = -0.7
+    clustered = np.einsum("bij,bj,bkj->bik", basis, spectrum, basis)
+    mats = scale * np.concatenate([dense, clustered])
+    want = np.max(np.abs(np.linalg.eigvalsh(mats)), axis=-1)
+    with jax.enable_x64(True):
+        a = jnp.asarray(np.moveaxis(mats, 0, -1))  # (n, n, B)
+        got = np.asarray(
+            jax.jit(
+                lambda x: _soa.spectral_radius([[x[i, j] for j in range(n)] for i in range(n)])
+            )(a)
+        )
+    np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14 * scale)

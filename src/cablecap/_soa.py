@@ -14,6 +14,7 @@ entry that is zero for every pose costs nothing, in the kernel or in its derivat
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import jax
@@ -145,68 +146,6 @@ def cho_inverse(low: Mat) -> Mat:
     return transpose(cols)
 
 
-def jacobi_sweeps(n: int) -> int:
-    """Sweeps after which cyclic Jacobi has converged to rounding for n x n matrices.
-
-    A 2 x 2 matrix is diagonal after its one rotation. Convergence is quadratic once the
-    off-diagonal part is small; measured against ``eigvalsh`` (random and clustered
-    spectra, 20,000 matrices each), the largest |eigenvalue| was within 3e-15 relative
-    after 4 sweeps for n = 3 and after 6 for n = 6 and n = 9: one more is kept as margin.
-    """
-    if n <= 2:
-        return 1
-    return 5 if n <= 4 else 7 if n <= 10 else 10
-
-
-def symmetric_eigenvalues(a: Mat, sweeps: int | None = None) -> Vec:
-    """Eigenvalues (unordered) of a symmetric nested-list matrix by cyclic Jacobi rotations,
-    ``sweeps`` passes over every off-diagonal pair (default :func:`jacobi_sweeps`), in a
-    ``fori_loop``: no LAPACK call (jaxlib's batched LAPACK kernels have deadlocked under
-    threads), every rotation elementwise over the batch. A fixed number of sweeps, not a
-    convergence test over the batch, so that a pose's result never depends on which poses
-    share its call.
-
-    One sweep is unrolled inside the loop: the fastest form measured (one rotation per
-    loop step on a dense array, with its rows picked dynamically, compiled in 0.7 s
-    instead of 11 s at n = 9 but ran 7x slower), at a compile time growing as n^4."""
-    n = len(a)
-    if n == 1:
-        return [a[0][0]]
-    if sweeps is None:
-        sweeps = jacobi_sweeps(n)
-    like = next(e for row in a for e in row if not isinstance(e, float))
-    pairs = [(p, q) for p in range(n) for q in range(p + 1, n)]
-    start = tuple(as_array(a[max(i, j)][min(i, j)], like) for i in range(n) for j in range(i + 1))
-
-    def index(i: int, j: int) -> int:
-        i, j = max(i, j), min(i, j)
-        return i * (i + 1) // 2 + j
-
-    def sweep(_: int, lower: tuple[jax.Array, ...]) -> tuple[jax.Array, ...]:
-        m = list(lower)
-        for p, q in pairs:
-            apq = m[index(p, q)]
-            zero = apq == 0.0
-            theta = (m[index(q, q)] - m[index(p, p)]) / jnp.where(zero, 1.0, 2.0 * apq)
-            t = jnp.where(theta >= 0.0, 1.0, -1.0) / (jnp.abs(theta) + jnp.sqrt(theta**2 + 1.0))
-            t = jnp.where(zero, 0.0, t)
-            c = 1.0 / jnp.sqrt(t * t + 1.0)
-            sn = t * c
-            for r in range(n):
-                if r in (p, q):
-                    continue
-                arp, arq = m[index(r, p)], m[index(r, q)]
-                m[index(r, p)] = c * arp - sn * arq
-                m[index(r, q)] = sn * arp + c * arq
-            m[index(p, p)] = m[index(p, p)] - t * apq
-            m[index(q, q)] = m[index(q, q)] + t * apq
-            m[index(p, q)] = jnp.zeros_like(apq)
-        return tuple(m)
-
-    out = jax.lax.fori_loop(0, sweeps, sweep, start)
-    return [out[index(i, i)] for i in range(n)]
-
-
 def barrier[T](tree: T) -> T:
     """Materialize every array entry of ``tree`` (constants pass through).
 
@@ -221,3 +160,84 @@ def barrier[T](tree: T) -> T:
         leaves[i] = x
     out: T = jax.tree.unflatten(tree_def, leaves)
     return out
+
+
+#: Bisection steps of :func:`spectral_radius`. The bracket starts at [0, G], G the
+#: Gershgorin bound of the tridiagonal matrix (at most 3 entries a row, so G <= sqrt(3)
+#: times the radius), and ends G 2^-54 wide: within 1e-16 of the radius.
+BISECTION_STEPS = 54
+
+
+def spectral_radius(a: Mat) -> jax.Array:
+    """``max |eigenvalue|`` of a symmetric nested-list matrix (n x n, entries over the
+    batch): Householder tridiagonalization, then bisection on Sturm counts, a fixed
+    :data:`BISECTION_STEPS` in a ``fori_loop``: no LAPACK call, and a pose's result does
+    not depend on which poses share its call. Measured 4.6x faster than cyclic Jacobi
+    sweeps on the 6x6 matrices of kappa (eq. 22), which need only the extreme eigenvalue."""
+    n = len(a)
+    like = next(e for row in a for e in row if not isinstance(e, float))
+    if n == 1:
+        return jnp.abs(as_array(a[0][0], like))
+    # Scaled to entries of at most 1 first: the squares below neither underflow nor overflow.
+    scale = functools.reduce(
+        jnp.maximum, [jnp.abs(as_array(a[i][j], like)) for i in range(n) for j in range(i + 1)]
+    )
+    inverse = 1.0 / jnp.where(scale > 0, scale, 1.0)
+    t = [[mul(a[max(i, j)][min(i, j)], inverse) for j in range(n)] for i in range(n)]
+    # Householder tridiagonalization: reflect column k below its subdiagonal onto e_{k+1}.
+    for k in range(n - 2):
+        col = [t[r][k] for r in range(k + 1, n)]
+        size = jnp.sqrt(as_array(dot(col, col), like))
+        alpha = -jnp.where(as_array(col[0], like) >= 0, 1.0, -1.0) * size
+        v = [sub(col[0], alpha), *col[1:]]
+        norm2 = dot(v, v)
+        beta = jnp.where(norm2 > 0, 2.0 / jnp.where(norm2 > 0, norm2, 1.0), 0.0)
+        rows = range(k + 1, n)
+        # A <- H A H on the trailing block: p = beta A v, w = p - (beta/2)(p.v) v,
+        # A <- A - v w^T - w v^T.
+        p = [mul(beta, dot([t[r][c] for c in rows], v)) for r in rows]
+        half = mul(mul(0.5, beta), dot(p, v))
+        w = [sub(pi, mul(half, vi)) for pi, vi in zip(p, v, strict=True)]
+        w, v = barrier((w, v))
+        for i, r in enumerate(rows):
+            for j, c in enumerate(rows):
+                t[r][c] = sub(t[r][c], add(mul(v[i], w[j]), mul(w[i], v[j])))
+        t[k + 1][k] = t[k][k + 1] = alpha
+        for r in range(k + 2, n):
+            t[r][k] = t[k][r] = 0.0
+        t = barrier(t)
+    diag = [as_array(t[i][i], like) for i in range(n)]
+    off2 = [as_array(mul(t[i + 1][i], t[i + 1][i]), like) for i in range(n - 1)]
+    offs = [jnp.sqrt(e) for e in off2]
+    bound = functools.reduce(
+        jnp.maximum,
+        [
+            jnp.abs(diag[i]) + (offs[i - 1] if i > 0 else 0.0) + (offs[i] if i < n - 1 else 0.0)
+            for i in range(n)
+        ],
+    )
+    # Scaled by the Gershgorin bound: every eigenvalue in [-1, 1], whatever the units.
+    unit = 1.0 / jnp.where(bound > 0, bound, 1.0)
+    diag = [x * unit for x in diag]
+    off2 = [x * unit * unit for x in off2]
+
+    def above(x: jax.Array) -> jax.Array:
+        """How many eigenvalues of the tridiagonal matrix exceed x: sign changes along the
+        Sturm sequence p_i(x) = det(x I - T_i), without divisions (|p_i| <= 2.5^i here)."""
+        prev, cur = jnp.ones_like(x), x - diag[0]
+        count = (cur < 0).astype(jnp.int32)
+        for i in range(1, n):
+            prev, cur = cur, (x - diag[i]) * cur - off2[i - 1] * prev
+            count = count + ((cur < 0) != (prev < 0))
+        return count
+
+    def halve(_: int, bracket: tuple[jax.Array, jax.Array]) -> tuple[jax.Array, jax.Array]:
+        lo, hi = bracket
+        mid = 0.5 * (lo + hi)
+        # Eigenvalues outside [-mid, mid]: those above mid plus those below -mid.
+        outside = above(mid) + (n - above(-mid))
+        return jnp.where(outside > 0, mid, lo), jnp.where(outside > 0, hi, mid)
+
+    start = (jnp.zeros_like(bound), jnp.ones_like(bound))
+    lo, hi = jax.lax.fori_loop(0, BISECTION_STEPS, halve, start)
+    return 0.5 * (lo + hi) * bound * scale

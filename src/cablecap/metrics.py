@@ -51,9 +51,12 @@ METRICS = ("seacm", "kappa", "speed_bound", "wcw", "sw", "pcw")
 # ---------------------------------------------------------------------------------------------
 
 
-def _accel_set(
-    robot: Robot, q: Array, qdot: Array | None = None
-) -> tuple[Mat, list[Array], list[Array], Vec, Mat, Vec]:
+#: A_a(q, qdot) as :func:`_accel_set` gives it: generators, f_min, f_max, centre, the
+#: Cholesky factor of M and G.
+type AccelSet = tuple[Mat, list[Array], list[Array], Vec, Mat, Vec]
+
+
+def _accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
     """A_a(q, qdot) (eq. 7): generators (d x m), bounds (m), (m), centre (d); also the
     Cholesky factor of M and the gravity term G. Generators are the columns of -M^-1 L^T,
     the centre -M^-1 (C + G): M is factorized once (unrolled, no LAPACK) and solved for
@@ -108,11 +111,11 @@ def _closed_form_margins(rows: sets.FacetRows, c0: Vec, sizes: list[Array]) -> t
     return distance, _min_valid(spread, rows.valid)
 
 
-def _set_metrics(robot: Robot, q: Array) -> dict[str, Array]:
+def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     """SEACM (eq. 9) and wrench closure of A_a(q, 0) at poses ``q (d, B)``, from the facet
     normals of the Householder kernel (``trusted`` says where they hold; the caller
     recomputes the rest with the general kernel from the set it also returns)."""
-    gens, lo, hi, centre_v, _, _ = _accel_set(robot, q)
+    gens, lo, hi, centre_v, _, _ = accel
     like = q[0]
     d, m = len(gens), len(gens[0])
     centre = [s.as_array(c, like) for c in centre_v]
@@ -155,16 +158,16 @@ def _set_metrics(robot: Robot, q: Array) -> dict[str, Array]:
     return out
 
 
-def _kappa(robot: Robot, q: Array) -> Array:
+def _kappa(robot: Robot, q: Array, low: Mat) -> Array:
     """kappa (eq. 22) = sqrt(sum_i sigma_max(P_i)^2), P_i = sum_j (M^-1)_ij N_j, at poses
-    ``q (d, B)``. Each P_i is symmetric (so is each N_j), hence sigma_max is its largest
-    |eigenvalue| (Jacobi rotations, cablecap._soa)."""
+    ``q (d, B)``, with ``low`` the Cholesky factor of M(q). Each P_i is symmetric (so is
+    each N_j), hence sigma_max is its largest |eigenvalue|
+    (:func:`cablecap._soa.spectral_radius`)."""
     qs = list(q)
     like = qs[0]
     d = robot.dof
-    mass, _ = _mass_and_gravity(robot, qs)
     n = _christoffel(robot, qs)
-    m_inv = s.cho_inverse(s.cholesky(mass))
+    m_inv = s.cho_inverse(low)
     p = [
         [
             [s.total([s.mul(m_inv[i][j], n[j][a][b]) for j in range(d)]) for b in range(d)]
@@ -172,7 +175,7 @@ def _kappa(robot: Robot, q: Array) -> Array:
         ]
         for i in range(d)
     ]
-    # The d matrices P_i share one Jacobi loop: each entry an array (d, B) over i and poses.
+    # The d matrices P_i share one loop: each entry an array (d, B) over i and poses.
     stacked: Mat = [
         [
             0.0
@@ -184,8 +187,7 @@ def _kappa(robot: Robot, q: Array) -> Array:
     ]
     if all(_is_zero(e) for row in stacked for e in row):
         return jnp.zeros_like(like)
-    eig = s.symmetric_eigenvalues(stacked)
-    sig = functools.reduce(jnp.maximum, [jnp.abs(jnp.asarray(e)) for e in eig])  # (d, B)
+    sig = s.spectral_radius(stacked)  # (d, B): sigma_max(P_i), P_i symmetric
     return jnp.sqrt(functools.reduce(jnp.add, list(sig * sig)))
 
 
@@ -197,9 +199,10 @@ def _metrics_kernel(
     robot: Robot, q: Array, sets_wanted: bool, kappa_wanted: bool
 ) -> dict[str, Array]:
     """The batch-last program behind :func:`evaluate`: one XLA program, dynamics shared."""
-    out = _set_metrics(robot, q) if sets_wanted else {}
+    accel = _accel_set(robot, q)  # M and its factor shared by both
+    out = _set_metrics(robot, q, accel) if sets_wanted else {}
     if kappa_wanted:
-        out["kappa"] = _kappa(robot, q)
+        out["kappa"] = _kappa(robot, q, accel[4])
     return out
 
 

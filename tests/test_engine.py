@@ -10,7 +10,6 @@ two must agree to 1e-9 relative on the built-in robots and on every CASPR robot.
 
 from __future__ import annotations
 
-import math
 import warnings
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from cablecap import robots
 from cablecap.caspr import load_caspr
 from cablecap.model import Robot
 from cablecap.sets import _facets, _signed_distance
+from poses import joint_limit_poses
 
 CASPR = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
 
@@ -49,22 +49,13 @@ def _robot(which: str | Path) -> Robot:
 
 
 def _poses(robot: Robot, n: int, seed: int) -> np.ndarray:
-    """n random poses within the joint limits (else +-pi rad, +-1 m); the spatial paper
-    robot inside its frame, rotations up to 0.3 rad."""
-    rng = np.random.default_rng(seed)
+    """Random poses; the spatial paper robot inside its frame, rotations up to 0.3 rad."""
     if robot.name == "paper-spatial":
+        rng = np.random.default_rng(seed)
         return np.concatenate(
             [rng.uniform(0.2, 0.8, (n, 3)), rng.uniform(-0.3, 0.3, (n, 3))], axis=1
         )
-    lo, hi = [], []
-    for lk in robot.links:
-        for k, unit in enumerate(lk.joint_type.units):
-            box = math.pi if unit == "rad" else 1.0
-            a = lk.q_min[k] if lk.q_min is not None and math.isfinite(lk.q_min[k]) else -box
-            b = lk.q_max[k] if lk.q_max is not None and math.isfinite(lk.q_max[k]) else box
-            lo.append(a)
-            hi.append(b)
-    return rng.uniform(lo, hi, size=(n, robot.dof))
+    return joint_limit_poses(robot, n, seed)
 
 
 def _general(robot: Robot, q: np.ndarray) -> dict[str, np.ndarray]:

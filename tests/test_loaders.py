@@ -24,6 +24,7 @@ import cablecap
 from cablecap import LoadError, ModelError, Robot, metrics, robots
 from cablecap.caspr import CasprInertiaWarning, cable_set_ids, load_caspr
 from cablecap.modelfile import dumps, load, save
+from poses import joint_limit_poses
 
 CASPR = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "two_link_planar.toml"
@@ -63,21 +64,6 @@ def _caspr_cases() -> list[object]:
     return cases
 
 
-def _poses(robot: Robot, n: int = 20, seed: int = 0) -> np.ndarray:
-    """n random poses within the joint limits, or within +-pi (angles) / +-1 m."""
-    rng = np.random.default_rng(seed)
-    lo, hi = [], []
-    for lk in robot.links:
-        jt = lk.joint_type
-        for k, unit in enumerate(jt.units):
-            box = math.pi if unit == "rad" else 1.0
-            a = lk.q_min[k] if lk.q_min is not None and math.isfinite(lk.q_min[k]) else -box
-            b = lk.q_max[k] if lk.q_max is not None and math.isfinite(lk.q_max[k]) else box
-            lo.append(a)
-            hi.append(b)
-    return rng.uniform(lo, hi, size=(n, robot.dof))
-
-
 def _load_quiet(bodies: Path, cable_set: str | None = None) -> Robot:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CasprInertiaWarning)
@@ -102,7 +88,7 @@ def test_caspr_robot_loads_and_evaluates(bodies: Path, cable_set: str) -> None:
         .getroot()
         .find(f"cable_set[@id='{cable_set}']")
     )
-    q = _poses(robot)
+    q = joint_limit_poses(robot)
     out = metrics.evaluate(robot, q, ("seacm", "kappa", "wcw"))
     lengths = cablecap.dynamics(robot, q).lengths
     ok = np.all(lengths > 1e-9, axis=-1)
@@ -118,7 +104,7 @@ def test_caspr_robot_toml_round_trip(bodies: Path, cable_set: str, tmp_path: Pat
     robot = _load_quiet(bodies, cable_set)
     again = load(save(robot, tmp_path / "robot.toml"))
     assert again == robot
-    q = _poses(robot, seed=1)
+    q = joint_limit_poses(robot, seed=1)
     a = metrics.evaluate(robot, q, ("seacm", "kappa", "wcw"))
     b = metrics.evaluate(again, q, ("seacm", "kappa", "wcw"))
     for name in a:
@@ -177,7 +163,7 @@ def test_caspr_planar_inertia_completed_with_same_dynamics() -> None:
         robot = load(KNTU)
     lk = robot.links[0]
     assert lk.inertia[2][2] == 0.1 and lk.mass == 5.0
-    q = _poses(robot, n=3)
+    q = joint_limit_poses(robot, n=3)
     # M of a planar body: diag(m, m, Izz) whatever the pose.
     np.testing.assert_allclose(
         cablecap.dynamics(robot, q).M,
@@ -253,7 +239,7 @@ def test_builtin_toml_round_trip(factory: str, tmp_path: Path) -> None:
     path = save(robot, tmp_path / "robot.toml")
     again = load(path)
     assert again == robot
-    q = _poses(robot, n=5, seed=3)
+    q = joint_limit_poses(robot, n=5, seed=3)
     np.testing.assert_array_equal(metrics.seacm(again, q), metrics.seacm(robot, q))
     np.testing.assert_array_equal(metrics.kappa(again, q), metrics.kappa(robot, q))
 
@@ -263,7 +249,7 @@ def test_example_file_is_the_paper_planar_robot() -> None:
     builtin = robots.paper_planar()
     assert example.name == "two-link planar"
     assert dataclasses.replace(example, name=builtin.name) == builtin
-    q = np.concatenate([_poses(builtin, n=19, seed=5), [[0.0, math.radians(150.0)]]])
+    q = np.concatenate([joint_limit_poses(builtin, n=19, seed=5), [[0.0, math.radians(150.0)]]])
     np.testing.assert_allclose(
         metrics.seacm(example, q), metrics.seacm(builtin, q), rtol=0, atol=1e-9
     )

@@ -65,7 +65,7 @@ def _general(robot: Robot, q: np.ndarray) -> dict[str, np.ndarray]:
     gens = -m_inv @ np.swapaxes(dyn.L, -1, -2)
     centre = -np.einsum("nij,nj->ni", m_inv, dyn.G)
     n, d, m = gens.shape
-    lo, hi = np.broadcast_to(robot.f_min, (n, m)), np.broadcast_to(robot.f_max, (n, m))
+    lo, hi = dyn.f_min, dyn.f_max
     with jax.enable_x64(True):
         normals, offsets, valid = jax.jit(_facets)(gens, lo, hi, centre)
         seacm = np.asarray(_signed_distance(normals, offsets, valid, jnp.zeros((n, 1, d))))[:, 0]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -107,3 +109,34 @@ def test_nearby_poses_are_reached_from_the_pcw(coarse) -> None:
     # Infeasible commands take the slow bounded least-squares path: few samples suffice.
     bad = positive_controllability(PLANAR, fake, samples=4, seed=2, steps=60)
     assert bad.success_rate < 1.0
+
+
+def test_pose_dependent_force_bounds_are_the_ones_used() -> None:
+    """A robot whose force bounds depend on the pose (here every cable between 20 N and a
+    ceiling that grows with q1) is simulated and drawn with those bounds, not the cables'
+    constants (250 N): the forces that hold a pose stay under the pose's ceiling, and Fig.
+    7's set is the one the pose-dependent bounds give."""
+    import jax.numpy as jnp
+
+    from cablecap import report, sets
+
+    def bounds(q):
+        ceiling = 60.0 + 40.0 * jnp.cos(q[1])
+        return jnp.full(4, 20.0), jnp.full(4, 1.0) * ceiling
+
+    robot = dataclasses.replace(PLANAR, force_bounds=bounds)
+    q = np.deg2rad([[0.0, 150.0], [10.0, 120.0]])
+    ceiling = 60.0 + 40.0 * np.cos(q[:, 1])
+    d = cablecap.dynamics(robot, q)
+    np.testing.assert_allclose(d.f_min, 20.0)
+    np.testing.assert_allclose(d.f_max, np.repeat(ceiling[:, None], 4, axis=1))
+    from cablecap.simulate import forces_for
+
+    f, _ = forces_for(robot, q, np.zeros_like(q), np.zeros_like(q))
+    assert np.all(f >= 20.0 - 1e-9)
+    assert np.all(f <= ceiling[:, None] + 1e-9)
+    m_inv = np.linalg.inv(d.M[0])
+    want = sets.vertices(
+        -m_inv @ d.L[0].T, np.full(4, 20.0), np.full(4, ceiling[0]), -m_inv @ d.G[0]
+    )
+    np.testing.assert_allclose(report._accel_vertices(robot, q[0]), want, atol=1e-9)

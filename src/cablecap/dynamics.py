@@ -263,12 +263,15 @@ def force_bounds(robot: Robot, qs: Sequence[Array]) -> tuple[list[Array], list[A
 
 def _dynamics_last(robot: Robot, q: Array, christoffel: bool = True) -> dict[str, Array]:
     """Every dynamics term at poses ``q (d, B)``, batch last: M ``(d, d, B)``, G ``(d, B)``,
-    N ``(d, d, d, B)`` (when asked for), L ``(m, d, B)``, lengths ``(m, B)``."""
+    N ``(d, d, d, B)`` (when asked for), L ``(m, d, B)``, lengths, f_min, f_max ``(m, B)``."""
     qs = list(q)
     like = qs[0]
     mass, grav = _mass_and_gravity(robot, qs)
     lengths, jac = _cable_jacobian(robot, qs)
+    lo, hi = force_bounds(robot, qs)
     out = {
+        "f_min": jnp.stack(lo),
+        "f_max": jnp.stack(hi),
         "M": jnp.stack([s.stack(row, like) for row in mass]),
         "G": s.stack(grav, like),
         "L": jnp.stack([s.stack(row, like) for row in jac]),
@@ -292,6 +295,9 @@ class Dynamics:
     L : array, shape (..., m, d) — cable Jacobian d(lengths)/dq; NaN rows for cables with a
         zero-length segment.
     lengths : array, shape (..., m) — cable lengths.
+    f_min, f_max : array, shape (..., m) — the cable force bounds at these poses (the
+        robot's ``force_bounds`` function where it has one, else the cables' constants):
+        what every consumer of the forces (simulation, reports) must use.
     """
 
     M: np.ndarray
@@ -299,6 +305,8 @@ class Dynamics:
     N: np.ndarray
     L: np.ndarray
     lengths: np.ndarray
+    f_min: np.ndarray
+    f_max: np.ndarray
 
     def coriolis(self, qdot: np.ndarray) -> np.ndarray:
         """C(q, qdot) ``(..., d)`` = qdot^T N_i qdot for qdot ``(..., d)``."""
@@ -316,7 +324,8 @@ def dynamics(robot: Robot, q: object) -> Dynamics:
 
     Returns
     -------
-    Dynamics with arrays of shapes (..., d, d), (..., d), (..., d, d, d), (..., m, d), (..., m).
+    Dynamics with arrays of shapes (..., d, d), (..., d), (..., d, d, d), (..., m, d) and
+    (..., m) for the lengths and the force bounds.
     """
     qa = check_q(robot, q)
     return Dynamics(**batched(robot, _dynamics_last, qa))

@@ -69,7 +69,7 @@ def _accel_vertices(robot: robots.Robot, q: np.ndarray) -> np.ndarray:
     """Vertices of A_a(q, 0) (eq. 7) for Fig. 7."""
     d = dynamics(robot, q)
     m_inv = np.linalg.inv(d.M)
-    return sets.vertices(-m_inv @ d.L.T, robot.f_min, robot.f_max, -m_inv @ d.G)
+    return sets.vertices(-m_inv @ d.L.T, d.f_min, d.f_max, -m_inv @ d.G)
 
 
 def _planar(out: Path, log: Progress) -> tuple[dict, list[Path]]:

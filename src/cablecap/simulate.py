@@ -82,11 +82,11 @@ def forces_for(
     and the wrench residual ``(n,)``."""
     d = dynamics(robot, q)
     need = np.einsum("nij,nj->ni", d.M, qdd) + d.coriolis(qdot) + d.G
-    lo, hi = robot.f_min, robot.f_max
     forces = np.empty((q.shape[0], robot.n_cables))
     residual = np.empty(q.shape[0])
     for k in range(q.shape[0]):
         a = -d.L[k].T
+        lo, hi = d.f_min[k], d.f_max[k]  # pose-dependent where the robot says so
         if np.all(hi == lo):  # nothing to choose (e.g. cables switched off)
             forces[k] = lo
         else:

@@ -9,9 +9,13 @@ set by the chunk size, not by the number of poses. Callers see batch-first numpy
 
 from __future__ import annotations
 
+import contextlib
 import contextvars
 import functools
+import os
+import threading
 from collections.abc import Callable, Hashable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import jax
@@ -24,6 +28,11 @@ from .model import Robot
 #: Poses per compiled call; bounds peak memory independently of the grid size. Small
 #: enough that a chunk's intermediate arrays stay in cache (measured fastest on CPU).
 DEFAULT_CHUNK = 2048
+
+#: Chunks in flight at once (from the main thread). XLA runs each of these programs of small
+#: elementwise loops on one core, so a second chunk in flight keeps a second core busy
+#: (measured 1.7x on the 2-core machine); results do not depend on it, bit for bit.
+WORKERS = min(2, os.cpu_count() or 1)
 
 #: When set, every chunk is compiled (and padded) at exactly this many poses. XLA's rounding
 #: depends on the compiled batch size, so cablecap.store pins it to the size a one-call
@@ -102,17 +111,30 @@ def batched(
         for stage in post:
             probe = stage(probe)
         return jax.tree.map(lambda x: np.zeros((*batch, *x.shape[1:]), x.dtype), probe)
+    # JAX's float64 switch and default device are thread-local: carried into the workers.
+    x64, device = jax.config.jax_enable_x64, jax.config.jax_default_device
+
+    def run(start: int) -> tuple[int, Any]:
+        with jax.enable_x64(x64), jax.default_device(device):
+            part = [a[start : start + size] for a in flat]
+            got = part[0].shape[0]
+            if got < size:  # pad with copies of a valid pose so the compiled shape is reused
+                part = [np.concatenate([p, np.repeat(p[:1], size - got, axis=0)]) for p in part]
+            out = kernel(*[jnp.asarray(p) for p in part])
+            for stage in post:
+                out = stage(out)
+            return got, jax.tree.map(lambda x: np.asarray(x)[:got], out)
+
+    starts = range(0, n, size)
     pieces = []
-    for start in range(0, n, size):
-        part = [a[start : start + size] for a in flat]
-        got = part[0].shape[0]
-        if got < size:  # pad with copies of a valid pose so the compiled shape is reused
-            part = [np.concatenate([p, np.repeat(p[:1], size - got, axis=0)]) for p in part]
-        out = kernel(*[jnp.asarray(p) for p in part])
-        for stage in post:
-            out = stage(out)
-        pieces.append(jax.tree.map(lambda x, g=got: np.asarray(x)[:g], out))
-        if progress is not None:
-            progress(got)
+    # Several chunks in flight from the main thread only: a caller that runs us in threads
+    # of its own (dask's threaded scheduler) already keeps the cores busy.
+    parallel = WORKERS > 1 and len(starts) > 1
+    parallel = parallel and threading.current_thread() is threading.main_thread()
+    with ThreadPoolExecutor(WORKERS) if parallel else contextlib.nullcontext() as pool:
+        for got, piece in pool.map(run, starts) if pool is not None else map(run, starts):
+            pieces.append(piece)
+            if progress is not None:
+                progress(got)
     joined = jax.tree.map(lambda *xs: np.concatenate(xs, axis=0), *pieces)
     return jax.tree.map(lambda x: x.reshape((*batch, *x.shape[1:])), joined)

@@ -155,3 +155,26 @@ def test_readme_spatial_zarr_command_on_threads(tmp_path: Path) -> None:
     for name in ("x", "y", "z"):
         np.testing.assert_array_equal(ds[name].values, ref[name].values)
     print(f"README spatial .zarr command, 51^3 poses: {took:.1f} s")
+
+
+@pytest.mark.timeout(600)
+def test_chunks_in_flight_equal_one_at_a_time(monkeypatch: pytest.MonkeyPatch) -> None:
+    """cablecap's own chunk workers (two chunks in flight from the main thread) give the
+    bits of one chunk at a time, in float64 and on the device the caller chose, though JAX's
+    float64 switch and default device are thread-local."""
+    import jax
+
+    import cablecap._batch as _batch
+
+    q = _box_poses(14)  # 2744 poses: two chunks of 2048
+    parallel = cablecap.evaluate(SPATIAL, q, METRICS)
+    dyn = cablecap.dynamics(SPATIAL, q)
+    with jax.default_device(jax.devices("cpu")[0]):
+        on_cpu = cablecap.evaluate(SPATIAL, q, METRICS)
+    monkeypatch.setattr(_batch, "WORKERS", 1)
+    serial = cablecap.evaluate(SPATIAL, q, METRICS)
+    for name in METRICS:
+        np.testing.assert_array_equal(parallel[name], serial[name])
+        np.testing.assert_array_equal(on_cpu[name], serial[name])
+    assert dyn.M.dtype == np.float64
+    np.testing.assert_array_equal(dyn.M, cablecap.dynamics(SPATIAL, q).M)

@@ -207,7 +207,7 @@ def _metrics_kernel(
 
 
 # ---------------------------------------------------------------------------------------------
-# The general kernel, for the sets the pivoted elimination does not trust (flat, nearly flat)
+# The general kernel, for the sets the Householder kernel does not trust (flat, nearly flat)
 # ---------------------------------------------------------------------------------------------
 
 
@@ -304,7 +304,7 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
 
 
 def _patch_untrusted(out: dict[str, Any]) -> dict[str, Any]:
-    """Per chunk: recompute the sets the pivoted kernel did not trust with the general one,
+    """Per chunk: recompute the sets the fast kernel did not trust with the general one,
     in fixed-size calls (so a set's result never depends on which others share its call),
     and drop the sets themselves."""
     out = dict(out)

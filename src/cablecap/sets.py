@@ -8,8 +8,8 @@ The H-representation comes from the hyperplane-shifting construction. Every (d-1
 the generators spans a hyperplane; its normal ``n`` (the generalized cross product) is a facet
 normal of ``Z``, both ``n`` and ``-n``, with offset ``h(n) = max_{z in Z} n.z``. This costs
 ``C(m, d-1)`` small determinants instead of the ``2^m`` corners and a convex hull; for
-``m <= d + 1`` generators (e.g. a 6-DoF robot with 7 cables) one pivoted elimination gives
-them all (:func:`_pivoted_directions`).
+``m <= d + 1`` generators (e.g. a 6-DoF robot with 7 cables) one Householder QR gives
+them all (:func:`_householder_facets`).
 
 Everything is batch-first: every array may carry leading batch axes ``...`` that broadcast
 against each other. Public functions validate, run in JAX float64 and return numpy arrays;
@@ -136,7 +136,7 @@ def _support(
 
 def _lead_sum(x: Array) -> Array:
     """``x.sum(axis=0)`` as a chain of adds: XLA on CPU runs reductions across the leading
-    axis of batch-last arrays far slower than elementwise chains (see :func:`_pick`)."""
+    axis of batch-last arrays far slower than elementwise chains (measured ~30x)."""
     return functools.reduce(jnp.add, [x[i] for i in range(x.shape[0])])
 
 
@@ -461,13 +461,13 @@ def _scan_margins(x: soa.Mat, c0: soa.Vec, g: soa.Mat, rtol: float | Array) -> t
 _directions_jit = jax.jit(_directions)
 _fast_jit = jax.jit(_fast_directions)
 
-#: Poses per call of the general kernel on the sets the pivoted one does not trust: a fixed
+#: Poses per call of the general kernel on the sets the fast one does not trust: a fixed
 #: compiled size, so that a set's result never depends on which others share its call.
 FALLBACK_BATCH = 64
 
 
 def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
-    """:func:`_directions` of a batch, fast: the pivoted kernel where it is trusted, the
+    """:func:`_directions` of a batch, fast: the Householder kernel where it is trusted, the
     general one (with an SVD) for the rest (flat, ill-conditioned or non-finite sets).
 
     Batch-first and not traceable (it decides in Python which sets need the general

@@ -87,12 +87,6 @@ def _segments(robot: Robot, qs: Sequence[Scalar]) -> list[Scalar]:
     return lengths
 
 
-def _cable_lengths(robot: Robot, qs: Sequence[Scalar]) -> list[Scalar]:
-    """Cable lengths: the sum of each cable's segments."""
-    seg = iter(_segments(robot, qs))
-    return [s.total([next(seg) for _ in c.attachments[1:]]) for c in robot.cables]
-
-
 # ---------------------------------------------------------------------------------------------
 # Forward-mode derivatives: one jvp per coordinate, structural zeros kept as constants
 # ---------------------------------------------------------------------------------------------
@@ -116,16 +110,12 @@ def _dependencies(f: Callable[..., list[Array]], like: Array, n: int) -> list[se
 
 
 def _partials(
-    f: Callable[[Sequence[Array]], list[Scalar]], qs: Sequence[Array], vectorized: bool = False
+    f: Callable[[Sequence[Array]], list[Scalar]], qs: Sequence[Array]
 ) -> tuple[list[Scalar], list[list[Scalar]]]:
-    """``f(qs)`` and its partial derivatives ``[df/dq_0, ..., df/dq_{d-1}]`` by ``jax.jvp``;
-    outputs that do not depend on q_j get the constant 0.0, so sparsity (a link that q_j
-    does not move) costs nothing downstream.
-
-    One jvp per coordinate, unrolled (fastest to run), or, ``vectorized``, one jvp vmapped
-    over the tangents of the coordinates ``f`` depends on: a d times smaller program, for
-    derivatives of derivatives (the Christoffel symbols), whose unrolled form grows as d^2
-    copies of the kinematics and compiles for minutes at d = 9."""
+    """``f(qs)`` and its partial derivatives ``[df/dq_0, ..., df/dq_{d-1}]`` by ``jax.jvp``,
+    one coordinate at a time; outputs that do not depend on q_j get the constant 0.0, so
+    sparsity (a link that q_j does not move) costs nothing downstream. (One jvp vmapped over
+    all tangents makes a d times smaller program but ran 4x slower: measured, not kept.)"""
     like = qs[0]
 
     def arrays(*xs: Array) -> list[Array]:
@@ -134,25 +124,6 @@ def _partials(
     deps = _dependencies(arrays, like, len(qs))
     values = f(qs)
     partials: list[list[Scalar]] = []
-    if vectorized:
-        moving = [j for j in range(len(qs)) if any(j in dep for dep in deps)]
-        if not moving:
-            return values, [[0.0] * len(values) for _ in qs]
-        rows = {j: r for r, j in enumerate(moving)}
-        basis = [
-            jnp.broadcast_to(
-                (jnp.arange(len(moving)) == rows[j])[:, None], (len(moving), *like.shape)
-            ).astype(like.dtype)
-            if j in rows
-            else jnp.zeros((len(moving), *like.shape), like.dtype)
-            for j in range(len(qs))
-        ]
-        tangent = jax.vmap(lambda *ts: jax.jvp(arrays, tuple(qs), ts)[1])(*basis)
-        for j in range(len(qs)):
-            partials.append(
-                [t[rows[j]] if j in dep else 0.0 for t, dep in zip(tangent, deps, strict=True)]
-            )
-        return values, partials
     for j in range(len(qs)):
         if not any(j in dep for dep in deps):
             partials.append([0.0] * len(values))
@@ -219,17 +190,25 @@ def _christoffel(robot: Robot, qs: Sequence[Array]) -> list[Mat]:
 
 
 def _cable_jacobian(robot: Robot, qs: Sequence[Array]) -> tuple[list[Scalar], Mat]:
-    """Cable lengths (m) and L = d(lengths)/dq (m x d); rows of cables with a zero-length
-    segment are NaN (no defined direction), so the pose is flagged instead of silently
-    wrong."""
-    lengths, partials = _partials(lambda x: _cable_lengths(robot, x), qs)
-    seg = iter(_segments(robot, qs))
+    """Cable lengths (m) and L = d(lengths)/dq (m x d), each cable the sum of its segments;
+    rows of cables with a zero-length segment are NaN (no defined direction), so the pose is
+    flagged instead of silently wrong. One kinematics pass gives the segments, their
+    derivatives and the zero-length test."""
+    segments, partials = _partials(lambda x: _segments(robot, x), qs)
+    lengths: list[Scalar] = []
     rows: Mat = []
-    for c, cable in enumerate(robot.cables):
-        short = functools.reduce(
-            jnp.logical_or, [next(seg) < ZERO_LENGTH for _ in cable.attachments[1:]]
+    start = 0
+    for cable in robot.cables:
+        own = range(start, start + len(cable.attachments) - 1)
+        start = own.stop
+        short = functools.reduce(jnp.logical_or, [segments[k] < ZERO_LENGTH for k in own])
+        lengths.append(s.total([segments[k] for k in own]))
+        rows.append(
+            [
+                jnp.where(short, jnp.nan, s.as_array(s.total([p[k] for k in own]), qs[0]))
+                for p in partials
+            ]
         )
-        rows.append([jnp.where(short, jnp.nan, s.as_array(p[c], qs[0])) for p in partials])
     return lengths, rows
 
 

@@ -209,3 +209,16 @@ def test_mcs_dataset_needs_seacm_kappa_and_a_step() -> None:
         bare[dim].attrs = {}
     with pytest.raises(InputError, match="step"):
         mcs_dataset(bare)
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_ball_rings_are_the_cells_between_consecutive_radii(k: int) -> None:
+    """The ball iteration adds ring i = {o : (i-1)^2 < |o|^2 <= i^2} at step i: checked
+    against filtering the whole cube [-i, i]^k, each offset once."""
+    from cablecap.mcs import _ring
+
+    for i in range(1, 24 if k < 3 else 12):
+        got = sorted(map(tuple, _ring(i, k).tolist()))
+        cube = itertools.product(range(-i, i + 1), repeat=k)
+        want = sorted(o for o in cube if (i - 1) ** 2 < sum(x * x for x in o) <= i * i)
+        assert got == want, (k, i)

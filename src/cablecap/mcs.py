@@ -15,8 +15,8 @@ wrap, the others are clipped at the grid's edge. Two shapes:
 
 - ``"box"`` (infinity norm): the setting that reproduces the paper's 7.69 rad/s; each step
   grows the box by one cell, a separable 3-wide min/max filter, so i steps cost O(i N).
-- ``"ball"`` (Euclidean, eq. 19 as written): less conservative; step i costs O(i^(d-1) N),
-  practical for d <= 3 grids.
+- ``"ball"`` (Euclidean, eq. 19 as written): less conservative; step i gathers the
+  O(i^(d-1)) cells the ball gains, around the poses not yet converged only.
 
 Iteration stops when no pose can improve: V_i < sqrt(varrho_min / kappa_max), and that
 bound only shrinks as i grows, so once it is below a pose's best V that pose is final (and
@@ -32,7 +32,6 @@ on the whole grid, in memory set by the block and its halo.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -64,36 +63,103 @@ def _pad(a: np.ndarray, width: int, periodic: Sequence[bool]) -> np.ndarray:
     return a
 
 
-def _ball(a: np.ndarray, radius: int, op: str, periodic: Sequence[bool]) -> np.ndarray:
-    """Min or max of ``a`` over the Euclidean ball of ``radius`` cells around every cell.
+def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The integers start .. start + count - 1 of every (start, count), concatenated."""
+    counts = np.maximum(counts, 0)
+    total = int(counts.sum())
+    first = np.repeat(np.cumsum(counts) - counts, counts)
+    return np.repeat(starts, counts) + np.arange(total) - first
 
-    The ball is a union of chords along the last axis: for each offset on the leading axes,
-    a 1-D window of half-width ``isqrt(radius^2 - |offset|^2)``. Chords of every half-width
-    come from one padded copy by repeated reduction: window w is the three windows w-1
-    centred one cell left, on and right (the outer two alone would skip the centre at
-    w = 1). A call costs O(radius^(d-1)) array operations.
+
+def _ring(i: int, k: int) -> np.ndarray:
+    """Offsets ``(n, k)`` of the cells at index distance in (i - 1, i] on a k-D grid: the
+    Euclidean ball of radius i less that of radius i - 1 (eq. 19 in cells).
+
+    The leading k - 1 coordinates range over the cube; for each, the last coordinate t
+    fills (lo, hi] in |t|, hi = isqrt(i^2 - s), lo = isqrt((i - 1)^2 - s) (-1 when the
+    smaller ball misses that line), s the leading coordinates' squared norm.
     """
-    reduce = np.minimum if op == "min" else np.maximum
-    padded = _pad(a, radius, periodic)
-    chords = [padded]  # chords[w][..., x] covers padded cells x .. x + 2w on the last axis
-    for _ in range(radius):
-        prev = chords[-1]
-        chords.append(reduce(reduce(prev[..., :-2], prev[..., 1:-1]), prev[..., 2:]))
-    lead = a.ndim - 1
-    n_last = a.shape[-1]
-    out = None
-    # Every offset on the leading axes; on a 1-D grid (lead = 0) just ().
-    for offset in itertools.product(range(-radius, radius + 1), repeat=lead):
-        rest = radius * radius - sum(o * o for o in offset)
-        if rest < 0:
-            continue
-        w = math.isqrt(rest)
-        idx = tuple(
-            slice(radius + o, radius + o + n) for o, n in zip(offset, a.shape[:-1], strict=True)
-        ) + (slice(radius - w, radius - w + n_last),)
-        out = chords[w][idx] if out is None else reduce(out, chords[w][idx])
-    assert out is not None  # offset 0 always qualifies
-    return out
+    side = np.arange(-i, i + 1)
+    grids = np.meshgrid(*([side] * (k - 1)), indexing="ij")
+    lead = np.stack(grids, -1).reshape(-1, k - 1) if grids else np.zeros((1, 0), np.int64)
+    s = np.sum(lead * lead, axis=1)
+    hi = np.where(s <= i * i, np.sqrt(np.maximum(i * i - s, 0)).astype(np.int64), -1)
+    lo = np.where(s <= (i - 1) ** 2, np.sqrt(np.maximum((i - 1) ** 2 - s, 0)).astype(np.int64), -1)
+    # The float square root is exact on these small integers up to one unit: fix it.
+    for bound, top in ((hi, i * i), (lo, (i - 1) ** 2)):
+        ok = bound >= 0
+        bound[ok & (bound * bound + s > top)] -= 1
+        bound[ok & ((bound + 1) ** 2 + s <= top)] += 1
+    # t >= 0 from max(lo + 1, 0) to hi, and t < 0 from -hi to -max(lo + 1, 1).
+    pos_start = np.maximum(lo + 1, 0)
+    neg_start = -hi
+    pos_n = hi - pos_start + 1
+    neg_n = hi - np.maximum(lo + 1, 1) + 1
+    rows = np.concatenate([np.repeat(np.arange(len(s)), np.maximum(n, 0)) for n in (pos_n, neg_n)])
+    last = np.concatenate([_ranges(pos_start, pos_n), _ranges(neg_start, neg_n)])
+    return np.concatenate([lead[rows], last[:, None]], axis=1)
+
+
+#: Elements of one gather of the ball iteration (offsets x poses): bounds its memory.
+GATHER_CHUNK = 1 << 20
+
+
+def _iterate_ball(
+    rho0: np.ndarray,
+    kap0: np.ndarray,
+    step: float,
+    periodic: Sequence[bool],
+    steps: int,
+    inner: tuple[slice, ...],
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """:func:`_iterate` for the Euclidean ball: the same numbers, in work set by the poses
+    still improving.
+
+    A ball's min (max) is the previous ball's and that of the ring of cells it adds, so
+    step i gathers the ring's O(i^(k-1)) cells around the poses not yet converged only
+    (most converge within a few steps). The array is padded as :func:`_pad` pads (wrap on
+    periodic axes, edge cells elsewhere: the nearest cell of a clipped neighbourhood is
+    inside it, so the min and max are those of the clipped ball), widened as i grows.
+    """
+    k = rho0.ndim
+    sub_shape = rho0[inner].shape
+    starts = np.array([s.indices(n)[0] for s, n in zip(inner, rho0.shape, strict=True)])
+    coords = np.indices(sub_shape).reshape(k, -1) + starts[:, None]
+    rho = rho0[inner].reshape(-1).copy()
+    kap = kap0[inner].reshape(-1).copy()
+    best = np.zeros(rho.size)
+    best_i = np.zeros(rho.size, dtype=np.int64)
+    active = np.arange(rho.size)
+    width = 0
+    for i in range(1, steps + 1):
+        if i > width:
+            width = max(2 * width, i, 8)
+            flat_rho = _pad(rho0, width, periodic).reshape(-1)
+            flat_kap = _pad(kap0, width, periodic).reshape(-1)
+            padded = tuple(n + 2 * width for n in rho0.shape)
+            strides = np.array([math.prod(padded[j + 1 :]) for j in range(k)])
+            base = (coords + width).T @ strides
+        offsets = _ring(i, k) @ strides
+        at = base[active]
+        r_in, k_in = rho[active], kap[active]
+        chunk = max(1, GATHER_CHUNK // max(1, at.size))
+        for c in range(0, offsets.size, chunk):
+            idx = at[None, :] + offsets[c : c + chunk, None]
+            r_in = np.minimum(r_in, flat_rho[idx].min(axis=0))
+            k_in = np.maximum(k_in, flat_kap[idx].max(axis=0))
+        rho[active], kap[active] = r_in, k_in
+        r = i * step
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v = np.sqrt(2.0 * r_in * r / (1.0 + 2.0 * k_in * r))  # eq. (24)
+            v = np.where(np.isfinite(k_in), v, 0.0)
+            better = v > best[active]
+            best_i[active[better]] = i
+            best[active[better]] = v[better]
+            done = np.sqrt(r_in / k_in) <= best[active]  # as in _iterate
+        active = active[~done]
+        if active.size == 0:
+            return best.reshape(sub_shape), best_i.reshape(sub_shape), True
+    return best.reshape(sub_shape), best_i.reshape(sub_shape), False
 
 
 def _clean(seacm: np.ndarray, kappa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -142,16 +208,15 @@ def _iterate(
     so that a cell gets the same bits whatever else is in the array (whole grid or a block
     with its halo) and however long the others keep the loop going.
     """
+    if shape == "ball":
+        return _iterate_ball(rho0, kap0, step, periodic, steps, inner)
     best = np.zeros_like(rho0[inner])
     best_i = np.zeros(best.shape, dtype=np.int64)
     done = np.zeros(best.shape, dtype=bool)
     rho, kap = rho0, kap0
     for i in range(1, steps + 1):
-        if shape == "box":
-            # One more cell of box: a 3-wide min/max along every axis (separable, O(N)).
-            rho, kap = box_extreme(rho, 1, periodic, "min"), box_extreme(kap, 1, periodic, "max")
-        else:
-            rho, kap = _ball(rho0, i, "min", periodic), _ball(kap0, i, "max", periodic)
+        # One more cell of box: a 3-wide min/max along every axis (separable, O(N)).
+        rho, kap = box_extreme(rho, 1, periodic, "min"), box_extreme(kap, 1, periodic, "max")
         rho_in, kap_in = rho[inner], kap[inner]
         r = i * step
         with np.errstate(invalid="ignore", divide="ignore"):

@@ -259,7 +259,7 @@ def single_pose_terms(name: str):
     robot = ROBOTS[name]()
 
     def mass(qq):
-        return _dynamics_last(robot, qq[:, None], christoffel=False)["M"][..., 0]
+        return _dynamics_last(robot, qq[:, None], with_n=False)["M"][..., 0]
 
     def terms(q):
         return {

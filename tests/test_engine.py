@@ -22,7 +22,7 @@ import cablecap
 from cablecap import robots
 from cablecap.caspr import load_caspr
 from cablecap.model import Robot
-from cablecap.sets import _facets, _signed_distance
+from cablecap.sets import facets_kernel, signed_distance_kernel
 from poses import joint_limit_poses
 
 CASPR = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
@@ -67,10 +67,12 @@ def _general(robot: Robot, q: np.ndarray) -> dict[str, np.ndarray]:
     n, d, m = gens.shape
     lo, hi = dyn.f_min, dyn.f_max
     with jax.enable_x64(True):
-        normals, offsets, valid = jax.jit(_facets)(gens, lo, hi, centre)
-        seacm = np.asarray(_signed_distance(normals, offsets, valid, jnp.zeros((n, 1, d))))[:, 0]
+        normals, offsets, valid = jax.jit(facets_kernel)(gens, lo, hi, centre)
+        seacm = np.asarray(signed_distance_kernel(normals, offsets, valid, jnp.zeros((n, 1, d))))[
+            :, 0
+        ]
         zero, one = np.zeros((n, m)), np.ones((n, m))
-        _, w_offsets, _ = jax.jit(_facets)(gens, zero, one, np.zeros((n, d)))
+        _, w_offsets, _ = jax.jit(facets_kernel)(gens, zero, one, np.zeros((n, d)))
         margin = np.min(np.where(np.asarray(valid), np.asarray(w_offsets), np.inf), axis=-1)
     scale = np.max(np.linalg.norm(gens, axis=-2), axis=-1)
     p = np.einsum("nij,njab->niab", m_inv, dyn.N)

@@ -12,7 +12,7 @@ import pytest
 
 import cablecap
 from cablecap import InputError, store
-from cablecap.mcs import mcs, mcs_region
+from cablecap.mcs import mcs, mcs_region, mcs_steps
 from test_store import _planar_grid
 
 #: name: (grid shape, periodic flags, block shape, max_steps, lowest SEACM drawn).
@@ -77,7 +77,7 @@ def test_blocks_with_halo_equal_the_whole_grid(case: str, shape: str) -> None:
     grid_shape, periodic, block, max_steps, low = CASES[case]
     seacm, kappa = _fields(grid_shape, low, list(CASES).index(case))
     step = 0.07
-    want, want_i = mcs(seacm, kappa, step, periodic, shape, max_steps, return_steps=True)
+    want, want_i = mcs_steps(seacm, kappa, step, periodic, shape, max_steps)
     got, got_i, depths, cells = _tiled(
         seacm, kappa, step, periodic, shape, block, max_steps, depth=1
     )
@@ -102,7 +102,7 @@ def test_a_converged_pose_stays_converged() -> None:
     pose is frozen do the two agree."""
     seacm = np.r_[np.full(40, 2.4049690203765905), np.ones(40)]
     kappa = np.r_[np.full(40, 1.08308224753939e17), np.zeros(40)]
-    want, want_i = mcs(seacm, kappa, 0.07, (False,), "box", return_steps=True)
+    want, want_i = mcs_steps(seacm, kappa, 0.07, (False,), "box")
     got, got_i, depths, _ = _tiled(seacm, kappa, 0.07, (False,), "box", (8,), 1000, 1)
     assert np.array_equal(got, want) and np.array_equal(got_i, want_i)
     assert np.all(want_i[:32] == 1) and max(depths) == 64

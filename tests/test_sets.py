@@ -18,14 +18,14 @@ from cablecap.sets import (
     FALLBACK_BATCH,
     Facets,
     _directions_jit,
-    _facets,
     _fast_jit,
-    _signed_distance,
     contains,
     distance_to_zonotope,
     facet_directions,
     facets,
+    facets_kernel,
     signed_distance,
+    signed_distance_kernel,
     support,
     vertices,
 )
@@ -397,7 +397,7 @@ def test_kernels_jit_and_vmap():
     points = rng.normal(size=(4, 6, 3))
 
     def one(g, lo, hi, c, p):
-        return _signed_distance(*_facets(g, lo, hi, c), p)
+        return signed_distance_kernel(*facets_kernel(g, lo, hi, c), p)
 
     with jax.enable_x64(True):
         mapped = jax.jit(jax.vmap(one))(
@@ -618,3 +618,21 @@ def test_sign_agrees_with_contains_and_is_permutation_invariant(case):
         generators[:, permutation], lower[permutation], upper[permutation], center, points
     )
     np.testing.assert_allclose(shuffled, distance, rtol=0, atol=1e-12 * size)
+
+
+def test_failed_containment_lp_is_a_solver_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A flat set is decided by an LP per point; an LP without a solution is the project's
+    SolverError (a CablecapError and a RuntimeError) naming the point, not a bare error."""
+    import scipy.optimize
+
+    from cablecap import CablecapError, SolverError
+
+    class NoSolution:
+        x = None
+        message = "simulated failure"
+
+    monkeypatch.setattr(scipy.optimize, "linprog", lambda *a, **k: NoSolution())
+    flat = np.array([[1.0, 2.0], [0.0, 0.0]])  # both generators on the x axis: no interior
+    with pytest.raises(SolverError, match="point 0: simulated failure") as err:
+        contains(flat, np.zeros(2), np.ones(2), np.zeros(2), np.array([[0.5, 0.0]]))
+    assert isinstance(err.value, CablecapError) and isinstance(err.value, RuntimeError)

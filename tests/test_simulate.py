@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
 
 import numpy as np
 import pytest
@@ -140,3 +141,27 @@ def test_pose_dependent_force_bounds_are_the_ones_used() -> None:
         -m_inv @ d.L[0].T, np.full(4, 20.0), np.full(4, ceiling[0]), -m_inv @ d.G[0]
     )
     np.testing.assert_allclose(report._accel_vertices(robot, q[0]), want, atol=1e-9)
+
+
+@pytest.mark.parametrize("record", [True, False])
+def test_dynamics_once_per_runge_kutta_stage(monkeypatch: pytest.MonkeyPatch, record: bool) -> None:
+    """Each of the four RK stages evaluates the dynamics once (the forces at the step start
+    come from the first stage), also where a demand is infeasible and forces are solved."""
+    sim = importlib.import_module("cablecap.simulate")  # the attribute is the function
+    calls = []
+    real = sim.dynamics
+
+    def counting(robot: cablecap.Robot, q: np.ndarray) -> cablecap.Dynamics:
+        calls.append(np.shape(q))
+        return real(robot, q)
+
+    monkeypatch.setattr(sim, "dynamics", counting)
+    q0 = np.deg2rad([[0.0, 150.0], [30.0, 60.0]])
+
+    def demand(t: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.tile([0.0, 1e4], (len(q), 1))  # far outside A_a: the forces are solved
+
+    traj = simulate(PLANAR, q0, np.zeros_like(q0), 1e-3, 3, demand, record_forces=record)
+    assert calls == [(2, 2)] * 12
+    assert np.all(traj.residual > 0)
+    assert np.isfinite(traj.f).all() == record

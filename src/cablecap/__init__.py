@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import robots
 from ._cache import enable_compilation_cache
-from ._errors import CablecapError, InputError, LoadError, ModelError
+from ._errors import CablecapError, InputError, LoadError, ModelError, SolverError
 from .model import Attachment, Cable, Link, Robot
 
 if TYPE_CHECKING:
@@ -156,6 +156,7 @@ __all__ = [
     "MCSValidation",
     "ModelError",
     "Robot",
+    "SolverError",
     "Trajectory",
     "acm",
     "box",

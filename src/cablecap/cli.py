@@ -24,7 +24,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from . import _cache
+from . import _cache, registry
 from ._errors import CablecapError, InputError
 from .model import Robot
 from .robots import BUILTIN
@@ -196,7 +196,7 @@ def pose(
     }
     for name, v in out.items():
         x = float(v)
-        result[name] = None if math.isnan(x) else (bool(x) if name in ("sw", "pcw", "wcw") else x)
+        result[name] = None if math.isnan(x) else (bool(x) if registry.METRICS[name].boolean else x)
     if as_json:
         typer.echo(json.dumps(result, indent=2))
         return
@@ -266,9 +266,7 @@ def workspace(
     fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
     metrics: Annotated[
         str,
-        typer.Option(
-            help="comma-separated: seacm,kappa,speed_bound,sw,pcw,wcw,mcs,mcs_ball,wfw,dw"
-        ),
+        typer.Option(help="comma-separated: " + ",".join(registry.names())),
     ] = "seacm,kappa,sw,pcw,wcw,mcs",
     deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
     chunk: Annotated[int | None, typer.Option(help="poses per compiled call")] = None,
@@ -302,7 +300,7 @@ def workspace(
     interruption skips the finished blocks; other settings into the same store are refused.
     """
     from .store import DEVICES, device_scope, run_grid
-    from .workspace import GRID_METRICS, evaluate_grid
+    from .workspace import evaluate_grid
 
     if device is not None and device not in DEVICES:
         raise InputError(f"--device must be one of {', '.join(DEVICES)}, got {device!r}")
@@ -315,10 +313,6 @@ def workspace(
     robot = load_model(model, f_min, f_max, gravity, cable_set)
     names = [m.strip() for m in metrics.split(",") if m.strip()]
     grid = _grid(robot, axis, fix, deg)
-    per_pose = [m for m in names if m not in GRID_METRICS]
-    kernels = (
-        1 if {"seacm", "sw", "pcw", "wcw", "speed_bound"} & set(per_pose + ["seacm"]) else 0
-    ) + (1 if {"kappa", "speed_bound", *GRID_METRICS} & set(names) else 0)
     t0 = time.perf_counter()
     if suffix == ".zarr":
         if {"wfw", "dw"} & set(names):
@@ -365,7 +359,8 @@ def workspace(
         from rich.progress import Progress
 
         with Progress(transient=True) as bar:
-            task = bar.add_task(f"{robot.name}: {grid.size} poses", total=grid.size * kernels)
+            # evaluate_grid reports each pose once (one fused kernel for every pose metric).
+            task = bar.add_task(f"{robot.name}: {grid.size} poses", total=grid.size)
             with device_scope(device):
                 ds = evaluate_grid(
                     robot,

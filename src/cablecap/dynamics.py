@@ -138,7 +138,7 @@ def _partials(
     return values, partials
 
 
-def _mass_and_gravity(robot: Robot, qs: Sequence[Array]) -> tuple[Mat, Vec]:
+def mass_and_gravity(robot: Robot, qs: Sequence[Array]) -> tuple[Mat, Vec]:
     """M(q) (d x d) and G(q) (d): kinetic energy of each link's centre-of-mass translation
     plus its rotation with the body-frame angular velocity; G = dV/dq with the potential
     V = -sum_k m_k g . c_k(q)."""
@@ -170,11 +170,11 @@ def _lower(m: Mat) -> list[Scalar]:
     return [m[i][j] for i in range(len(m)) for j in range(i + 1)]
 
 
-def _christoffel(robot: Robot, qs: Sequence[Array]) -> list[Mat]:
+def christoffel(robot: Robot, qs: Sequence[Array]) -> list[Mat]:
     """N (d x d x d) with C_i = qdot^T N[i] qdot: Christoffel symbols of the first kind,
     N[i][j][k] = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2 (symmetric in j, k)."""
     d = robot.dof
-    _, dm_flat = _partials(lambda x: _lower(_mass_and_gravity(robot, x)[0]), qs)
+    _, dm_flat = _partials(lambda x: _lower(mass_and_gravity(robot, x)[0]), qs)
 
     def dm(i: int, j: int, k: int) -> Scalar:  # dM_ij / dq_k
         a, b = max(i, j), min(i, j)
@@ -189,7 +189,7 @@ def _christoffel(robot: Robot, qs: Sequence[Array]) -> list[Mat]:
     ]
 
 
-def _cable_jacobian(robot: Robot, qs: Sequence[Array]) -> tuple[list[Scalar], Mat]:
+def cable_jacobian(robot: Robot, qs: Sequence[Array]) -> tuple[list[Scalar], Mat]:
     """Cable lengths (m) and L = d(lengths)/dq (m x d), each cable the sum of its segments;
     rows of cables with a zero-length segment are NaN (no defined direction), so the pose is
     flagged instead of silently wrong. One kinematics pass gives the segments, their
@@ -240,13 +240,13 @@ def force_bounds(robot: Robot, qs: Sequence[Array]) -> tuple[list[Array], list[A
     )
 
 
-def _dynamics_last(robot: Robot, q: Array, christoffel: bool = True) -> dict[str, Array]:
+def _dynamics_last(robot: Robot, q: Array, with_n: bool = True) -> dict[str, Array]:
     """Every dynamics term at poses ``q (d, B)``, batch last: M ``(d, d, B)``, G ``(d, B)``,
     N ``(d, d, d, B)`` (when asked for), L ``(m, d, B)``, lengths, f_min, f_max ``(m, B)``."""
     qs = list(q)
     like = qs[0]
-    mass, grav = _mass_and_gravity(robot, qs)
-    lengths, jac = _cable_jacobian(robot, qs)
+    mass, grav = mass_and_gravity(robot, qs)
+    lengths, jac = cable_jacobian(robot, qs)
     lo, hi = force_bounds(robot, qs)
     out = {
         "f_min": jnp.stack(lo),
@@ -256,8 +256,8 @@ def _dynamics_last(robot: Robot, q: Array, christoffel: bool = True) -> dict[str
         "L": jnp.stack([s.stack(row, like) for row in jac]),
         "lengths": s.stack(lengths, like),
     }
-    if christoffel:
-        n = _christoffel(robot, qs)
+    if with_n:
+        n = christoffel(robot, qs)
         out["N"] = jnp.stack([jnp.stack([s.stack(r, like) for r in m]) for m in n])
     return out
 

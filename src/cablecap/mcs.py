@@ -35,12 +35,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import xarray as xr
 from scipy import ndimage
 
+from . import registry
 from ._errors import InputError
 
 Shape = Literal["box", "ball"]
@@ -238,8 +239,7 @@ def mcs(
     periodic: Sequence[bool],
     shape: Shape = "box",
     max_steps: int = 1000,
-    return_steps: bool = False,
-) -> Any:
+) -> np.ndarray:
     """V_max on a grid by Algorithm 1.
 
     Parameters
@@ -250,14 +250,32 @@ def mcs(
     periodic : per axis, whether it wraps.
     shape : ``"box"`` (paper) or ``"ball"``.
     max_steps : cap on i.
-    return_steps : also return, per pose, the i that gave V_max (0 where V_max = 0): the
-        neighbourhood radius r = i * step within which eq. (24) says the robot stops.
 
     Returns
     -------
-    array, same shape: the largest V_i over i (0 outside the PCW); with ``return_steps``
-    a tuple (V_max, i).
+    array, same shape: the largest V_i over i (0 outside the PCW).
     """
+    return mcs_steps(seacm, kappa, step, periodic, shape, max_steps).v_max
+
+
+class MCSSteps(NamedTuple):
+    """V_max and, per pose, the i that gave it (0 where V_max = 0): the neighbourhood
+    radius r = i * step within which eq. (24) says the robot stops. Arrays of the grid's
+    shape."""
+
+    v_max: np.ndarray
+    steps: np.ndarray
+
+
+def mcs_steps(
+    seacm: np.ndarray,
+    kappa: np.ndarray,
+    step: float,
+    periodic: Sequence[bool],
+    shape: Shape = "box",
+    max_steps: int = 1000,
+) -> MCSSteps:
+    """:func:`mcs` with the step i that gave each pose its V_max (same parameters)."""
     seacm = np.asarray(seacm)
     kappa = np.asarray(kappa)
     if seacm.shape != kappa.shape:
@@ -266,7 +284,7 @@ def mcs(
     rho0, kap0 = _clean(seacm, kappa)
     whole = (slice(None),) * rho0.ndim
     best, best_i, _ = _iterate(rho0, kap0, step, periodic, shape, max_steps, whole)
-    return (best, best_i) if return_steps else best
+    return MCSSteps(best, best_i)
 
 
 #: Initial halo width (cells) of :func:`mcs_region`; doubled while a block needs more.
@@ -361,7 +379,7 @@ def mcs_region(
     Returns
     -------
     best, best_i : arrays, the block's shape — V_max and the i that gave it (as
-        :func:`mcs` with ``return_steps``).
+        :func:`mcs_steps`).
     depth : the halo width that sufficed.
     """
     grid_shape = tuple(int(n) for n in grid_shape)
@@ -405,14 +423,11 @@ def mcs_dataset(ds: xr.Dataset, shape: Shape = "box", max_steps: int = 1000) -> 
     dims, periodic, step = grid_axes(ds["seacm"])
     v = mcs(ds["seacm"].values, ds["kappa"].values, step, periodic, shape, max_steps)
     units = ds["seacm"].attrs.get("units", "").replace("/s^2", "/s")
+    spec = registry.by_neighbourhood(shape)
     return xr.DataArray(
         v,
         coords=ds["seacm"].coords,
         dims=dims,
-        name="mcs" if shape == "box" else "mcs_ball",
-        attrs={
-            "long_name": f"Maximum controllable speed V_max (Algorithm 1, {shape} neighbourhood)",
-            "units": units,
-            "neighbourhood": shape,
-        },
+        name=spec.name,
+        attrs={"long_name": spec.long_name, "units": units, "neighbourhood": shape},
     )

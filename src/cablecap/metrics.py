@@ -21,16 +21,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _soa as s
-from . import sets
+from . import registry, sets
 from ._batch import batched, check_q
 from ._errors import InputError
 from ._jax import float64
 from ._soa import Mat, Scalar, Vec
 from .dynamics import (
-    _cable_jacobian,
-    _christoffel,
-    _mass_and_gravity,
+    cable_jacobian,
+    christoffel,
     force_bounds,
+    mass_and_gravity,
 )
 from .model import Robot
 
@@ -43,7 +43,8 @@ ON_FACET_RTOL = 1e-12
 #: Relative tolerance of the wrench-closure test (the origin strictly inside).
 WCW_RTOL = 1e-9
 
-METRICS = ("seacm", "kappa", "speed_bound", "wcw", "sw", "pcw")
+#: The metrics :func:`evaluate` computes pose by pose (see :mod:`cablecap.registry`).
+METRICS = registry.names("pose")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -62,11 +63,11 @@ def _accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
     the centre -M^-1 (C + G): M is factorized once (unrolled, no LAPACK) and solved for
     each column."""
     qs = list(q)
-    mass, grav = _mass_and_gravity(robot, qs)
-    _, jac = _cable_jacobian(robot, qs)
+    mass, grav = mass_and_gravity(robot, qs)
+    _, jac = cable_jacobian(robot, qs)
     rhs = grav
     if qdot is not None:
-        n = _christoffel(robot, qs)
+        n = christoffel(robot, qs)
         qd = list(qdot)
         rhs = [s.add(g, s.dot(qd, s.apply(n_i, qd))) for g, n_i in zip(grav, n, strict=True)]
     mass, rhs, jac = s.barrier((mass, rhs, jac))
@@ -93,7 +94,7 @@ def _min_valid(values: list[Scalar], valid: list[Array]) -> Array:
 def _closed_form_margins(rows: sets.FacetRows, c0: Vec, sizes: list[Array]) -> tuple[Array, Array]:
     """For ``m <= d + 1``: the signed distance of the origin to c0 + sum_i [0, x_i] (eq. 9
     for A_a(q, 0)) and the wrench-closure margin min_{+-n} sum_i max(0, +-n.g_i), from the
-    normals and closed-form reaches of :func:`cablecap.sets._householder_facets`."""
+    normals and closed-form reaches of :func:`cablecap.sets.householder_facets`."""
     assert rows.reach is not None
     along: list[Scalar] = []
     against: list[Scalar] = []
@@ -134,14 +135,14 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
         return out
     ranges = [b - a for a, b in zip(lo, hi, strict=True)]
     extents = [[s.mul(g, r) for g, r in zip(row, ranges, strict=True)] for row in gens]
-    rows = s.barrier(sets._householder_facets(extents, sets.DEFAULT_RTOL))
+    rows = s.barrier(sets.householder_facets(extents, sets.DEFAULT_RTOL))
     # The set is c0 + sum_i [0, x_i] with c0 = c + G f_min: its support along n is
     # h(n) = n.c0 + sum_i max(0, n.x_i).
     c0 = [s.add(c, s.dot(row, lo)) for c, row in zip(centre, gens, strict=True)]
     sizes = [jnp.sqrt(s.dot(col, col)) for col in zip(*gens, strict=True)]  # |g_i|
     trusted = rows.trusted
     if rows.reach is None:  # m > d + 1: every (d-1)-subset, in a loop
-        seacm, margin = sets._scan_margins(extents, c0, gens, sets.DEFAULT_RTOL)
+        seacm, margin = sets.scan_margins(extents, c0, gens, sets.DEFAULT_RTOL)
         trusted = trusted & jnp.isfinite(seacm)
     else:
         seacm, margin = _closed_form_margins(rows, c0, sizes)
@@ -166,7 +167,7 @@ def _kappa(robot: Robot, q: Array, low: Mat) -> Array:
     qs = list(q)
     like = qs[0]
     d = robot.dof
-    n = _christoffel(robot, qs)
+    n = christoffel(robot, qs)
     m_inv = s.cho_inverse(low)
     p = [
         [
@@ -221,7 +222,7 @@ def _wrench_closure(gens: Array, normals: Array, valid: Array) -> Array:
     only on the generators' directions) are reused: only the offsets change.
     """
     zeros = jnp.zeros(gens.shape[-1], dtype=gens.dtype)
-    offsets = sets._support(gens, zeros, zeros + 1.0, zeros[: gens.shape[0]], normals)
+    offsets = sets.support_kernel(gens, zeros, zeros + 1.0, zeros[: gens.shape[0]], normals)
     margin = jnp.min(jnp.where(valid, offsets, jnp.inf))
     scale = jnp.max(jnp.linalg.norm(gens, axis=0))
     return (margin > WCW_RTOL * scale).astype(gens.dtype)
@@ -232,9 +233,9 @@ def _general_set_metrics(a: dict[str, Array]) -> dict[str, Array]:
     """SEACM and wrench closure of sets ``gens (P, d, m)`` ... by the general facet kernel
     (all minors, an SVD for flatness): exact for every set, slower."""
     gens, lo, hi, centre = a["gens"], a["lo"], a["hi"], a["centre"]
-    normals, offsets, valid = sets._facets(gens, lo, hi, centre)
+    normals, offsets, valid = sets.facets_kernel(gens, lo, hi, centre)
     zero = jnp.zeros((*gens.shape[:-2], 1, gens.shape[-2]), dtype=gens.dtype)
-    seacm = sets._signed_distance(normals, offsets, valid, zero)[..., 0]
+    seacm = sets.signed_distance_kernel(normals, offsets, valid, zero)[..., 0]
     scale = jnp.sum(jnp.linalg.norm(gens, axis=-2) * (hi - lo), axis=-1)
     seacm = jnp.where(jnp.abs(seacm) <= ON_FACET_RTOL * scale, 0.0, seacm)
     return {"seacm": seacm, "wcw": jax.vmap(_wrench_closure)(gens, normals, valid)}
@@ -252,12 +253,12 @@ def _general_distance(
     the signed distance, each facet pulled in by ``|n^T shrink|`` when given (footnote b:
     the support of M^-1 B(w) along n is w ||M^-T n||); NaN where a generator is NaN (a
     zero-length cable has no direction)."""
-    normals, offsets, valid = sets._facets(gens, lo, hi, centre)
+    normals, offsets, valid = sets.facets_kernel(gens, lo, hi, centre)
     if shrink is not None:
         offsets = offsets - jnp.linalg.norm(
             jnp.einsum("...fd,...de->...fe", normals, shrink), axis=-1
         )
-    dist = jnp.min(sets._signed_distance(normals, offsets, valid, points), axis=-1)
+    dist = jnp.min(sets.signed_distance_kernel(normals, offsets, valid, points), axis=-1)
     return jnp.where(jnp.any(jnp.isnan(gens), axis=(-2, -1)), jnp.nan, dist)
 
 
@@ -288,11 +289,11 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
     ``(P, d, B)``; with gravity, of G(q) + W_d (eq. 4 at rest)."""
     qs = list(q)
     like = qs[0]
-    _, jac = _cable_jacobian(robot, qs)
+    _, jac = cable_jacobian(robot, qs)
     lo, hi = force_bounds(robot, qs)
     gens = -jnp.swapaxes(_rows(jac, like), 0, 1)  # (d, m, B)
     if with_gravity:
-        wrenches = wrenches + s.stack(_mass_and_gravity(robot, qs)[1], like)[None]
+        wrenches = wrenches + s.stack(mass_and_gravity(robot, qs)[1], like)[None]
     return _general_distance(
         _first(gens),
         _first(jnp.stack(lo)),
@@ -343,33 +344,24 @@ def evaluate(
     with NaN where the pose could not be evaluated (e.g. a zero-length cable).
     ``progress`` is called with the number of poses done after every chunk.
     """
-    unknown = [n for n in names if n not in METRICS]
-    if unknown:
-        raise InputError(f"unknown metric(s) {unknown}; known: {', '.join(METRICS)}")
+    problem = registry.unknown(names, ("pose",))
+    if problem:
+        raise InputError(problem)
     qa = check_q(robot, q)
-    out: dict[str, np.ndarray] = {}
-    want_sets = bool({"seacm", "speed_bound", "sw", "pcw", "wcw"} & set(names))
-    want_kappa = bool({"kappa", "speed_bound"} & set(names))
-    out.update(
-        batched(
-            robot,
-            _metrics_kernel,
-            qa,
-            static=(want_sets, want_kappa),
-            chunk=chunk,
-            progress=progress,
-            post=(_patch_untrusted,),
-        )
+    parts = registry.parts(names)
+    out: dict[str, np.ndarray] = batched(
+        robot,
+        _metrics_kernel,
+        qa,
+        static=("sets" in parts, "kappa" in parts),
+        chunk=chunk,
+        progress=progress,
+        post=(_patch_untrusted,),
     )
-    if want_sets:
-        undefined = np.isnan(out["seacm"])
-        out["sw"] = np.where(undefined, np.nan, out["seacm"] >= 0.0)  # eq. (18)
-        out["pcw"] = np.where(undefined, np.nan, out["seacm"] > 0.0)  # eq. (17)
-    if "speed_bound" in names:
-        # eq. (14): ||qdot|| < sqrt(SEACM / kappa); zero outside the PCW, inf without Coriolis.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            bound = np.sqrt(np.maximum(out["seacm"], 0.0) / out["kappa"])
-        out["speed_bound"] = np.where(np.isnan(out["seacm"]), np.nan, bound)
+    for name in names:
+        derive = registry.METRICS[name].derive
+        if derive is not None:
+            out[name] = derive(out)
     return {k: out[k] for k in names}
 
 

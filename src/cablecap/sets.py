@@ -9,12 +9,15 @@ the generators spans a hyperplane; its normal ``n`` (the generalized cross produ
 normal of ``Z``, both ``n`` and ``-n``, with offset ``h(n) = max_{z in Z} n.z``. This costs
 ``C(m, d-1)`` small determinants instead of the ``2^m`` corners and a convex hull; for
 ``m <= d + 1`` generators (e.g. a 6-DoF robot with 7 cables) one Householder QR gives
-them all (:func:`_householder_facets`).
+them all (:func:`householder_facets`).
 
-Everything is batch-first: every array may carry leading batch axes ``...`` that broadcast
-against each other. Public functions validate, run in JAX float64 and return numpy arrays;
-the underscore kernels (:func:`_facets`, :func:`_signed_distance`, :func:`_support`) take and
-return jnp arrays so that other modules can call them inside their own ``jit``/``vmap``.
+Two layers. The analysis functions (:func:`facets`, :func:`signed_distance`, :func:`contains`,
+...) are batch-first (every array may carry leading batch axes ``...`` that broadcast),
+validate their input, run in JAX float64 and return numpy arrays. The kernels take and return
+jnp arrays without checks, so that other modules (:mod:`cablecap.metrics`) call them inside
+their own ``jit``: batch-first :func:`facets_kernel`, :func:`signed_distance_kernel`,
+:func:`support_kernel`, :func:`directions_kernel`, and batch-last (:mod:`cablecap._soa`)
+:func:`householder_facets` and :func:`scan_margins`.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import functools
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -31,19 +34,29 @@ import numpy as np
 from jax import Array
 
 from cablecap import _soa as soa
-from cablecap._errors import InputError
+from cablecap._errors import InputError, SolverError
 from cablecap._jax import float64
 from cablecap._minors import maximal_minors
 
 __all__ = [
     "DEFAULT_RTOL",
     "DEFAULT_TOL",
+    "Directions",
+    "FacetArrays",
+    "FacetRows",
     "Facets",
     "contains",
+    "directions_kernel",
     "distance_to_zonotope",
+    "facet_directions",
     "facets",
+    "facets_kernel",
+    "householder_facets",
+    "scan_margins",
     "signed_distance",
+    "signed_distance_kernel",
     "support",
+    "support_kernel",
     "vertices",
 ]
 
@@ -112,7 +125,7 @@ def _subsets(m: int, k: int) -> np.ndarray:
     return np.array(combos, dtype=np.intp).reshape(len(combos), k)
 
 
-def _support(
+def support_kernel(
     generators: Array, lower: Array, upper: Array, center: Array, directions: Array
 ) -> Array:
     """Support function ``h(n) = n.c + sum_i max(n.g_i lower_i, n.g_i upper_i)``.
@@ -207,13 +220,32 @@ def _null_directions(extents: Array, rtol: float | Array) -> tuple[Array, Array]
     return jnp.swapaxes(left, -1, -2), singular <= rtol * largest
 
 
-#: Facet directions of a batch of zonotopes: cross-product normals ``(..., C, d)`` and which
-#: are valid ``(..., C)``, null directions ``(..., d, d)`` (zero unless valid) and which are
-#: valid ``(..., d)``. See :class:`Facets` for their meaning.
-Directions = tuple[Array, Array, Array, Array]
+class Directions(NamedTuple):
+    """Facet directions of a batch of zonotopes (jnp arrays); see :class:`Facets`.
+
+    Attributes
+    ----------
+    cross : Array, shape (..., C, d) — cross-product normals, zero where not valid.
+    cross_valid : Array of bool, shape (..., C)
+    null : Array, shape (..., d, d) — null directions, zero unless valid.
+    null_valid : Array of bool, shape (..., d)
+    """
+
+    cross: Array
+    cross_valid: Array
+    null: Array
+    null_valid: Array
 
 
-def _directions(extents: Array, rtol: float | Array) -> Directions:
+class FacetArrays(NamedTuple):
+    """:class:`Facets` as jnp arrays, the output of :func:`facets_kernel`."""
+
+    normals: Array
+    offsets: Array
+    valid: Array
+
+
+def directions_kernel(extents: Array, rtol: float | Array) -> Directions:
     """Facet directions of any zonotope: all minors for the normals, an SVD for flatness.
 
     Parameters
@@ -229,10 +261,10 @@ def _directions(extents: Array, rtol: float | Array) -> Directions:
     d = extents.shape[-2]
     hollow = ~cross_valid.any(axis=-1, keepdims=True)
     null_valid = null_valid | (hollow & (jnp.arange(d) >= d - 2))
-    return cross, cross_valid, jnp.where(null_valid[..., None], null, 0.0), null_valid
+    return Directions(cross, cross_valid, jnp.where(null_valid[..., None], null, 0.0), null_valid)
 
 
-#: :func:`_householder_facets` is trusted where ``min_i |x_i| / (|R^-1|_F |X|_F)``, a lower
+#: :func:`householder_facets` is trusted where ``min_i |x_i| / (|R^-1|_F |X|_F)``, a lower
 #: bound on ``sigma_min / sigma_max`` of the extents ``X`` (R: the triangular factor of the
 #: unit columns), exceeds this many times ``rtol``: the set is then certainly not flat and
 #: the normals carry a relative error of at most ~1e-12.
@@ -247,7 +279,7 @@ TRUST_MARGIN = 1e4
 @dataclass(frozen=True)
 class FacetRows:
     """The cross-product facet normals of a batch of zonotopes, batch last (the entries are
-    arrays over the batch, see :mod:`cablecap._soa`), from :func:`_householder_facets`.
+    arrays over the batch, see :mod:`cablecap._soa`), from :func:`householder_facets`.
 
     Attributes
     ----------
@@ -259,7 +291,7 @@ class FacetRows:
         so the support needs no dot products), else None.
     lengths : the m extents' lengths ``|x_i|``.
     trusted : which sets the construction holds for (see :data:`TRUST_MARGIN`); false where
-        the extents are not finite. Use :func:`_directions` for the others.
+        the extents are not finite. Use :func:`directions_kernel` for the others.
     """
 
     normals: list[list[Array]]
@@ -321,7 +353,7 @@ def _back_substitute(r_mat: soa.Mat, inv_diag: list[Array], b: Sequence[soa.Scal
     return x
 
 
-def _householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
+def householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
     """Facet normals of zonotopes with extents ``x`` (d x m entries, ``m >= d >= 2``) from
     one Householder QR of the unit columns, unrolled: no LAPACK call, no pivoting, every
     step elementwise over the batch.
@@ -334,7 +366,7 @@ def _householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
     cross product of the subset's unit columns is ``|det R| n``, so validity is decided
     exactly as in :func:`_cross_normals` (``|det R| |n| > rtol``). For ``m = d`` the
     subset leaving out ``k`` has ``p_k`` (``p_k . u_l = delta_kl``). For ``m > d + 1`` the
-    QR only certifies the set (no normals: see :func:`_scan_margins`).
+    QR only certifies the set (no normals: see :func:`scan_margins`).
     """
     d, m = len(x), len(x[0])
     lengths = [jnp.sqrt(soa.dot([row[i] for row in x], [row[i] for row in x])) for i in range(m)]
@@ -387,11 +419,11 @@ def _householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
 
 
 def _fast_directions(extents: Array, rtol: float | Array) -> tuple[Directions, Array]:
-    """:func:`_householder_facets` of a batch-first batch ``extents (B, d, m)`` (the minors'
+    """:func:`householder_facets` of a batch-first batch ``extents (B, d, m)`` (the minors'
     normals for ``m > d + 1``), as :data:`Directions` ``(B, ...)`` of sets that are not flat,
     and ``trusted (B,)``."""
     nb, d, m = extents.shape
-    rows = _householder_facets([[extents[:, a, i] for i in range(m)] for a in range(d)], rtol)
+    rows = householder_facets([[extents[:, a, i] for i in range(m)] for a in range(d)], rtol)
     if m > d + 1:
         cross, valid = _cross_normals(extents, rtol)
         trusted = rows.trusted & valid.any(axis=-1)
@@ -399,14 +431,14 @@ def _fast_directions(extents: Array, rtol: float | Array) -> tuple[Directions, A
         cross = jnp.stack([jnp.stack(n, axis=-1) for n in rows.normals], axis=1)
         valid, trusted = jnp.stack(rows.valid, axis=1), rows.trusted
     none = jnp.zeros((nb, d, d), dtype=extents.dtype), jnp.zeros((nb, d), dtype=bool)
-    return (cross, valid, *none), trusted
+    return Directions(cross, valid, *none), trusted
 
 
-#: Subsets per step of :func:`_scan_margins`.
+#: Subsets per step of :func:`scan_margins`.
 SCAN_SUBSETS = 64
 
 
-def _scan_margins(x: soa.Mat, c0: soa.Vec, g: soa.Mat, rtol: float | Array) -> tuple[Array, Array]:
+def scan_margins(x: soa.Mat, c0: soa.Vec, g: soa.Mat, rtol: float | Array) -> tuple[Array, Array]:
     """For ``m > d + 1`` generators: the signed distance of the origin to the zonotope
     ``c0 + sum_i [0, x_i]`` (min over its facets ``+-n`` of ``h(+-n)``) and the margin
     ``min_{+-n} sum_i max(0, +-n.g_i)`` of the origin in ``{G f : 0 <= f <= 1}`` (``g``
@@ -458,7 +490,7 @@ def _scan_margins(x: soa.Mat, c0: soa.Vec, g: soa.Mat, rtol: float | Array) -> t
     return jax.lax.fori_loop(0, steps, step, (inf, inf))
 
 
-_directions_jit = jax.jit(_directions)
+_directions_jit = jax.jit(directions_kernel)
 _fast_jit = jax.jit(_fast_directions)
 
 #: Poses per call of the general kernel on the sets the fast one does not trust: a fixed
@@ -467,11 +499,11 @@ FALLBACK_BATCH = 64
 
 
 def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
-    """:func:`_directions` of a batch, fast: the Householder kernel where it is trusted, the
+    """:func:`directions_kernel` of a batch, fast: the Householder kernel where it is trusted, the
     general one (with an SVD) for the rest (flat, ill-conditioned or non-finite sets).
 
     Batch-first and not traceable (it decides in Python which sets need the general
-    kernel); inside ``jit``/``vmap`` use :func:`_directions`.
+    kernel); inside ``jit``/``vmap`` use :func:`directions_kernel`.
 
     Parameters
     ----------
@@ -490,18 +522,20 @@ def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
             index = rest[start : start + FALLBACK_BATCH]
             padded = np.resize(index, FALLBACK_BATCH)  # repeats: same results, written twice
             general = _directions_jit(flat[padded], rtol)
-            out = tuple(o.at[index].set(g[: index.size]) for o, g in zip(out, general, strict=True))
-    return tuple(jnp.reshape(o, (*batch, *o.shape[1:])) for o in out)  # type: ignore[return-value]
+            out = Directions(
+                *(o.at[index].set(g[: index.size]) for o, g in zip(out, general, strict=True))
+            )
+    return Directions(*(jnp.reshape(o, (*batch, *o.shape[1:])) for o in out))
 
 
-def _facets(
+def facets_kernel(
     generators: Array,
     lower: Array,
     upper: Array,
     center: Array,
     rtol: float | Array = DEFAULT_RTOL,
     directions: Directions | None = None,
-) -> tuple[Array, Array, Array]:
+) -> FacetArrays:
     """H-representation of zonotopes by hyperplane shifting; see :class:`Facets`.
 
     Parameters
@@ -513,7 +547,7 @@ def _facets(
     rtol : float
         See :data:`DEFAULT_RTOL`.
     directions : Directions, optional
-        :func:`facet_directions` (or :func:`_directions`) of the extents
+        :func:`facet_directions` (or :func:`directions_kernel`) of the extents
         ``generators * (upper - lower)``, if already computed.
 
     Returns
@@ -526,10 +560,10 @@ def _facets(
     if directions is None:
         # The set only sees g_i (upper_i - lower_i): a generator with a zero range spans
         # nothing, and the subsets containing it would give supporting planes, not facets.
-        directions = _directions(generators * (upper - lower)[..., None, :], rtol)
+        directions = directions_kernel(generators * (upper - lower)[..., None, :], rtol)
     cross, cross_valid, null, null_valid = directions
     both = jnp.concatenate([cross, -cross], axis=-2)
-    shifted = _support(generators, lower, upper, center, both)
+    shifted = support_kernel(generators, lower, upper, center, both)
     # Along a null direction the set's width is rounding noise by definition; dropping it and
     # using the exact midpoint for both signs makes the distance of a flat set exactly
     # -|n.(p - midpoint)| <= 0, rather than a few ulps above zero on the set.
@@ -540,10 +574,10 @@ def _facets(
     valid = jnp.concatenate([cross_valid, cross_valid, null_valid, null_valid], axis=-1)
     # The centre may carry batch axes that the generators and bounds lack.
     normals = jnp.broadcast_to(normals, (*offsets.shape, normals.shape[-1]))
-    return normals, offsets, jnp.broadcast_to(valid, offsets.shape)
+    return FacetArrays(normals, offsets, jnp.broadcast_to(valid, offsets.shape))
 
 
-def _signed_distance(normals: Array, offsets: Array, valid: Array, points: Array) -> Array:
+def signed_distance_kernel(normals: Array, offsets: Array, valid: Array, points: Array) -> Array:
     """Minimum facet slack ``min_n (h(n) - n.p)`` over valid facets; positive inside.
 
     Parameters
@@ -556,25 +590,25 @@ def _signed_distance(normals: Array, offsets: Array, valid: Array, points: Array
     Returns
     -------
     Array, shape (..., P)
-        ``+inf`` only if no facet is valid, which :func:`_facets` never returns.
+        ``+inf`` only if no facet is valid, which :func:`facets_kernel` never returns.
     """
     slack = offsets[..., None, :] - jnp.einsum("...pd,...fd->...pf", points, normals)
     return jnp.min(jnp.where(valid[..., None, :], slack, jnp.inf), axis=-1)
 
 
-_facets_jit = jax.jit(_facets)
+_facets_jit = jax.jit(facets_kernel)
 
 
 def _checked_facets(
     gens: np.ndarray, low: np.ndarray, high: np.ndarray, mid: np.ndarray, rtol: float
-) -> tuple[Array, Array, Array]:
-    """:func:`_facets` of validated arrays, with the fast :func:`facet_directions`."""
+) -> FacetArrays:
+    """:func:`facets_kernel` of validated arrays, with the fast :func:`facet_directions`."""
     directions = facet_directions(jnp.asarray(gens * (high - low)[..., None, :]), rtol)
     return _facets_jit(gens, low, high, mid, rtol, directions)
 
 
-_signed_distance_jit = jax.jit(_signed_distance)
-_support_jit = jax.jit(_support)
+_signed_distance_jit = jax.jit(signed_distance_kernel)
+_support_jit = jax.jit(support_kernel)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -840,7 +874,7 @@ def _contains_flat(
             cost, A_ub=a_ub, b_ub=np.r_[target, -target], bounds=bounds, method="highs"
         )
         if result.x is None:
-            raise RuntimeError(f"containment LP failed: {result.message}")
+            raise SolverError(f"containment LP failed at point {k}: {result.message}")
         # The LP's own objective may undershoot by HiGHS's feasibility tolerance (1e-7),
         # so the decision rests on the residual of the clipped solution, recomputed here.
         share = np.clip(result.x[:m], 0.0, 1.0)

@@ -14,15 +14,15 @@ integrates n independent robots at once.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.optimize import lsq_linear
 
 from ._errors import InputError
-from .dynamics import dynamics
-from .metrics import capacity_margin
+from .dynamics import Dynamics, dynamics
 from .model import Robot
+from .sets import distance_to_zonotope
 
 #: A needed wrench within this fraction of its size outside W_a still counts as produced.
 FEASIBLE_RTOL = 1e-9
@@ -50,29 +50,61 @@ class Trajectory:
     residual: np.ndarray
 
 
-def _accel(robot: Robot, q: np.ndarray, qdot: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """qdd = M^-1 (-L^T f - C - G) for batches q, qdot (n, d), f (n, m)."""
-    d = dynamics(robot, q)
-    rhs = -np.einsum("nmd,nm->nd", d.L, f) - d.coriolis(qdot) - d.G
-    return np.linalg.solve(d.M, rhs[..., None])[..., 0]
+def _bounded_forces(dyn: Dynamics, need: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounded least-squares forces ``(n, m)`` for the wrenches ``need (n, d)``, and the
+    residual ``(n,)``, at poses whose dynamics are ``dyn`` (batch ``(n,)``)."""
+    forces = np.empty(dyn.f_min.shape)
+    residual = np.empty(need.shape[0])
+    for k in range(need.shape[0]):
+        a = -dyn.L[k].T
+        lo, hi = dyn.f_min[k], dyn.f_max[k]  # pose-dependent where the robot says so
+        if np.all(hi == lo):  # nothing to choose (e.g. cables switched off)
+            forces[k] = lo
+        else:
+            forces[k] = np.clip(lsq_linear(a, need[k], bounds=(lo, hi)).x, lo, hi)
+        residual[k] = np.linalg.norm(a @ forces[k] - need[k])
+    return forces, residual
 
 
-def _achieved(
-    robot: Robot, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The acceleration the cables produce when asked for ``qdd`` ``(n, d)``, and the
-    wrench residual ``(n,)``. Where the needed wrench lies in W_a (capacity margin >= 0,
-    one batched call) some f within bounds produces ``qdd`` exactly; only the other poses
-    need the bounded least-squares forces."""
-    d = dynamics(robot, q)
-    need = np.einsum("nij,nj->ni", d.M, qdd) + d.coriolis(qdot) + d.G
-    margin = capacity_margin(robot, q, need[:, None, :])
+def _needed(dyn: Dynamics, qdot: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """The wrench ``-L^T f`` that produces ``qdd``: M qdd + C + G (eq. 1), ``(n, d)``."""
+    return np.einsum("nij,nj->ni", dyn.M, qdd) + dyn.coriolis(qdot) + dyn.G
+
+
+def _stage(
+    robot: Robot, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray, record: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """One evaluation of the controlled dynamics, from one dynamics call: the acceleration
+    the cables produce when asked for ``qdd`` ``(n, d)``, the wrench residual ``(n,)``, and
+    (``record``) the bounded least-squares forces ``(n, m)``.
+
+    Where the needed wrench lies in W_a (its signed distance to W_a's facets >= 0) some f
+    within bounds produces ``qdd`` exactly; only the other poses need the forces to know
+    what they get."""
+    dyn = dynamics(robot, q)
+    need = _needed(dyn, qdot, qdd)
+    gens = -np.swapaxes(dyn.L, -1, -2)  # W_a = {-L^T f} (eq. 3)
+    margin = np.full(q.shape[0], np.nan)  # NaN (a zero-length cable) counts as short
+    ok = np.isfinite(gens).all(axis=(-2, -1))
+    if ok.any():
+        margin[ok] = distance_to_zonotope(
+            gens[ok], dyn.f_min[ok], dyn.f_max[ok], None, need[ok, None, :]
+        )[:, 0]
     out, residual = qdd.copy(), np.zeros(q.shape[0])
     short = ~(margin >= -FEASIBLE_RTOL * (1.0 + np.linalg.norm(need, axis=1)))
+    forces = None
+    if record:
+        forces, lsq_residual = _bounded_forces(dyn, need)
+        residual[short] = lsq_residual[short]
     if short.any():
-        f, residual[short] = forces_for(robot, q[short], qdot[short], qdd[short])
-        out[short] = _accel(robot, q[short], qdot[short], f)
-    return out, residual
+        part = Dynamics(**{f.name: getattr(dyn, f.name)[short] for f in fields(dyn)})
+        if forces is None:
+            f, residual[short] = _bounded_forces(part, need[short])
+        else:
+            f = forces[short]
+        rhs = -np.einsum("nmd,nm->nd", part.L, f) - part.coriolis(qdot[short]) - part.G
+        out[short] = np.linalg.solve(part.M, rhs[..., None])[..., 0]
+    return out, residual, forces
 
 
 def forces_for(
@@ -80,19 +112,8 @@ def forces_for(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Bounded least-squares cable forces ``(n, m)`` for desired accelerations ``(n, d)``,
     and the wrench residual ``(n,)``."""
-    d = dynamics(robot, q)
-    need = np.einsum("nij,nj->ni", d.M, qdd) + d.coriolis(qdot) + d.G
-    forces = np.empty((q.shape[0], robot.n_cables))
-    residual = np.empty(q.shape[0])
-    for k in range(q.shape[0]):
-        a = -d.L[k].T
-        lo, hi = d.f_min[k], d.f_max[k]  # pose-dependent where the robot says so
-        if np.all(hi == lo):  # nothing to choose (e.g. cables switched off)
-            forces[k] = lo
-        else:
-            forces[k] = np.clip(lsq_linear(a, need[k], bounds=(lo, hi)).x, lo, hi)
-        residual[k] = np.linalg.norm(a @ forces[k] - need[k])
-    return forces, residual
+    dyn = dynamics(robot, q)
+    return _bounded_forces(dyn, _needed(dyn, qdot, qdd))
 
 
 def simulate(
@@ -131,14 +152,13 @@ def simulate(
             # The controller acts continuously: the acceleration is re-chosen at every RK
             # stage, so a feasible desired acceleration is followed exactly.
             want = np.zeros_like(qq) if desired is None else np.asarray(desired(tt, qq, vv))
-            return _achieved(robot, qq, vv, want)
+            acc, residual, _ = _stage(robot, qq, vv, want, record=False)
+            return acc, residual
 
+        # The first stage at the step start also gives the reported forces.
         want = np.zeros_like(q) if desired is None else np.asarray(desired(t, q, v))
-        if record_forces:  # reported forces, at the step start
-            f = forces_for(robot, q, v, want)[0]
-        else:
-            f = np.full((q.shape[0], robot.n_cables), np.nan)
-        k1v, res = rate(t, q, v)
+        k1v, res, recorded = _stage(robot, q, v, want, record=record_forces)
+        f = recorded if recorded is not None else np.full((q.shape[0], robot.n_cables), np.nan)
         k1q = v
         k2q = v + 0.5 * hh * k1v
         k2v, r2 = rate(t + 0.5 * h, q + 0.5 * hh * k1q, k2q)

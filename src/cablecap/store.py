@@ -60,12 +60,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import xarray as xr
 
+from . import registry
 from ._batch import DEFAULT_CHUNK, FIXED_BATCH
 from ._errors import InputError
 from .mcs import Shape, grid_axes, mcs_dataset, mcs_region
-from .metrics import METRICS
 from .model import Robot
-from .workspace import GRID_METRICS, Axis, Grid, evaluate_grid
+from .workspace import Axis, Grid, evaluate_grid
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -82,8 +82,6 @@ MCS_TILE_POSES = 1 << 20
 DEVICES = ("cpu", "gpu")
 
 _META = ".cablecap"
-#: The neighbourhood of each grid metric (see cablecap.workspace.GRID_METRICS).
-_MCS_SHAPES: dict[str, Shape] = {"mcs": "box", "mcs_ball": "ball"}
 Progress = Callable[[int, int], None]
 
 
@@ -184,11 +182,11 @@ def _mark(path: str, name: str) -> None:
     os.replace(tmp, final)
 
 
-def _pose_metrics(metrics: Sequence[str]) -> tuple[str, ...]:
-    pose = [m for m in metrics if m not in GRID_METRICS]
-    if len(pose) < len(metrics):
-        pose += [m for m in ("seacm", "kappa") if m not in pose]
-    return tuple(pose)
+def _shape(name: str) -> Shape:
+    """Algorithm 1's neighbourhood of a grid metric."""
+    shape = registry.METRICS[name].neighbourhood
+    assert shape is not None, name  # only grid metrics reach here
+    return shape
 
 
 def _run_block(job: _Job, index: int) -> int:
@@ -252,12 +250,12 @@ def _template(
     import dask.array as da
 
     one = _subgrid(grid, [slice(0, 1)] * len(grid.shape))
-    probe = evaluate_grid(robot, one, _pose_metrics(metrics))
+    probe = evaluate_grid(robot, one, registry.pose_inputs(metrics))
     for name in metrics:
-        if name in GRID_METRICS:
+        if registry.METRICS[name].scope == "grid":
             # One step is enough for the labels: on one pose Algorithm 1 never converges
             # (the neighbourhood cannot grow), and the ball would run all max_steps.
-            probe[name] = mcs_dataset(probe, _MCS_SHAPES[name], max_steps=1)
+            probe[name] = mcs_dataset(probe, _shape(name), max_steps=1)
     coords: dict[str, xr.Variable] = {}
     for a in grid.axes:
         var = probe[a.name].variable
@@ -389,10 +387,9 @@ def run_grid(
     """
     path = Path(store)
     metrics = tuple(metrics)
-    bad = [m for m in metrics if m not in (*METRICS, *GRID_METRICS)]
-    if bad or not metrics:
-        known = ", ".join((*METRICS, *GRID_METRICS))
-        raise InputError(f"unknown or no metric(s) {list(bad)}; known: {known}")
+    problem = registry.unknown(metrics, ("pose", "grid"))
+    if problem or not metrics:
+        raise InputError(problem or f"no metrics; known: {', '.join(registry.names('pose'))}")
     if chunk is not None and chunk < 1:
         raise InputError(f"chunk must be at least 1, got {chunk}")
     with device_scope(device):  # refuse an unavailable device before anything is written
@@ -414,9 +411,11 @@ def run_grid(
         if progress is not None:
             progress(done, total)
 
-    job = _Job(str(path.resolve()), robot, grid, _pose_metrics(metrics), chunks, chunk, device)
+    job = _Job(
+        str(path.resolve()), robot, grid, registry.pose_inputs(metrics), chunks, chunk, device
+    )
     _execute(job, todo, scheduler, tick)
-    grid_metrics = [m for m in metrics if m in GRID_METRICS]
+    grid_metrics = [m for m in metrics if registry.METRICS[m].scope == "grid"]
     if grid_metrics and not _marker(str(path), "mcs").exists():
         _store_mcs(str(path), grid, grid_metrics, chunks)
         _mark(str(path), "mcs")
@@ -457,7 +456,7 @@ def _store_mcs(path: str, grid: Grid, names: Sequence[str], chunks: tuple[int, .
         region = _block_region(grid.shape, tiles, t)
         cache.clear()
         out = {
-            n: (dims, mcs_region(read, grid.shape, region, step, periodic, _MCS_SHAPES[n])[0])
+            n: (dims, mcs_region(read, grid.shape, region, step, periodic, _shape(n))[0])
             for n in names
         }
         _write_region(xr.Dataset(out), path, dict(zip(dims, region, strict=True)))

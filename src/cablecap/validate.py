@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ._errors import InputError
-from .mcs import box_extreme, grid_axes, mcs
+from .mcs import box_extreme, grid_axes, mcs_steps
 from .model import Robot
 from .simulate import simulate
 
@@ -96,7 +96,7 @@ def validate_mcs(
     dims, periodic, step = grid_axes(ds["seacm"])
     seacm = ds["seacm"].values
     kappa = ds["kappa"].values
-    v_max, best_i = mcs(seacm, kappa, step, periodic, "box", return_steps=True)
+    v_max, best_i = mcs_steps(seacm, kappa, step, periodic, "box")
     rho = np.where(np.isnan(seacm), 0.0, np.maximum(seacm, 0.0))
     kap = np.where(np.isnan(kappa), np.inf, kappa)
     candidates = np.argwhere(v_max > 0)

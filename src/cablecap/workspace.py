@@ -18,30 +18,20 @@ import numpy as np
 import xarray as xr
 from scipy import ndimage
 
+from . import registry
 from ._errors import InputError
 from .mcs import mcs_dataset
-from .metrics import METRICS, dynamic_margin, evaluate, wrench_feasibility
+from .metrics import dynamic_margin, evaluate, wrench_feasibility
 from .model import Robot
 
 #: Metrics computed over the grid rather than pose by pose (Algorithm 1's MCS).
-GRID_METRICS = ("mcs", "mcs_ball")
+GRID_METRICS = registry.names("grid")
 
 #: Conditions that take a desired set (wrenches, accelerations and speed).
-SET_CONDITIONS = ("wfw", "dw")
+SET_CONDITIONS = registry.names("desired")
 
 #: Refuse grids larger than this many poses before allocating anything.
 MAX_POSES = 2_000_000_000
-
-_DESCRIPTIONS = {
-    "seacm": ("SEACM: static-equilibrium acceleration capability (eq. 9)", "accel"),
-    "kappa": ("Coriolis bound kappa: ||M^-1 C|| <= kappa ||qdot||^2 (eq. 22)", "1/unit"),
-    "speed_bound": ("Speed bound sqrt(SEACM / kappa) (eq. 14)", "speed"),
-    "sw": ("Static workspace: SEACM >= 0 (eq. 18)", "1"),
-    "pcw": ("Positive-controllable workspace: SEACM > 0 (eq. 17)", "1"),
-    "wcw": ("Wrench-closure workspace: -L^T positively spans R^d", "1"),
-    "wfw": ("Wrench-feasible workspace: G + W_d inside W_a (eq. 4)", "wrench"),
-    "dw": ("Dynamic workspace: A_d available for ||qdot|| <= speed (eq. 12 bound)", "accel"),
-}
 
 
 @dataclass(frozen=True)
@@ -157,22 +147,6 @@ def _units(robot: Robot) -> dict[str, str]:
     return dict(zip(robot.coordinates, robot.units, strict=True))
 
 
-def _metric_units(robot: Robot) -> dict[str, str]:
-    kinds = sorted(set(robot.units))
-
-    def per(suffix: str, inverse: bool = False) -> str:
-        # Mixed coordinates (m and rad): each component carries its own unit.
-        return " | ".join(f"1/{u}" if inverse else f"{u}{suffix}" for u in kinds)
-
-    return {
-        "accel": per("/s^2"),
-        "speed": per("/s"),
-        "1/unit": per("", True),
-        "wrench": "N | N m" if len(kinds) > 1 else ("N" if kinds == ["m"] else "N m"),
-        "1": "1",
-    }
-
-
 def evaluate_grid(
     robot: Robot,
     grid: Grid,
@@ -197,23 +171,19 @@ def evaluate_grid(
     """
     from . import __version__
 
-    bad = [m for m in metrics if m not in (*METRICS, *GRID_METRICS, *SET_CONDITIONS)]
-    if bad:
-        known = ", ".join((*METRICS, *GRID_METRICS, *SET_CONDITIONS))
-        raise InputError(f"unknown metric(s) {bad}; known: {known}")
+    problem = registry.unknown(metrics, ("pose", "grid", "desired"))
+    if problem:
+        raise InputError(problem)
     if "wfw" in metrics and desired_wrenches is None:
         raise InputError("metric 'wfw' needs desired_wrenches (vertices or a box)")
-    grid_metrics = [m for m in metrics if m in GRID_METRICS]
-    pose_metrics = [m for m in metrics if m in METRICS]
-    if grid_metrics:  # the MCS filters SEACM and kappa over the grid
-        pose_metrics += [m for m in ("seacm", "kappa") if m not in pose_metrics]
+    pose_metrics = registry.pose_inputs(metrics)
     q = grid.points()
-    raw = evaluate(robot, q, tuple(pose_metrics), chunk=chunk, progress=progress)
+    raw = evaluate(robot, q, pose_metrics, chunk=chunk, progress=progress)
     valid = np.ones(grid.shape, dtype=bool)
     for v in raw.values():
         valid &= ~np.isnan(v)
     units = _units(robot)
-    munits = _metric_units(robot)
+    munits = registry.units(robot.units)
     coords: dict[str, object] = {}
     for a in grid.axes:
         attrs = {"units": units[a.name], "periodic": int(a.periodic), "step": a.step}
@@ -222,12 +192,12 @@ def evaluate_grid(
         )
     data = {}
     for name, v in raw.items():
-        desc, unit = _DESCRIPTIONS[name]
-        if name in ("sw", "pcw", "wcw"):
+        spec = registry.METRICS[name]
+        if spec.boolean:
             arr: np.ndarray = np.nan_to_num(v, nan=0.0).astype(bool)
         else:
             arr = np.where(valid, v, np.nan)
-        data[name] = (grid.dims, arr, {"long_name": desc, "units": munits[unit]})
+        data[name] = (grid.dims, arr, {"long_name": spec.long_name, "units": munits[spec.unit]})
     data["valid"] = (
         grid.dims,
         valid,
@@ -240,7 +210,8 @@ def evaluate_grid(
         margins["dw"] = dynamic_margin(robot, q, desired_accelerations, desired_speed)
     for name, margin in margins.items():
         valid &= ~np.isnan(margin)
-        desc, unit = _DESCRIPTIONS[name]
+        spec = registry.METRICS[name]
+        desc, unit = spec.long_name, spec.unit
         data[f"{name}_margin"] = (
             grid.dims,
             margin,
@@ -253,8 +224,10 @@ def evaluate_grid(
         )
     data["valid"] = (data["valid"][0], valid, data["valid"][2])
     ds = xr.Dataset(data, coords=coords, attrs=_robot_attrs(robot, __version__))
-    for name in grid_metrics:
-        ds[name] = mcs_dataset(ds, "box" if name == "mcs" else "ball")
+    for name in metrics:
+        shape = registry.METRICS[name].neighbourhood
+        if shape is not None:
+            ds[name] = mcs_dataset(ds, shape)
     return ds
 
 

@@ -1,0 +1,98 @@
+# The documentation site: `pip install -e '.[docs]' && mkdocs build --strict` (README).
+# mkdocs-gallery executes every examples/plot_*.py at build time, so an example that
+# drifts from the API fails the build (STYLE.md, habit 8).
+site_name: cablecap
+site_description: Motion capability of cable-driven robots - available acceleration set, SEACM, MCS, workspaces.
+repo_name: cablecap
+docs_dir: docs
+site_dir: site
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.indexes
+    - content.code.copy
+    - search.highlight
+  palette:
+    primary: indigo
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Your robot in five minutes: your-robot.md
+  - Concepts: concepts.md
+  - Gallery: gallery/index.md
+  - Command line: cli.md
+  - API reference:
+      - api/index.md
+      - cablecap (package, errors): api/cablecap.md
+      - model: api/model.md
+      - robots: api/robots.md
+      - modelfile: api/modelfile.md
+      - caspr: api/caspr.md
+      - joints: api/joints.md
+      - dynamics: api/dynamics.md
+      - sets: api/sets.md
+      - metrics: api/metrics.md
+      - mcs: api/mcs.md
+      - workspace: api/workspace.md
+      - store: api/store.md
+      - paths: api/paths.md
+      - simulate: api/simulate.md
+      - validate: api/validate.md
+      - plot: api/plot.md
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - md_in_html
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.details
+  - pymdownx.snippets:
+      # The README's commands and the commented TOML example are included, not copied.
+      base_path: ["."]
+      check_paths: true
+
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+
+hooks:
+  - docs/hooks/cli_reference.py
+
+plugins:
+  - search
+  - gallery:
+      examples_dirs: examples
+      gallery_dirs: docs/gallery
+      filename_pattern: /plot_
+      # A failing example fails the build, never a page with a traceback.
+      abort_on_example_error: true
+      download_all_examples: false
+      within_subsection_order: FileNameSortKey
+      # Every build runs every example, changed or not (a changed library can break one).
+      run_stale_examples: true
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            heading_level: 1
+            members_order: source
+            separate_signature: true
+            show_signature_annotations: true
+            signature_crossrefs: true
+            merge_init_into_class: true
+            filters: ["!^_"]

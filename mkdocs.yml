@@ -85,6 +85,8 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - docs/hooks/griffe_sphinx_roles.py:SphinxRoles
             docstring_style: numpy
             show_source: false
             show_root_heading: true

@@ -19,7 +19,8 @@ step = np.deg2rad(3.0)
 grid = cablecap.make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
 ds = cablecap.evaluate_grid(robot, grid, ("seacm", "kappa", "mcs"))
 
-# A polyline of poses in radians (here two straight pieces through the static workspace).
+# A polyline of poses in radians: two straight pieces inside the static workspace, the
+# first crossing the q2 = +-180 deg seam (revolute joints wrap, and so does the map).
 waypoints = np.deg2rad([[-60.0, -120.0], [0.0, 170.0], [60.0, 120.0]])
 prof = cablecap.profile(robot, waypoints, n=121, mcs=ds.mcs)
 print(f"SEACM along the path: {float(prof.seacm.min()):.1f} .. {float(prof.seacm.max()):.1f}")

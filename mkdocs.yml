@@ -43,6 +43,7 @@ nav:
       - simulate: api/simulate.md
       - validate: api/validate.md
       - plot: api/plot.md
+      - report: api/report.md
 
 markdown_extensions:
   - admonition

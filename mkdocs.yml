@@ -78,8 +78,9 @@ plugins:
       # A failing example fails the build, never a page with a traceback.
       abort_on_example_error: true
       download_all_examples: false
+      # The file names are numbered in reading order.
       within_subsection_order: FileNameSortKey
-      # Every build runs every example, changed or not (a changed library can break one).
+      # Every build runs every example, changed or not: a changed library can break one.
       run_stale_examples: true
   - mkdocstrings:
       handlers:

@@ -17,7 +17,7 @@ from cablecap import plot
 robot = cablecap.robots.paper_planar()
 step = np.deg2rad(4.0)
 grid = cablecap.make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
-ds = cablecap.evaluate_grid(robot, grid, ("seacm", "sw", "wcw"))
+ds = cablecap.evaluate_grid(robot, grid, ("seacm", "kappa", "sw", "wcw"))
 print(f"{grid.size} poses")
 for name in ("sw", "wcw"):
     fraction, regions = cablecap.volume_fraction(ds[name]), cablecap.components(ds[name])

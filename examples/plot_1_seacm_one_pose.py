@@ -18,8 +18,9 @@ from cablecap import plot, sets
 robot = cablecap.robots.paper_planar()
 q = np.deg2rad([0.0, 150.0])
 
-seacm = float(cablecap.seacm(robot, q))
-kappa = float(cablecap.kappa(robot, q))
+# Several metrics at once (one compiled program); cablecap.seacm(robot, q) alone works too.
+values = cablecap.evaluate(robot, q, ("seacm", "kappa", "speed_bound"))
+seacm, kappa = float(values["seacm"]), float(values["kappa"])
 print(f"SEACM = {seacm:.2f} rad/s^2 (paper: 141.91), kappa = {kappa:.3f}")
 
 # %%
@@ -38,4 +39,4 @@ fig.tight_layout()
 # Eq. (12) turns the picture into a number: at joint speed v the robot can still
 # accelerate by at least SEACM - kappa v^2 in every direction, so it keeps that
 # capability for every speed below sqrt(SEACM / kappa) (eq. 14).
-print(f"speed bound (eq. 14): {float(cablecap.speed_bound(robot, q)):.2f} rad/s")
+print(f"speed bound (eq. 14): {float(values['speed_bound']):.2f} rad/s")

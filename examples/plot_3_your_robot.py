@@ -5,8 +5,8 @@ Your own robot: a TOML file, a CASPR file
 A robot can come from cablecap's own TOML format or from a CASPR model (a pair of XML
 files). This example loads the commented model file ``examples/two_link_planar.toml``
 (the paper's planar robot, written by hand), writes a small CASPR pair of the same robot,
-loads that too, checks that both give the same SEACM, and maps the maximum controllable
-speed (MCS, Algorithm 1) of the TOML robot over a coarse grid.
+loads that too, checks that both files describe the same robot, and maps its maximum
+controllable speed (MCS, Algorithm 1) over a coarse grid.
 """
 
 import tempfile
@@ -70,18 +70,31 @@ with tempfile.TemporaryDirectory() as folder:
     (Path(folder) / "planar_cables.xml").write_text(cables, encoding="utf-8")
     from_caspr = cablecap.load(Path(folder) / "planar_bodies.xml")
 
-q = np.deg2rad([[0.0, 150.0], [-30.0, -15.0]])
-print("SEACM from TOML :", np.round(cablecap.seacm(robot, q), 2))
-print("SEACM from CASPR:", np.round(cablecap.seacm(from_caspr, q), 2))
+# A CASPR robot is named after its files, and CASPR marks every attachment of a cable
+# "com" or "joint", the base's too (where both mean the world frame). Everything the
+# dynamics use is the same, float for float (both files write 1/12 as the float nearest
+# to it):
+print("CASPR robot:", from_caspr.name)
+same = (
+    from_caspr.links == robot.links
+    and from_caspr.attachment_points() == robot.attachment_points()
+    and [(c.f_min, c.f_max) for c in from_caspr.cables]
+    == [(c.f_min, c.f_max) for c in robot.cables]
+    and from_caspr.gravity == robot.gravity
+)
+print("same links, attachment points, force bounds and gravity:", same)
 
 # %%
 # ``cablecap.save`` writes any robot as TOML (``load(save(robot)) == robot``), so a
 # CASPR model converts to the commented format once and is edited from there.
-# The MCS of Algorithm 1 over a 5° grid: the box neighbourhood that reproduces the
-# paper's 7.69 rad/s on the 1° grid. A coarser grid gives a coarser estimate.
+#
+# The MCS of Algorithm 1 over a 5° grid, with the box neighbourhood that reproduces the
+# paper's 7.69 rad/s on the 1° grid (a coarser grid gives a coarser estimate).
 step = np.deg2rad(5.0)
 grid = cablecap.make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
 ds = cablecap.evaluate_grid(robot, grid, ("seacm", "kappa", "mcs"))
+at_q2 = ds.seacm.sel(q1=0.0, q2=np.deg2rad(150.0), method="nearest")
+print(f"SEACM at (0, 150) deg: {float(at_q2):.2f} rad/s^2 (paper: 141.91)")
 print(f"MCS maximum on the 5 deg grid: {float(ds.mcs.max()):.2f} rad/s")
 
 fig, ax = plt.subplots(figsize=(6.4, 5.6))

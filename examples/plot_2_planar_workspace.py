@@ -1,4 +1,4 @@
-"""
+r"""
 Workspaces of the planar robot
 ==============================
 
@@ -33,7 +33,7 @@ fig.tight_layout()
 
 # %%
 # The SEACM (eq. 9) ranks the poses of the SW: how much acceleration the robot can
-# produce in every direction from rest. Its maximum on the 1° grid is 187.42 rad/s^2 at
+# produce in every direction from rest. Its maximum on the 1° grid is 187.42 rad/s² at
 # (-139°, -170°) and, by the robot's mirror symmetry, at (139°, 170°).
 fig, ax = plt.subplots(figsize=(6.4, 5.6))
 plot.metric_map(ds.seacm, ax=ax)

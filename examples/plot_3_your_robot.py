@@ -27,7 +27,7 @@ print(robot.name, "-", robot.dof, "DoF,", robot.n_cables, "cables")
 # their joint, mass, centre of mass and inertia about it; cables with force bounds and
 # attachments (link 0 is the base; ``attachment_reference="com"`` puts the link points
 # relative to the centre of mass, as Table 1 of the paper does). CASPR's gravity is
-# (0, 0, -9.81) m/s^2.
+# (0, 0, -9.81) m/s².
 LINK = """  <link_rigid num="{num}" name="link {num}">
     <joint type="R_Y" q_initial="0"/>
     <physical>

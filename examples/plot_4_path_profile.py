@@ -1,11 +1,12 @@
-"""
+r"""
 A path: capability along it and task scaling
 ============================================
 
 Along a path of poses of the planar robot: the SEACM and the MCS at each point (Fig. 11),
-the estimated acceleration capability rho_hat = SEACM - kappa v^2 over the path and the
-joint speed v (eq. 21, Fig. 9), and the fastest rest-to-rest speed profile that keeps
-the motion inside that estimate and under the MCS (task scaling, Section 5.2.3).
+the estimated acceleration capability $\hat\rho(s, v) = \varrho(s) - \kappa(s)\, v^2$ over
+the path parameter $s$ and the joint speed $v$ (eq. 21, Fig. 9), and the fastest
+rest-to-rest speed profile that keeps the motion inside that estimate and under the MCS
+(task scaling, Section 5.2.3).
 """
 
 import matplotlib.pyplot as plt
@@ -32,7 +33,7 @@ plot.metric_map(ds.mcs, ax=ax, paths={"path": waypoints})
 fig.tight_layout()
 
 # %%
-# The SEACM and the MCS along the path, against the normalised path parameter u.
+# The SEACM and the MCS along the path, against the normalised path parameter $u$.
 fig, axes = plt.subplots(1, 2, figsize=(12, 4.4))
 for ax, name, units in ((axes[0], "seacm", "rad/s^2"), (axes[1], "mcs", "rad/s")):
     along = {"path": (prof.u.values, prof[name].values)}
@@ -41,7 +42,8 @@ fig.tight_layout()
 
 # %%
 # Task scaling: the fastest speed profile from rest to rest, and the capability map it
-# must stay inside (where rho_hat >= 0 the robot can still accelerate in every direction).
+# must stay inside (where $\hat\rho \ge 0$ the robot can still accelerate in every
+# direction).
 ts = cablecap.task_scaling(
     prof.s.values, prof.seacm.values, prof.kappa.values, prof.curvature.values, prof.mcs.values
 )

@@ -88,7 +88,7 @@ plugins:
           paths: [src]
           options:
             extensions:
-              - docs/hooks/griffe_sphinx_roles.py:SphinxRoles
+              - docs/hooks/griffe_docstrings.py:CablecapDocstrings
             docstring_style: numpy
             show_source: false
             show_root_heading: true

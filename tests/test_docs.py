@@ -17,6 +17,7 @@ import pkgutil
 import re
 import types
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -130,3 +131,40 @@ def test_cli_reference_covers_every_command_and_option() -> None:
             for opt in getattr(param, "opts", []):
                 if opt.startswith("-"):
                     assert f"`{opt}" in body, f"`{title}`: {opt} is not documented"
+
+
+def test_docstring_extension_links_roles_and_moves_prose() -> None:
+    griffe = pytest.importorskip("griffe")  # the docs extra
+    spec = importlib.util.spec_from_file_location(
+        "griffe_docstrings", DOCS / "hooks" / "griffe_docstrings.py"
+    )
+    assert spec is not None and spec.loader is not None
+    ext = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ext)
+    pkg = griffe.load(
+        "cablecap",
+        search_paths=[str(ROOT / "src")],
+        extensions=griffe.load_extensions(ext.CablecapDocstrings),
+    )
+
+    def objects(obj: Any) -> list[Any]:
+        out = [obj]
+        for member in obj.members.values():
+            if not member.is_alias:
+                out += objects(member)
+        return out
+
+    texts = {o.path: o.docstring.value for o in objects(pkg) if o.docstring is not None}
+    left = {p: ext.ROLE.findall(t) for p, t in texts.items() if ext.ROLE.search(t)}
+    assert not left, f"Sphinx roles left in docstrings: {left}"
+    # A role names a module-relative target, an alias re-exported by the package, or a
+    # private object (plain code: no page documents it).
+    vertices = '<autoref identifier="cablecap.sets.vertices" optional>'
+    assert vertices in texts["cablecap.plot.acceleration_set"]
+    robot = '<autoref identifier="cablecap.model.Robot" optional><code>Robot</code></autoref>'
+    assert robot in texts["cablecap.caspr"]
+    assert '<autoref identifier="cablecap.mcs.mcs" optional>' in texts["cablecap.mcs.mcs_region"]
+    # `name : prose` entries: the name alone, the prose indented below it as a description.
+    lines = texts["cablecap.mcs.mcs"].splitlines()
+    k = lines.index("seacm, kappa")
+    assert lines[k + 1].startswith("    array, shape (n_1, ..., n_k)")

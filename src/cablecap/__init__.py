@@ -41,6 +41,7 @@ if TYPE_CHECKING:
     from .modelfile import load, save
     from .paths import capability_map, profile, resample, task_scaling
     from .simulate import Trajectory, simulate
+    from .tensions import Tensions, tensions
     from .validate import (
         ControllabilityCheck,
         MCSValidation,
@@ -86,6 +87,8 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(("capability_map", "profile", "resample", "task_scaling"), "paths"),
     "Trajectory": "simulate",
     "simulate": "simulate",
+    "Tensions": "tensions",
+    "tensions": "tensions",
     **dict.fromkeys(
         ("ControllabilityCheck", "MCSValidation", "positive_controllability", "validate_mcs"),
         "validate",
@@ -156,6 +159,7 @@ __all__ = [
     "MCSValidation",
     "ModelError",
     "Robot",
+    "Tensions",
     "Trajectory",
     "acm",
     "box",
@@ -184,6 +188,7 @@ __all__ = [
     "speed_bound",
     "static_equilibrium",
     "task_scaling",
+    "tensions",
     "validate_mcs",
     "volume_fraction",
     "wrench_closure",

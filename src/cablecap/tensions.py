@@ -1,0 +1,371 @@
+"""Tension distribution: cable forces within their bounds that realise a motion.
+
+At every pose the forces must produce the wrench that eq. (1) asks for,
+
+    -L(q)^T f = w,    w = M(q) qdd + C(q, qdot) + G(q) + w_ext,    f_min(q) <= f <= f_max(q),
+
+and among the many solutions of a redundant robot (m cables > d coordinates) a method picks
+one:
+
+- ``"min_norm"``: the solution of least 2-norm (a strictly convex QP, unique);
+- ``"min_sum"``: the solution of least total force (an LP);
+- ``"closed_form"``: the point of ``-L^T f = w`` nearest the mid-range forces
+  ``f_m = (f_min + f_max) / 2``, accepted when it lies within the bounds
+  (A. Pott, T. Bruckmann, L. Mikelsons, "Closed-form force distribution for parallel wire
+  robots", Computational Kinematics, Springer 2009, pp. 25-34);
+- ``"improved_closed_form"``: the closed form, then, while a force is out of bounds, the
+  most violated cable is fixed at the bound it broke and the closed form is re-solved for
+  the others, until the forces fit or fewer than d cables are left (A. Pott, "An improved
+  force distribution algorithm for over-constrained cable-driven parallel robots",
+  Computational Kinematics, Mechanisms and Machine Science 15, Springer 2014, pp. 139-146).
+
+The QP and the LP are solved exactly and batched, by enumerating faces of the solution
+polytope. Write the solutions as ``f = f0 + P y`` with ``f0 = A^+ w`` (A = -L^T) and P the
+projector onto null(A). The QP's optimum lies in the relative interior of some face; on it
+a set S of forces sits at chosen bounds, and (dropping dependent ones) the optimum is the
+least-norm point with those forces fixed: ``f = f0 + P[:, S] P[S, S]^-1 (bound_S - f0_S)``
+(``||f||^2 = ||f0||^2 + ||P y||^2``, since f0 is orthogonal to null(A)). Every feasible
+candidate of that form (|S| <= m - rank A, each fixed force at either bound) is a point of
+the polytope, so the least objective over the feasible candidates is the optimum; the LP's
+optimum is a vertex, the candidates with |S| = m - rank A. Every candidate solves the
+wrench equation to rounding (``A P = 0``), whatever the conditioning of ``P[S, S]``; no
+feasible candidate means the wrench is outside the available wrench set W(q).
+
+Enumeration suits the small redundancy of most cable robots (the paper's planar robot: 33
+QP candidates per pose, the spatial one: 15); measured against per-pose solvers in
+``benchmarks/bench_tensions.py``. Robots with more candidates than :data:`MAX_CANDIDATES`
+are solved pose by pose by HiGHS (the LP, through ``scipy.optimize.linprog``) or refused
+(the QP: see :func:`tensions`).
+"""
+
+from __future__ import annotations
+
+import difflib
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._batch import check_q
+from ._errors import InputError
+from .dynamics import dynamics
+from .model import Robot
+
+#: The methods, by name.
+METHODS = ("min_norm", "min_sum", "closed_form", "improved_closed_form")
+
+#: A force within this fraction of the pose's largest bound outside its range still counts
+#: as within (rounding); it is then clipped onto the bound.
+BOUND_RTOL = 1e-9
+
+#: The wrench must be produced to this fraction of its scale (||w|| plus the largest wrench
+#: a cable at its largest bound can give), or the pose is infeasible.
+WRENCH_RTOL = 1e-9
+
+#: A face whose fixed forces' null-space Gram matrix P[S, S] has a determinant below this
+#: is dependent (its eigenvalues lie in [0, 1], so the determinant bounds the smallest):
+#: another subset of the same face gives its point.
+GRAM_DET_MIN = 1e-12
+
+#: The most QP or LP candidates per pose that enumeration takes (the spatial paper robot
+#: needs 15, a 6-DoF robot with 10 cables 2,325 for the QP).
+MAX_CANDIDATES = 4096
+
+#: Candidate forces held in memory at once (floats), chunking the poses.
+_CHUNK_FLOATS = 1 << 22
+
+
+@dataclass(frozen=True)
+class Tensions:
+    """Cable forces realising a motion at a batch of poses (leading axes ``...`` of q).
+
+    Attributes
+    ----------
+    forces : array, shape (..., m) — cable forces, N, within ``f_min <= f <= f_max``; NaN
+        where the method found none.
+    feasible : array, shape (...,) bool — whether forces were found. For ``"min_norm"`` and
+        ``"min_sum"`` False means the wrench lies outside the available wrench set; the
+        closed-form methods can also fail inside it (they search only part of it).
+    residual : array, shape (..., ) — ``||-L^T f - wrench||``, N or N m (rounding where
+        feasible); NaN where not.
+    wrench : array, shape (..., d) — the wrench the cables must produce,
+        ``M qdd + C + G + w_ext`` (eq. 1).
+    method : the method's name.
+    """
+
+    forces: np.ndarray
+    feasible: np.ndarray
+    residual: np.ndarray
+    wrench: np.ndarray
+    method: str
+
+
+def _broadcast(robot: Robot, value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
+    arr = check_q(robot, value, name)
+    try:
+        return np.broadcast_to(arr, shape)
+    except ValueError:
+        raise InputError(f"{name}: shape {arr.shape} does not broadcast to q's {shape}") from None
+
+
+def tensions(
+    robot: Robot,
+    q: object,
+    qdot: object,
+    qddot: object,
+    method: str = "min_norm",
+    w_ext: object = None,
+) -> Tensions:
+    """Cable forces within the pose's bounds that produce the motion ``(q, qdot, qddot)``.
+
+    Parameters
+    ----------
+    robot : the robot.
+    q, qdot, qddot : array, shape (..., d) — poses, joint speeds and accelerations (qdot,
+        qddot broadcast to q's shape).
+    method : ``"min_norm"`` (default), ``"min_sum"``, ``"closed_form"`` or
+        ``"improved_closed_form"`` (see the module's docstring).
+    w_ext : array, shape (..., d), optional — external wrench of eq. (1), which the cables
+        must balance as well (default 0).
+
+    Returns
+    -------
+    Tensions with forces (..., m), feasible (...,), residual (...,) and wrench (..., d).
+    Infeasible poses (and poses with a zero-length cable) get NaN forces and
+    ``feasible=False``, never an exception.
+
+    Raises
+    ------
+    InputError : a bad argument (shape, NaN, unknown method), or ``"min_norm"`` on a robot
+        whose QP has more than :data:`MAX_CANDIDATES` candidate faces per pose.
+    """
+    if method not in METHODS:
+        close = difflib.get_close_matches(str(method), METHODS, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise InputError(f"method: unknown {method!r}{hint} (known: {', '.join(METHODS)})")
+    qa = check_q(robot, q, "q")
+    shape = qa.shape
+    qd = _broadcast(robot, qdot, shape, "qdot")
+    qdd = _broadcast(robot, qddot, shape, "qddot")
+    ext = np.zeros(shape) if w_ext is None else _broadcast(robot, w_ext, shape, "w_ext")
+    dyn = dynamics(robot, qa)
+    wrench = np.einsum("...ij,...j->...i", dyn.M, qdd) + dyn.coriolis(qd) + dyn.G + ext
+    d, m = robot.dof, robot.n_cables
+    a = -np.swapaxes(dyn.L, -1, -2).reshape(-1, d, m)
+    w = wrench.reshape(-1, d)
+    lo, hi = dyn.f_min.reshape(-1, m), dyn.f_max.reshape(-1, m)
+    forces = np.full((w.shape[0], m), np.nan)
+    # A zero-length cable has no direction (NaN row of L): its pose has no forces.
+    ok = np.isfinite(a).all(axis=(1, 2)) & np.isfinite(lo).all(-1) & np.isfinite(hi).all(-1)
+    if ok.any():
+        forces[ok] = _SOLVERS[method](a[ok], w[ok], lo[ok], hi[ok], robot)
+    forces, feasible, residual = _accept(a, w, lo, hi, forces)
+    lead = shape[:-1]
+    return Tensions(
+        forces.reshape((*lead, m)),
+        feasible.reshape(lead),
+        residual.reshape(lead),
+        wrench,
+        method,
+    )
+
+
+def _accept(
+    a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, f: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forces within rounding of their bounds are clipped onto them; the pose is feasible
+    when they then produce the wrench to :data:`WRENCH_RTOL`. The others become NaN."""
+    scale = np.maximum(np.abs(lo), np.abs(hi)).max(-1, initial=0.0)
+    tol = BOUND_RTOL * scale[:, None]
+    with np.errstate(invalid="ignore"):
+        inside = np.all((f >= lo - tol) & (f <= hi + tol), axis=-1)
+    f = np.clip(f, lo, hi)
+    residual = np.linalg.norm(np.einsum("ndm,nm->nd", a, np.nan_to_num(f)) - w, axis=-1)
+    reach = np.linalg.norm(a, axis=1).max(-1, initial=0.0) * scale
+    feasible = inside & (residual <= WRENCH_RTOL * (np.linalg.norm(w, axis=-1) + reach))
+    f[~feasible] = np.nan
+    return f, feasible, np.where(feasible, residual, np.nan)
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed forms (Pott 2009, 2014): least-squares steps towards the mid-range forces
+# ---------------------------------------------------------------------------------------------
+
+
+def _nearest(a: np.ndarray, w: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The point of ``a f = w`` nearest ``target`` (n, m): ``target + a^+ (w - a target)``.
+    Zero columns of ``a`` (cables taken out) get no change."""
+    gap = w - np.einsum("ndm,nm->nd", a, target)
+    return target + np.einsum("nmd,nd->nm", np.linalg.pinv(a), gap)
+
+
+def _closed_form(
+    a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, robot: Robot
+) -> np.ndarray:
+    """Pott, Bruckmann, Mikelsons 2009: f = f_m + A^+ (w - A f_m), f_m the mid-range."""
+    return _nearest(a, w, 0.5 * (lo + hi))
+
+
+def _improved_closed_form(
+    a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, robot: Robot
+) -> np.ndarray:
+    """Pott 2014: while some free force is out of bounds, fix the most violated one at the
+    bound it broke (its wrench moves to the right-hand side) and re-solve the closed form
+    for the free cables; give up when fewer than d would be left free."""
+    n, d, m = a.shape
+    mid = 0.5 * (lo + hi)
+    tol = BOUND_RTOL * np.maximum(np.abs(lo), np.abs(hi)).max(-1)
+    free = np.ones((n, m), dtype=bool)
+    f = _nearest(a, w, mid)
+    for _ in range(m - d + 1):  # each pass fixes one cable of every pose still violating
+        over, under = f - hi, lo - f
+        worst = np.maximum(over, under).max(-1)
+        todo = np.flatnonzero(worst > tol)
+        if todo.size == 0:
+            break
+        up = over[todo].max(-1) > under[todo].max(-1)
+        cable = np.where(up, over[todo].argmax(-1), under[todo].argmax(-1))
+        free[todo, cable] = False
+        f[todo, cable] = np.where(up, hi[todo, cable], lo[todo, cable])
+        alive = free[todo].sum(-1) >= d
+        f[todo[~alive]] = np.nan
+        rows = todo[alive]
+        if rows.size:
+            keep = free[rows]
+            a_free = a[rows] * keep[:, None, :]
+            fixed = np.where(keep, 0.0, f[rows])
+            rhs = w[rows] - np.einsum("ndm,nm->nd", a[rows], fixed)
+            f[rows] = np.where(keep, _nearest(a_free, rhs, np.where(keep, mid[rows], 0.0)), fixed)
+    return f
+
+
+# ---------------------------------------------------------------------------------------------
+# Exact QP and LP by face enumeration (see the module's docstring)
+# ---------------------------------------------------------------------------------------------
+
+
+def _faces(m: int, sizes: range) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per size k: the k-subsets of the m cables (K, k) and the 2^k choices of upper (True)
+    or lower bound for each (2^k, k)."""
+    out = []
+    for k in sizes:
+        subsets = list(itertools.combinations(range(m), k))
+        ups = list(itertools.product((False, True), repeat=k))
+        out.append(
+            (
+                np.array(subsets, dtype=np.intp).reshape(len(subsets), k),
+                np.array(ups, dtype=bool).reshape(len(ups), k),
+            )
+        )
+    return out
+
+
+def _count(m: int, sizes: range) -> int:
+    return sum(len(list(itertools.combinations(range(m), k))) * 2**k for k in sizes)
+
+
+def _null_projection(a: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``f0 = A^+ w`` (n, m), the projector P onto null(A) (n, m, m) and rank A (n,)."""
+    n, d, m = a.shape
+    u, sv, vt = np.linalg.svd(a)
+    # numpy's pinv cut-off: singular values below max(d, m) eps sigma_max are zero.
+    kept = sv > max(d, m) * np.finfo(float).eps * sv[:, :1]
+    inv = np.where(kept, 1.0 / np.where(kept, sv, 1.0), 0.0)
+    rows = vt[:, :d] * kept[..., None]  # the row space of A, orthonormal
+    f0 = np.einsum("nkm,nk->nm", rows, inv * np.einsum("ndk,nd->nk", u, w))
+    proj = np.eye(m) - np.einsum("nkm,nkj->nmj", rows, rows)
+    return f0, proj, kept.sum(-1)
+
+
+def _best_face(
+    a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, objective: str
+) -> np.ndarray:
+    """The feasible candidate of least objective (``"norm"``: ||f||^2, ``"sum"``: sum f)
+    over the faces of the solution polytope; NaN where none is feasible."""
+    n, d, m = a.shape
+    f0, proj, rank = _null_projection(a, w)
+    top = m - int(rank.min())
+    sizes = range(0, top + 1) if objective == "norm" else range(m - int(rank.max()), top + 1)
+    tol = BOUND_RTOL * np.maximum(np.abs(lo), np.abs(hi)).max(-1)
+    best = np.full((n, m), np.inf)
+    score = np.full(n, np.inf)
+    for subsets, ups in _faces(m, sizes):
+        k = subsets.shape[1]
+        if k == 0:  # no force fixed: f0 itself
+            cand = f0[:, None, :]
+        else:
+            gram = proj[:, subsets[:, :, None], subsets[:, None, :]]  # (n, K, k, k)
+            solid = np.linalg.det(gram) > GRAM_DET_MIN
+            gram = np.where(solid[..., None, None], gram, np.eye(k))
+            bound = np.where(ups, hi[:, subsets][:, :, None, :], lo[:, subsets][:, :, None, :])
+            gap = bound - f0[:, subsets][:, :, None, :]  # (n, K, 2^k, k)
+            y = np.linalg.solve(gram, np.swapaxes(gap, -1, -2))  # (n, K, k, 2^k)
+            step = np.einsum("nmKk,nKks->nKsm", proj[:, :, subsets], y)
+            cand = f0[:, None, None, :] + step
+            cand = np.where(solid[:, :, None, None], cand, np.nan).reshape(n, -1, m)
+        with np.errstate(invalid="ignore"):
+            inside = np.all((cand >= lo[:, None] - tol[:, None, None]), axis=-1) & np.all(
+                cand <= hi[:, None] + tol[:, None, None], axis=-1
+            )
+        value = (cand**2).sum(-1) if objective == "norm" else cand.sum(-1)
+        value = np.where(inside, value, np.inf)
+        pick = value.argmin(-1)
+        low = value[np.arange(n), pick]
+        better = low < score
+        score = np.where(better, low, score)
+        best[better] = cand[better, pick[better]]
+    best[~np.isfinite(score)] = np.nan
+    return best
+
+
+def _enumerated(objective: str) -> Callable[..., np.ndarray]:
+    def solve(
+        a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, robot: Robot
+    ) -> np.ndarray:
+        n, d, m = a.shape
+        sizes = range(m - d + 1) if objective == "norm" else range(m - d, m - d + 1)
+        count = _count(m, sizes)
+        if count > MAX_CANDIDATES:
+            if objective == "sum":
+                return _linprog(a, w, lo, hi)
+            raise InputError(
+                f"method 'min_norm': robot {robot.name!r} (m = {m} cables, d = {d}) has "
+                f"{count} candidate faces per pose, over MAX_CANDIDATES = {MAX_CANDIDATES}; "
+                "use 'min_sum' or 'improved_closed_form'"
+            )
+        per = max(1, _CHUNK_FLOATS // (count * m))
+        out = [
+            _best_face(a[i : i + per], w[i : i + per], lo[i : i + per], hi[i : i + per], objective)
+            for i in range(0, n, per)
+        ]
+        return np.concatenate(out)
+
+    return solve
+
+
+def _linprog(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """min sum f per pose by HiGHS (``scipy.optimize.linprog``), for robots too redundant to
+    enumerate; NaN where the LP is infeasible."""
+    from scipy.optimize import linprog
+
+    out = np.full(lo.shape, np.nan)
+    for k in range(a.shape[0]):
+        res = linprog(
+            np.ones(a.shape[2]),
+            A_eq=a[k],
+            b_eq=w[k],
+            bounds=np.stack([lo[k], hi[k]], axis=-1),
+            method="highs",
+        )
+        if res.status == 0:
+            out[k] = res.x
+    return out
+
+
+_SOLVERS: dict[str, Callable[..., np.ndarray]] = {
+    "min_norm": _enumerated("norm"),
+    "min_sum": _enumerated("sum"),
+    "closed_form": _closed_form,
+    "improved_closed_form": _improved_closed_form,
+}

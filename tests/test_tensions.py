@@ -1,0 +1,311 @@
+"""cablecap.tensions: cable forces within their bounds that realise a motion.
+
+Feasible motions are drawn the other way round: forces uniformly within the pose's bounds,
+then the acceleration they give by forward dynamics (eq. 1), so the wrench to reproduce is
+known independently. The QP and the LP are checked against independent solvers (DAQP, a
+dual active-set QP solver, and HiGHS' simplex, both called here per pose), infeasibility
+against cablecap's capacity margin (eq. 5), the closed forms against a per-pose reading of
+Pott's algorithms.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+
+import daqp
+import highspy
+import numpy as np
+import pytest
+
+import cablecap
+from cablecap._errors import InputError
+
+# The module, not the function cablecap.tensions of the same name.
+tensions_module = importlib.import_module("cablecap.tensions")
+
+PLANAR = cablecap.robots.paper_planar()
+SPATIAL = cablecap.robots.paper_spatial()
+ROBOTS = {"planar": PLANAR, "spatial": SPATIAL}
+METHODS = ("min_norm", "min_sum", "closed_form", "improved_closed_form")
+EXACT = ("min_norm", "min_sum")
+N = 10_000
+
+
+@dataclasses.dataclass(frozen=True)
+class Motion:
+    """Random motions with what the cables must produce: A = -L^T (n, d, m), w (n, d)."""
+
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+    a: np.ndarray
+    w: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+def draw(robot: cablecap.Robot, n: int, seed: int, spread: float | None = None) -> Motion:
+    """n motions driven by forces drawn uniformly within the bounds (``spread=None``) or,
+    per pose, within the bounds' box about its centre scaled by U(0, spread) (many outside)."""
+    rng = np.random.default_rng(seed)
+    if robot.dof == 2:
+        q = rng.uniform(-np.pi, np.pi, (n, 2))
+        qdot = rng.normal(0.0, 2.0, (n, 2))
+    else:  # inside the frame, tilted up to 0.3 rad
+        q = np.concatenate([rng.uniform(0.2, 0.8, (n, 3)), rng.uniform(-0.3, 0.3, (n, 3))], 1)
+        qdot = rng.normal(0.0, 0.5, (n, 6))
+    dyn = cablecap.dynamics(robot, q)
+    scale = 1.0 if spread is None else rng.uniform(0.0, spread, (n, 1))
+    mid, half = 0.5 * (dyn.f_min + dyn.f_max), 0.5 * (dyn.f_max - dyn.f_min)
+    f = mid + scale * rng.uniform(-1.0, 1.0, (n, robot.n_cables)) * half
+    a = -np.swapaxes(dyn.L, -1, -2)
+    w = np.einsum("ndm,nm->nd", a, f)
+    # eq. (1) solved for the acceleration: M qdd = -L^T f - C - G
+    qddot = np.linalg.solve(dyn.M, (w - dyn.coriolis(qdot) - dyn.G)[..., None])[..., 0]
+    return Motion(q, qdot, qddot, a, w, dyn.f_min, dyn.f_max)
+
+
+@pytest.fixture(scope="module", params=list(ROBOTS))
+def solved(request: pytest.FixtureRequest) -> tuple[cablecap.Robot, Motion, dict]:
+    robot = ROBOTS[request.param]
+    mo = draw(robot, N, seed=11)
+    got = {m: cablecap.tensions(robot, mo.q, mo.qdot, mo.qddot, method=m) for m in METHODS}
+    return robot, mo, got
+
+
+def wrench_error(mo: Motion, f: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """||A f - w|| / ||w|| at the poses ``ok``, for their forces f."""
+    miss = np.einsum("ndm,nm->nd", mo.a[ok], f) - mo.w[ok]
+    return np.linalg.norm(miss, axis=-1) / np.linalg.norm(mo.w[ok], axis=-1)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_forces_reproduce_the_wrench_within_their_bounds(solved, method: str) -> None:
+    """On 10,000 random feasible motions every method's forces produce the wrench of eq. (1)
+    to 1e-9 relative and respect the bounds exactly; the exact methods find forces at every
+    pose, the closed forms where they report success (and NaN elsewhere)."""
+    robot, mo, got = solved
+    r = got[method]
+    assert r.forces.shape == (N, robot.n_cables) and r.feasible.shape == (N,)
+    np.testing.assert_allclose(r.wrench, mo.w, rtol=0, atol=1e-9 * np.abs(mo.w).max())
+    if method in EXACT:
+        assert r.feasible.all()
+    ok = r.feasible
+    assert ok.sum() > N // 2  # the closed forms too cover most of these interior points
+    f = r.forces[ok]
+    assert np.all(f >= mo.lo[ok]) and np.all(f <= mo.hi[ok])
+    assert wrench_error(mo, f, ok).max() < 1e-9
+    np.testing.assert_allclose(
+        r.residual[ok], wrench_error(mo, f, ok) * np.linalg.norm(mo.w[ok], axis=-1), atol=1e-9
+    )
+    assert np.isnan(r.forces[~ok]).all() and np.isnan(r.residual[~ok]).all()
+
+
+def _daqp_min_norm(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """min ||f||^2 s.t. a f = w, lo <= f <= hi by DAQP: the first m constraints are the
+    simple bounds, then the d rows of a as equalities (sense 5: active and immutable)."""
+    d, m = a.shape
+    sense = np.concatenate([np.zeros(m, np.int32), np.full(d, 5, np.int32)])
+    x, _, flag, _ = daqp.solve(
+        np.eye(m), np.zeros(m), a.copy(), np.concatenate([hi, w]), np.concatenate([lo, w]), sense
+    )
+    assert flag == 1, f"DAQP exit flag {flag}"
+    return x
+
+
+def _highs_min_sum(solver: highspy.Highs, a, w, lo, hi) -> float:
+    """min sum f s.t. a f = w, lo <= f <= hi by HiGHS' simplex; its optimal objective."""
+    d, m = a.shape
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = m, d
+    lp.col_cost_, lp.col_lower_, lp.col_upper_ = np.ones(m), lo, hi
+    lp.row_lower_, lp.row_upper_ = w, w
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.arange(0, d * m + 1, d)
+    lp.a_matrix_.index_ = np.tile(np.arange(d), m)
+    lp.a_matrix_.value_ = a.T.ravel()
+    solver.passModel(lp)
+    solver.run()
+    assert solver.getModelStatus() == highspy.HighsModelStatus.kOptimal
+    return solver.getInfo().objective_function_value
+
+
+def test_qp_and_lp_equal_independent_solvers(solved) -> None:
+    """min_norm's forces equal DAQP's QP optimum and min_sum's total force HiGHS' LP
+    optimum, to 1e-7 relative, at all 10,000 poses (the LP's optimum may be a whole face,
+    so its objective is compared, not its forces)."""
+    _, mo, got = solved
+    solver = highspy.Highs()
+    solver.setOptionValue("output_flag", False)
+    qp_err = lp_err = 0.0
+    for k in range(N):
+        x = _daqp_min_norm(mo.a[k], mo.w[k], mo.lo[k], mo.hi[k])
+        qp_err = max(qp_err, np.abs(got["min_norm"].forces[k] - x).max() / np.abs(x).max())
+        best = _highs_min_sum(solver, mo.a[k], mo.w[k], mo.lo[k], mo.hi[k])
+        lp_err = max(lp_err, abs(got["min_sum"].forces[k].sum() - best) / abs(best))
+    assert qp_err < 1e-7
+    assert lp_err < 1e-7
+
+
+def _pott_2014(a, w, lo, hi) -> np.ndarray | None:
+    """One pose of Pott's improved closed form, read from the paper: remove the most
+    violated cable at its bound, re-solve the closed form for the rest (None: failed)."""
+    d, m = a.shape
+    free = list(range(m))
+    f = 0.5 * (lo + hi)
+    tol = 1e-9 * max(np.abs(lo).max(), np.abs(hi).max())
+    while True:
+        mid = 0.5 * (lo + hi)[free]
+        rhs = w - a @ f + a[:, free] @ f[free]  # the free cables' share of the wrench
+        step = np.linalg.lstsq(a[:, free], rhs - a[:, free] @ mid, rcond=None)[0]
+        f[free] = mid + step
+        over, under = f - hi, lo - f
+        if max(over.max(), under.max()) <= tol:
+            return f
+        i = int(np.argmax(over)) if over.max() > under.max() else int(np.argmax(under))
+        f[i] = hi[i] if over.max() > under.max() else lo[i]
+        free.remove(i)
+        if len(free) < d:
+            return None
+
+
+def test_closed_forms_follow_pott(solved) -> None:
+    """The closed form is the point of the wrench equation nearest the mid-range forces
+    (Pott 2009: checked by its normal equations, f - f_m in the row space of A); the
+    improved closed form equals a per-pose reading of Pott 2014 on 300 poses, agrees with
+    the closed form wherever that succeeds and succeeds at least as often."""
+    _, mo, got = solved
+    cf, icf = got["closed_form"], got["improved_closed_form"]
+    ok = cf.feasible
+    gap = cf.forces[ok] - 0.5 * (mo.lo[ok] + mo.hi[ok])
+    # gap in range(A^T): its least-squares fit by the columns of A^T leaves nothing
+    rows = np.flatnonzero(ok)[:300]
+    fit = np.array(
+        [np.linalg.lstsq(mo.a[k].T, g, rcond=None)[0] for k, g in zip(rows, gap[:300], strict=True)]
+    )
+    back = np.einsum("ndm,nd->nm", mo.a[rows], fit)
+    np.testing.assert_allclose(back, gap[:300], rtol=0, atol=1e-9 * mo.hi.max())
+    assert np.all(icf.feasible[ok])
+    np.testing.assert_allclose(icf.forces[ok], cf.forces[ok], rtol=0, atol=1e-9 * mo.hi.max())
+    for k in range(300):
+        want = _pott_2014(mo.a[k], mo.w[k], mo.lo[k], mo.hi[k])
+        if want is None:
+            assert not icf.feasible[k]
+        else:
+            assert icf.feasible[k]
+            np.testing.assert_allclose(icf.forces[k], want, rtol=0, atol=1e-8 * mo.hi.max())
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_points_outside_the_wrench_set_are_all_flagged(name: str) -> None:
+    """10,000 motions driven by forces up to three times the bounds' half-range off their
+    centre: where cablecap's capacity margin (eq. 5) says the wrench is outside W_a, every
+    method flags the pose (NaN forces); where it is inside, min_norm and min_sum find
+    forces. Poses within rounding of the boundary decide neither way and are left out."""
+    robot = ROBOTS[name]
+    mo = draw(robot, N, seed=12, spread=3.0)
+    margin = cablecap.capacity_margin(robot, mo.q, mo.w[:, None, :])
+    reach = np.linalg.norm(mo.a, axis=1).max(-1) * mo.hi.max(-1)
+    band = 1e-9 * (np.linalg.norm(mo.w, axis=-1) + reach)
+    outside, inside = margin < -band, margin > band
+    assert outside.sum() > N // 4 and inside.sum() > N // 10
+    for method in METHODS:
+        r = cablecap.tensions(robot, mo.q, mo.qdot, mo.qddot, method=method)
+        assert not r.feasible[outside].any(), method
+        assert np.isnan(r.forces[outside]).all()
+        if method in EXACT:
+            assert r.feasible[inside].all(), method
+
+
+def test_batch_axes_and_external_wrench(solved) -> None:
+    """Leading axes are kept; an external wrench (eq. 1: M qdd + C + G + w_ext = -L^T f)
+    asks the cables for the same forces as the acceleration that needs the same wrench.
+    (2,048 poses: the size the 10,000 already compiled.)"""
+    robot, mo, got = solved
+    d, m, n = robot.dof, robot.n_cables, 2048
+    q, qd, qdd = mo.q[:n], mo.qdot[:n], mo.qddot[:n]
+    r = cablecap.tensions(
+        robot, q.reshape(2, n // 2, d), qd.reshape(2, n // 2, d), qdd.reshape(2, n // 2, d)
+    )
+    assert r.forces.shape == (2, n // 2, m) and r.feasible.shape == r.residual.shape == (2, n // 2)
+    np.testing.assert_allclose(r.forces.reshape(n, m), got["min_norm"].forces[:n], rtol=1e-12)
+    ext = np.random.default_rng(3).normal(0.0, 0.5, (n, d))
+    dyn = cablecap.dynamics(robot, q)
+    shifted = qdd - np.linalg.solve(dyn.M, ext[..., None])[..., 0]
+    for method in METHODS:
+        with_ext = cablecap.tensions(robot, q, qd, shifted, method=method, w_ext=ext)
+        np.testing.assert_allclose(with_ext.wrench, mo.w[:n], rtol=0, atol=1e-9 * mo.hi.max())
+        np.testing.assert_array_equal(with_ext.feasible, got[method].feasible[:n])
+        np.testing.assert_allclose(
+            with_ext.forces, got[method].forces[:n], rtol=0, atol=1e-8 * mo.hi.max()
+        )
+
+
+def test_pose_dependent_bounds_are_respected() -> None:
+    """With the robot's force_bounds function (20 N up to a ceiling growing with q2), the
+    forces stay within the pose's own bounds, and min_norm equals DAQP under them."""
+    import jax.numpy as jnp
+
+    def bounds(q):
+        return jnp.full(4, 20.0), jnp.full(4, 140.0 + 100.0 * jnp.cos(q[1]))
+
+    robot = dataclasses.replace(PLANAR, force_bounds=bounds)
+    mo = draw(robot, 64, seed=5)
+    ceiling = 140.0 + 100.0 * np.cos(mo.q[:, 1])
+    np.testing.assert_allclose(mo.hi, np.repeat(ceiling[:, None], 4, axis=1))
+    for method in METHODS:
+        r = cablecap.tensions(robot, mo.q, mo.qdot, mo.qddot, method=method)
+        ok = r.feasible
+        assert np.all(r.forces[ok] >= 20.0) and np.all(r.forces[ok] <= ceiling[ok, None])
+        assert wrench_error(mo, r.forces[ok], ok).max() < 1e-9
+    r = cablecap.tensions(robot, mo.q, mo.qdot, mo.qddot)
+    assert r.feasible.all()
+    want = np.array([_daqp_min_norm(mo.a[k], mo.w[k], mo.lo[k], mo.hi[k]) for k in range(64)])
+    np.testing.assert_allclose(r.forces, want, rtol=0, atol=1e-7 * ceiling.max())
+
+
+def test_zero_length_cable_gives_a_flagged_pose_not_an_exception(solved) -> None:
+    """Cable 5 of the spatial robot runs from (0.5, 0, 0) to the platform point (0, -0.1,
+    -0.05): at q = (0.5, 0.1, 0.05, 0, 0, 0) it has zero length and no direction; that pose
+    alone is flagged, the batch goes on."""
+    robot, mo, got = solved
+    if robot is not SPATIAL:
+        pytest.skip("a spatial-robot geometry")
+    n = 2048  # the size the 10,000 already compiled
+    q, qdot, qddot = mo.q[:n].copy(), mo.qdot[:n].copy(), mo.qddot[:n].copy()
+    q[0], qdot[0], qddot[0] = [0.5, 0.1, 0.05, 0.0, 0.0, 0.0], 0.0, 0.0
+    for method in METHODS:
+        r = cablecap.tensions(robot, q, qdot, qddot, method=method)
+        assert not r.feasible[0] and np.isnan(r.forces[0]).all()
+        np.testing.assert_array_equal(r.feasible[1:], got[method].feasible[1:n])
+
+
+def test_enumeration_limit(solved, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Past MAX_CANDIDATES faces min_sum solves each pose with HiGHS through scipy (the
+    same optimum as the enumeration) and min_norm refuses, naming the robot."""
+    robot, mo, got = solved
+    monkeypatch.setattr(tensions_module, "MAX_CANDIDATES", 4)
+    k = slice(0, 40)
+    solve = tensions_module._SOLVERS["min_sum"]
+    forces = solve(mo.a[k], mo.w[k], mo.lo[k], mo.hi[k], robot)
+    np.testing.assert_allclose(forces.sum(-1), got["min_sum"].forces[k].sum(-1), rtol=1e-9)
+    with pytest.raises(InputError, match=robot.name):
+        cablecap.tensions(robot, mo.q[:2048], mo.qdot[:2048], mo.qddot[:2048])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "culprit"),
+    [
+        ({"q": np.zeros((3, 3))}, "q"),
+        ({"qdot": [np.nan, 0.0]}, "qdot"),
+        ({"qddot": np.zeros((2, 3))}, "qddot"),
+        ({"qddot": np.zeros((4, 2))}, "qddot"),
+        ({"w_ext": np.zeros(3)}, "w_ext"),
+        ({"method": "min-norm"}, "did you mean 'min_norm'"),
+    ],
+)
+def test_bad_input_names_the_argument(kwargs: dict, culprit: str) -> None:
+    args = {"q": np.zeros((3, 2)), "qdot": np.zeros(2), "qddot": np.zeros((3, 2))} | kwargs
+    with pytest.raises(InputError, match=culprit):
+        cablecap.tensions(PLANAR, **args)

@@ -281,17 +281,19 @@ def test_zero_length_cable_gives_a_flagged_pose_not_an_exception(solved) -> None
         np.testing.assert_array_equal(r.feasible[1:], got[method].feasible[1:n])
 
 
-def test_enumeration_limit(solved, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Past MAX_CANDIDATES faces min_sum solves each pose with HiGHS through scipy (the
-    same optimum as the enumeration) and min_norm refuses, naming the robot."""
+def test_past_the_enumeration_limit_highs_solves_each_pose(
+    solved, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Past MAX_CANDIDATES faces per pose, HiGHS solves each pose (the LP through scipy,
+    the QP through highspy): the same optima as the enumeration."""
     robot, mo, got = solved
     monkeypatch.setattr(tensions_module, "MAX_CANDIDATES", 4)
     k = slice(0, 40)
-    solve = tensions_module._SOLVERS["min_sum"]
-    forces = solve(mo.a[k], mo.w[k], mo.lo[k], mo.hi[k], robot)
-    np.testing.assert_allclose(forces.sum(-1), got["min_sum"].forces[k].sum(-1), rtol=1e-9)
-    with pytest.raises(InputError, match=robot.name):
-        cablecap.tensions(robot, mo.q[:2048], mo.qdot[:2048], mo.qddot[:2048])
+    args = (mo.a[k], mo.w[k], mo.lo[k], mo.hi[k], robot)
+    lp = tensions_module._SOLVERS["min_sum"](*args)
+    np.testing.assert_allclose(lp.sum(-1), got["min_sum"].forces[k].sum(-1), rtol=1e-9)
+    qp = tensions_module._SOLVERS["min_norm"](*args)
+    np.testing.assert_allclose(qp, got["min_norm"].forces[k], rtol=0, atol=1e-7 * mo.hi.max())
 
 
 @pytest.mark.parametrize(

@@ -34,14 +34,15 @@ feasible candidate means the wrench is outside the available wrench set W(q).
 Enumeration suits the small redundancy of most cable robots (the paper's planar robot: 33
 QP candidates per pose, the spatial one: 15); measured against per-pose solvers in
 ``benchmarks/bench_tensions.py``. Robots with more candidates than :data:`MAX_CANDIDATES`
-are solved pose by pose by HiGHS (the LP, through ``scipy.optimize.linprog``) or refused
-(the QP: see :func:`tensions`).
+are solved pose by pose by HiGHS: the LP through ``scipy.optimize.linprog``, the QP through
+``highspy`` (the ``highs`` extra).
 """
 
 from __future__ import annotations
 
 import difflib
 import itertools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -137,8 +138,9 @@ def tensions(
 
     Raises
     ------
-    InputError : a bad argument (shape, NaN, unknown method), or ``"min_norm"`` on a robot
-        whose QP has more than :data:`MAX_CANDIDATES` candidate faces per pose.
+    InputError : a bad argument (shape, NaN, unknown method).
+    ImportError : ``"min_norm"`` on a robot with more than :data:`MAX_CANDIDATES` candidate
+        faces per pose (solved by HiGHS) where ``highspy`` is not installed.
     """
     if method not in METHODS:
         close = difflib.get_close_matches(str(method), METHODS, n=1)
@@ -262,7 +264,7 @@ def _faces(m: int, sizes: range) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def _count(m: int, sizes: range) -> int:
-    return sum(len(list(itertools.combinations(range(m), k))) * 2**k for k in sizes)
+    return sum(math.comb(m, k) * 2**k for k in sizes)
 
 
 def _null_projection(a: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -324,16 +326,11 @@ def _enumerated(objective: str) -> Callable[..., np.ndarray]:
         a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, robot: Robot
     ) -> np.ndarray:
         n, d, m = a.shape
-        sizes = range(m - d + 1) if objective == "norm" else range(m - d, m - d + 1)
+        r = max(m - d, 0)  # the redundancy where A has full rank
+        sizes = range(r + 1) if objective == "norm" else range(r, r + 1)
         count = _count(m, sizes)
         if count > MAX_CANDIDATES:
-            if objective == "sum":
-                return _linprog(a, w, lo, hi)
-            raise InputError(
-                f"method 'min_norm': robot {robot.name!r} (m = {m} cables, d = {d}) has "
-                f"{count} candidate faces per pose, over MAX_CANDIDATES = {MAX_CANDIDATES}; "
-                "use 'min_sum' or 'improved_closed_form'"
-            )
+            return _linprog(a, w, lo, hi) if objective == "sum" else _highs_qp(a, w, lo, hi)
         per = max(1, _CHUNK_FLOATS // (count * m))
         out = [
             _best_face(a[i : i + per], w[i : i + per], lo[i : i + per], hi[i : i + per], objective)
@@ -360,6 +357,41 @@ def _linprog(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np
         )
         if res.status == 0:
             out[k] = res.x
+    return out
+
+
+def _highs_qp(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """min ||f||^2 per pose by HiGHS' QP solver (``highspy``, the ``highs`` extra), for
+    robots too redundant to enumerate; NaN where the QP is infeasible."""
+    try:
+        import highspy
+    except ImportError:
+        raise ImportError(
+            "method 'min_norm' solves robots with more than MAX_CANDIDATES candidate faces "
+            "per pose with HiGHS: pip install 'cablecap[highs]'"
+        ) from None
+    n, d, m = a.shape
+    solver = highspy.Highs()
+    solver.setOptionValue("output_flag", False)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = m, d
+    lp.col_cost_ = np.zeros(m)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.arange(0, d * m + 1, d)
+    lp.a_matrix_.index_ = np.tile(np.arange(d), m)
+    hessian = highspy.HighsHessian()  # the identity: 1/2 f^T I f
+    hessian.dim_, hessian.format_ = m, highspy.HessianFormat.kTriangular
+    hessian.start_, hessian.index_, hessian.value_ = np.arange(m + 1), np.arange(m), np.ones(m)
+    out = np.full((n, m), np.nan)
+    for k in range(n):
+        lp.col_lower_, lp.col_upper_ = lo[k], hi[k]
+        lp.row_lower_ = lp.row_upper_ = w[k]
+        lp.a_matrix_.value_ = a[k].T.ravel()
+        solver.passModel(lp)
+        solver.passHessian(hessian)
+        solver.run()
+        if solver.getModelStatus() == highspy.HighsModelStatus.kOptimal:
+            out[k] = solver.getSolution().col_value
     return out
 
 

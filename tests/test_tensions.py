@@ -311,3 +311,31 @@ def test_bad_input_names_the_argument(kwargs: dict, culprit: str) -> None:
     args = {"q": np.zeros((3, 2)), "qdot": np.zeros(2), "qddot": np.zeros((3, 2))} | kwargs
     with pytest.raises(InputError, match=culprit):
         cablecap.tensions(PLANAR, **args)
+
+
+def test_rank_deficient_jacobian_is_solved_exactly() -> None:
+    """A pose whose A = -L^T has rank 1 < d (its two rows parallel) beside a generic one:
+    QR cannot tell the rank, so that pose takes the SVD; its QP and LP optima equal DAQP's
+    and HiGHS' on the one independent row, and a wrench off A's range is infeasible."""
+    row = np.array([1.0, 2.0, -1.0, 0.5])
+    a = np.stack([np.stack([row, 2.0 * row]), [[1.0, -1.0, 0.3, 0.2], [0.1, 0.4, -1.0, 0.9]]])
+    lo, hi = np.zeros((2, 4)), np.full((2, 4), 250.0)
+    w = np.einsum("ndm,nm->nd", a, np.full((2, 4), 100.0))
+    solver = highspy.Highs()
+    solver.setOptionValue("output_flag", False)
+    for k, rows in ((0, slice(0, 1)), (1, slice(0, 2))):
+        want_qp = _daqp_min_norm(a[k, rows], w[k, rows], lo[k], hi[k])
+        want_lp = _highs_min_sum(solver, a[k, rows], w[k, rows], lo[k], hi[k])
+        for method, check in (("min_norm", want_qp), ("min_sum", want_lp)):
+            f, ok, _ = tensions_module._accept(
+                a, w, lo, hi, tensions_module._SOLVERS[method](a, w, lo, hi, PLANAR)
+            )
+            assert ok.all()
+            got = f[k] if method == "min_norm" else f[k].sum()
+            np.testing.assert_allclose(got, check, rtol=1e-9, atol=1e-9)
+    off = w + np.array([[0.0, 1.0], [0.0, 0.0]])  # no longer in the range of the first A
+    for method in METHODS:
+        _, ok, _ = tensions_module._accept(
+            a, off, lo, hi, tensions_module._SOLVERS[method](a, off, lo, hi, PLANAR)
+        )
+        assert ok.tolist() == [False, True], method

@@ -69,6 +69,10 @@ WRENCH_RTOL = 1e-9
 #: another subset of the same face gives its point.
 GRAM_DET_MIN = 1e-12
 
+#: A pose whose QR factor R of A^T has a diagonal entry below this fraction of its largest
+#: may be (nearly) rank-deficient: its f0 and null space come from an SVD instead.
+QR_RANK_RTOL = 1e-8
+
 #: The most QP or LP candidates per pose that enumeration takes (the spatial paper robot
 #: needs 15, a 6-DoF robot with 10 cables 2,325 for the QP).
 MAX_CANDIDATES = 4096
@@ -199,7 +203,7 @@ def _nearest(a: np.ndarray, w: np.ndarray, target: np.ndarray) -> np.ndarray:
     """The point of ``a f = w`` nearest ``target`` (n, m): ``target + a^+ (w - a target)``.
     Zero columns of ``a`` (cables taken out) get no change."""
     gap = w - np.einsum("ndm,nm->nd", a, target)
-    return target + np.einsum("nmd,nd->nm", np.linalg.pinv(a), gap)
+    return target + _least_norm(a, gap, null=False)[0]
 
 
 def _closed_form(
@@ -267,17 +271,68 @@ def _count(m: int, sizes: range) -> int:
     return sum(math.comb(m, k) * 2**k for k in sizes)
 
 
-def _null_projection(a: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``f0 = A^+ w`` (n, m), the projector P onto null(A) (n, m, m) and rank A (n,)."""
+def _least_norm(
+    a: np.ndarray, w: np.ndarray, null: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``f0 = A^+ w`` (n, m), the projector P onto null(A) (n, m, m; when ``null``, else
+    left empty) and rank A (n,).
+
+    From a QR factorization of A^T (four times cheaper than an SVD at these sizes: 3.7 vs
+    13 us per 6 x 7 pose, measured): its last m - d columns of Q span null(A) orthonormally
+    to rounding, whatever the conditioning. Poses whose R has a small diagonal entry (A
+    nearly rank-deficient: QR does not reveal the rank) take the SVD."""
     n, d, m = a.shape
-    u, sv, vt = np.linalg.svd(a)
-    # numpy's pinv cut-off: singular values below max(d, m) eps sigma_max are zero.
-    kept = sv > max(d, m) * np.finfo(float).eps * sv[:, :1]
-    inv = np.where(kept, 1.0 / np.where(kept, sv, 1.0), 0.0)
-    rows = vt[:, :d] * kept[..., None]  # the row space of A, orthonormal
-    f0 = np.einsum("nkm,nk->nm", rows, inv * np.einsum("ndk,nd->nk", u, w))
-    proj = np.eye(m) - np.einsum("nkm,nkj->nmj", rows, rows)
-    return f0, proj, kept.sum(-1)
+    f0, proj = np.empty((n, m)), np.empty((n, m, m) if null else (0, m, m))
+    rank = np.full(n, d)
+    svd = np.ones(n, dtype=bool)
+    if m >= d:
+        qmat, rmat = np.linalg.qr(np.swapaxes(a, 1, 2), mode="complete")
+        diag = np.abs(np.diagonal(rmat[:, :d], axis1=1, axis2=2))
+        svd = diag.min(-1) <= QR_RANK_RTOL * diag.max(-1)
+        qr = ~svd
+        top = qmat[qr, :, :d]
+        # A = R^T Q1^T, so A^+ w = Q1 R^-T w
+        f0[qr] = np.einsum(
+            "nmk,nk->nm",
+            top,
+            np.linalg.solve(np.swapaxes(rmat[qr, :d], 1, 2), w[qr][..., None])[..., 0],
+        )
+        if null:  # the last m - d columns of Q span null(A)
+            rest = qmat[qr, :, d:]
+            proj[qr] = np.einsum("nmk,njk->nmj", rest, rest)
+    if svd.any():
+        u, sv, vt = np.linalg.svd(a[svd])
+        # numpy's pinv cut-off: singular values below max(d, m) eps sigma_max are zero.
+        kept = sv > max(d, m) * np.finfo(float).eps * sv[:, :1]
+        inv = np.where(kept, 1.0 / np.where(kept, sv, 1.0), 0.0)
+        rows = vt[:, :d] * kept[..., None]  # the row space of A, orthonormal
+        f0[svd] = np.einsum("nkm,nk->nm", rows, inv * np.einsum("ndk,nd->nk", u, w[svd]))
+        if null:
+            proj[svd] = np.eye(m) - np.einsum("nkm,nkj->nmj", rows, rows)
+        rank[svd] = kept.sum(-1)
+    return f0, proj, rank
+
+
+def _solve_gram(gram: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whether each Gram matrix ``(..., k, k)`` is well-conditioned (determinant over
+    :data:`GRAM_DET_MIN`), and ``gram^-1 rhs`` for ``rhs (..., k, s)`` (garbage where not).
+    k = 1 and 2 (every face of the paper's robots) by formula, elementwise: a LAPACK call
+    per face costs more than its arithmetic (measured 20 -> 8 us per planar pose)."""
+    k = gram.shape[-1]
+    if k == 1:
+        det = gram[..., 0, 0]
+        return det > GRAM_DET_MIN, rhs / np.where(det > GRAM_DET_MIN, det, 1.0)[..., None, None]
+    if k == 2:
+        g00, g01, g11 = gram[..., 0, 0], gram[..., 0, 1], gram[..., 1, 1]
+        det = g00 * g11 - g01 * g01
+        solid = det > GRAM_DET_MIN
+        inv = 1.0 / np.where(solid, det, 1.0)
+        r0, r1 = rhs[..., 0, :], rhs[..., 1, :]
+        y0 = (g11[..., None] * r0 - g01[..., None] * r1) * inv[..., None]
+        y1 = (g00[..., None] * r1 - g01[..., None] * r0) * inv[..., None]
+        return solid, np.stack([y0, y1], axis=-2)
+    solid = np.linalg.det(gram) > GRAM_DET_MIN
+    return solid, np.linalg.solve(np.where(solid[..., None, None], gram, np.eye(k)), rhs)
 
 
 def _best_face(
@@ -286,7 +341,7 @@ def _best_face(
     """The feasible candidate of least objective (``"norm"``: ||f||^2, ``"sum"``: sum f)
     over the faces of the solution polytope; NaN where none is feasible."""
     n, d, m = a.shape
-    f0, proj, rank = _null_projection(a, w)
+    f0, proj, rank = _least_norm(a, w)
     top = m - int(rank.min())
     sizes = range(0, top + 1) if objective == "norm" else range(m - int(rank.max()), top + 1)
     tol = BOUND_RTOL * np.maximum(np.abs(lo), np.abs(hi)).max(-1)
@@ -298,11 +353,9 @@ def _best_face(
             cand = f0[:, None, :]
         else:
             gram = proj[:, subsets[:, :, None], subsets[:, None, :]]  # (n, K, k, k)
-            solid = np.linalg.det(gram) > GRAM_DET_MIN
-            gram = np.where(solid[..., None, None], gram, np.eye(k))
             bound = np.where(ups, hi[:, subsets][:, :, None, :], lo[:, subsets][:, :, None, :])
-            gap = bound - f0[:, subsets][:, :, None, :]  # (n, K, 2^k, k)
-            y = np.linalg.solve(gram, np.swapaxes(gap, -1, -2))  # (n, K, k, 2^k)
+            gap = np.swapaxes(bound - f0[:, subsets][:, :, None, :], -1, -2)  # (n, K, k, 2^k)
+            solid, y = _solve_gram(gram, gap)
             step = np.einsum("nmKk,nKks->nKsm", proj[:, :, subsets], y)
             cand = f0[:, None, None, :] + step
             cand = np.where(solid[:, :, None, None], cand, np.nan).reshape(n, -1, m)

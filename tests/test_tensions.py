@@ -114,6 +114,14 @@ def _daqp_min_norm(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray)
     return x
 
 
+def _highs() -> highspy.Highs:
+    """A quiet HiGHS; no presolve (2-3x faster on these 7-column LPs, the same simplex)."""
+    solver = highspy.Highs()
+    solver.setOptionValue("output_flag", False)
+    solver.setOptionValue("presolve", "off")
+    return solver
+
+
 def _highs_min_sum(solver: highspy.Highs, a, w, lo, hi) -> float:
     """min sum f s.t. a f = w, lo <= f <= hi by HiGHS' simplex; its optimal objective."""
     d, m = a.shape
@@ -136,8 +144,7 @@ def test_qp_and_lp_equal_independent_solvers(solved) -> None:
     optimum, to 1e-7 relative, at all 10,000 poses (the LP's optimum may be a whole face,
     so its objective is compared, not its forces)."""
     _, mo, got = solved
-    solver = highspy.Highs()
-    solver.setOptionValue("output_flag", False)
+    solver = _highs()
     qp_err = lp_err = 0.0
     for k in range(N):
         x = _daqp_min_norm(mo.a[k], mo.w[k], mo.lo[k], mo.hi[k])
@@ -289,7 +296,7 @@ def test_past_the_enumeration_limit_highs_solves_each_pose(
     robot, mo, got = solved
     monkeypatch.setattr(tensions_module, "MAX_CANDIDATES", 4)
     k = slice(0, 40)
-    args = (mo.a[k], mo.w[k], mo.lo[k], mo.hi[k], robot)
+    args = (mo.a[k], mo.w[k], mo.lo[k], mo.hi[k])
     lp = tensions_module._SOLVERS["min_sum"](*args)
     np.testing.assert_allclose(lp.sum(-1), got["min_sum"].forces[k].sum(-1), rtol=1e-9)
     qp = tensions_module._SOLVERS["min_norm"](*args)
@@ -321,14 +328,13 @@ def test_rank_deficient_jacobian_is_solved_exactly() -> None:
     a = np.stack([np.stack([row, 2.0 * row]), [[1.0, -1.0, 0.3, 0.2], [0.1, 0.4, -1.0, 0.9]]])
     lo, hi = np.zeros((2, 4)), np.full((2, 4), 250.0)
     w = np.einsum("ndm,nm->nd", a, np.full((2, 4), 100.0))
-    solver = highspy.Highs()
-    solver.setOptionValue("output_flag", False)
+    solver = _highs()
     for k, rows in ((0, slice(0, 1)), (1, slice(0, 2))):
         want_qp = _daqp_min_norm(a[k, rows], w[k, rows], lo[k], hi[k])
         want_lp = _highs_min_sum(solver, a[k, rows], w[k, rows], lo[k], hi[k])
         for method, check in (("min_norm", want_qp), ("min_sum", want_lp)):
             f, ok, _ = tensions_module._accept(
-                a, w, lo, hi, tensions_module._SOLVERS[method](a, w, lo, hi, PLANAR)
+                a, w, lo, hi, tensions_module._SOLVERS[method](a, w, lo, hi)
             )
             assert ok.all()
             got = f[k] if method == "min_norm" else f[k].sum()
@@ -336,6 +342,6 @@ def test_rank_deficient_jacobian_is_solved_exactly() -> None:
     off = w + np.array([[0.0, 1.0], [0.0, 0.0]])  # no longer in the range of the first A
     for method in METHODS:
         _, ok, _ = tensions_module._accept(
-            a, off, lo, hi, tensions_module._SOLVERS[method](a, off, lo, hi, PLANAR)
+            a, off, lo, hi, tensions_module._SOLVERS[method](a, off, lo, hi)
         )
         assert ok.tolist() == [False, True], method

@@ -165,7 +165,7 @@ def tensions(
     # A zero-length cable has no direction (NaN row of L): its pose has no forces.
     ok = np.isfinite(a).all(axis=(1, 2)) & np.isfinite(lo).all(-1) & np.isfinite(hi).all(-1)
     if ok.any():
-        forces[ok] = _SOLVERS[method](a[ok], w[ok], lo[ok], hi[ok], robot)
+        forces[ok] = _SOLVERS[method](a[ok], w[ok], lo[ok], hi[ok])
     forces, feasible, residual = _accept(a, w, lo, hi, forces)
     lead = shape[:-1]
     return Tensions(
@@ -206,15 +206,13 @@ def _nearest(a: np.ndarray, w: np.ndarray, target: np.ndarray) -> np.ndarray:
     return target + _least_norm(a, gap, null=False)[0]
 
 
-def _closed_form(
-    a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, robot: Robot
-) -> np.ndarray:
+def _closed_form(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Pott, Bruckmann, Mikelsons 2009: f = f_m + A^+ (w - A f_m), f_m the mid-range."""
     return _nearest(a, w, 0.5 * (lo + hi))
 
 
 def _improved_closed_form(
-    a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, robot: Robot
+    a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray
 ) -> np.ndarray:
     """Pott 2014: while some free force is out of bounds, fix the most violated one at the
     bound it broke (its wrench moves to the right-hand side) and re-solve the closed form
@@ -358,6 +356,9 @@ def _best_face(
             solid, y = _solve_gram(gram, gap)
             step = np.einsum("nmKk,nKks->nKsm", proj[:, :, subsets], y)
             cand = f0[:, None, None, :] + step
+            # the fixed forces exactly at their bounds, not a rounding either side
+            where = np.broadcast_to(subsets[None, :, None, :], bound.shape)
+            np.put_along_axis(cand, where, bound, axis=-1)
             cand = np.where(solid[:, :, None, None], cand, np.nan).reshape(n, -1, m)
         with np.errstate(invalid="ignore"):
             inside = np.all((cand >= lo[:, None] - tol[:, None, None]), axis=-1) & np.all(
@@ -375,9 +376,7 @@ def _best_face(
 
 
 def _enumerated(objective: str) -> Callable[..., np.ndarray]:
-    def solve(
-        a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, robot: Robot
-    ) -> np.ndarray:
+    def solve(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         n, d, m = a.shape
         r = max(m - d, 0)  # the redundancy where A has full rank
         sizes = range(r + 1) if objective == "norm" else range(r, r + 1)

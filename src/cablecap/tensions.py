@@ -73,8 +73,9 @@ GRAM_DET_MIN = 1e-12
 #: may be (nearly) rank-deficient: its f0 and null space come from an SVD instead.
 QR_RANK_RTOL = 1e-8
 
-#: The most QP or LP candidates per pose that enumeration takes (the spatial paper robot
-#: needs 15, a 6-DoF robot with 10 cables 2,325 for the QP).
+#: The most QP or LP candidates per pose that enumeration takes, sum over k <= m - d of
+#: C(m, k) 2^k for the QP: the spatial paper robot needs 15, 6 DoF on 8 cables (CASPR's
+#: 2S) 129, on 9 cables 835, on 10 cables 4,521 (past it: HiGHS per pose).
 MAX_CANDIDATES = 4096
 
 #: Candidate forces held in memory at once (floats), chunking the poses.

@@ -345,3 +345,33 @@ def test_rank_deficient_jacobian_is_solved_exactly() -> None:
             a, off, lo, hi, tensions_module._SOLVERS[method](a, off, lo, hi)
         )
         assert ok.tolist() == [False, True], method
+
+
+def test_wrenches_on_the_boundary_of_the_set_are_feasible(solved) -> None:
+    """Wrenches on a facet of W_a (d - 1 cables anywhere in range, every other cable at the
+    bound the facet's outward normal picks): the exact methods still find forces, which
+    produce them to 1e-9 and stay within bounds; the capacity margin there is 0."""
+    robot, mo, _ = solved
+    n, d, m = 2048, robot.dof, robot.n_cables  # the size the 10,000 already compiled
+    rng = np.random.default_rng(21)
+    a, lo, hi = mo.a[:n], mo.lo[:n], mo.hi[:n]
+    span = np.argsort(rng.uniform(size=(n, m)), axis=-1)[:, : d - 1]  # the facet's generators
+    cols = np.take_along_axis(a, span[:, None, :], axis=-1)  # (n, d, d - 1)
+    normal = np.linalg.svd(np.swapaxes(cols, 1, 2))[2][:, -1]  # orthogonal to them
+    side = np.einsum("nd,ndm->nm", normal, a)
+    f = np.where(side > 0, hi, lo)
+    inner = rng.uniform(lo, hi)
+    np.put_along_axis(f, span, np.take_along_axis(inner, span, axis=-1), axis=-1)
+    w = np.einsum("ndm,nm->nd", a, f)
+    dyn = cablecap.dynamics(robot, mo.q[:n])
+    qddot = np.linalg.solve(dyn.M, (w - dyn.coriolis(mo.qdot[:n]) - dyn.G)[..., None])[..., 0]
+    margin = cablecap.capacity_margin(robot, mo.q[:n], w[:, None, :])
+    assert np.abs(margin).max() < 1e-9 * np.abs(w).max()
+    edge = dataclasses.replace(mo, q=mo.q[:n], a=a, w=w, lo=lo, hi=hi)
+    for method in METHODS:
+        r = cablecap.tensions(robot, mo.q[:n], mo.qdot[:n], qddot, method=method)
+        if method in EXACT:
+            assert r.feasible.all(), method
+        ok = r.feasible
+        assert np.all(r.forces[ok] >= lo[ok]) and np.all(r.forces[ok] <= hi[ok])
+        assert wrench_error(edge, r.forces[ok], ok).max(initial=0.0) < 1e-9

@@ -4,10 +4,11 @@
 For each of the paper's robots, n random feasible motions (forces drawn uniformly within
 the bounds, the acceleration by forward dynamics, as in tests/test_tensions.py) are solved
 by every method in one batched call (the dynamics included, compilation excluded: one
-warm-up call first), best of ``--repeat``. The baseline solves the same min-sum LP pose by
-pose with ``scipy.optimize.linprog`` (HiGHS) on the first ``--sample`` poses, given A, w and
-the bounds (its dynamics not counted, which favours it). Also printed: how often the closed
-forms find forces at these feasible points (the exact methods always do).
+warm-up call first), best of ``--repeat`` (the machine may be shared). The baseline solves
+the same min-sum LP pose by pose with ``scipy.optimize.linprog`` (HiGHS) on the first
+``--sample`` poses, given A, w and the bounds (its dynamics not counted, which favours it),
+best of ``--repeat`` too. Also printed: how often the closed forms find forces at these
+feasible points (the exact methods always do).
 
     python benchmarks/bench_tensions.py [--n 10000] [--sample 300] [--repeat 3]
 """
@@ -57,18 +58,20 @@ def best_of(repeat: int, fn) -> float:
 def bench(robot: cablecap.Robot, n: int, sample: int, repeat: int) -> None:
     q, qdot, qddot, a, w, lo, hi = motions(robot, n)
     k = min(sample, n)
-    t = time.perf_counter()
-    for i in range(k):
-        res = linprog(
-            np.ones(robot.n_cables),
-            A_eq=a[i],
-            b_eq=w[i],
-            bounds=np.stack([lo[i], hi[i]], axis=-1),
-            method="highs",
-        )
-        if res.status != 0:
-            raise RuntimeError(f"linprog failed at feasible pose {i}: {res.message}")
-    base = (time.perf_counter() - t) / k * 1e6
+
+    def baseline() -> None:
+        for i in range(k):
+            res = linprog(
+                np.ones(robot.n_cables),
+                A_eq=a[i],
+                b_eq=w[i],
+                bounds=np.stack([lo[i], hi[i]], axis=-1),
+                method="highs",
+            )
+            if res.status != 0:
+                raise RuntimeError(f"linprog failed at feasible pose {i}: {res.message}")
+
+    base = best_of(repeat, baseline) / k * 1e6
     dyn_us = best_of(repeat, lambda: cablecap.dynamics(robot, q)) / n * 1e6
     print(
         f"\n{robot.name} (d = {robot.dof}, m = {robot.n_cables}), {n:,} feasible motions; "

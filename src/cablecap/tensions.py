@@ -343,29 +343,28 @@ def _best_face(
     f0, proj, rank = _least_norm(a, w)
     top = m - int(rank.min())
     sizes = range(0, top + 1) if objective == "norm" else range(m - int(rank.max()), top + 1)
-    tol = BOUND_RTOL * np.maximum(np.abs(lo), np.abs(hi)).max(-1)
+    tol = BOUND_RTOL * np.maximum(np.abs(lo), np.abs(hi)).max(-1, keepdims=True)
+    floor, ceiling = (lo - tol)[:, None], (hi + tol)[:, None]
     best = np.full((n, m), np.inf)
     score = np.full(n, np.inf)
     for subsets, ups in _faces(m, sizes):
         k = subsets.shape[1]
         if k == 0:  # no force fixed: f0 itself
-            cand = f0[:, None, :]
+            cand, solid = f0[:, None, :], np.ones((n, 1), dtype=bool)
         else:
             gram = proj[:, subsets[:, :, None], subsets[:, None, :]]  # (n, K, k, k)
             bound = np.where(ups, hi[:, subsets][:, :, None, :], lo[:, subsets][:, :, None, :])
             gap = np.swapaxes(bound - f0[:, subsets][:, :, None, :], -1, -2)  # (n, K, k, 2^k)
             solid, y = _solve_gram(gram, gap)
-            step = np.einsum("nmKk,nKks->nKsm", proj[:, :, subsets], y)
-            cand = f0[:, None, None, :] + step
+            # P[S, :] = P[:, S]^T (P is symmetric): the steps of all 2^k sign choices at once
+            cand = f0[:, None, None, :] + np.swapaxes(y, -1, -2) @ proj[:, subsets, :]
             # the fixed forces exactly at their bounds, not a rounding either side
             where = np.broadcast_to(subsets[None, :, None, :], bound.shape)
             np.put_along_axis(cand, where, bound, axis=-1)
-            cand = np.where(solid[:, :, None, None], cand, np.nan).reshape(n, -1, m)
-        with np.errstate(invalid="ignore"):
-            inside = np.all((cand >= lo[:, None] - tol[:, None, None]), axis=-1) & np.all(
-                cand <= hi[:, None] + tol[:, None, None], axis=-1
-            )
-        value = (cand**2).sum(-1) if objective == "norm" else cand.sum(-1)
+            cand = cand.reshape(n, -1, m)
+            solid = np.repeat(solid, len(ups), axis=1)
+        inside = solid & ((cand >= floor) & (cand <= ceiling)).all(-1)
+        value = np.einsum("nkm,nkm->nk", cand, cand) if objective == "norm" else cand.sum(-1)
         value = np.where(inside, value, np.inf)
         pick = value.argmin(-1)
         low = value[np.arange(n), pick]

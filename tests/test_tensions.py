@@ -375,3 +375,18 @@ def test_wrenches_on_the_boundary_of_the_set_are_feasible(solved) -> None:
         ok = r.feasible
         assert np.all(r.forces[ok] >= lo[ok]) and np.all(r.forces[ok] <= hi[ok])
         assert wrench_error(edge, r.forces[ok], ok).max(initial=0.0) < 1e-9
+
+
+def test_fewer_cables_than_coordinates() -> None:
+    """m = 2 cables on d = 3 coordinates (no null space, A^+ through the SVD): a wrench in
+    A's range has its one solution, f = (2, 3) for w = (2, 3, 5) with columns (1, 0, 1) and
+    (0, 1, 1); one off the range, w = (2, 3, 6), has none, by every method."""
+    a = np.array([[[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]] * 2)
+    lo, hi = np.zeros((2, 2)), np.full((2, 2), 10.0)
+    w = np.array([[2.0, 3.0, 5.0], [2.0, 3.0, 6.0]])
+    for method in METHODS:
+        f, ok, _ = tensions_module._accept(
+            a, w, lo, hi, tensions_module._SOLVERS[method](a, w, lo, hi)
+        )
+        assert ok.tolist() == [True, False], method
+        np.testing.assert_allclose(f[0], [2.0, 3.0], rtol=1e-14)

@@ -93,7 +93,7 @@ class Tensions:
     feasible : array, shape (...,) bool — whether forces were found. For ``"min_norm"`` and
         ``"min_sum"`` False means the wrench lies outside the available wrench set; the
         closed-form methods can also fail inside it (they search only part of it).
-    residual : array, shape (..., ) — ``||-L^T f - wrench||``, N or N m (rounding where
+    residual : array, shape (...,) — ``||-L^T f - wrench||``, N or N m (rounding where
         feasible); NaN where not.
     wrench : array, shape (..., d) — the wrench the cables must produce,
         ``M qdd + C + G + w_ext`` (eq. 1).
@@ -285,7 +285,7 @@ def _least_norm(
     rank = np.full(n, d)
     svd = np.ones(n, dtype=bool)
     if m >= d:
-        qmat, rmat = np.linalg.qr(np.swapaxes(a, 1, 2), mode="complete")
+        qmat, rmat = np.linalg.qr(np.swapaxes(a, 1, 2), mode="complete" if null else "reduced")
         diag = np.abs(np.diagonal(rmat[:, :d], axis1=1, axis2=2))
         svd = diag.min(-1) <= QR_RANK_RTOL * diag.max(-1)
         qr = ~svd
@@ -300,11 +300,11 @@ def _least_norm(
             rest = qmat[qr, :, d:]
             proj[qr] = np.einsum("nmk,njk->nmj", rest, rest)
     if svd.any():
-        u, sv, vt = np.linalg.svd(a[svd])
+        u, sv, vt = np.linalg.svd(a[svd], full_matrices=False)
         # numpy's pinv cut-off: singular values below max(d, m) eps sigma_max are zero.
         kept = sv > max(d, m) * np.finfo(float).eps * sv[:, :1]
         inv = np.where(kept, 1.0 / np.where(kept, sv, 1.0), 0.0)
-        rows = vt[:, :d] * kept[..., None]  # the row space of A, orthonormal
+        rows = vt * kept[..., None]  # the row space of A, orthonormal
         f0[svd] = np.einsum("nkm,nk->nm", rows, inv * np.einsum("ndk,nd->nk", u, w[svd]))
         if null:
             proj[svd] = np.eye(m) - np.einsum("nkm,nkj->nmj", rows, rows)

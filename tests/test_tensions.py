@@ -122,8 +122,9 @@ def _highs() -> highspy.Highs:
     return solver
 
 
-def _highs_min_sum(solver: highspy.Highs, a, w, lo, hi) -> float:
-    """min sum f s.t. a f = w, lo <= f <= hi by HiGHS' simplex; its optimal objective."""
+def _highs_min_sum(solver: highspy.Highs, a, w, lo, hi) -> float | None:
+    """min sum f s.t. a f = w, lo <= f <= hi by HiGHS' simplex: its optimal objective, or
+    None where HiGHS proves the LP infeasible."""
     d, m = a.shape
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = m, d
@@ -135,7 +136,10 @@ def _highs_min_sum(solver: highspy.Highs, a, w, lo, hi) -> float:
     lp.a_matrix_.value_ = a.T.ravel()
     solver.passModel(lp)
     solver.run()
-    assert solver.getModelStatus() == highspy.HighsModelStatus.kOptimal
+    status = solver.getModelStatus()
+    if status == highspy.HighsModelStatus.kInfeasible:
+        return None
+    assert status == highspy.HighsModelStatus.kOptimal, solver.modelStatusToString(status)
     return solver.getInfo().objective_function_value
 
 
@@ -150,6 +154,7 @@ def test_qp_and_lp_equal_independent_solvers(solved) -> None:
         x = _daqp_min_norm(mo.a[k], mo.w[k], mo.lo[k], mo.hi[k])
         qp_err = max(qp_err, np.abs(got["min_norm"].forces[k] - x).max() / np.abs(x).max())
         best = _highs_min_sum(solver, mo.a[k], mo.w[k], mo.lo[k], mo.hi[k])
+        assert best is not None, f"HiGHS: pose {k} infeasible"
         lp_err = max(lp_err, abs(got["min_sum"].forces[k].sum() - best) / abs(best))
     assert qp_err < 1e-7
     assert lp_err < 1e-7
@@ -332,6 +337,7 @@ def test_rank_deficient_jacobian_is_solved_exactly() -> None:
     for k, rows in ((0, slice(0, 1)), (1, slice(0, 2))):
         want_qp = _daqp_min_norm(a[k, rows], w[k, rows], lo[k], hi[k])
         want_lp = _highs_min_sum(solver, a[k, rows], w[k, rows], lo[k], hi[k])
+        assert want_lp is not None
         for method, check in (("min_norm", want_qp), ("min_sum", want_lp)):
             f, ok, _ = tensions_module._accept(
                 a, w, lo, hi, tensions_module._SOLVERS[method](a, w, lo, hi)
@@ -390,3 +396,37 @@ def test_fewer_cables_than_coordinates() -> None:
         )
         assert ok.tolist() == [True, False], method
         np.testing.assert_allclose(f[0], [2.0, 3.0], rtol=1e-14)
+
+
+@pytest.mark.parametrize(("d", "m"), [(3, 6), (2, 5), (4, 8)])
+def test_more_redundancy_than_the_paper_robots(d: int, m: int) -> None:
+    """Random A (d x m) with 3-4 redundant cables, so faces of 3 and 4 fixed forces (the
+    LAPACK path) are enumerated too: min_norm equals DAQP and min_sum HiGHS to 1e-7 where
+    the wrench is feasible, and both flag exactly the wrenches HiGHS finds infeasible."""
+    rng = np.random.default_rng(d * 100 + m)
+    n = 300
+    a = rng.normal(size=(n, d, m))
+    lo = rng.uniform(0.0, 5.0, (n, m))
+    hi = lo + rng.uniform(1.0, 100.0, (n, m))
+    scale = rng.uniform(0.0, 2.0, (n, 1))  # forces up to twice the half-range off centre
+    w = np.einsum(
+        "ndm,nm->nd", a, 0.5 * (lo + hi) + scale * (rng.uniform(size=(n, m)) - 0.5) * (hi - lo)
+    )
+    qp, qp_ok, _ = tensions_module._accept(
+        a, w, lo, hi, tensions_module._SOLVERS["min_norm"](a, w, lo, hi)
+    )
+    lp, lp_ok, _ = tensions_module._accept(
+        a, w, lo, hi, tensions_module._SOLVERS["min_sum"](a, w, lo, hi)
+    )
+    solver = _highs()
+    feasible = np.zeros(n, dtype=bool)
+    for k in range(n):
+        best = _highs_min_sum(solver, a[k], w[k], lo[k], hi[k])
+        feasible[k] = best is not None
+        if best is not None:
+            assert abs(lp[k].sum() - best) <= 1e-7 * max(1.0, abs(best))
+            x = _daqp_min_norm(a[k], w[k], lo[k], hi[k])
+            np.testing.assert_allclose(qp[k], x, rtol=0, atol=1e-7 * np.abs(x).max())
+    assert 0 < feasible.sum() < n  # both kinds drawn
+    np.testing.assert_array_equal(qp_ok, feasible)
+    np.testing.assert_array_equal(lp_ok, feasible)

@@ -92,7 +92,7 @@ def test_forces_reproduce_the_wrench_within_their_bounds(solved, method: str) ->
     if method in EXACT:
         assert r.feasible.all()
     ok = r.feasible
-    assert ok.sum() > N // 2  # the closed forms too cover most of these interior points
+    assert ok.sum() > N // 2  # not vacuous: the closed forms too solve most interior points
     f = r.forces[ok]
     assert np.all(f >= mo.lo[ok]) and np.all(f <= mo.hi[ok])
     assert wrench_error(mo, f, ok).max() < 1e-9

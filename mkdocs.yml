@@ -36,11 +36,13 @@ nav:
       - dynamics: api/dynamics.md
       - sets: api/sets.md
       - metrics: api/metrics.md
+      - registry: api/registry.md
       - mcs: api/mcs.md
       - workspace: api/workspace.md
       - store: api/store.md
       - paths: api/paths.md
       - simulate: api/simulate.md
+      - tensions: api/tensions.md
       - validate: api/validate.md
       - plot: api/plot.md
       - report: api/report.md

@@ -21,6 +21,7 @@ from . import plot, robots, sets
 from .dynamics import dynamics
 from .metrics import kappa as kappa_at
 from .metrics import seacm as seacm_at
+from .model import Robot
 from .paths import capability_map, profile, task_scaling
 from .workspace import components, evaluate_grid, make_grid, volume_fraction
 
@@ -56,7 +57,7 @@ Progress = Callable[[str], None]
 class PaperResult:
     """What :func:`paper` computed: the summary dict and the files it wrote."""
 
-    summary: dict
+    summary: dict[str, Any]
     files: tuple[Path, ...]
 
 
@@ -65,14 +66,14 @@ def _argmax_deg(da: xr.DataArray) -> list[float]:
     return [round(float(np.rad2deg(da[d].values[i])), 6) for d, i in zip(da.dims, idx, strict=True)]
 
 
-def _accel_vertices(robot: robots.Robot, q: np.ndarray) -> np.ndarray:
+def _accel_vertices(robot: Robot, q: np.ndarray) -> np.ndarray:
     """Vertices of A_a(q, 0) (eq. 7) for Fig. 7."""
     d = dynamics(robot, q)
     m_inv = np.linalg.inv(d.M)
     return sets.vertices(-m_inv @ d.L.T, d.f_min, d.f_max, -m_inv @ d.G)
 
 
-def _planar(out: Path, log: Progress) -> tuple[dict, list[Path]]:
+def _planar(out: Path, log: Progress) -> tuple[dict[str, Any], list[Path]]:
     robot = robots.paper_planar()
     step = np.deg2rad(1.0)
     grid = make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
@@ -155,7 +156,7 @@ def _planar(out: Path, log: Progress) -> tuple[dict, list[Path]]:
     return summary, files
 
 
-def _spatial(out: Path, step: float, log: Progress) -> tuple[dict, list[Path]]:
+def _spatial(out: Path, step: float, log: Progress) -> tuple[dict[str, Any], list[Path]]:
     robot = robots.paper_spatial()
     grid = make_grid(
         robot,
@@ -197,7 +198,7 @@ def _spatial(out: Path, step: float, log: Progress) -> tuple[dict, list[Path]]:
     return summary, files
 
 
-def _report_md(summary: dict, files: list[Path], out: Path) -> Path:
+def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
     def pct(x: float) -> str:
         return f"{100 * x:.1f} %"
 

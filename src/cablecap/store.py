@@ -256,7 +256,7 @@ def _template(
             # One step is enough for the labels: on one pose Algorithm 1 never converges
             # (the neighbourhood cannot grow), and the ball would run all max_steps.
             probe[name] = mcs_dataset(probe, _shape(name), max_steps=1)
-    coords: dict[str, xr.Variable] = {}
+    coords: dict[str, Any] = {}  # xarray Variables
     for a in grid.axes:
         var = probe[a.name].variable
         coords[a.name] = var if a.fixed else xr.Variable(a.name, np.asarray(a.values), var.attrs)
@@ -325,10 +325,11 @@ def _execute(
     if not todo:
         return
     if scheduler is None or scheduler == "threads":
-        import dask
+        from dask.base import compute
         from dask.callbacks import Callback
+        from dask.delayed import delayed
 
-        tasks = [dask.delayed(_run_block, pure=False)(job, i) for i in todo]
+        tasks = [delayed(_run_block, pure=False)(job, i) for i in todo]
         keys = {t.key for t in tasks}
 
         class _Count(Callback):
@@ -337,7 +338,7 @@ def _execute(
                     on_done()
 
         with _Count():
-            dask.compute(*tasks, scheduler="threads", num_workers=os.cpu_count() or 1)
+            compute(*tasks, scheduler="threads", num_workers=os.cpu_count() or 1)
         return
     from distributed import Client, as_completed
 

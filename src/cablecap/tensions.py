@@ -414,6 +414,7 @@ def _highs_qp(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> n
     """min ||f||^2 per pose by HiGHS' QP solver (``highspy``), for robots too redundant to
     enumerate; NaN where the QP is infeasible."""
     import highspy  # lazily: only the most redundant robots need it
+
     n, d, m = a.shape
     solver = highspy.Highs()
     solver.setOptionValue("output_flag", False)

@@ -12,7 +12,9 @@ acceleration, or where the robot left the neighbourhood before stopping.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -51,7 +53,13 @@ class MCSValidation:
     mean_stop_time: float
 
 
-def _box_extreme(a: np.ndarray, idx: tuple[int, ...], i: int, periodic: list[bool], op) -> float:
+def _box_extreme(
+    a: np.ndarray,
+    idx: tuple[int, ...],
+    i: int,
+    periodic: list[bool],
+    op: Callable[[np.ndarray], Any],
+) -> float:
     """min or max of ``a`` over the box of i cells around ``idx`` (wrap or clip per axis)."""
     sl = []
     for ax, (c, n) in enumerate(zip(idx, a.shape, strict=True)):

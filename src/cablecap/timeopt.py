@@ -1,0 +1,476 @@
+"""Exact time-optimal path scaling in the available wrench set (TOPP-RA).
+
+Along a geometric path q(s) the motion q(t) = q(s(t)) has
+
+    qdot = q' sd,        qddot = q' sdd + q'' sd^2,
+
+and, C(q, qdot) being quadratic in qdot (C = qdot^T N qdot), eq. (1) asks the cables for
+
+    w = M(q) (q' sdd + q'' sd^2) + C(q, q') sd^2 + G(q) + w_ext  =  a(s) u + b(s) x + c(s),
+
+affine in u = sdd and x = sd^2. The motion is feasible where w lies in the available wrench
+set W(q) = {-L^T f : f_min <= f <= f_max}, a zonotope whose facets ``n_k . w <= h_k``
+(:func:`cablecap.sets.facets`) become, at each grid point s_i, linear constraints
+``(n_k . a) u + (n_k . b) x <= h_k - n_k . c`` in the phase plane (u, x).
+
+The fastest profile then follows from reachability analysis (H. Pham, Q.-C. Pham, "A new
+approach to time-optimal path parameterization based on reachability analysis", IEEE
+T-RO 34(3), 2018): u is constant on each step [s_i, s_i+1], so x_i+1 = x_i + 2 ds_i u_i
+(their eq. 4, the collocation scheme: constraints imposed at the grid points). A backward
+pass computes the controllable sets K_i, the speeds x_i from which the end speed can still
+be reached (their eq. 10); a forward pass takes at each point the largest u that keeps the
+next speed in K_i+1 (their eq. 14). That profile is time-optimal on the grid
+(their Theorem 2).
+
+Each set is an interval of x, the projection of a polygon in (u, x): one variable is
+eliminated exactly by Fourier-Motzkin (every pair of constraints with opposite signs of u
+gives one in x alone), so no LP solver and no tolerance enters the passes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ._errors import InputError, SolverError
+from .dynamics import dynamics
+from .model import Robot
+from .sets import facets
+from .simulate import forces_for
+
+__all__ = ["ACTIVE_RTOL", "State", "TimeOptimal", "time_optimal"]
+
+#: A facet counts as active where the needed wrench's slack to it is at most this fraction
+#: of the size of W (the radius bound sum_j |L_j| max(|f_min,j|, |f_max,j|)).
+ACTIVE_RTOL = 1e-6
+
+#: The forward pass may find the speed a rounding error outside the interval the backward
+#: pass promised; more than this (relative to the accelerations involved) is a failure.
+_CONSISTENCY_RTOL = 1e-7
+
+#: Grid points per block of the limit-curve projection: it holds F^2 pairs of facet
+#: constraints per point, so blocks keep its memory near 32 MiB whatever the grid.
+_PAIRS_PER_BLOCK = 4_000_000
+
+#: A geometric path: ``curve(s, nu)`` is the nu-th derivative of q at parameters s, shape
+#: ``(n, d)`` for ``s (n,)`` (scipy's CubicSpline, PPoly, BSpline and Akima splines are).
+Curve = Callable[[np.ndarray, int], np.ndarray]
+
+
+class State(NamedTuple):
+    """Poses, joint speeds and joint accelerations, each ``(..., d)``."""
+
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class TimeOptimal:
+    """A time-optimal motion along a path, on a grid of n points of the path parameter.
+
+    Attributes
+    ----------
+    s : array, shape (n,) — path parameter (for waypoints: joint-space chord length).
+    sd, sdd : array, shape (n,) — path speed ds/dt and acceleration d^2s/dt^2; sdd_i is
+        held on [s_i, s_i+1] (sd^2 is linear in s there), sdd at the last point is the
+        feasible value nearest the last step's.
+    t : array, shape (n,) — time at which each point is reached, ``dt = 2 ds / (sd_i +
+        sd_i+1)`` (exact for a constant sdd); ``inf`` past a point where the motion stalls.
+    q, qdot, qddot : array, shape (n, d) — the motion; periodic coordinates folded into
+        [-pi, pi).
+    dq, ddq : array, shape (n, d) — the path's derivatives q'(s), q''(s).
+    forces : array, shape (n, m) — cable forces within their bounds realising the motion.
+    residual : array, shape (n,) — ``|| -L^T forces - w ||``, N: 0 where they produce it.
+    slack : array, shape (n,) — signed distance of the needed wrench w to W's boundary,
+        ``min_k (h_k - n_k . w)``, N: >= 0 inside, 0 on a facet.
+    active : array of bool, shape (n,) — some facet of W active within
+        :data:`ACTIVE_RTOL` of W's size: the profile uses all the robot has.
+    successor : array of bool, shape (n,) — the step's sdd was cut by the next point's
+        controllable set (where the profile joins the braking curve towards the end speed)
+        rather than by W.
+    sd_max : array, shape (n,) — the exact speed limit: the largest sd with the wrench in W
+        for some sdd (the maximum velocity curve; inf where no facet bounds the speed).
+    controllable : array, shape (n, 2) — sd range of the controllable set K_i.
+    duration : float — traversal time, s.
+    curve : the path, ``curve(s, nu)`` ``(n, d)``, periodic coordinates unwrapped.
+    periodic : which coordinates are periodic.
+    """
+
+    s: np.ndarray
+    sd: np.ndarray
+    sdd: np.ndarray
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    forces: np.ndarray
+    residual: np.ndarray
+    slack: np.ndarray
+    active: np.ndarray
+    successor: np.ndarray
+    sd_max: np.ndarray
+    controllable: np.ndarray
+    duration: float
+    curve: Curve
+    periodic: tuple[bool, ...]
+
+    def at(self, t: object) -> State:
+        """The motion at times ``t`` ``(...,)``: pose, speed and acceleration ``(..., d)``.
+
+        Between grid points sdd is constant, so s(t) = s_i + sd_i tau + sdd_i tau^2 / 2
+        exactly (tau = t - t_i) and the path is evaluated there, not interpolated; times
+        outside [0, duration] are clamped to it.
+        """
+        tt = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        i = np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, self.s.size - 2)
+        tau = tt - self.t[i]
+        s = np.clip(self.s[i] + self.sd[i] * tau + 0.5 * self.sdd[i] * tau**2, self.s[0], self.s[-1])
+        sd = self.sd[i] + self.sdd[i] * tau
+        flat = s.reshape(-1)
+        q, dq, ddq = (np.asarray(self.curve(flat, nu)) for nu in (0, 1, 2))
+        shape = (*s.shape, q.shape[-1])
+        sd1, sdd1 = sd.reshape(-1, 1), self.sdd[i].reshape(-1, 1)
+        return State(
+            _fold(q, self.periodic).reshape(shape),
+            (dq * sd1).reshape(shape),
+            (dq * sdd1 + ddq * sd1**2).reshape(shape),
+        )
+
+
+def _fold(q: np.ndarray, periodic: tuple[bool, ...]) -> np.ndarray:
+    """Periodic coordinates into [-pi, pi), as :func:`cablecap.paths.resample` has them."""
+    return np.where(np.asarray(periodic), (q + np.pi) % (2 * np.pi) - np.pi, q)
+
+
+def _waypoint_curve(robot: Robot, waypoints: np.ndarray) -> tuple[Curve, float]:
+    """The not-a-knot cubic spline through the waypoints at their cumulative joint-space
+    chord lengths (periodic coordinates the short way across a seam), and its length.
+
+    A spline reproduces cubics, so collinear waypoints (the paper's paths) give the
+    polyline itself, parametrised by arc length like :func:`cablecap.paths.resample`: the
+    same path, q'' = 0, as the conservative profile sees it."""
+    if waypoints.ndim != 2 or waypoints.shape[0] < 2 or waypoints.shape[1] != robot.dof:
+        raise InputError(
+            f"time_optimal: waypoints must have shape (k >= 2, {robot.dof}), "
+            f"got {waypoints.shape}"
+        )
+    if not np.all(np.isfinite(waypoints)):
+        raise InputError("time_optimal: waypoints are not finite")
+    periodic = np.asarray(robot.periodic)
+    unwrapped = np.where(periodic, np.unwrap(waypoints, axis=0), waypoints)
+    chords = np.linalg.norm(np.diff(unwrapped, axis=0), axis=1)
+    if np.any(chords <= 0):
+        k = int(np.flatnonzero(chords <= 0)[0])
+        raise InputError(f"time_optimal: waypoints {k} and {k + 1} coincide")
+    knots = np.concatenate([[0.0], np.cumsum(chords)])
+    spline = CubicSpline(knots, unwrapped, axis=0)
+    return (lambda s, nu: spline(s, nu)), float(knots[-1])
+
+
+def _grid(robot: Robot, path: Any, n: int, s: object | None) -> tuple[Curve, np.ndarray]:
+    """The curve and the grid of path parameters, shape (n,)."""
+    if callable(path):
+        curve = path
+        if s is None:
+            breaks = getattr(path, "x", None)
+            if breaks is None:
+                raise InputError("time_optimal: a callable path needs the grid s (n,)")
+            s = np.linspace(float(np.min(breaks)), float(np.max(breaks)), n)
+    else:
+        curve, length = _waypoint_curve(robot, np.asarray(path, dtype=float))
+        if s is None:
+            if n < 2:
+                raise InputError(f"time_optimal: need at least 2 grid points, got {n}")
+            s = np.linspace(0.0, length, n)
+    grid = np.asarray(s, dtype=float)
+    if grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid)):
+        raise InputError(f"time_optimal: s must be a finite 1-D array of >= 2 points, got {grid}")
+    if np.any(np.diff(grid) <= 0):
+        raise InputError("time_optimal: s must be strictly increasing")
+    return curve, grid
+
+
+def _x_range(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The x-interval of the polygons ``{(u, x) : a_r u + b_r x <= c_r for every r}``.
+
+    Fourier-Motzkin elimination of u: a row with a_p > 0 and one with a_q < 0 combine,
+    with the weights -a_q and a_p, into ``(-a_q b_p + a_p b_q) x <= -a_q c_p + a_p c_q``;
+    with the rows free of u these are exactly the projection's constraints.
+
+    Parameters
+    ----------
+    a, b, c : array, shape (..., R)
+
+    Returns
+    -------
+    lo, hi : array, shape (...,) — ``lo > hi`` where the polygon is empty.
+    """
+    pos, neg = a > 0, a < 0
+    alpha = np.where(pos, a, 0.0)[..., :, None]
+    beta = np.where(neg, -a, 0.0)[..., None, :]
+    pair = pos[..., :, None] & neg[..., None, :]
+    rows = (*a.shape[:-1], -1)
+    coef = np.concatenate(
+        [
+            np.where(pair, beta * b[..., :, None] + alpha * b[..., None, :], 0.0).reshape(rows),
+            np.where(pos | neg, 0.0, b),
+        ],
+        axis=-1,
+    )
+    rhs = np.concatenate(
+        [
+            np.where(pair, beta * c[..., :, None] + alpha * c[..., None, :], 0.0).reshape(rows),
+            np.where(pos | neg, 0.0, c),
+        ],
+        axis=-1,
+    )
+    return _bounds(coef, rhs)
+
+
+def _bounds(coef: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The interval ``{x : coef_r x <= rhs_r}`` over the last axis, empty (lo > hi) when a
+    row free of x fails."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = rhs / coef
+    hi = np.min(np.where(coef > 0, ratio, np.inf), axis=-1)
+    lo = np.max(np.where(coef < 0, ratio, -np.inf), axis=-1)
+    broken = np.any((coef == 0) & (rhs < 0), axis=-1)
+    return np.where(broken, np.inf, lo), np.where(broken, -np.inf, hi)
+
+
+def _limit_curve(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_x_range` of the wrench constraints with x >= 0, over grid points in blocks."""
+    n, rows = a.shape
+    block = max(1, _PAIRS_PER_BLOCK // max(rows * rows, 1))
+    lo, hi = np.empty(n), np.empty(n)
+    for start in range(0, n, block):
+        part = slice(start, start + block)
+        lo[part], hi[part] = _x_range(a[part], b[part], c[part])
+    return np.maximum(lo, 0.0), hi
+
+
+def _forces(
+    robot: Robot, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cable forces ``(n, m)`` within their bounds producing the motion's wrench, and the
+    wrench residual ``(n,)``: bounded least squares for now; ``cablecap.tensions(robot, q,
+    qdot, qddot, method="min_norm")`` (issue 11, item 1) is its replacement."""
+    return forces_for(robot, q, qdot, qddot)
+
+
+def time_optimal(
+    robot: Robot,
+    path: object,
+    n: int = 301,
+    *,
+    s: object | None = None,
+    sd_start: float = 0.0,
+    sd_end: float = 0.0,
+    w_ext: object | None = None,
+) -> TimeOptimal:
+    """The fastest motion along a geometric path that the cables can produce.
+
+    Parameters
+    ----------
+    robot : the robot.
+    path : array, shape (k, d) — waypoints in the robot's coordinates, joined by the
+        not-a-knot cubic spline at their joint-space chord lengths (the polyline itself
+        when they are collinear); or a curve ``path(s, nu) -> (n, d)``, the nu-th
+        derivative of q at s (e.g. a :class:`scipy.interpolate.CubicSpline`).
+    n : grid points, uniform in s (ignored when ``s`` is given).
+    s : array, shape (n,), optional — the grid of path parameters (a curve without
+        breakpoints ``x`` needs it).
+    sd_start, sd_end : path speeds ds/dt at the ends (default: rest to rest).
+    w_ext : array, shape (d,), optional — a constant external wrench, eq. (1).
+
+    Returns
+    -------
+    TimeOptimal
+
+    Raises
+    ------
+    InputError
+        On a malformed path, or where no motion along it can be produced: the wrench set
+        cannot hold a grid point at any speed, or the boundary speeds are unreachable.
+    SolverError
+        If the forward pass leaves the intervals of the backward one by more than rounding.
+    """
+    for name, v in (("sd_start", sd_start), ("sd_end", sd_end)):
+        if not (np.isfinite(v) and v >= 0):
+            raise InputError(f"time_optimal: {name} must be a finite speed >= 0, got {v}")
+    curve, grid = _grid(robot, path, n, s)
+    npts = grid.size
+    q_u, dq, ddq = (np.asarray(curve(grid, nu), dtype=float) for nu in (0, 1, 2))
+    if q_u.shape != (npts, robot.dof) or dq.shape != q_u.shape or ddq.shape != q_u.shape:
+        raise InputError(
+            f"time_optimal: the path must give ({npts}, {robot.dof}) arrays, got {q_u.shape}"
+        )
+    ext = np.zeros(robot.dof) if w_ext is None else np.asarray(w_ext, dtype=float)
+    if ext.shape != (robot.dof,) or not np.all(np.isfinite(ext)):
+        raise InputError(f"time_optimal: w_ext must be a finite ({robot.dof},) wrench")
+
+    dyn = dynamics(robot, q_u)
+    # w = a u + b x + c: C(q, q' sd) = sd^2 C(q, q') (the Christoffel form is quadratic).
+    wa = np.einsum("nij,nj->ni", dyn.M, dq)
+    wb = np.einsum("nij,nj->ni", dyn.M, ddq) + dyn.coriolis(dq)
+    wc = dyn.G + ext
+    gens = -np.swapaxes(dyn.L, -1, -2)
+    if not np.all(np.isfinite(gens)):
+        k = int(np.flatnonzero(~np.isfinite(gens).all(axis=(1, 2)))[0])
+        raise InputError(f"time_optimal: a cable has no direction at s = {grid[k]:.6g}")
+    hrep = facets(gens, dyn.f_min, dyn.f_max)
+    normals = np.where(hrep.valid[..., None], hrep.normals, 0.0)
+    # Rows that are not facets read 0 u + 0 x <= 1: always true.
+    ra = np.einsum("nfd,nd->nf", normals, wa)
+    rb = np.einsum("nfd,nd->nf", normals, wb)
+    rc = np.where(hrep.valid, hrep.offsets - np.einsum("nfd,nd->nf", normals, wc), 1.0)
+    x_lo, x_hi = _limit_curve(ra, rb, rc)
+    empty = x_lo > x_hi
+    if empty.any():
+        k = int(np.flatnonzero(empty)[0])
+        raise InputError(
+            f"time_optimal: no speed along the path is feasible at s = {grid[k]:.6g} "
+            f"(q = {np.array2string(_fold(q_u[k], robot.periodic), precision=4)}): the "
+            "available wrench set cannot hold the pose"
+        )
+
+    ds = np.diff(grid)
+    pos, neg = ra > 0, ra < 0
+    k_lo, k_hi = _backward(ra, rb, rc, pos, neg, ds, x_lo, x_hi, sd_end**2, grid)
+    x, u, successor = _forward(ra, rb, rc, pos, neg, ds, k_lo, k_hi, sd_start**2, grid)
+
+    sd = np.sqrt(x)
+    qdot = dq * sd[:, None]
+    qddot = dq * u[:, None] + ddq * x[:, None]
+    with np.errstate(divide="ignore"):
+        steps = np.where(sd[:-1] + sd[1:] > 0, 2.0 * ds / (sd[:-1] + sd[1:]), np.inf)
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    need = wa * u[:, None] + wb * x[:, None] + wc
+    slack = np.min(
+        np.where(hrep.valid, hrep.offsets - np.einsum("nfd,nd->nf", hrep.normals, need), np.inf),
+        axis=-1,
+    )
+    size = np.sum(
+        np.linalg.norm(dyn.L, axis=-1) * np.maximum(np.abs(dyn.f_min), np.abs(dyn.f_max)), axis=-1
+    )
+    forces, residual = _forces(robot, q_u, qdot, qddot)
+    return TimeOptimal(
+        s=grid,
+        sd=sd,
+        sdd=u,
+        t=t,
+        q=_fold(q_u, robot.periodic),
+        qdot=qdot,
+        qddot=qddot,
+        dq=dq,
+        ddq=ddq,
+        forces=forces,
+        residual=residual,
+        slack=slack,
+        active=np.abs(slack) <= ACTIVE_RTOL * size,
+        successor=successor,
+        sd_max=np.sqrt(x_hi),
+        controllable=np.sqrt(np.stack([k_lo, k_hi], axis=-1)),
+        duration=float(t[-1]),
+        curve=curve,
+        periodic=tuple(robot.periodic),
+    )
+
+
+def _backward(
+    ra: np.ndarray,
+    rb: np.ndarray,
+    rc: np.ndarray,
+    pos: np.ndarray,
+    neg: np.ndarray,
+    ds: np.ndarray,
+    x_lo: np.ndarray,
+    x_hi: np.ndarray,
+    x_end: float,
+    grid: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Controllable sets K_i = [lo_i, hi_i] of x (Pham & Pham, eq. 10), from the end."""
+    npts = grid.size
+    lo, hi = np.empty(npts), np.empty(npts)
+    if not x_lo[-1] <= x_end <= x_hi[-1]:
+        raise InputError(
+            f"time_optimal: the end speed sd_end = {np.sqrt(x_end):.6g} is outside the "
+            f"feasible range [{np.sqrt(x_lo[-1]):.6g}, {np.sqrt(x_hi[-1]):.6g}] there"
+        )
+    lo[-1] = hi[-1] = x_end
+    for i in range(npts - 2, -1, -1):
+        h = 2.0 * ds[i]
+        a, b, c, up, down = ra[i], rb[i], rc[i], pos[i], neg[i]
+        # The step's rows h u + x <= hi_i+1 and -h u - x <= -lo_i+1 eliminate u against the
+        # wrench rows of the other sign (the two together only say K_i+1 is not empty;
+        # wrench rows among themselves gave [x_lo, x_hi]).
+        beta, alpha = -a[down], a[up]
+        coef = np.concatenate([beta + h * b[down], h * b[up] - alpha])
+        with np.errstate(invalid="ignore"):  # inf * 0 cannot occur: beta, alpha > 0
+            rhs = np.concatenate([beta * hi[i + 1] + h * c[down], h * c[up] - alpha * lo[i + 1]])
+        step_lo, step_hi = _bounds(coef, rhs)
+        lo[i], hi[i] = max(step_lo, x_lo[i]), min(step_hi, x_hi[i])
+        if lo[i] > hi[i]:
+            raise InputError(
+                f"time_optimal: from s = {grid[i]:.6g} the end speed sd_end = "
+                f"{np.sqrt(x_end):.6g} cannot be reached: the path cannot be traversed"
+            )
+    return lo, hi
+
+
+def _forward(
+    ra: np.ndarray,
+    rb: np.ndarray,
+    rc: np.ndarray,
+    pos: np.ndarray,
+    neg: np.ndarray,
+    ds: np.ndarray,
+    k_lo: np.ndarray,
+    k_hi: np.ndarray,
+    x_start: float,
+    grid: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Greedy forward pass (Pham & Pham, eq. 14): the largest u at each point that keeps
+    x_i+1 in K_i+1. Returns x, u and where K_i+1 (not W) cut u, each (n,)."""
+    npts = grid.size
+    if not k_lo[0] <= x_start <= k_hi[0]:
+        raise InputError(
+            f"time_optimal: the start speed sd_start = {np.sqrt(x_start):.6g} is outside "
+            f"the controllable range [{np.sqrt(k_lo[0]):.6g}, {np.sqrt(k_hi[0]):.6g}]"
+        )
+    x, u = np.empty(npts), np.empty(npts)
+    successor = np.zeros(npts, dtype=bool)
+    x[0] = x_start
+
+    def wrench_interval(i: int) -> tuple[float, float]:
+        rest = rc[i] - rb[i] * x[i]
+        with np.errstate(divide="ignore"):
+            return (
+                float(np.max(rest[neg[i]] / ra[i][neg[i]], initial=-np.inf)),
+                float(np.min(rest[pos[i]] / ra[i][pos[i]], initial=np.inf)),
+            )
+
+    for i in range(npts - 1):
+        h = 2.0 * ds[i]
+        w_lo, w_hi = wrench_interval(i)
+        step_lo, step_hi = (k_lo[i + 1] - x[i]) / h, (k_hi[i + 1] - x[i]) / h
+        lo, hi = max(w_lo, step_lo), min(w_hi, step_hi)
+        if lo - hi > _CONSISTENCY_RTOL * (1.0 + abs(lo) + abs(hi)):
+            raise SolverError(
+                f"time_optimal: forward pass left the controllable set at s = {grid[i]:.6g} "
+                f"(sdd in [{lo:.6g}, {hi:.6g}])"
+            )
+        successor[i] = step_hi < w_hi
+        # Rounding may put x_i+1 a hair outside K_i+1: clip, and keep u consistent with it.
+        x[i + 1] = min(max(x[i] + h * hi, k_lo[i + 1]), k_hi[i + 1])
+        u[i] = (x[i + 1] - x[i]) / h
+    w_lo, w_hi = wrench_interval(npts - 1)
+    u[-1] = min(max(u[-2], w_lo), w_hi)
+    return x, u, successor

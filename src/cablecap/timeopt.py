@@ -56,6 +56,11 @@ _CONSISTENCY_RTOL = 1e-7
 #: constraints per point, so blocks keep its memory near 32 MiB whatever the grid.
 _PAIRS_PER_BLOCK = 4_000_000
 
+#: Discretizations of Pham & Pham (Section IV-B): the wrench constraints of step i at its
+#: start only, or at both its ends (the same sdd, x_i+1 = x_i + 2 ds_i sdd_i), which keeps
+#: the motion within W between grid points to second order in ds.
+SCHEMES = ("interpolation", "collocation")
+
 #: A geometric path: ``curve(s, nu)`` is the nu-th derivative of q at parameters s, shape
 #: ``(n, d)`` for ``s (n,)`` (scipy's CubicSpline, PPoly, BSpline and Akima splines are).
 Curve = Callable[[np.ndarray, int], np.ndarray]
@@ -86,13 +91,15 @@ class TimeOptimal:
     dq, ddq : array, shape (n, d) — the path's derivatives q'(s), q''(s).
     forces : array, shape (n, m) — cable forces within their bounds realising the motion.
     residual : array, shape (n,) — ``|| -L^T forces - w ||``, N: 0 where they produce it.
-    slack : array, shape (n,) — signed distance of the needed wrench w to W's boundary,
-        ``min_k (h_k - n_k . w)``, N: >= 0 inside, 0 on a facet.
-    active : array of bool, shape (n,) — some facet of W active within
-        :data:`ACTIVE_RTOL` of W's size: the profile uses all the robot has.
-    successor : array of bool, shape (n,) — the step's sdd was cut by the next point's
-        controllable set (where the profile joins the braking curve towards the end speed)
-        rather than by W.
+    slack : array, shape (n,) — the least facet slack ``h_k - n_k . w`` (N) of step i's
+        wrench constraints at sdd_i: at point i (collocation), or at point i with x_i and
+        point i+1 with x_i+1 (interpolation); at the last point, its own. >= 0 where the
+        wrench lies in W, 0 on a facet.
+    active : array of bool, shape (n,) — ``|slack|`` within :data:`ACTIVE_RTOL` of W's
+        size: the step uses all the robot has.
+    successor : array of bool, shape (n,) — no facet is active because the next point's
+        controllable set cut sdd_i: the step where the profile joins the braking curve
+        towards the end speed.
     sd_max : array, shape (n,) — the exact speed limit: the largest sd with the wrench in W
         for some sdd (the maximum velocity curve; inf where no facet bounds the speed).
     controllable : array, shape (n, 2) — sd range of the controllable set K_i.
@@ -121,15 +128,22 @@ class TimeOptimal:
     curve: Curve
     periodic: tuple[bool, ...]
 
-    def at(self, t: object) -> State:
+    def at(self, t: object, step: object | None = None) -> State:
         """The motion at times ``t`` ``(...,)``: pose, speed and acceleration ``(..., d)``.
 
         Between grid points sdd is constant, so s(t) = s_i + sd_i tau + sdd_i tau^2 / 2
         exactly (tau = t - t_i) and the path is evaluated there, not interpolated; times
-        outside [0, duration] are clamped to it.
+        outside [0, duration] are clamped to it. sdd jumps at grid times, where the step
+        that starts there is used; ``step`` (integers like ``t``) picks the step instead,
+        e.g. its end for an integrator's last stage.
         """
         tt = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
-        i = np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, self.s.size - 2)
+        if step is None:
+            i = np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, self.s.size - 2)
+        else:
+            i = np.broadcast_to(np.asarray(step), tt.shape)
+            if not np.issubdtype(i.dtype, np.integer) or np.any((i < 0) | (i > self.s.size - 2)):
+                raise InputError(f"at: step must be integers in [0, {self.s.size - 2}]")
         tau = tt - self.t[i]
         s = np.clip(self.s[i] + self.sd[i] * tau + 0.5 * self.sdd[i] * tau**2, self.s[0], self.s[-1])
         sd = self.sd[i] + self.sdd[i] * tau
@@ -224,9 +238,11 @@ def _x_range(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, n
         ],
         axis=-1,
     )
+    # Rows that are not facets (c = inf) have a = 0 and take part in no pair.
+    c_pos, c_neg = np.where(pos, c, 0.0)[..., :, None], np.where(neg, c, 0.0)[..., None, :]
     rhs = np.concatenate(
         [
-            np.where(pair, beta * c[..., :, None] + alpha * c[..., None, :], 0.0).reshape(rows),
+            np.where(pair, beta * c_pos + alpha * c_neg, 0.0).reshape(rows),
             np.where(pos | neg, 0.0, c),
         ],
         axis=-1,
@@ -274,6 +290,8 @@ def time_optimal(
     sd_start: float = 0.0,
     sd_end: float = 0.0,
     w_ext: object | None = None,
+    scheme: str = "interpolation",
+    with_forces: bool = True,
 ) -> TimeOptimal:
     """The fastest motion along a geometric path that the cables can produce.
 
@@ -289,6 +307,11 @@ def time_optimal(
         breakpoints ``x`` needs it).
     sd_start, sd_end : path speeds ds/dt at the ends (default: rest to rest).
     w_ext : array, shape (d,), optional — a constant external wrench, eq. (1).
+    scheme : one of :data:`SCHEMES`: ``"interpolation"`` (default) keeps the motion
+        within W between grid points to second order in ds, so that it can be followed
+        (see ``tests/test_time_optimal.py``); ``"collocation"`` is TOPP-RA's first form.
+    with_forces : False skips the cable forces (``forces`` and ``residual`` are NaN), the
+        costly part when only the profile or its duration is wanted.
 
     Returns
     -------
@@ -302,6 +325,8 @@ def time_optimal(
     SolverError
         If the forward pass leaves the intervals of the backward one by more than rounding.
     """
+    if scheme not in SCHEMES:
+        raise InputError(f"time_optimal: scheme must be one of {SCHEMES}, got {scheme!r}")
     for name, v in (("sd_start", sd_start), ("sd_end", sd_end)):
         if not (np.isfinite(v) and v >= 0):
             raise InputError(f"time_optimal: {name} must be a finite speed >= 0, got {v}")
@@ -327,12 +352,12 @@ def time_optimal(
         raise InputError(f"time_optimal: a cable has no direction at s = {grid[k]:.6g}")
     hrep = facets(gens, dyn.f_min, dyn.f_max)
     normals = np.where(hrep.valid[..., None], hrep.normals, 0.0)
-    # Rows that are not facets read 0 u + 0 x <= 1: always true.
+    # Facet k at point i: ra u + rb x <= rc. Rows that are not facets read 0 <= inf.
     ra = np.einsum("nfd,nd->nf", normals, wa)
     rb = np.einsum("nfd,nd->nf", normals, wb)
-    rc = np.where(hrep.valid, hrep.offsets - np.einsum("nfd,nd->nf", normals, wc), 1.0)
-    x_lo, x_hi = _limit_curve(ra, rb, rc)
-    empty = x_lo > x_hi
+    rc = np.where(hrep.valid, hrep.offsets - np.einsum("nfd,nd->nf", normals, wc), np.inf)
+    point_lo, point_hi = _limit_curve(ra, rb, rc)
+    empty = point_lo > point_hi
     if empty.any():
         k = int(np.flatnonzero(empty)[0])
         raise InputError(
@@ -340,11 +365,26 @@ def time_optimal(
             f"(q = {np.array2string(_fold(q_u[k], robot.periodic), precision=4)}): the "
             "available wrench set cannot hold the pose"
         )
-
     ds = np.diff(grid)
-    pos, neg = ra > 0, ra < 0
-    k_lo, k_hi = _backward(ra, rb, rc, pos, neg, ds, x_lo, x_hi, sd_end**2, grid)
-    x, u, successor = _forward(ra, rb, rc, pos, neg, ds, k_lo, k_hi, sd_start**2, grid)
+    # The constraints on step i's (u_i, x_i): collocation imposes those of point i;
+    # interpolation adds point i+1's at the step's end, x_i+1 = x_i + 2 ds_i u_i.
+    sa, sb, sc = ra[:-1], rb[:-1], rc[:-1]
+    if scheme == "interpolation":
+        sa = np.concatenate([sa, ra[1:] + 2.0 * ds[:, None] * rb[1:]], axis=-1)
+        sb = np.concatenate([sb, rb[1:]], axis=-1)
+        sc = np.concatenate([sc, rc[1:]], axis=-1)
+    step_lo, step_hi = _limit_curve(sa, sb, sc)
+    x_lo, x_hi = np.append(step_lo, point_lo[-1]), np.append(step_hi, point_hi[-1])
+    if np.any(x_lo > x_hi):
+        k = int(np.flatnonzero(x_lo > x_hi)[0])
+        raise InputError(
+            f"time_optimal: no speed is feasible on the step from s = {grid[k]:.6g} to "
+            f"{grid[k + 1]:.6g}: refine the grid"
+        )
+    k_lo, k_hi = _backward(sa, sb, sc, ds, x_lo, x_hi, sd_end**2, grid)
+    x, u, cut = _forward(sa, sb, sc, ds, k_lo, k_hi, sd_start**2, grid)
+    w_lo, w_hi = _u_range(ra[-1], rb[-1], rc[-1], x[-1])
+    u[-1] = min(max(u[-2], w_lo), w_hi)
 
     sd = np.sqrt(x)
     qdot = dq * sd[:, None]
@@ -352,15 +392,19 @@ def time_optimal(
     with np.errstate(divide="ignore"):
         steps = np.where(sd[:-1] + sd[1:] > 0, 2.0 * ds / (sd[:-1] + sd[1:]), np.inf)
     t = np.concatenate([[0.0], np.cumsum(steps)])
-    need = wa * u[:, None] + wb * x[:, None] + wc
-    slack = np.min(
-        np.where(hrep.valid, hrep.offsets - np.einsum("nfd,nd->nf", hrep.normals, need), np.inf),
-        axis=-1,
+    # Facet slacks h_k - n_k . w of every constraint the scheme imposes on each step.
+    slack = np.append(
+        np.min(sc - sa * u[:-1, None] - sb * x[:-1, None], axis=-1),
+        np.min(rc[-1] - ra[-1] * u[-1] - rb[-1] * x[-1]),
     )
     size = np.sum(
         np.linalg.norm(dyn.L, axis=-1) * np.maximum(np.abs(dyn.f_min), np.abs(dyn.f_max)), axis=-1
     )
-    forces, residual = _forces(robot, q_u, qdot, qddot)
+    active = np.abs(slack) <= ACTIVE_RTOL * size
+    if with_forces:
+        forces, residual = _forces(robot, q_u, qdot, qddot)
+    else:
+        forces, residual = np.full((npts, robot.n_cables), np.nan), np.full(npts, np.nan)
     return TimeOptimal(
         s=grid,
         sd=sd,
@@ -374,9 +418,9 @@ def time_optimal(
         forces=forces,
         residual=residual,
         slack=slack,
-        active=np.abs(slack) <= ACTIVE_RTOL * size,
-        successor=successor,
-        sd_max=np.sqrt(x_hi),
+        active=active,
+        successor=cut & ~active,
+        sd_max=np.sqrt(point_hi),
         controllable=np.sqrt(np.stack([k_lo, k_hi], axis=-1)),
         duration=float(t[-1]),
         curve=curve,
@@ -388,8 +432,6 @@ def _backward(
     ra: np.ndarray,
     rb: np.ndarray,
     rc: np.ndarray,
-    pos: np.ndarray,
-    neg: np.ndarray,
     ds: np.ndarray,
     x_lo: np.ndarray,
     x_hi: np.ndarray,
@@ -407,7 +449,8 @@ def _backward(
     lo[-1] = hi[-1] = x_end
     for i in range(npts - 2, -1, -1):
         h = 2.0 * ds[i]
-        a, b, c, up, down = ra[i], rb[i], rc[i], pos[i], neg[i]
+        a, b, c = ra[i], rb[i], rc[i]
+        up, down = a > 0, a < 0
         # The step's rows h u + x <= hi_i+1 and -h u - x <= -lo_i+1 eliminate u against the
         # wrench rows of the other sign (the two together only say K_i+1 is not empty;
         # wrench rows among themselves gave [x_lo, x_hi]).
@@ -429,8 +472,6 @@ def _forward(
     ra: np.ndarray,
     rb: np.ndarray,
     rc: np.ndarray,
-    pos: np.ndarray,
-    neg: np.ndarray,
     ds: np.ndarray,
     k_lo: np.ndarray,
     k_hi: np.ndarray,
@@ -438,7 +479,7 @@ def _forward(
     grid: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Greedy forward pass (Pham & Pham, eq. 14): the largest u at each point that keeps
-    x_i+1 in K_i+1. Returns x, u and where K_i+1 (not W) cut u, each (n,)."""
+    x_i+1 in K_i+1. Returns x, u and where K_i+1 cut u before W did, each (n,)."""
     npts = grid.size
     if not k_lo[0] <= x_start <= k_hi[0]:
         raise InputError(
@@ -446,20 +487,11 @@ def _forward(
             f"the controllable range [{np.sqrt(k_lo[0]):.6g}, {np.sqrt(k_hi[0]):.6g}]"
         )
     x, u = np.empty(npts), np.empty(npts)
-    successor = np.zeros(npts, dtype=bool)
+    cut = np.zeros(npts, dtype=bool)
     x[0] = x_start
-
-    def wrench_interval(i: int) -> tuple[float, float]:
-        rest = rc[i] - rb[i] * x[i]
-        with np.errstate(divide="ignore"):
-            return (
-                float(np.max(rest[neg[i]] / ra[i][neg[i]], initial=-np.inf)),
-                float(np.min(rest[pos[i]] / ra[i][pos[i]], initial=np.inf)),
-            )
-
     for i in range(npts - 1):
         h = 2.0 * ds[i]
-        w_lo, w_hi = wrench_interval(i)
+        w_lo, w_hi = _u_range(ra[i], rb[i], rc[i], x[i])
         step_lo, step_hi = (k_lo[i + 1] - x[i]) / h, (k_hi[i + 1] - x[i]) / h
         lo, hi = max(w_lo, step_lo), min(w_hi, step_hi)
         if lo - hi > _CONSISTENCY_RTOL * (1.0 + abs(lo) + abs(hi)):
@@ -467,10 +499,19 @@ def _forward(
                 f"time_optimal: forward pass left the controllable set at s = {grid[i]:.6g} "
                 f"(sdd in [{lo:.6g}, {hi:.6g}])"
             )
-        successor[i] = step_hi < w_hi
+        cut[i] = step_hi < w_hi
         # Rounding may put x_i+1 a hair outside K_i+1: clip, and keep u consistent with it.
         x[i + 1] = min(max(x[i] + h * hi, k_lo[i + 1]), k_hi[i + 1])
         u[i] = (x[i + 1] - x[i]) / h
-    w_lo, w_hi = wrench_interval(npts - 1)
-    u[-1] = min(max(u[-2], w_lo), w_hi)
-    return x, u, successor
+    return x, u, cut
+
+
+def _u_range(a: np.ndarray, b: np.ndarray, c: np.ndarray, x: float) -> tuple[float, float]:
+    """The interval of u with ``a_r u + b_r x <= c_r`` for every row r ``(R,)``, at x."""
+    rest = c - b * x
+    up, down = a > 0, a < 0
+    with np.errstate(divide="ignore"):
+        return (
+            float(np.max(rest[down] / a[down], initial=-np.inf)),
+            float(np.min(rest[up] / a[up], initial=np.inf)),
+        )

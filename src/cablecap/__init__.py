@@ -41,6 +41,7 @@ if TYPE_CHECKING:
     from .modelfile import load, save
     from .paths import capability_map, profile, resample, task_scaling
     from .simulate import Trajectory, simulate
+    from .timeopt import TimeOptimal, time_optimal
     from .validate import (
         ControllabilityCheck,
         MCSValidation,
@@ -86,6 +87,8 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(("capability_map", "profile", "resample", "task_scaling"), "paths"),
     "Trajectory": "simulate",
     "simulate": "simulate",
+    "TimeOptimal": "timeopt",
+    "time_optimal": "timeopt",
     **dict.fromkeys(
         ("ControllabilityCheck", "MCSValidation", "positive_controllability", "validate_mcs"),
         "validate",
@@ -157,6 +160,7 @@ __all__ = [
     "ModelError",
     "Robot",
     "SolverError",
+    "TimeOptimal",
     "Trajectory",
     "acm",
     "box",
@@ -185,6 +189,7 @@ __all__ = [
     "speed_bound",
     "static_equilibrium",
     "task_scaling",
+    "time_optimal",
     "validate_mcs",
     "volume_fraction",
     "wrench_closure",

@@ -39,7 +39,7 @@ from scipy.interpolate import CubicSpline
 from ._errors import InputError, SolverError
 from .dynamics import dynamics
 from .model import Robot
-from .sets import facets
+from .sets import Facets, facets
 from .simulate import forces_for
 
 __all__ = ["ACTIVE_RTOL", "State", "TimeOptimal", "time_optimal"]
@@ -60,6 +60,9 @@ _PAIRS_PER_BLOCK = 4_000_000
 #: start only, or at both its ends (the same sdd, x_i+1 = x_i + 2 ds_i sdd_i), which keeps
 #: the motion within W between grid points to second order in ds.
 SCHEMES = ("interpolation", "collocation")
+
+#: Poses per call of the facet kernel (see :func:`_wrench_facets`).
+_FACET_BLOCK = 256
 
 #: A geometric path: ``curve(s, nu)`` is the nu-th derivative of q at parameters s, shape
 #: ``(n, d)`` for ``s (n,)`` (scipy's CubicSpline, PPoly, BSpline and Akima splines are).
@@ -145,7 +148,9 @@ class TimeOptimal:
             if not np.issubdtype(i.dtype, np.integer) or np.any((i < 0) | (i > self.s.size - 2)):
                 raise InputError(f"at: step must be integers in [0, {self.s.size - 2}]")
         tau = tt - self.t[i]
-        s = np.clip(self.s[i] + self.sd[i] * tau + 0.5 * self.sdd[i] * tau**2, self.s[0], self.s[-1])
+        s = np.clip(
+            self.s[i] + self.sd[i] * tau + 0.5 * self.sdd[i] * tau**2, self.s[0], self.s[-1]
+        )
         sd = self.sd[i] + self.sdd[i] * tau
         flat = s.reshape(-1)
         q, dq, ddq = (np.asarray(self.curve(flat, nu)) for nu in (0, 1, 2))
@@ -172,8 +177,7 @@ def _waypoint_curve(robot: Robot, waypoints: np.ndarray) -> tuple[Curve, float]:
     same path, q'' = 0, as the conservative profile sees it."""
     if waypoints.ndim != 2 or waypoints.shape[0] < 2 or waypoints.shape[1] != robot.dof:
         raise InputError(
-            f"time_optimal: waypoints must have shape (k >= 2, {robot.dof}), "
-            f"got {waypoints.shape}"
+            f"time_optimal: waypoints must have shape (k >= 2, {robot.dof}), got {waypoints.shape}"
         )
     if not np.all(np.isfinite(waypoints)):
         raise InputError("time_optimal: waypoints are not finite")
@@ -272,6 +276,25 @@ def _limit_curve(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarra
     return np.maximum(lo, 0.0), hi
 
 
+def _wrench_facets(gens: np.ndarray, f_min: np.ndarray, f_max: np.ndarray) -> Facets:
+    """:func:`cablecap.sets.facets` of W at n poses, ``gens (n, d, m)``, in padded blocks
+    of :data:`_FACET_BLOCK` poses: one compiled size for every grid (a new n would
+    otherwise compile the facet kernel again, ~1 s on the spatial robot)."""
+    n = gens.shape[0]
+    parts = []
+    for start in range(0, n, _FACET_BLOCK):
+        index = np.resize(np.arange(start, min(start + _FACET_BLOCK, n)), _FACET_BLOCK)
+        block = facets(gens[index], f_min[index], f_max[index])
+        parts.append(block)
+    size = [min(_FACET_BLOCK, n - start) for start in range(0, n, _FACET_BLOCK)]
+    return Facets(
+        *(
+            np.concatenate([getattr(p, f)[:k] for p, k in zip(parts, size, strict=True)])
+            for f in ("normals", "offsets", "valid")
+        )
+    )
+
+
 def _forces(
     robot: Robot, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -350,7 +373,7 @@ def time_optimal(
     if not np.all(np.isfinite(gens)):
         k = int(np.flatnonzero(~np.isfinite(gens).all(axis=(1, 2)))[0])
         raise InputError(f"time_optimal: a cable has no direction at s = {grid[k]:.6g}")
-    hrep = facets(gens, dyn.f_min, dyn.f_max)
+    hrep = _wrench_facets(gens, dyn.f_min, dyn.f_max)
     normals = np.where(hrep.valid[..., None], hrep.normals, 0.0)
     # Facet k at point i: ra u + rb x <= rc. Rows that are not facets read 0 <= inf.
     ra = np.einsum("nfd,nd->nf", normals, wa)
@@ -363,7 +386,8 @@ def time_optimal(
         raise InputError(
             f"time_optimal: no speed along the path is feasible at s = {grid[k]:.6g} "
             f"(q = {np.array2string(_fold(q_u[k], robot.periodic), precision=4)}): the "
-            "available wrench set cannot hold the pose"
+            "available wrench set cannot provide what the pose needs (gravity, the external "
+            "wrench, the path's bend) at any speed and acceleration"
         )
     ds = np.diff(grid)
     # The constraints on step i's (u_i, x_i): collocation imposes those of point i;

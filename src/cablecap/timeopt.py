@@ -215,64 +215,78 @@ def _grid(robot: Robot, path: Any, n: int, s: object | None) -> tuple[Curve, np.
     return curve, grid
 
 
-def _x_range(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+class _Rows(NamedTuple):
+    """Constraints ``a u + b x <= c`` in mirrored pairs, arrays of shape (..., 2, H): row
+    ``[0, k]`` and row ``[1, k]`` come from the facet normals n and -n of one direction
+    (so ``a[1] = -a[0]``), ordered so that ``a[0] >= 0 >= a[1]``. Halving the rows this
+    way leaves only H x H pairs to the elimination of u, not (2H)^2."""
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+
+    def join(self, other: _Rows) -> _Rows:
+        """Both sets of rows, side by side."""
+        return _Rows(*(np.concatenate([x, y], axis=-1) for x, y in zip(self, other, strict=True)))
+
+
+#: The right side of a constraint that is not a facet (0 u + 0 x <= _FREE): finite, so
+#: that weights of 0 times it stay 0 in the elimination.
+_FREE = 1e300
+
+
+def _mirrored(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> _Rows:
+    """Rows ``(..., 2, H)`` ordered so that the first of each pair has ``a >= 0``."""
+    flip = a[..., 0, :] < 0
+    return _Rows(*(np.where(flip[..., None, :], x[..., ::-1, :], x) for x in (a, b, c)))
+
+
+def _x_range(rows: _Rows) -> tuple[np.ndarray, np.ndarray]:
     """The x-interval of the polygons ``{(u, x) : a_r u + b_r x <= c_r for every r}``.
 
-    Fourier-Motzkin elimination of u: a row with a_p > 0 and one with a_q < 0 combine,
-    with the weights -a_q and a_p, into ``(-a_q b_p + a_p b_q) x <= -a_q c_p + a_p c_q``;
-    with the rows free of u these are exactly the projection's constraints.
+    Fourier-Motzkin elimination of u: a row p with a_p = alpha > 0 and a row q with
+    a_q = -beta < 0 combine, with the weights beta and alpha, into
+    ``(beta b_p + alpha b_q) x <= beta c_p + alpha c_q``; with the rows free of u these
+    are exactly the projection's constraints (a row with a = 0 among the pairs only adds
+    a positive multiple of itself).
 
     Parameters
     ----------
-    a, b, c : array, shape (..., R)
+    rows : _Rows, arrays of shape (..., 2, H)
 
     Returns
     -------
     lo, hi : array, shape (...,) — ``lo > hi`` where the polygon is empty.
     """
-    pos, neg = a > 0, a < 0
-    alpha = np.where(pos, a, 0.0)[..., :, None]
-    beta = np.where(neg, -a, 0.0)[..., None, :]
-    pair = pos[..., :, None] & neg[..., None, :]
-    rows = (*a.shape[:-1], -1)
+    alpha, beta = rows.a[..., 0, :, None], -rows.a[..., 1, None, :]
+    b_up, b_down = rows.b[..., 0, :, None], rows.b[..., 1, None, :]
+    c_up, c_down = rows.c[..., 0, :, None], rows.c[..., 1, None, :]
+    flat = (*rows.a.shape[:-2], -1)
+    free = rows.a == 0
     coef = np.concatenate(
-        [
-            np.where(pair, beta * b[..., :, None] + alpha * b[..., None, :], 0.0).reshape(rows),
-            np.where(pos | neg, 0.0, b),
-        ],
+        [(beta * b_up + alpha * b_down).reshape(flat), np.where(free, rows.b, 0.0).reshape(flat)],
         axis=-1,
     )
-    # Rows that are not facets (c = inf) have a = 0 and take part in no pair.
-    c_pos, c_neg = np.where(pos, c, 0.0)[..., :, None], np.where(neg, c, 0.0)[..., None, :]
     rhs = np.concatenate(
-        [
-            np.where(pair, beta * c_pos + alpha * c_neg, 0.0).reshape(rows),
-            np.where(pos | neg, 0.0, c),
-        ],
+        [(beta * c_up + alpha * c_down).reshape(flat), np.where(free, rows.c, 0.0).reshape(flat)],
         axis=-1,
     )
-    return _bounds(coef, rhs)
-
-
-def _bounds(coef: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The interval ``{x : coef_r x <= rhs_r}`` over the last axis, empty (lo > hi) when a
-    row free of x fails."""
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ratio = rhs / coef
-    hi = np.min(np.where(coef > 0, ratio, np.inf), axis=-1)
-    lo = np.max(np.where(coef < 0, ratio, -np.inf), axis=-1)
+    hi = np.min(ratio, axis=-1, where=coef > 0, initial=np.inf)
+    lo = np.max(ratio, axis=-1, where=coef < 0, initial=-np.inf)
     broken = np.any((coef == 0) & (rhs < 0), axis=-1)
     return np.where(broken, np.inf, lo), np.where(broken, -np.inf, hi)
 
 
-def _limit_curve(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_x_range` of the wrench constraints with x >= 0, over grid points in blocks."""
-    n, rows = a.shape
-    block = max(1, _PAIRS_PER_BLOCK // max(rows * rows, 1))
+def _limit_curve(rows: _Rows) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_x_range` with x >= 0 over the grid ``(n, 2, H)``, in blocks of bounded size."""
+    n, _, h = rows.a.shape
+    block = max(1, _PAIRS_PER_BLOCK // max(h * h, 1))
     lo, hi = np.empty(n), np.empty(n)
     for start in range(0, n, block):
         part = slice(start, start + block)
-        lo[part], hi[part] = _x_range(a[part], b[part], c[part])
+        lo[part], hi[part] = _x_range(_Rows(*(x[part] for x in rows)))
     return np.maximum(lo, 0.0), hi
 
 
@@ -374,12 +388,8 @@ def time_optimal(
         k = int(np.flatnonzero(~np.isfinite(gens).all(axis=(1, 2)))[0])
         raise InputError(f"time_optimal: a cable has no direction at s = {grid[k]:.6g}")
     hrep = _wrench_facets(gens, dyn.f_min, dyn.f_max)
-    normals = np.where(hrep.valid[..., None], hrep.normals, 0.0)
-    # Facet k at point i: ra u + rb x <= rc. Rows that are not facets read 0 <= inf.
-    ra = np.einsum("nfd,nd->nf", normals, wa)
-    rb = np.einsum("nfd,nd->nf", normals, wb)
-    rc = np.where(hrep.valid, hrep.offsets - np.einsum("nfd,nd->nf", normals, wc), np.inf)
-    point_lo, point_hi = _limit_curve(ra, rb, rc)
+    point = _point_rows(hrep, wa, wb, wc)
+    point_lo, point_hi = _limit_curve(point)
     empty = point_lo > point_hi
     if empty.any():
         k = int(np.flatnonzero(empty)[0])
@@ -392,12 +402,11 @@ def time_optimal(
     ds = np.diff(grid)
     # The constraints on step i's (u_i, x_i): collocation imposes those of point i;
     # interpolation adds point i+1's at the step's end, x_i+1 = x_i + 2 ds_i u_i.
-    sa, sb, sc = ra[:-1], rb[:-1], rc[:-1]
+    step = _Rows(*(x[:-1] for x in point))
     if scheme == "interpolation":
-        sa = np.concatenate([sa, ra[1:] + 2.0 * ds[:, None] * rb[1:]], axis=-1)
-        sb = np.concatenate([sb, rb[1:]], axis=-1)
-        sc = np.concatenate([sc, rc[1:]], axis=-1)
-    step_lo, step_hi = _limit_curve(sa, sb, sc)
+        shifted = point.a[1:] + 2.0 * ds[:, None, None] * point.b[1:]
+        step = step.join(_mirrored(shifted, point.b[1:], point.c[1:]))
+    step_lo, step_hi = _limit_curve(step)
     x_lo, x_hi = np.append(step_lo, point_lo[-1]), np.append(step_hi, point_hi[-1])
     if np.any(x_lo > x_hi):
         k = int(np.flatnonzero(x_lo > x_hi)[0])
@@ -405,9 +414,10 @@ def time_optimal(
             f"time_optimal: no speed is feasible on the step from s = {grid[k]:.6g} to "
             f"{grid[k + 1]:.6g}: refine the grid"
         )
-    k_lo, k_hi = _backward(sa, sb, sc, ds, x_lo, x_hi, sd_end**2, grid)
-    x, u, cut = _forward(sa, sb, sc, ds, k_lo, k_hi, sd_start**2, grid)
-    w_lo, w_hi = _u_range(ra[-1], rb[-1], rc[-1], x[-1])
+    k_lo, k_hi = _backward(step, ds, x_lo, x_hi, sd_end**2, grid)
+    x, u, cut = _forward(step, ds, k_lo, k_hi, sd_start**2, grid)
+    last = _Rows(*(r[-1] for r in point))
+    w_lo, w_hi = _u_range(last, x[-1])
     u[-1] = min(max(u[-2], w_lo), w_hi)
 
     sd = np.sqrt(x)
@@ -418,8 +428,8 @@ def time_optimal(
     t = np.concatenate([[0.0], np.cumsum(steps)])
     # Facet slacks h_k - n_k . w of every constraint the scheme imposes on each step.
     slack = np.append(
-        np.min(sc - sa * u[:-1, None] - sb * x[:-1, None], axis=-1),
-        np.min(rc[-1] - ra[-1] * u[-1] - rb[-1] * x[-1]),
+        np.min(step.c - step.a * u[:-1, None, None] - step.b * x[:-1, None, None], axis=(1, 2)),
+        np.min(last.c - last.a * u[-1] - last.b * x[-1]),
     )
     size = np.sum(
         np.linalg.norm(dyn.L, axis=-1) * np.maximum(np.abs(dyn.f_min), np.abs(dyn.f_max)), axis=-1
@@ -452,50 +462,72 @@ def time_optimal(
     )
 
 
+def _point_rows(hrep: Facets, wa: np.ndarray, wb: np.ndarray, wc: np.ndarray) -> _Rows:
+    """Facet k of W at point i as ``a u + b x <= c``: ``(n . a_i) u + (n . b_i) x <=
+    h - n . c_i``, mirrored pairs from the layout of :class:`cablecap.sets.Facets` (cross
+    normals, their negatives, null directions, their negatives). Rows that are not facets
+    read ``0 u + 0 x <= _FREE``."""
+    f, d = hrep.normals.shape[-2:]
+    cross = (f - 2 * d) // 2
+    plus = np.r_[0:cross, 2 * cross : 2 * cross + d]
+    minus = np.r_[cross : 2 * cross, 2 * cross + d : f]
+    order = np.stack([plus, minus])  # (2, H)
+    normals = np.where(hrep.valid[..., None], hrep.normals, 0.0)[:, order]
+    valid = hrep.valid[:, order]
+    a = np.einsum("nkhd,nd->nkh", normals, wa)
+    b = np.einsum("nkhd,nd->nkh", normals, wb)
+    c = np.where(valid, hrep.offsets[:, order] - np.einsum("nkhd,nd->nkh", normals, wc), _FREE)
+    return _mirrored(a, b, c)
+
+
 def _backward(
-    ra: np.ndarray,
-    rb: np.ndarray,
-    rc: np.ndarray,
+    step: _Rows,
     ds: np.ndarray,
     x_lo: np.ndarray,
     x_hi: np.ndarray,
     x_end: float,
     grid: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Controllable sets K_i = [lo_i, hi_i] of x (Pham & Pham, eq. 10), from the end."""
+    """Controllable sets K_i = [lo_i, hi_i] of x (Pham & Pham, eq. 10), from the end.
+
+    The step's rows ``h u + x <= hi_i+1`` and ``-h u - x <= -lo_i+1`` (h = 2 ds_i) are
+    eliminated against the wrench rows of the other sign (together they only say K_i+1 is
+    not empty; the wrench rows among themselves gave [x_lo, x_hi]). Their coefficients do
+    not depend on K_i+1, so the loop only forms the right sides."""
     npts = grid.size
-    lo, hi = np.empty(npts), np.empty(npts)
     if not x_lo[-1] <= x_end <= x_hi[-1]:
         raise InputError(
             f"time_optimal: the end speed sd_end = {np.sqrt(x_end):.6g} is outside the "
             f"feasible range [{np.sqrt(x_lo[-1]):.6g}, {np.sqrt(x_hi[-1]):.6g}] there"
         )
+    h = 2.0 * ds[:, None]
+    alpha, beta = step.a[:, 0], -step.a[:, 1]
+    coef = np.concatenate([beta + h * step.b[:, 1], h * step.b[:, 0] - alpha], axis=-1)
+    base = np.concatenate([h * step.c[:, 1], h * step.c[:, 0]], axis=-1)
+    to_hi = np.concatenate([beta, np.zeros_like(alpha)], axis=-1)
+    to_lo = np.concatenate([np.zeros_like(alpha), -alpha], axis=-1)
+    with np.errstate(divide="ignore"):
+        inverse = np.where(coef != 0, 1.0 / coef, 0.0)
+    upper, lower, free = coef > 0, coef < 0, coef == 0
+    lo, hi = np.empty(npts), np.empty(npts)
     lo[-1] = hi[-1] = x_end
     for i in range(npts - 2, -1, -1):
-        h = 2.0 * ds[i]
-        a, b, c = ra[i], rb[i], rc[i]
-        up, down = a > 0, a < 0
-        # The step's rows h u + x <= hi_i+1 and -h u - x <= -lo_i+1 eliminate u against the
-        # wrench rows of the other sign (the two together only say K_i+1 is not empty;
-        # wrench rows among themselves gave [x_lo, x_hi]).
-        beta, alpha = -a[down], a[up]
-        coef = np.concatenate([beta + h * b[down], h * b[up] - alpha])
-        with np.errstate(invalid="ignore"):  # inf * 0 cannot occur: beta, alpha > 0
-            rhs = np.concatenate([beta * hi[i + 1] + h * c[down], h * c[up] - alpha * lo[i + 1]])
-        step_lo, step_hi = _bounds(coef, rhs)
-        lo[i], hi[i] = max(step_lo, x_lo[i]), min(step_hi, x_hi[i])
-        if lo[i] > hi[i]:
+        with np.errstate(over="ignore"):
+            rhs = base[i] + to_hi[i] * min(hi[i + 1], _FREE) + to_lo[i] * lo[i + 1]
+        ratio = rhs * inverse[i]
+        top = np.min(ratio, where=upper[i], initial=x_hi[i])
+        bottom = np.max(ratio, where=lower[i], initial=x_lo[i])
+        if top < bottom or np.any(rhs[free[i]] < 0):
             raise InputError(
                 f"time_optimal: from s = {grid[i]:.6g} the end speed sd_end = "
                 f"{np.sqrt(x_end):.6g} cannot be reached: the path cannot be traversed"
             )
+        lo[i], hi[i] = bottom, top
     return lo, hi
 
 
 def _forward(
-    ra: np.ndarray,
-    rb: np.ndarray,
-    rc: np.ndarray,
+    step: _Rows,
     ds: np.ndarray,
     k_lo: np.ndarray,
     k_hi: np.ndarray,
@@ -515,7 +547,7 @@ def _forward(
     x[0] = x_start
     for i in range(npts - 1):
         h = 2.0 * ds[i]
-        w_lo, w_hi = _u_range(ra[i], rb[i], rc[i], x[i])
+        w_lo, w_hi = _u_range(_Rows(step.a[i], step.b[i], step.c[i]), x[i])
         step_lo, step_hi = (k_lo[i + 1] - x[i]) / h, (k_hi[i + 1] - x[i]) / h
         lo, hi = max(w_lo, step_lo), min(w_hi, step_hi)
         if lo - hi > _CONSISTENCY_RTOL * (1.0 + abs(lo) + abs(hi)):
@@ -530,12 +562,13 @@ def _forward(
     return x, u, cut
 
 
-def _u_range(a: np.ndarray, b: np.ndarray, c: np.ndarray, x: float) -> tuple[float, float]:
-    """The interval of u with ``a_r u + b_r x <= c_r`` for every row r ``(R,)``, at x."""
-    rest = c - b * x
-    up, down = a > 0, a < 0
-    with np.errstate(divide="ignore"):
+def _u_range(rows: _Rows, x: float) -> tuple[float, float]:
+    """The interval of u with ``a u + b x <= c`` for every row ``(2, H)``, at x: the rows
+    with a > 0 bound it above, their mirrors below."""
+    rest = rows.c - rows.b * x
+    up, down = rows.a[0] > 0, rows.a[1] < 0
+    with np.errstate(divide="ignore", invalid="ignore"):
         return (
-            float(np.max(rest[down] / a[down], initial=-np.inf)),
-            float(np.min(rest[up] / a[up], initial=np.inf)),
+            float(np.max(rest[1] / rows.a[1], where=down, initial=-np.inf)),
+            float(np.min(rest[0] / rows.a[0], where=up, initial=np.inf)),
         )

@@ -13,6 +13,8 @@
 from __future__ import annotations
 
 import functools
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,8 +165,15 @@ def test_every_step_is_on_the_boundary_of_W(scheme: str, optimal: dict[str, Time
         assert joins.size <= 1  # one accelerate-brake switch on these paths
 
 
-def test_forces_realise_the_motion_within_bounds() -> None:
-    res = time_optimal(PLANAR, PATHS["Path 2"], N)
+def test_readme_example_and_its_forces() -> None:
+    """The README's example runs as written and gives what its comment says; the cable
+    forces along its profile lie within their bounds and produce the needed wrench."""
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    (block,) = [b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "time_opt" in b]
+    namespace: dict = {}
+    exec(compile(block, "README.md", "exec"), namespace)
+    res = namespace["best"]
+    assert (round(res.duration, 3), round(res.sd.max(), 1)) == (0.471, 23.5)
     d = cablecap.dynamics(PLANAR, res.q)
     need = np.einsum("nij,nj->ni", d.M, res.qddot) + d.coriolis(res.qdot) + d.G
     made = -np.einsum("nmd,nm->nd", d.L, res.forces)

@@ -16,11 +16,11 @@ set W(q) = {-L^T f : f_min <= f <= f_max}, a zonotope whose facets ``n_k . w <= 
 The fastest profile then follows from reachability analysis (H. Pham, Q.-C. Pham, "A new
 approach to time-optimal path parameterization based on reachability analysis", IEEE
 T-RO 34(3), 2018): u is constant on each step [s_i, s_i+1], so x_i+1 = x_i + 2 ds_i u_i
-(their eq. 4, the collocation scheme: constraints imposed at the grid points). A backward
-pass computes the controllable sets K_i, the speeds x_i from which the end speed can still
-be reached (their eq. 10); a forward pass takes at each point the largest u that keeps the
-next speed in K_i+1 (their eq. 14). That profile is time-optimal on the grid
-(their Theorem 2).
+exactly. A backward pass computes the controllable sets K_i, the x_i from which the end
+speed can still be reached; a forward pass takes at each point the largest u that keeps
+the next x in K_i+1, which the paper proves time-optimal on the grid. The wrench
+constraints of step i are imposed at its start (their collocation scheme) or at both its
+ends (their interpolation scheme, the default here, see :data:`SCHEMES`).
 
 Each set is an interval of x, the projection of a polygon in (u, x): one variable is
 eliminated exactly by Fourier-Motzkin (every pair of constraints with opposite signs of u
@@ -56,9 +56,9 @@ _CONSISTENCY_RTOL = 1e-7
 #: constraints per point, so blocks keep its memory near 32 MiB whatever the grid.
 _PAIRS_PER_BLOCK = 4_000_000
 
-#: Discretizations of Pham & Pham (Section IV-B): the wrench constraints of step i at its
-#: start only, or at both its ends (the same sdd, x_i+1 = x_i + 2 ds_i sdd_i), which keeps
-#: the motion within W between grid points to second order in ds.
+#: Discretizations of Pham & Pham: the wrench constraints of step i at both its ends, with
+#: the same sdd and x_i+1 = x_i + 2 ds_i sdd_i (interpolation: the motion leaves W between
+#: grid points by a second-order amount in ds only), or at its start (collocation).
 SCHEMES = ("interpolation", "collocation")
 
 #: Poses per call of the facet kernel (see :func:`_wrench_facets`).
@@ -188,8 +188,7 @@ def _waypoint_curve(robot: Robot, waypoints: np.ndarray) -> tuple[Curve, float]:
         k = int(np.flatnonzero(chords <= 0)[0])
         raise InputError(f"time_optimal: waypoints {k} and {k + 1} coincide")
     knots = np.concatenate([[0.0], np.cumsum(chords)])
-    spline = CubicSpline(knots, unwrapped, axis=0)
-    return (lambda s, nu: spline(s, nu)), float(knots[-1])
+    return CubicSpline(knots, unwrapped, axis=0), float(knots[-1])
 
 
 def _grid(robot: Robot, path: Any, n: int, s: object | None) -> tuple[Curve, np.ndarray]:
@@ -488,7 +487,7 @@ def _backward(
     x_end: float,
     grid: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Controllable sets K_i = [lo_i, hi_i] of x (Pham & Pham, eq. 10), from the end.
+    """Controllable sets K_i = [lo_i, hi_i] of x, from the end.
 
     The step's rows ``h u + x <= hi_i+1`` and ``-h u - x <= -lo_i+1`` (h = 2 ds_i) are
     eliminated against the wrench rows of the other sign (together they only say K_i+1 is
@@ -534,7 +533,7 @@ def _forward(
     x_start: float,
     grid: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Greedy forward pass (Pham & Pham, eq. 14): the largest u at each point that keeps
+    """Greedy forward pass: the largest u at each point that keeps
     x_i+1 in K_i+1. Returns x, u and where K_i+1 cut u before W did, each (n,)."""
     npts = grid.size
     if not k_lo[0] <= x_start <= k_hi[0]:

@@ -149,7 +149,8 @@ def test_every_step_is_on_the_boundary_of_W(scheme: str, optimal: dict[str, Time
         margin = cablecap.capacity_margin(PLANAR, res.q, need[:, None, :])
         if scheme == "interpolation":
             # Step i also holds at its end: sdd_i with the speed of point i+1.
-            end = np.einsum("nij,nj->ni", d.M[1:], res.dq[1:] * res.sdd[:-1, None])
+            qdd_end = res.dq[1:] * res.sdd[:-1, None] + res.ddq[1:] * res.sd[1:, None] ** 2
+            end = np.einsum("nij,nj->ni", d.M[1:], qdd_end)
             end += np.einsum("nj,nijk,nk->ni", res.qdot[1:], d.N[1:], res.qdot[1:]) + d.G[1:]
             at_end = cablecap.capacity_margin(PLANAR, res.q[1:], end[:, None, :])
             margin = np.append(np.minimum(margin[:-1], at_end), margin[-1])
@@ -273,3 +274,11 @@ def test_a_pose_no_speed_can_serve_is_refused() -> None:
     message names the first such point)."""
     with pytest.raises(InputError, match="no speed along the path is feasible at s = 3.375"):
         time_optimal(PLANAR, PATHS["Path 1"], N, w_ext=[1e4, -1e4], with_forces=False)
+
+
+def test_a_grid_too_coarse_to_move_on_stalls() -> None:
+    """Rest to rest on two grid points: x = sd^2 is linear on the one step, so it stays 0,
+    and the motion never arrives (a time of inf, not an error)."""
+    res = time_optimal(PLANAR, CURVED, 2, with_forces=False)
+    np.testing.assert_array_equal(res.sd, 0.0)
+    assert res.duration == np.inf

@@ -43,6 +43,7 @@ nav:
       - paths: api/paths.md
       - simulate: api/simulate.md
       - tensions: api/tensions.md
+      - timeopt: api/timeopt.md
       - validate: api/validate.md
       - plot: api/plot.md
       - report: api/report.md

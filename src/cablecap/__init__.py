@@ -42,6 +42,7 @@ if TYPE_CHECKING:
     from .paths import capability_map, profile, resample, task_scaling
     from .simulate import Trajectory, simulate
     from .tensions import Tensions, tensions
+    from .timeopt import TimeOptimal, time_optimal
     from .validate import (
         ControllabilityCheck,
         MCSValidation,
@@ -89,6 +90,8 @@ _LAZY: dict[str, str] = {
     "simulate": "simulate",
     "Tensions": "tensions",
     "tensions": "tensions",
+    "TimeOptimal": "timeopt",
+    "time_optimal": "timeopt",
     **dict.fromkeys(
         ("ControllabilityCheck", "MCSValidation", "positive_controllability", "validate_mcs"),
         "validate",
@@ -161,6 +164,7 @@ __all__ = [
     "Robot",
     "SolverError",
     "Tensions",
+    "TimeOptimal",
     "Trajectory",
     "acm",
     "box",
@@ -190,6 +194,7 @@ __all__ = [
     "static_equilibrium",
     "task_scaling",
     "tensions",
+    "time_optimal",
     "validate_mcs",
     "volume_fraction",
     "wrench_closure",

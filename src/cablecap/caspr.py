@@ -8,8 +8,11 @@ link 0 being the base). :func:`load_caspr` turns such a pair into a :class:`~cab
 
 What is read, and how:
 
-- every joint type of :data:`cablecap.joints.JOINT_TYPES`; ``R_AXIS``, ``P_AXIS``, the
-  quaternion joints and anything else are refused;
+- every joint type of :data:`cablecap.joints.JOINT_TYPES`, ``R_AXIS`` and ``P_AXIS``
+  with their ``axis="x y z"`` attribute (in the parent's joint frame; normalized, with a
+  :class:`CasprWarning` when its length is off 1 by more than 1e-3, since CASPR uses it
+  as given); the quaternion joints and anything else are refused, and so are joints with
+  ``actuated="true"`` (hybrid actuation is not supported yet);
 - the inertia must be given about the centre of mass (``<inertia ref="com">``, CASPR's
   only kind) and becomes the symmetric matrix
   ``[[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]``, in the link frame. Planar
@@ -18,12 +21,20 @@ What is read, and how:
   the base to the link turns about one axis, only that moment enters the dynamics, and
   the link gets the thin-lamina inertia with that moment (a
   :class:`CasprInertiaWarning` says so); otherwise the file is refused;
-- ``cable_ideal`` cables only; a spring or variable-stiffness cable in the *selected*
-  cable set is refused (other sets of the same file may hold them);
+- ``cable_ideal`` cables, and the actuated cable kinds whose force bounds are all that
+  a capability analysis needs (:data:`IDEAL_LIKE`: variable-stiffness and series-spring
+  cables), which load as ideal cables with their ``force_min`` / ``force_max`` and one
+  :class:`CasprWarning` per cable set naming the properties ignored (stiffness changes
+  how a force is reached, not which forces are available); a passive spring
+  (``cable_passive_linear_spring``) or any other kind in the *selected* cable set is
+  refused (other sets of the same file may hold them);
+- duplicate cable names in a set, which CASPR accepts, are made unique as ``1``, ``1#2``,
+  ``1#3``, ... in file order, with a :class:`CasprWarning` (cablecap's own TOML format
+  refuses duplicates);
 - ``attachment_reference`` (``"com"`` or ``"joint"``) is kept on every attachment;
-- ``q_min`` / ``q_max`` joint attributes become the link's limits; ``q_initial``,
-  ``end_location``, display settings, operational spaces and extra cable properties
-  (e.g. ``<diameter>``) are ignored;
+- ``q_min`` / ``q_max`` joint attributes become the link's limits; ``q_initial`` is read
+  by :func:`initial_pose`; ``end_location``, display settings, operational spaces and
+  extra cable properties (e.g. ``<diameter>``) are ignored;
 - gravity is CASPR's implicit ``(0, 0, -9.81)`` m/s^2.
 
 Files are parsed with :mod:`defusedxml`: a DOCTYPE is allowed (CASPR files name a DTD)
@@ -35,6 +46,7 @@ naming the file, the line and the element.
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from collections.abc import Callable
@@ -43,13 +55,22 @@ from typing import Any
 from xml.etree.ElementTree import Element, ParseError
 
 import defusedxml.ElementTree as _defused_et
+import numpy as np
 from defusedxml import DefusedXmlException
 
 from ._errors import LoadError, ModelError
-from .joints import JOINT_TYPES
+from .joints import JOINT_TYPES, OWN_AXIS, JointType, joint_type
 from .model import Attachment, Cable, Link, Mat3, Robot, Vec3
 
-__all__ = ["CASPR_GRAVITY", "CasprInertiaWarning", "cable_set_ids", "load_caspr"]
+__all__ = [
+    "CASPR_GRAVITY",
+    "IDEAL_LIKE",
+    "CasprInertiaWarning",
+    "CasprWarning",
+    "cable_set_ids",
+    "initial_pose",
+    "load_caspr",
+]
 
 #: CASPR models have gravity along -z implicitly, m/s^2.
 CASPR_GRAVITY: Vec3 = (0.0, 0.0, -9.81)
@@ -59,7 +80,33 @@ _INERTIA_TAGS = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
 PathLike = str | os.PathLike[str]
 
 
-class CasprInertiaWarning(UserWarning):
+#: CASPR cable kinds loaded as ideal cables with their force bounds. Each is an actuated
+#: cable (its force is commanded within ``force_min..force_max``) whose extra properties
+#: describe a stiffness: a series spring (``cable_linear_spring``: ``K``) or a
+#: variable-stiffness device (``cable_vsd_*``). A capability analysis asks which cable
+#: forces are available at a pose, and those bounds say it; how stiff the cable is while
+#: it gets there does not enter eq. (1).
+IDEAL_LIKE = (
+    "cable_linear_spring",
+    "cable_vsd_flexure_linear",
+    "cable_vsd_torsion_spring",
+)
+
+#: The properties every ideal cable reads; the rest of an IDEAL_LIKE cable's are ignored.
+_IDEAL_PROPERTIES = ("force_min", "force_max")
+
+#: CASPR's passive springs: a force K (l - l0) set by the pose, not commanded.
+_PASSIVE = ("cable_passive_linear_spring",)
+
+#: How far (relative) a joint axis's length may be off 1 before the loader says so.
+_AXIS_NORM_TOLERANCE = 1e-3
+
+
+class CasprWarning(UserWarning):
+    """A CASPR file was read with a simplification or a repair, said in the message."""
+
+
+class CasprInertiaWarning(CasprWarning):
     """A link's inertia was completed: the file gives only what its joints can excite."""
 
 
@@ -224,16 +271,17 @@ def _describe(el: Element) -> str:
     return f"<{el.tag}{' ' + attrs if attrs else ''}>"
 
 
-def _read_links(doc: _Doc) -> tuple[Link, ...]:
+def _links_element(doc: _Doc) -> Element:
     root = doc.root
     if root.tag == "bodies_system":
-        links_el = doc.child(root, "links", "<bodies_system>")
-    elif root.tag == "links":  # older CASPR files have <links> as their root
-        links_el = root
-    else:
-        raise doc.error(
-            root, f"root element <{root.tag}> is not a CASPR bodies file's <bodies_system>"
-        )
+        return doc.child(root, "links", "<bodies_system>")
+    if root.tag == "links":  # older CASPR files have <links> as their root
+        return root
+    raise doc.error(root, f"root element <{root.tag}> is not a CASPR bodies file's <bodies_system>")
+
+
+def _read_links(doc: _Doc) -> tuple[Link, ...]:
+    links_el = _links_element(doc)
     links: list[Link] = []
     for k, el in enumerate(links_el, start=1):
         if el.tag != "link_rigid":
@@ -266,6 +314,13 @@ def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
             f"{what}: joint type {jname!r} is not supported by cablecap "
             f"(supported: {', '.join(JOINT_TYPES)})",
         )
+    if (joint.get("actuated") or "").strip().lower() == "true":
+        raise doc.error(
+            joint,
+            f'{what}: joint {jname} is actuated (actuated="true"): hybrid actuation (joint '
+            f"actuators beside the cables) is not supported yet",
+        )
+    axis = _read_axis(doc, joint, jname, what)
     dof = JOINT_TYPES[jname].dof
     limits: dict[str, tuple[float, ...] | None] = {}
     for attr in ("q_min", "q_max"):
@@ -308,6 +363,7 @@ def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
             inertia=inertia,
             q_min=limits["q_min"],
             q_max=limits["q_max"],
+            axis=axis,
         )
 
     try:
@@ -315,7 +371,7 @@ def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
     except ModelError as first:
         # A planar CASPR model may give only the inertia its joints can excite (e.g.
         # KNTU_planar: Ixx = Iyy = 0, Izz = 0.1), which is not a physical 3-D inertia.
-        axes = _rotation_axes(jname, parent, earlier)
+        axes = _rotation_axes(joint_type(jname, axis), parent, earlier)
         if axes is None or len(axes) > 1:
             raise doc.error(el, str(first)) from None
         completed = _lamina(inertia, axes)
@@ -340,22 +396,43 @@ def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
         return link
 
 
-def _rotation_axes(jname: str, parent: int, earlier: list[Link]) -> set[int] | None:
-    """Link-frame axes (0, 1, 2) about which a link with joint ``jname`` and parent
+def _read_axis(doc: _Doc, joint: Element, jname: str, what: str) -> Vec3 | None:
+    """The ``axis`` attribute of an ``R_AXIS`` / ``P_AXIS`` joint (``None`` for the other
+    types, which have no use for one; CASPR ignores it there too)."""
+    if not JOINT_TYPES[jname].needs_axis:
+        return None
+    text = joint.get("axis")
+    if text is None:
+        raise doc.error(joint, f'{what}: joint {jname} needs an axis attribute, axis="x y z"')
+    x, y, z = doc.numbers(joint, text, 3, f"{what} <joint axis>")
+    norm = math.sqrt(x * x + y * y + z * z)
+    if math.isfinite(norm) and norm > 0 and abs(norm - 1.0) > _AXIS_NORM_TOLERANCE:
+        warnings.warn(
+            f"{doc.path}:{doc.line(joint)}: {what}: joint axis {[x, y, z]} has length "
+            f"{norm:.6g}; cablecap uses it normalized (a rotation needs a unit axis"
+            + (", and the coordinate is then metres along it)" if jname == "P_AXIS" else ")"),
+            CasprWarning,
+            stacklevel=5,
+        )
+    return (x, y, z)
+
+
+def _rotation_axes(jt: JointType, parent: int, earlier: list[Link]) -> set[int] | None:
+    """Link-frame axes (0, 1, 2) about which a link with joint type ``jt`` and parent
     ``parent`` can rotate, when every rotational joint from the base to it turns about one
-    and the same axis (then its body angular velocity stays along that axis); ``None`` when
-    a joint turns about two or more axes (universal, spherical, spatial)."""
+    and the same coordinate axis (then its body angular velocity stays along that axis);
+    ``None`` when a joint turns about two or more axes (universal, spherical, spatial) or
+    about an axis of its own (``R_AXIS``)."""
     axes: set[int] = set()
-    names = [jname]
+    types = [jt]
     k = parent
     while k > 0:
-        names.append(earlier[k - 1].joint)
+        types.append(earlier[k - 1].joint_type)
         k = earlier[k - 1].parent
-    for n in names:
-        rots = JOINT_TYPES[n].rotations
-        if len(rots) > 1:
+    for t in types:
+        if len(t.rotations) > 1 or OWN_AXIS in t.rotations:
             return None
-        axes.update("xyz".index(a) for a in rots)
+        axes.update("xyz".index(a) for a in t.rotations)
     return axes
 
 
@@ -416,19 +493,74 @@ def _select_set(doc: _Doc, cable_set: str | None) -> Element:
 def _read_cables(doc: _Doc, set_el: Element, n_links: int) -> tuple[Cable, ...]:
     set_id = set_el.get("id")
     cables: list[Cable] = []
+    # Per IDEAL_LIKE kind: how many cables, and the property tags ignored.
+    simplified: dict[str, tuple[int, set[str]]] = {}
     for k, el in enumerate(set_el, start=1):
         what = _describe(el)
-        if el.tag != "cable_ideal":
+        if el.tag in _PASSIVE:
+            raise doc.error(
+                el,
+                f"{what} in cable set {set_id!r}: <{el.tag}> is a passive spring (a force "
+                f"K (l - l0) set by the pose, entering eq. (1) like gravity), which "
+                f"cablecap does not model yet; choose another cable set (cable_set=...)",
+            )
+        if el.tag != "cable_ideal" and el.tag not in IDEAL_LIKE:
             raise doc.error(
                 el,
                 f"{what} in cable set {set_id!r}: cable kind <{el.tag}> is not supported "
-                f"(cablecap models ideal cables, <cable_ideal>, only); choose another cable "
-                f"set (cable_set=...)",
+                f"(cablecap reads <cable_ideal> and, as ideal cables with their force "
+                f"bounds, <{'>, <'.join(IDEAL_LIKE)}>); choose another cable set "
+                f"(cable_set=...)",
             )
-        cables.append(_read_cable(doc, el, k, n_links))
+        cable = _read_cable(doc, el, k, n_links)
+        if el.tag in IDEAL_LIKE:
+            props = doc.child(el, "properties", what)
+            count, ignored = simplified.get(el.tag, (0, set()))
+            ignored |= {p.tag for p in props if p.tag not in _IDEAL_PROPERTIES}
+            simplified[el.tag] = (count + 1, ignored)
+        cables.append(cable)
     if not cables:
         raise doc.error(set_el, f"cable set {set_id!r} holds no cable")
-    return tuple(cables)
+    for tag, (count, ignored) in simplified.items():
+        warnings.warn(
+            f"{doc.path}:{doc.line(set_el)}: cable set {set_id!r}: {count} <{tag}> "
+            f"cable{'s' if count > 1 else ''} loaded as ideal cables with their force "
+            f"bounds; ignored: {', '.join(sorted(ignored)) or 'nothing'} (stiffness does not "
+            f"change which cable forces are available)",
+            CasprWarning,
+            stacklevel=3,
+        )
+    return _unique_names(doc, set_el, tuple(cables))
+
+
+def _unique_names(doc: _Doc, set_el: Element, cables: tuple[Cable, ...]) -> tuple[Cable, ...]:
+    """The cables with duplicate names made unique as CASPR does it: the first keeps its
+    name, the next ones become ``name#2``, ``name#3``, ... (skipping names already taken)."""
+    taken = {c.name for c in cables}
+    seen: dict[str, int] = {}
+    out: list[Cable] = []
+    renamed: list[str] = []
+    for c in cables:
+        count = seen.get(c.name, 0) + 1
+        seen[c.name] = count
+        if count == 1:
+            out.append(c)
+            continue
+        k = count
+        while f"{c.name}#{k}" in taken:
+            k += 1
+        new = f"{c.name}#{k}"
+        taken.add(new)
+        renamed.append(f"{c.name!r} -> {new!r}")
+        out.append(Cable(new, c.attachments, c.f_min, c.f_max))
+    if renamed:
+        warnings.warn(
+            f"{doc.path}:{doc.line(set_el)}: cable set {set_el.get('id')!r}: duplicate "
+            f"cable names made unique: {', '.join(renamed)}",
+            CasprWarning,
+            stacklevel=4,
+        )
+    return tuple(out)
 
 
 def _read_cable(doc: _Doc, el: Element, k: int, n_links: int) -> Cable:
@@ -443,6 +575,12 @@ def _read_cable(doc: _Doc, el: Element, k: int, n_links: int) -> Cable:
     atts_el = doc.child(el, "attachments", what)
     atts: list[Attachment] = []
     for a_el in atts_el:
+        if a_el.tag.endswith("pulley"):
+            raise doc.error(
+                a_el,
+                f"{what}: <{a_el.tag}> attachments (a cable wrapping a pulley) are not "
+                f"supported yet; choose a cable set without pulleys (cable_set=...)",
+            )
         if a_el.tag != "attachment":
             raise doc.error(a_el, f"{what}: unexpected <{a_el.tag}> in <attachments>")
         link = doc.integer(a_el, "link", f"{what} <attachment>")
@@ -479,6 +617,32 @@ def cable_set_ids(cables_path: PathLike) -> tuple[tuple[str, ...], str | None]:
     doc = _Doc(Path(cables_path))
     ids = tuple(s.get("id", "") for s in _cable_sets(doc))
     return ids, doc.root.get("default_cable_set")
+
+
+def initial_pose(bodies_path: PathLike) -> np.ndarray:
+    """The pose a CASPR bodies file starts in: every joint's ``q_initial``, in the order
+    of the robot's coordinates (link by link).
+
+    Returns
+    -------
+    q : ndarray, shape (d,)
+
+    Raises
+    ------
+    LoadError : the bodies file does not load (see :func:`load_caspr`), or a joint has no
+        ``q_initial`` (CASPR requires one) or the wrong number of values.
+    """
+    doc = _Doc(Path(bodies_path))
+    links = _read_links(doc)
+    values: list[float] = []
+    for el, lk in zip(_links_element(doc), links, strict=True):
+        joint = doc.child(el, "joint", _describe(el))
+        text = joint.get("q_initial")
+        if text is None:
+            raise doc.error(joint, f"{_describe(el)}: <joint> has no q_initial attribute")
+        what = f"{_describe(el)} <joint q_initial>"
+        values += doc.numbers(joint, text, lk.joint_type.dof, what)
+    return np.array(values, dtype=float)
 
 
 def load_caspr(

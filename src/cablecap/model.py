@@ -59,6 +59,9 @@ class Link:
     inertia : 3x3 inertia about the centre of mass in the link frame, kg m^2
         (symmetric, positive semi-definite, triangle inequality).
     q_min, q_max : joint limits (one per joint coordinate), or ``None``.
+    axis : for ``R_AXIS`` / ``P_AXIS`` joints (required there, refused elsewhere), the
+        axis the link turns about or slides along, in the parent's joint frame; any
+        non-zero length, normalized where it is used (:mod:`cablecap.joints`).
     """
 
     name: str
@@ -70,10 +73,13 @@ class Link:
     inertia: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     q_min: tuple[float, ...] | None = None
     q_max: tuple[float, ...] | None = None
+    axis: Vec3 | None = None
 
     def __post_init__(self) -> None:
         what = f"link {self.name!r}"
-        jt = joint_type(self.joint, where=f"{what}: ")
+        if self.axis is not None:
+            object.__setattr__(self, "axis", _vec3(self.axis, f"{what} joint axis"))
+        jt = joint_type(self.joint, self.axis, where=f"{what}: ")
         object.__setattr__(self, "location", _vec3(self.location, f"{what} location"))
         object.__setattr__(self, "com", _vec3(self.com, f"{what} centre of mass"))
         mass = _finite(self.mass, f"{what} mass")
@@ -108,7 +114,7 @@ class Link:
 
     @property
     def joint_type(self) -> JointType:
-        return joint_type(self.joint)
+        return joint_type(self.joint, self.axis)
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,8 @@ explains every key)::
     inertia = [[0.0833, 0.0, 0.0], [0.0, 0.0833, 0.0], [0.0, 0.0, 0.0]]  # about the com
     q_min = [-3.14]              # optional joint limits, one per joint coordinate
     q_max = [3.14]
+    # axis = [0.0, 1.0, 0.0]     # R_AXIS / P_AXIS only (required there): the axis the
+                                 # link turns about / slides along, parent's joint frame
 
     [[cables]]
     name = "cable 1"
@@ -35,7 +37,9 @@ explains every key)::
 
 ``inertia`` may also be three numbers, the principal moments ``[Ixx, Iyy, Izz]`` (a
 diagonal matrix); a one-coordinate joint's ``q_min`` / ``q_max`` may be a plain number.
-Unknown keys are refused (a typo must not pass silently), and so are missing ones.
+Unknown keys are refused (a typo must not pass silently), and so are missing ones, and
+so are duplicate link or cable names (a CASPR file's duplicate cable names are made
+unique by its loader instead, as CASPR does).
 """
 
 from __future__ import annotations
@@ -60,7 +64,18 @@ PathLike = str | os.PathLike[str]
 
 _TOP_KEYS = ("name", "gravity", "coordinates", "periodic", "links", "cables")
 _TOP_REQUIRED = ("name", "gravity", "links", "cables")
-_LINK_KEYS = ("name", "joint", "parent", "location", "mass", "com", "inertia", "q_min", "q_max")
+_LINK_KEYS = (
+    "name",
+    "joint",
+    "parent",
+    "location",
+    "mass",
+    "com",
+    "inertia",
+    "q_min",
+    "q_max",
+    "axis",
+)
 _LINK_REQUIRED = ("name", "joint", "parent", "location", "mass", "com", "inertia")
 _CABLE_KEYS = ("name", "f_min", "f_max", "attachments")
 _ATTACHMENT_KEYS = ("link", "location", "reference")
@@ -286,6 +301,7 @@ class _Reader:
                 inertia=self.inertia(t["inertia"], f"{label} inertia"),  # type: ignore[arg-type]
                 q_min=q_lim["q_min"],
                 q_max=q_lim["q_max"],
+                axis=self.vec3(t["axis"], f"{label} axis") if "axis" in t else None,
             )
         except ModelError as e:
             raise self.error(f"{label}: {e}") from None
@@ -365,6 +381,8 @@ def _document(robot: Robot) -> dict[str, Any]:
             t["q_min"] = list(lk.q_min)
         if lk.q_max is not None:
             t["q_max"] = list(lk.q_max)
+        if lk.axis is not None:
+            t["axis"] = list(lk.axis)
         links.append(t)
     doc["links"] = links
     cables = []

@@ -109,10 +109,63 @@ def chain_robot() -> Robot:
     return Robot("chain", links, cables, gravity=(1.2, -2.5, -9.3))
 
 
+def axis_robot() -> Robot:
+    """A 3-D 3-link chain on joints with axes of their own: R_AXIS about a skew axis of
+    length 1.4 (normalized where used), P_AXIS along another skew axis, and R_AXIS about
+    the y axis scaled by 3 (whose entries fold to R_Y's 0s and 1s); tilted gravity."""
+    rng = np.random.default_rng(20261215)
+    links = (
+        Link(
+            "turn",
+            "R_AXIS",
+            location=(0.1, -0.2, 0.3),
+            mass=1.7,
+            com=(0.05, 0.1, 0.4),
+            inertia=_inertia(rng, (0.03, 0.05, 0.07)),
+            axis=(0.42, -0.7, 1.12),
+        ),
+        Link(
+            "slide",
+            "P_AXIS",
+            parent=1,
+            location=(0.2, 0.1, 0.8),
+            mass=0.9,
+            com=(-0.1, 0.05, 0.2),
+            inertia=_inertia(rng, (0.02, 0.025, 0.04)),
+            axis=(1.0, 2.0, -0.5),
+        ),
+        Link(
+            "wrist",
+            "R_AXIS",
+            parent=2,
+            location=(0.0, 0.3, 0.1),
+            mass=0.6,
+            com=(0.1, 0.0, 0.25),
+            inertia=_inertia(rng, (0.01, 0.012, 0.015)),
+            axis=(0.0, 3.0, 0.0),
+        ),
+    )
+    cables = (
+        Cable("a", (Attachment(0, (1.0, 0.0, 0.0)), Attachment(1, (0.1, 0.0, 0.5)))),
+        Cable("b", (Attachment(0, (-1.0, 0.5, 2.0)), Attachment(2, (0.0, 0.1, 0.1), "com"))),
+        Cable(
+            "c",
+            (
+                Attachment(0, (0.5, 0.5, -0.2)),
+                Attachment(2, (0.1, 0.1, 0.2)),
+                Attachment(3, (0.0, 0.05, 0.4), reference="com"),
+            ),
+        ),
+        Cable("d", (Attachment(0, (-0.8, -0.6, 0.1)), Attachment(3, (0.05, 0.0, 0.5)))),
+    )
+    return Robot("axes", links, cables, gravity=(0.8, 1.5, -9.6))
+
+
 ROBOTS = {
     "planar": paper_planar,
     "chain": chain_robot,
     "spatial": paper_spatial,
+    "axes": axis_robot,
 }
 
 
@@ -148,6 +201,20 @@ PIN_MODELS = {
 }
 
 
+def _pin_joints(lk: Link) -> list[object]:
+    """The chain of pinocchio 1-dof joint models for one cablecap link. A joint with an
+    axis of its own becomes pinocchio's unaligned joint about / along that axis, made
+    unit here (cablecap normalizes it where it is used; pinocchio expects a unit axis)."""
+    if lk.joint in ("R_AXIS", "P_AXIS"):
+        assert lk.axis is not None
+        axis = np.asarray(lk.axis, dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        if lk.joint == "R_AXIS":
+            return [pin.JointModelRevoluteUnaligned(axis)]
+        return [pin.JointModelPrismaticUnaligned(axis)]
+    return [PIN_MODELS[jname]() for jname in PIN_JOINTS[lk.joint]]
+
+
 def pinocchio_model(robot: Robot) -> tuple[pin.Model, list[int]]:
     """The equivalent pinocchio model and, per cablecap link (0 = base), its pinocchio joint
     id (the last joint of its chain, which carries the body)."""
@@ -156,10 +223,10 @@ def pinocchio_model(robot: Robot) -> tuple[pin.Model, list[int]]:
     for lk in robot.links:
         parent = last[lk.parent]
         placement = pin.SE3(np.eye(3), np.asarray(lk.location, dtype=float))
-        for k, jname in enumerate(PIN_JOINTS[lk.joint]):
+        for k, joint in enumerate(_pin_joints(lk)):
             parent = model.addJoint(
                 parent,
-                PIN_MODELS[jname](),
+                joint,
                 placement if k == 0 else pin.SE3.Identity(),
                 f"{lk.name}/{k}",
             )
@@ -215,10 +282,11 @@ def test_pinocchio_oracle(name: str) -> None:
         )
 
 
-def test_pinocchio_oracle_is_not_vacuous() -> None:
-    """The chain robot's terms are genuinely coupled: off-diagonal M, non-zero C and G
+@pytest.mark.parametrize("name", ["chain", "axes"])
+def test_pinocchio_oracle_is_not_vacuous(name: str) -> None:
+    """The chain robots' terms are genuinely coupled: off-diagonal M, non-zero C and G
     in every coordinate, so the comparisons above test something."""
-    robot = chain_robot()
+    robot = ROBOTS[name]()
     rng = np.random.default_rng(2)
     q = random_q(robot, rng, 1)[0]
     dyn = cablecap.dynamics(robot, q)
@@ -339,7 +407,9 @@ def _shapes(robot: Robot) -> dict[str, tuple[int, ...]]:
     return {"M": (d, d), "G": (d,), "N": (d, d, d), "L": (m, d), "lengths": (m,)}
 
 
-@pytest.mark.parametrize("name", list(ROBOTS))
+# Batching does not depend on the joint types: the axis robot is left out (its compile
+# would add ~7 s here and check nothing the other three do not).
+@pytest.mark.parametrize("name", [n for n in ROBOTS if n != "axes"])
 @pytest.mark.parametrize("batch", [(), (5,), (2, 3)], ids=["scalar", "5", "2x3"])
 def test_batched_equals_single_pose_loop(
     name: str, batch: tuple[int, ...], monkeypatch: pytest.MonkeyPatch

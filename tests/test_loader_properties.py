@@ -33,20 +33,28 @@ def inertias(draw):
 
 
 @st.composite
+def any_link(draw, k: int) -> Link:
+    """Link k on a random joint type; R_AXIS / P_AXIS get a random non-zero axis."""
+    joint = draw(st.sampled_from(sorted(JOINT_TYPES)))
+    axis = None
+    if JOINT_TYPES[joint].needs_axis:
+        axis = draw(vec3.filter(lambda v: max(abs(x) for x in v) > 1e-3))
+    return Link(
+        f"link {k}",
+        joint,
+        parent=draw(st.integers(0, k - 1)),
+        location=draw(vec3),
+        mass=draw(st.floats(0.1, 10)),
+        com=draw(vec3),
+        inertia=draw(inertias()),
+        axis=axis,
+    )
+
+
+@st.composite
 def robots(draw):
     n = draw(st.integers(1, 3))
-    links = tuple(
-        Link(
-            f"link {k}",
-            draw(st.sampled_from(sorted(JOINT_TYPES))),
-            parent=draw(st.integers(0, k - 1)),
-            location=draw(vec3),
-            mass=draw(st.floats(0.1, 10)),
-            com=draw(vec3),
-            inertia=draw(inertias()),
-        )
-        for k in range(1, n + 1)
-    )
+    links = tuple(draw(any_link(k)) for k in range(1, n + 1))
     cables = []
     for i in range(draw(st.integers(1, 4))):
         k = draw(st.integers(2, 3))

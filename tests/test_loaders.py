@@ -12,6 +12,7 @@ import dataclasses
 import io
 import math
 import os
+import re
 import time
 import warnings
 from pathlib import Path
@@ -22,7 +23,13 @@ import pytest
 
 import cablecap
 from cablecap import LoadError, ModelError, Robot, metrics, robots
-from cablecap.caspr import CasprInertiaWarning, cable_set_ids, load_caspr
+from cablecap.caspr import (
+    CasprInertiaWarning,
+    CasprWarning,
+    cable_set_ids,
+    initial_pose,
+    load_caspr,
+)
 from cablecap.modelfile import dumps, load, save
 from poses import joint_limit_poses
 
@@ -140,19 +147,42 @@ def test_caspr_multi_segment_cable_set() -> None:
 
 
 @needs_caspr
-def test_caspr_vsd_cable_set_refused_but_default_set_loads() -> None:
+def test_caspr_vsd_cable_set_loads_as_ideal_cables(tmp_path: Path) -> None:
+    """Example_spherical's VSD_6_cables set (<cable_vsd_flexure_linear>) loads as ideal
+    cables with the file's force bounds, one warning naming what is ignored: the same
+    robot as the file rewritten with <cable_ideal> and only the force bounds."""
     cables = _cables_of(SPHERICAL)
     assert load(SPHERICAL).n_cables == 4  # the default set holds ideal cables only
     ids, default = cable_set_ids(cables)
     assert default == "basic_4_cables"
     assert ids == ("basic_4_cables", "VSD_6_cables", "VSD_6_cables_2")
     text = cables.read_text()
-    line = _line_of(text, "<cable_vsd_flexure_linear", text.index('id="VSD_6_cables"'))
-    with pytest.raises(LoadError) as err:
-        load(SPHERICAL, cable_set="VSD_6_cables")
-    msg = str(err.value)
-    assert f"{cables}:{line}:" in msg
-    assert "cable_vsd_flexure_linear" in msg and "'VSD_6_cables'" in msg
+    line = _line_of(text, '<cable_set id="VSD_6_cables"')
+    with pytest.warns(CasprWarning) as caught:
+        robot = load(SPHERICAL, cable_set="VSD_6_cables")
+    assert len(caught) == 1
+    msg = str(caught[0].message)
+    assert f"{cables}:{line}:" in msg and "'VSD_6_cables'" in msg
+    assert "6 <cable_vsd_flexure_linear> cables" in msg
+    assert "ignored: K_cable, vsd_force_deformation_relation" in msg
+    # The same set written as ideal cables, found independently by regular expressions.
+    ideal = re.sub(r"\s*<K_cable>[^<]*</K_cable>", "", text)
+    ideal = re.sub(
+        r"\s*<vsd_force_deformation_relation>[^<]*</vsd_force_deformation_relation>", "", ideal
+    )
+    ideal = ideal.replace("cable_vsd_flexure_linear", "cable_ideal")
+    (tmp_path / SPHERICAL.name).write_bytes(SPHERICAL.read_bytes())
+    (tmp_path / cables.name).write_text(ideal)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert robot == load(tmp_path / SPHERICAL.name, cable_set="VSD_6_cables")
+    first = text.index('id="VSD_6_cables"')
+    in_set = re.findall(
+        r"<force_min>([^<]*)</force_min>\s*<force_max>([^<]*)</force_max>",
+        text[first : text.index("</cable_set>", first)],
+    )
+    assert len(in_set) == 6
+    assert [(c.f_min, c.f_max) for c in robot.cables] == [(float(a), float(b)) for a, b in in_set]
 
 
 @needs_caspr
@@ -551,10 +581,66 @@ def test_missing_mass(tmp_path: Path) -> None:
     _raises(path, f"{path}:{line}:", '<link_rigid num="2" name="lower">', "missing <mass>")
 
 
-def test_joint_type_r_axis_refused(tmp_path: Path) -> None:
-    text = _good_bodies().replace('<joint type="R_Y" q_initial="0"/>', '<joint type="R_AXIS"/>')
+def _axis_bodies(joint: str) -> str:
+    return _good_bodies().replace('<joint type="R_Y" q_initial="0"/>', joint)
+
+
+def test_joint_types_with_an_axis_load(tmp_path: Path) -> None:
+    text = _axis_bodies('<joint type="R_AXIS" axis="0.6, 0 0.8" q_initial="0.25"/>')
+    robot = load(_write(tmp_path, text))
+    lower = robot.links[1]
+    assert (lower.joint, lower.axis) == ("R_AXIS", (0.6, 0.0, 0.8))
+    assert robot.dof == 2 and robot.units == ("rad", "rad")
+    text = _axis_bodies('<joint type="P_AXIS" axis="0 0 -1" q_initial="0.1"/>')
+    robot = load(_write(tmp_path, text, name="p"))
+    assert (robot.links[1].joint, robot.links[1].axis) == ("P_AXIS", (0.0, 0.0, -1.0))
+    assert robot.units == ("rad", "m")
+
+
+def test_joint_axis_missing_bad_or_not_unit(tmp_path: Path) -> None:
+    text = _axis_bodies('<joint type="R_AXIS" q_initial="0"/>')
     path = _write(tmp_path, text)
-    _raises(path, f"{path}:{_line_of(text, 'R_AXIS')}:", "'R_AXIS'", "not supported", "lower")
+    _raises(path, f"{path}:{_line_of(text, 'R_AXIS')}:", 'name="lower"', "needs an axis attribute")
+    text = _axis_bodies('<joint type="R_AXIS" axis="0 1" q_initial="0"/>')
+    path = _write(tmp_path, text, name="short")
+    _raises(path, f"{path}:{_line_of(text, 'R_AXIS')}:", "expected 3 numbers")
+    text = _axis_bodies('<joint type="P_AXIS" axis="0 0 0" q_initial="0"/>')
+    path = _write(tmp_path, text, name="zero")
+    _raises(path, f"{path}:{_line_of(text, 'name="lower"')}:", "not all 0")
+    # CASPR uses the axis as given; cablecap normalizes it and says so when it matters.
+    text = _axis_bodies('<joint type="P_AXIS" axis="0 0 2" q_initial="0"/>')
+    path = _write(tmp_path, text, name="long")
+    with pytest.warns(CasprWarning, match=r"length 2; cablecap uses it normalized.*metres"):
+        load(path)
+    text = _axis_bodies('<joint type="R_AXIS" axis="0 0.9999 0" q_initial="0"/>')
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load(_write(tmp_path, text, name="nearly"))
+
+
+def test_actuated_joint_refused(tmp_path: Path) -> None:
+    text = _axis_bodies('<joint type="R_Y" actuated="true" q_initial="0"/>')
+    path = _write(tmp_path, text)
+    _raises(
+        path,
+        f"{path}:{_line_of(text, 'actuated')}:",
+        '<link_rigid num="2" name="lower">',
+        "joint R_Y is actuated",
+        "hybrid actuation",
+        "not supported yet",
+    )
+
+
+def test_initial_pose(tmp_path: Path) -> None:
+    text = _axis_bodies('<joint type="R_Y" q_initial="-0.75"/>')
+    path = _write(tmp_path, text)
+    np.testing.assert_array_equal(initial_pose(path), [0.0, -0.75])
+    path = _write(tmp_path, _axis_bodies('<joint type="R_Y"/>'), name="none")
+    with pytest.raises(LoadError, match="no q_initial"):
+        initial_pose(path)
+    path = _write(tmp_path, _axis_bodies('<joint type="R_Y" q_initial="1 2"/>'), name="two")
+    with pytest.raises(LoadError, match="expected 1 numbers"):
+        initial_pose(path)
 
 
 def test_quaternion_joint_refused(tmp_path: Path) -> None:
@@ -568,15 +654,75 @@ def test_unknown_cable_set(tmp_path: Path) -> None:
     _raises(path, "t_cables.xml:3:", "'nope' not found", "ideal, springy, other", cable_set="nope")
 
 
-def test_vsd_cable_set_refused_synthetic(tmp_path: Path) -> None:
+def test_vsd_cable_set_loads_synthetic(tmp_path: Path) -> None:
     path = _write(tmp_path, _good_bodies())
-    line = _line_of(CABLES, "<cable_vsd_flexure_linear")
-    _raises(
-        path,
-        f"t_cables.xml:{line}:",
-        '<cable_vsd_flexure_linear name="cable 1">',
-        cable_set="springy",
-    )
+    with pytest.warns(CasprWarning, match="4 <cable_vsd_flexure_linear> cables") as caught:
+        springy = load(path, cable_set="springy")
+    assert f"t_cables.xml:{_line_of(CABLES, 'id="springy"')}:" in str(caught[0].message)
+    assert "ignored: nothing" in str(caught[0].message)  # these give force bounds only
+    assert springy == load(path)
+
+
+def test_passive_springs_and_unknown_kinds_refused(tmp_path: Path) -> None:
+    for tag, needles in {
+        "cable_passive_linear_spring": ("is a passive spring", "does not model yet"),
+        "cable_magic": ("cable kind <cable_magic> is not supported", "cable_vsd_torsion_spring"),
+    }.items():
+        cables = CABLES.replace(_cable_set("other"), _cable_set("other", tag))
+        path = _write(tmp_path, _good_bodies(), cables, name=tag)
+        line = _line_of(cables, f"<{tag}")
+        _raises(
+            path, f"_cables.xml:{line}:", f'<{tag} name="cable 1">', *needles, cable_set="other"
+        )
+
+
+def test_pulley_attachment_refused(tmp_path: Path) -> None:
+    pulley = "<base_rotating_pulley><link>0</link></base_rotating_pulley>\n        <attachment>"
+    cables = CABLES.replace("<attachment>", pulley, 1)
+    path = _write(tmp_path, _good_bodies(), cables, name="pulley")
+    line = _line_of(cables, "<base_rotating_pulley>")
+    _raises(path, f"pulley_cables.xml:{line}:", "<base_rotating_pulley>", "not supported yet")
+
+
+def test_duplicate_cable_names_made_unique(tmp_path: Path) -> None:
+    """CASPR accepts duplicate names; the loader renames the later ones name#2, name#3,
+    skipping a name the file already uses, and says so once per set."""
+    names = ["cable 1", "cable 1", "cable 1#2", "cable 1"]
+    cables = CABLES
+    for k in (2, 3, 4):
+        cables = cables.replace(f'name="cable {k}"', f'name="{names[k - 1]}"', 1)
+    path = _write(tmp_path, _good_bodies(), cables)
+    with pytest.warns(CasprWarning, match="duplicate cable names made unique") as caught:
+        robot = load(path)
+    assert [c.name for c in robot.cables] == ["cable 1", "cable 1#3", "cable 1#2", "cable 1#4"]
+    msg = str(caught[0].message)
+    assert "t_cables.xml:4:" in msg and "'ideal'" in msg
+    assert "'cable 1' -> 'cable 1#3'" in msg and "'cable 1' -> 'cable 1#4'" in msg
+    # Nothing else changes: the same cables as the file with distinct names.
+    plain = load(_write(tmp_path, _good_bodies(), name="plain"))
+    assert [c.attachments for c in robot.cables] == [c.attachments for c in plain.cables]
+
+
+def test_toml_refuses_duplicate_cable_names(tmp_path: Path) -> None:
+    text = dumps(robots.paper_planar()).replace('name = "cable 2"', 'name = "cable 1"')
+    path = tmp_path / "dup.toml"
+    path.write_text(text)
+    _raises(path, str(path), "duplicate cable names ['cable 1']")
+
+
+def test_toml_axis_key(tmp_path: Path) -> None:
+    text = dumps(robots.paper_planar())
+    path = tmp_path / "axis.toml"
+    path.write_text(text.replace('joint = "R_Y"', 'joint = "R_AXIS"\naxis = [0, -2, 0]', 1))
+    robot = load(path)
+    assert (robot.links[0].joint, robot.links[0].axis) == ("R_AXIS", (0.0, -2.0, 0.0))
+    assert load(save(robot, tmp_path / "again.toml")) == robot
+    path.write_text(text.replace('joint = "R_Y"', 'joint = "P_AXIS"', 1))
+    _raises(path, "link 1 ('link 1')", "'P_AXIS' needs an axis")
+    path.write_text(text.replace('joint = "R_Y"', 'joint = "R_Y"\naxis = [0, 1, 0]', 1))
+    _raises(path, "link 1 ('link 1')", "'R_Y' takes no axis")
+    path.write_text(text.replace('joint = "R_Y"', 'joint = "R_AXIS"\naxis = [0, 1]', 1))
+    _raises(path, "link 1 ('link 1') axis: expected 3 numbers")
 
 
 def test_link_numbering_out_of_order(tmp_path: Path) -> None:
@@ -672,7 +818,7 @@ def test_bad_toml_values(tmp_path: Path) -> None:
         ("mass = 1.0", 'mass = "heavy"'): "link 1 ('link 1') mass: expected a number",
         ("mass = 1.0", "mass = -1.0"): "link 1 ('link 1'): link 'link 1': mass must be positive",
         ("parent = 1", "parent = 1.0"): "link 2 ('link 2') parent: expected an integer",
-        ('joint = "R_Y"', 'joint = "R_AXIS"'): "unknown joint type 'R_AXIS'",
+        ('joint = "R_Y"', 'joint = "R_Q"'): "unknown joint type 'R_Q'",
         ("com = [0.0, 0.0, 0.5]", "com = [0.0, 0.5]"): "com: expected 3 numbers",
         ("f_min = 0.0", "f_min = true"): "cable 1 ('cable 1') f_min: expected a number",
         (', reference = "com" }', ', reference = "tip" }'): "reference must be",

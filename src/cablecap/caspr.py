@@ -371,7 +371,10 @@ def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
     except ModelError as first:
         # A planar CASPR model may give only the inertia its joints can excite (e.g.
         # KNTU_planar: Ixx = Iyy = 0, Izz = 0.1), which is not a physical 3-D inertia.
-        axes = _rotation_axes(joint_type(jname, axis), parent, earlier)
+        try:
+            axes = _rotation_axes(joint_type(jname, axis), parent, earlier)
+        except ModelError:  # the joint itself is wrong (a zero axis): say the first error
+            axes = None
         if axes is None or len(axes) > 1:
             raise doc.error(el, str(first)) from None
         completed = _lamina(inertia, axes)
@@ -379,14 +382,14 @@ def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
             link = make(completed)
         except ModelError:
             raise doc.error(el, str(first)) from None
-        axis = "xyz"[next(iter(axes))] if axes else None
+        about = "xyz"[next(iter(axes))] if axes else None
         warnings.warn(
             f"{doc.path}:{doc.line(el)}: {what}: inertia {[list(r) for r in inertia]} is not "
             f"a physical 3-D inertia; "
             + (
-                f"the link only ever rotates about its {axis} axis, so only I{axis}{axis} "
+                f"the link only ever rotates about its {about} axis, so only I{about}{about} "
                 f"matters: using the thin-lamina completion {[list(r) for r in completed]}"
-                if axis
+                if about
                 else "the link never rotates, so its inertia does not matter: using zero"
             )
             + ", which gives the same dynamics",

@@ -525,11 +525,12 @@ def _read_cables(doc: _Doc, set_el: Element, n_links: int) -> tuple[Cable, ...]:
     if not cables:
         raise doc.error(set_el, f"cable set {set_id!r} holds no cable")
     for tag, (count, ignored) in simplified.items():
+        plural = "s" if count > 1 else ""
         warnings.warn(
             f"{doc.path}:{doc.line(set_el)}: cable set {set_id!r}: {count} <{tag}> "
-            f"cable{'s' if count > 1 else ''} loaded as ideal cables with their force "
-            f"bounds; ignored: {', '.join(sorted(ignored)) or 'nothing'} (stiffness does not "
-            f"change which cable forces are available)",
+            f"cable{plural} loaded as ideal cable{plural} with their force bounds; ignored: "
+            f"{', '.join(sorted(ignored)) or 'nothing'} (stiffness does not change which "
+            f"cable forces are available)",
             CasprWarning,
             stacklevel=3,
         )
@@ -632,19 +633,23 @@ def initial_pose(bodies_path: PathLike) -> np.ndarray:
 
     Raises
     ------
-    LoadError : the bodies file does not load (see :func:`load_caspr`), or a joint has no
+    LoadError : the bodies file cannot be read, a joint type is unknown, or a joint has no
         ``q_initial`` (CASPR requires one) or the wrong number of values.
     """
     doc = _Doc(Path(bodies_path))
-    links = _read_links(doc)
     values: list[float] = []
-    for el, lk in zip(_links_element(doc), links, strict=True):
-        joint = doc.child(el, "joint", _describe(el))
+    # Only the joints are read (their types give each q_initial's length): the links'
+    # validation, and its warnings, belong to load_caspr.
+    for el in _links_element(doc):
+        what = _describe(el)
+        joint = doc.child(el, "joint", what)
+        jname = joint.get("type")
+        if jname not in JOINT_TYPES:
+            raise doc.error(joint, f"{what}: joint type {jname!r} is not supported by cablecap")
         text = joint.get("q_initial")
         if text is None:
-            raise doc.error(joint, f"{_describe(el)}: <joint> has no q_initial attribute")
-        what = f"{_describe(el)} <joint q_initial>"
-        values += doc.numbers(joint, text, lk.joint_type.dof, what)
+            raise doc.error(joint, f"{what}: <joint> has no q_initial attribute")
+        values += doc.numbers(joint, text, JOINT_TYPES[jname].dof, f"{what} <joint q_initial>")
     return np.array(values, dtype=float)
 
 

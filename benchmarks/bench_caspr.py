@@ -1,0 +1,275 @@
+"""Every robot / cable-set pair of CASPR model folders: does it load, and what is its SEACM?
+
+Walks each folder given on the command line for ``NAME_bodies.xml`` files (``templates/``
+left out), takes every ``<cable_set>`` of the sibling ``NAME_cables.xml``, and for each
+pair, in a fresh process of its own, loads it with ``cablecap.load(BODIES, cable_set=ID)``
+and computes ``cablecap.seacm`` at the file's initial pose (every joint's ``q_initial``,
+:func:`cablecap.caspr.initial_pose`). One table row per pair, printed as soon as the pair
+ends (so nothing runs for long without output; each process has ``--timeout`` seconds
+and ``--memory-gib`` of address space): pair, d, m, facet method, SEACM, the time
+of the first SEACM call (tracing + compiling + evaluating, no compilation cache) and the
+process's wall time (with Python's and JAX's start-up).
+
+A pair that is refused prints the one line of its :class:`~cablecap.LoadError` (or other
+cablecap error); a pair whose process has not ended after ``--timeout`` seconds (default
+60) is killed and reported as timed out; any other failure prints one line with the
+exception's type and message, never a traceback. Warnings the loader gives (a cable kind
+loaded as ideal cables, duplicate names made unique, a completed inertia) are listed below
+the table, one line each, and the summary counts every outcome.
+
+    python benchmarks/bench_caspr.py ../shared/caspr-models ../shared/caspr-more
+        [--timeout 60] [--markdown]
+
+The "method" column is the facet construction the engine uses for the pair's acceleration
+set (see :mod:`cablecap.sets`): one Householder QR when ``m <= d + 1``, otherwise a scan
+over all ``C(m, d - 1)`` subsets of ``d - 1`` generators.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+#: The worker's protocol: its last stdout line is this prefix and a JSON object.
+RESULT = "RESULT "
+
+
+# --------------------------------------------------------------------------- worker
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def work(bodies: str, cable_set: str) -> None:
+    """Load one pair, compute its SEACM at the initial pose and print the RESULT line.
+    Everything that can go wrong becomes a field of the result, never a traceback."""
+    import warnings
+
+    import numpy as np
+
+    import cablecap
+    from cablecap.caspr import initial_pose
+
+    out: dict[str, object] = {}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            t = time.perf_counter()
+            robot = cablecap.load(bodies, cable_set=cable_set)
+            q = initial_pose(bodies)
+            out["load_s"] = time.perf_counter() - t
+            out["d"], out["m"] = robot.dof, robot.n_cables
+            print(f"loaded d={robot.dof} m={robot.n_cables}", flush=True)
+            t = time.perf_counter()
+            value = float(np.asarray(cablecap.seacm(robot, q)))
+            out["seacm_s"] = time.perf_counter() - t
+            out["seacm"] = value
+        except cablecap.CablecapError as e:
+            out["refused"] = _one_line(f"{type(e).__name__}: {e}")
+        except Exception as e:  # the benchmark reports every failure as one line
+            out["crashed"] = _one_line(f"{type(e).__name__}: {e}")
+    out["warnings"] = [
+        _one_line(f"{w.category.__name__}: {w.message}")
+        for w in caught
+        if issubclass(w.category, UserWarning)
+    ]
+    print(RESULT + json.dumps(out), flush=True)
+
+
+# --------------------------------------------------------------------------- driver
+
+
+OUTCOMES = ("computed", "refused", "timed out", "out of memory", "crashed")
+
+
+@dataclass
+class Row:
+    pair: str
+    outcome: str  # one of OUTCOMES
+    d: int | None = None
+    m: int | None = None
+    seacm: float | None = None
+    seacm_s: float | None = None
+    wall_s: float = 0.0
+    reason: str = ""
+    warnings: list[str] = field(default_factory=list)
+
+
+def pairs(folder: Path) -> list[tuple[str, Path, str]]:
+    """(name, bodies file, cable set id) of every pair under ``folder``, sorted."""
+    import defusedxml.ElementTree as DET
+
+    out = []
+    for bodies in sorted(folder.rglob("*_bodies.xml")):
+        rel = bodies.relative_to(folder)
+        if "templates" in rel.parts:
+            continue
+        cables = bodies.with_name(bodies.name[: -len("_bodies.xml")] + "_cables.xml")
+        try:
+            ids = [s.get("id", "") for s in DET.parse(cables, forbid_dtd=False).getroot()]
+        except (OSError, DET.ParseError) as e:
+            out.append((f"{folder.name}/{rel.parent}", bodies, f"<unreadable: {e}>"))
+            continue
+        for sid in ids:
+            out.append((f"{folder.name}/{rel.parent}[{sid}]", bodies, sid))
+    return out
+
+
+def method(d: int | None, m: int | None) -> str:
+    """The facet construction for an m-generator set in d dimensions (cablecap.sets)."""
+    if d is None or m is None:
+        return ""
+    if m <= d + 1:
+        return "QR"
+    return f"scan C({m},{d - 1}) = {math.comb(m, d - 1):,}"
+
+
+def _short(text: str, folder: Path) -> str:
+    """Paths under ``folder`` written from the folder's name on (``caspr-more/...``)."""
+    return text.replace(str(folder.resolve().parent) + os.sep, "")
+
+
+#: What a process that ran out of its address space says (Python, C++, XLA).
+_OUT_OF_MEMORY = ("MemoryError", "bad_alloc", "RESOURCE_EXHAUSTED", "Cannot allocate memory")
+
+
+def run_pair(name: str, bodies: Path, cable_set: str, timeout: float, memory_gib: float) -> Row:
+    args = [sys.executable, __file__, "--one", str(bodies), cable_set]
+    limit = int(memory_gib * 2**30)
+
+    def cap_memory() -> None:
+        # In the child, before it starts: a pair that needs more fails alone, quickly,
+        # instead of pushing a shared machine into swap.
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    t = time.perf_counter()
+    try:
+        proc = subprocess.run(
+            args, capture_output=True, text=True, timeout=timeout, preexec_fn=cap_memory
+        )
+    except subprocess.TimeoutExpired as e:
+        wall = time.perf_counter() - t
+        stdout = e.stdout.decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
+        loaded = [ln for ln in stdout.splitlines() if ln.startswith("loaded ")]
+        dims = dict(kv.split("=") for kv in loaded[0].split()[1:]) if loaded else {}
+        d, m = (int(dims["d"]), int(dims["m"])) if dims else (None, None)
+        return Row(name, "timed out", d, m, wall_s=wall, reason=f"no result in {timeout:.0f} s")
+    wall = time.perf_counter() - t
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(RESULT)]
+    if not lines:
+        tail = _one_line(proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "")
+        oom = any(k in proc.stderr for k in _OUT_OF_MEMORY)
+        return Row(
+            name,
+            "out of memory" if oom else "crashed",
+            wall_s=wall,
+            reason=f"exit {proc.returncode} (limit {memory_gib:g} GiB): {tail}"
+            if oom
+            else f"exit {proc.returncode}: {tail}",
+        )
+    res = json.loads(lines[-1][len(RESULT) :])
+    row = Row(
+        name,
+        "computed",
+        res.get("d"),
+        res.get("m"),
+        res.get("seacm"),
+        res.get("seacm_s"),
+        wall,
+        warnings=res.get("warnings", []),
+    )
+    if "refused" in res:
+        row.outcome, row.reason = "refused", res["refused"]
+    elif "crashed" in res:
+        oom = any(k in res["crashed"] for k in _OUT_OF_MEMORY)
+        row.outcome = "out of memory" if oom else "crashed"
+        row.reason = res["crashed"]
+    return row
+
+
+def _cells(row: Row) -> list[str]:
+    seacm = "" if row.seacm is None else f"{row.seacm:.6g}"
+    first = "" if row.seacm_s is None else f"{row.seacm_s:.1f} s"
+    what = seacm if row.outcome == "computed" else f"{row.outcome} (see below)"
+    return [
+        row.pair,
+        "" if row.d is None else str(row.d),
+        "" if row.m is None else str(row.m),
+        method(row.d, row.m),
+        what,
+        first,
+        f"{row.wall_s:.1f} s",
+    ]
+
+
+HEADER = ["pair", "d", "m", "method", "SEACM at q_initial", "first SEACM", "wall"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("folders", nargs="*", type=Path, help="CASPR model folders")
+    parser.add_argument("--timeout", type=float, default=60.0, help="seconds per pair")
+    parser.add_argument(
+        "--memory-gib", type=float, default=8.0, help="address-space limit per pair, GiB"
+    )
+    parser.add_argument("--markdown", action="store_true", help="print the table as markdown")
+    parser.add_argument("--one", nargs=2, metavar=("BODIES", "SET"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        work(*args.one)
+        return
+    if not args.folders:
+        parser.error("give one or more CASPR model folders")
+    todo = [(folder, *p) for folder in args.folders for p in pairs(folder)]
+    print(
+        f"{len(todo)} pairs; {platform.machine()}, {os.cpu_count()} CPUs, Python "
+        f"{platform.python_version()}; one process per pair, {args.timeout:.0f} s and "
+        f"{args.memory_gib:g} GiB limits each",
+        flush=True,
+    )
+    if args.markdown:
+        print("| " + " | ".join(HEADER) + " |\n|" + "---|" * len(HEADER), flush=True)
+    else:
+        print("\t".join(HEADER), flush=True)
+    rows = []
+    for folder, name, bodies, sid in todo:
+        row = run_pair(name, bodies.resolve(), sid, args.timeout, args.memory_gib)
+        row.reason = _short(row.reason, folder)
+        row.warnings = [_short(w, folder) for w in row.warnings]
+        rows.append(row)
+        cells = _cells(row)
+        print("| " + " | ".join(cells) + " |" if args.markdown else "\t".join(cells), flush=True)
+    noted = [r for r in rows if r.warnings]
+    if noted:
+        print("\nwarnings:")
+        for r in noted:
+            for w in r.warnings:
+                print(f"  {r.pair}: {w}")
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r.outcome] = counts.get(r.outcome, 0) + 1
+    print(
+        "\nsummary: "
+        + ", ".join(
+            f"{counts.get(k, 0)} {k}" for k in ("computed", "refused", "timed out", "crashed")
+        )
+        + f" of {len(rows)} pairs"
+    )
+    for kind in OUTCOMES[1:]:
+        for r in rows:
+            if r.outcome == kind:
+                print(f"  {kind}: {r.pair}: {r.reason}")
+
+
+if __name__ == "__main__":
+    main()

@@ -4,11 +4,13 @@ These are CASPR's robots that need more than ideal cables on axis-aligned joints
 (``../shared/caspr-more/README.md``). Each pair either loads, or raises a
 :class:`~cablecap.LoadError` that names the file and line and says why (the expected
 reason of each refused pair is pinned below); a pair that loads round-trips through
-cablecap's TOML format, and where the suite can afford its compilation (d <= 4) its SEACM
+cablecap's TOML format, and where the suite can afford its compilation (d <= 3) its SEACM
 at the file's initial pose equals the 2^m corners + ConvexHull distance. The others'
-SEACM is measured by ``benchmarks/bench_caspr.py``: BioBiped's first pose compiles for
-tens of seconds, and 8S_neck and SJTUSnake (24 DoF) need the many-DoF method of issue 10.
-The tests skip when the folder is absent.
+SEACM is measured by ``benchmarks/bench_caspr.py``: RoboyLeftArm (4 DoF, 11 cables, 165
+facet subsets) and BioBiped compile for 15-50 s here, and 8S_neck and SJTUSnake (24 DoF)
+need the many-DoF method of issue 10; RoboyLeftArm's R_AXIS dynamics are checked against
+pinocchio on a robot of the same joints in ``test_dynamics.py``. The tests skip when the
+folder is absent.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ REFUSED = {
 }
 
 #: The largest robot whose SEACM the suite computes (compile time grows fast with d).
-MAX_DOF = 4
+MAX_DOF = 3
 
 
 def _pairs() -> list[object]:

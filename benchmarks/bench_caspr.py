@@ -12,8 +12,9 @@ process's wall time (with Python's and JAX's start-up).
 
 A pair that is refused prints the one line of its :class:`~cablecap.LoadError` (or other
 cablecap error); a pair whose process has not ended after ``--timeout`` seconds (default
-60) is killed and reported as timed out; any other failure prints one line with the
-exception's type and message, never a traceback. Warnings the loader gives (a cable kind
+60) is killed and reported as timed out, one that exhausts its ``--memory-gib`` (default
+8) as out of memory; any other failure prints one line with the exception's type and
+message, never a traceback. Warnings the loader gives (a cable kind
 loaded as ideal cables, duplicate names made unique, a completed inertia) are listed below
 the table, one line each, and the summary counts every outcome.
 
@@ -139,8 +140,24 @@ def _short(text: str, folder: Path) -> str:
     return text.replace(str(folder.resolve().parent) + os.sep, "")
 
 
-#: What a process that ran out of its address space says (Python, C++, XLA).
-_OUT_OF_MEMORY = ("MemoryError", "bad_alloc", "RESOURCE_EXHAUSTED", "Cannot allocate memory")
+#: What a process that ran out of its address space says (Python, C++, XLA; threads are
+#: the first to fail under an address-space limit: their stacks are mapped up front).
+_OUT_OF_MEMORY = (
+    "MemoryError",
+    "bad_alloc",
+    "RESOURCE_EXHAUSTED",
+    "Cannot allocate memory",
+    "pthread_create() failed",
+)
+
+
+def _first_error(stderr: str) -> str:
+    """The first line of ``stderr`` that says something: not a stack frame, not a banner."""
+    for line in stderr.splitlines():
+        text = line.strip()
+        if text and not text.startswith(("@ 0x", "***", "Traceback", "File ")):
+            return _one_line(text)
+    return ""
 
 
 def run_pair(name: str, bodies: Path, cable_set: str, timeout: float, memory_gib: float) -> Row:
@@ -167,7 +184,7 @@ def run_pair(name: str, bodies: Path, cable_set: str, timeout: float, memory_gib
     wall = time.perf_counter() - t
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(RESULT)]
     if not lines:
-        tail = _one_line(proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "")
+        tail = _first_error(proc.stderr)
         oom = any(k in proc.stderr for k in _OUT_OF_MEMORY)
         return Row(
             name,
@@ -260,9 +277,7 @@ def main() -> None:
         counts[r.outcome] = counts.get(r.outcome, 0) + 1
     print(
         "\nsummary: "
-        + ", ".join(
-            f"{counts.get(k, 0)} {k}" for k in ("computed", "refused", "timed out", "crashed")
-        )
+        + ", ".join(f"{counts.get(k, 0)} {k}" for k in OUTCOMES)
         + f" of {len(rows)} pairs"
     )
     for kind in OUTCOMES[1:]:

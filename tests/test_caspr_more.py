@@ -26,7 +26,7 @@ import pytest
 
 import cablecap
 from cablecap import LoadError
-from cablecap.caspr import initial_pose
+from cablecap.caspr import CasprWarning, initial_pose
 from cablecap.modelfile import load, save
 from oracles import hull_signed_distance
 
@@ -106,7 +106,7 @@ def test_roboy_r_axis_and_8s_neck_duplicate_names() -> None:
     in_file = re.findall(
         r'<cable_ideal[^>]*name="([^"]+)"', neck.with_name("8S_neck_cables.xml").read_text()
     )
-    with pytest.warns(cablecap.caspr.CasprWarning, match="duplicate cable names made unique"):
+    with pytest.warns(CasprWarning, match="duplicate cable names made unique"):
         names = [c.name for c in load(neck).cables]
     assert len(names) == len(in_file) == len(set(names))
     changed = [(a, b) for a, b in zip(in_file, names, strict=True) if a != b]

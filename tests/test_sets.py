@@ -620,6 +620,27 @@ def test_sign_agrees_with_contains_and_is_permutation_invariant(case):
     np.testing.assert_allclose(shuffled, distance, rtol=0, atol=1e-12 * size)
 
 
+@pytest.mark.parametrize("factor", [3e-258, 2.0**-600, 1e-160, 1e150, 1e250])
+def test_distance_and_containment_are_scale_invariant(factor: float) -> None:
+    """The case that once failed CI: hypothesis drew generators of size 3e-258, whose
+    squares underflow, and the sign of the distance disagreed with ``contains``. Scaling a
+    zonotope and its points by any factor scales the distance by it (to rounding) and keeps
+    containment, down to 3e-258 and up to 1e250."""
+    rng = np.random.default_rng(258)
+    for d, m in ((2, 3), (3, 4), (3, 5)):
+        g = rng.uniform(-1, 1, (d, m))
+        lo = rng.uniform(-1, 1, m)
+        hi = lo + rng.uniform(0.1, 1, m)
+        c = rng.uniform(-1, 1, d)
+        p = rng.uniform(-3, 3, (6, d))
+        want = distance_to_zonotope(g, lo, hi, c, p)
+        got = distance_to_zonotope(g * factor, lo, hi, c * factor, p * factor)
+        np.testing.assert_allclose(got / factor, want, rtol=1e-9, atol=1e-12)
+        inside = contains(g * factor, lo, hi, c * factor, p * factor)
+        clear = np.abs(want) > 1e-6
+        np.testing.assert_array_equal(inside[clear], want[clear] > 0)
+
+
 def test_failed_containment_lp_is_a_solver_error(monkeypatch: pytest.MonkeyPatch) -> None:
     """A flat set is decided by an LP per point; an LP without a solution is the project's
     SolverError (a CablecapError and a RuntimeError) naming the point, not a bare error."""

@@ -153,6 +153,21 @@ def _lead_sum(x: Array) -> Array:
     return functools.reduce(jnp.add, [x[i] for i in range(x.shape[0])])
 
 
+def _pow2_factor(largest: Array) -> Array:
+    """``2^-e`` with ``2^(e-1) <= largest < 2^e`` (1 where ``largest`` is 0 or not finite):
+    multiplying by it is exact, and brings the largest entry into [0.5, 1), so sums of
+    squares neither underflow (generators of 1e-258) nor overflow (1e250). Directions are
+    invariant to it bit for bit (a power of two only shifts exponents)."""
+    _, e = jnp.frexp(jnp.where(jnp.isfinite(largest) & (largest > 0), largest, 1.0))
+    return jnp.ldexp(jnp.ones_like(largest), -jnp.clip(e, -1000, 1000))
+
+
+def _normalized(extents: Array) -> Array:
+    """``extents (..., d, m)`` times :func:`_pow2_factor` of each set's largest entry."""
+    largest = jnp.max(jnp.abs(extents), axis=(-2, -1), initial=0.0)
+    return extents * _pow2_factor(largest)[..., None, None]
+
+
 def _unit_rows(components: Array, rtol: float | Array) -> tuple[Array, Array]:
     """Vectors with their components on the leading axis, ``(d, ...)``, scaled to unit
     length where longer than ``rtol`` and zero elsewhere; also which were, ``(...)``."""
@@ -253,6 +268,7 @@ def directions_kernel(extents: Array, rtol: float | Array) -> Directions:
     extents : Array, shape (..., d, m) — generators times their ranges.
     rtol : float
     """
+    extents = _normalized(extents)  # directions do not depend on the scale: remove it
     cross, cross_valid = _cross_normals(extents, rtol)
     null, null_valid = _null_directions(extents, rtol)
     # A set where no (d-1)-subset spans a hyperplane is at most (d-2)-dimensional, even when
@@ -369,8 +385,13 @@ def householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
     QR only certifies the set (no normals: see :func:`scan_margins`).
     """
     d, m = len(x), len(x[0])
-    lengths = [jnp.sqrt(soa.dot([row[i] for row in x], [row[i] for row in x])) for i in range(m)]
-    safe = [jnp.where(n > 0, n, 1.0) for n in lengths]
+    like = next(e for row in x for e in row if not isinstance(e, float))
+    largest = functools.reduce(jnp.maximum, [jnp.abs(e) for row in x for e in row], 0.0 * like)
+    factor = _pow2_factor(largest)  # exact: the normals do not change, nothing underflows
+    x = [[soa.mul(e, factor) for e in row] for row in x]
+    scaled = [jnp.sqrt(soa.dot([row[i] for row in x], [row[i] for row in x])) for i in range(m)]
+    safe = [jnp.where(n > 0, n, 1.0) for n in scaled]
+    lengths = [n / factor for n in scaled]  # exact, as the factor is a power of two
     # U^T (m x d): the unit columns as rows.
     r_mat, reflectors = _householder_qr([[row[i] / safe[i] for row in x] for i in range(m)])
     diag = [r_mat[c][c] for c in range(d)]
@@ -385,8 +406,8 @@ def householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
         eye = [[1.0 if i == j else 0.0 for i in range(d)] for j in range(d)]
         columns = [_back_substitute(r_mat, inv_diag, e) for e in eye]  # of R^-1
         inv_fro = jnp.sqrt(soa.total([soa.dot(c, c) for c in columns]))
-    shortest = functools.reduce(jnp.minimum, lengths)
-    spread = jnp.sqrt(soa.total([n * n for n in lengths]))
+    shortest = functools.reduce(jnp.minimum, scaled)
+    spread = jnp.sqrt(soa.total([n * n for n in scaled]))
     trusted = shortest > TRUST_MARGIN * rtol * inv_fro * spread  # NaN: False
     trusted = trusted & functools.reduce(jnp.logical_and, [r != 0 for r in diag])
     if m > d + 1:
@@ -423,6 +444,7 @@ def _fast_directions(extents: Array, rtol: float | Array) -> tuple[Directions, A
     normals for ``m > d + 1``), as :data:`Directions` ``(B, ...)`` of sets that are not flat,
     and ``trusted (B,)``."""
     nb, d, m = extents.shape
+    extents = _normalized(extents)
     rows = householder_facets([[extents[:, a, i] for i in range(m)] for a in range(d)], rtol)
     if m > d + 1:
         cross, valid = _cross_normals(extents, rtol)
@@ -457,8 +479,10 @@ def scan_margins(x: soa.Mat, c0: soa.Vec, g: soa.Mat, rtol: float | Array) -> tu
     ex = jnp.stack([soa.stack(row, like) for row in x])  # (d, m, B)
     gs = jnp.stack([soa.stack(row, like) for row in g])
     centre = soa.stack(c0, like)  # (d, B)
-    size = jnp.sqrt(functools.reduce(jnp.add, [ex[a] ** 2 for a in range(d)]))  # (m, B)
-    unit = ex / jnp.where(size > 0, size, 1.0)
+    # Unit columns from a copy scaled by a power of two (see _pow2_factor): no underflow.
+    ex_s = ex * _pow2_factor(jnp.max(jnp.abs(ex), axis=(0, 1)))
+    size = jnp.sqrt(functools.reduce(jnp.add, [ex_s[a] ** 2 for a in range(d)]))  # (m, B)
+    unit = ex_s / jnp.where(size > 0, size, 1.0)
     subsets = _subsets(m, d - 1)
     per_step = min(SCAN_SUBSETS, len(subsets))
     steps = -(-len(subsets) // per_step)
@@ -683,8 +707,15 @@ def _points(name: str, points: Any, d: int) -> np.ndarray:
 
 def _radius(gens: np.ndarray, low: np.ndarray, high: np.ndarray, mid: np.ndarray) -> np.ndarray:
     """Bound on ``|z|`` over the zonotope, shape ``(...)``: the scale rounding errors live at."""
-    reach = np.linalg.norm(gens, axis=-2) * np.maximum(np.abs(low), np.abs(high))
-    return np.linalg.norm(mid, axis=-1) + reach.sum(axis=-1)
+    reach = _norm(gens, axis=-2) * np.maximum(np.abs(low), np.abs(high))
+    return _norm(mid, axis=-1) + reach.sum(axis=-1)
+
+
+def _norm(x: np.ndarray, axis: int) -> np.ndarray:
+    """``np.linalg.norm(x, axis=axis)`` without underflow or overflow of the squares."""
+    top = np.max(np.abs(x), axis=axis, keepdims=True, initial=0.0)
+    safe = np.where(top > 0, top, 1.0)
+    return np.linalg.norm(x / safe, axis=axis) * np.squeeze(safe, axis=axis)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -132,3 +132,21 @@ def test_spectral_radius_equals_eigvalsh(n: int, scale: float) -> None:
             )(a)
         )
     np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14 * scale)
+
+
+@pytest.mark.parametrize("factor", [1e-200, 1e200])
+def test_sets_of_extreme_scale_fall_back_to_the_normalized_kernel(factor: float) -> None:
+    """Without gravity, SEACM scales with the force bounds. Scaled by 1e-200 or 1e200 the
+    hot path's unnormalized QR would underflow or overflow its squares: those sets come
+    back untrusted and the general kernel (which normalizes) decides them, so SEACM and
+    WCW are the unscaled robot's, scaled."""
+    robot = cablecap.robots.paper_spatial().with_gravity([0.0, 0.0, 0.0])
+    q = np.array([[0.5, 0.5, 0.5, 0.0, 0.0, 0.0], [0.4, 0.55, 0.6, 0.0, 0.0, 0.0]])
+    base = cablecap.evaluate(robot, q, ("seacm", "wcw"))
+    lo, hi = robot.f_min, robot.f_max
+    scaled = cablecap.evaluate(
+        robot.with_force_bounds(lo * factor, hi * factor), q, ("seacm", "wcw")
+    )
+    np.testing.assert_allclose(scaled["seacm"] / factor, base["seacm"], rtol=1e-9)
+    np.testing.assert_array_equal(scaled["wcw"], base["wcw"])
+    assert np.all(base["seacm"] > 0)

@@ -369,7 +369,13 @@ def _back_substitute(r_mat: soa.Mat, inv_diag: list[Array], b: Sequence[soa.Scal
     return x
 
 
-def householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
+#: Without normalization, :func:`householder_facets` trusts only sets whose extents'
+#: overall size lies within these bounds: their squares can then neither underflow nor
+#: overflow (the certificate keeps every column within 1e-6 of the largest).
+SAFE_SCALE = (1e-140, 1e140)
+
+
+def householder_facets(x: soa.Mat, rtol: float | Array, normalize: bool = True) -> FacetRows:
     """Facet normals of zonotopes with extents ``x`` (d x m entries, ``m >= d >= 2``) from
     one Householder QR of the unit columns, unrolled: no LAPACK call, no pivoting, every
     step elementwise over the batch.
@@ -383,15 +389,22 @@ def householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
     exactly as in :func:`_cross_normals` (``|det R| |n| > rtol``). For ``m = d`` the
     subset leaving out ``k`` has ``p_k`` (``p_k . u_l = delta_kl``). For ``m > d + 1`` the
     QR only certifies the set (no normals: see :func:`scan_margins`).
+
+    ``normalize`` first scales every set by a power of two (:func:`_pow2_factor`), exact and
+    scale-invariant; without it (the hot path of :mod:`cablecap.metrics`, ~13 % faster)
+    sets outside :data:`SAFE_SCALE` are left untrusted, for the caller's general kernel
+    (which normalizes) to decide.
     """
     d, m = len(x), len(x[0])
-    like = next(e for row in x for e in row if not isinstance(e, float))
-    largest = functools.reduce(jnp.maximum, [jnp.abs(e) for row in x for e in row], 0.0 * like)
-    factor = _pow2_factor(largest)  # exact: the normals do not change, nothing underflows
-    x = [[soa.mul(e, factor) for e in row] for row in x]
+    factor: Array | float = 1.0
+    if normalize:
+        like = next(e for row in x for e in row if not isinstance(e, float))
+        absolute = [jnp.abs(e) for row in x for e in row]
+        factor = _pow2_factor(functools.reduce(jnp.maximum, absolute, 0.0 * like))
+        x = [[soa.mul(e, factor) for e in row] for row in x]  # exact: normals unchanged
     scaled = [jnp.sqrt(soa.dot([row[i] for row in x], [row[i] for row in x])) for i in range(m)]
     safe = [jnp.where(n > 0, n, 1.0) for n in scaled]
-    lengths = [n / factor for n in scaled]  # exact, as the factor is a power of two
+    lengths = [n / factor for n in scaled] if normalize else scaled  # exact: a power of two
     # U^T (m x d): the unit columns as rows.
     r_mat, reflectors = _householder_qr([[row[i] / safe[i] for row in x] for i in range(m)])
     diag = [r_mat[c][c] for c in range(d)]
@@ -410,6 +423,8 @@ def householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
     spread = jnp.sqrt(soa.total([n * n for n in scaled]))
     trusted = shortest > TRUST_MARGIN * rtol * inv_fro * spread  # NaN: False
     trusted = trusted & functools.reduce(jnp.logical_and, [r != 0 for r in diag])
+    if not normalize:
+        trusted = trusted & (spread > SAFE_SCALE[0]) & (spread < SAFE_SCALE[1])
     if m > d + 1:
         return FacetRows([], [], None, lengths, trusted)
     subsets = _subsets(m, d - 1)

@@ -375,6 +375,232 @@ def workspace(
         typer.echo(f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True)
 
 
+def _path_file(path: Path) -> list[list[float]]:
+    """Waypoints from a file: ``.npy`` holds a (k, d) array; any other name is text, one
+    waypoint a line, values separated by commas, ``#`` starting a comment."""
+    try:
+        if path.suffix.lower() == ".npy":
+            data = np.load(path, allow_pickle=False)
+        else:
+            data = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        rows = np.asarray(data, dtype=float)
+    except ValueError as exc:
+        raise InputError(f"--path {str(path)!r}: not a table of numbers ({exc})") from None
+    if rows.ndim != 2:
+        raise InputError(f"--path {str(path)!r}: expected a (k, d) array, got shape {rows.shape}")
+    if not np.all(np.isfinite(rows)):
+        raise InputError(f"--path {str(path)!r}: waypoints are not finite")
+    return rows.tolist()
+
+
+def _waypoints(robot: Robot, text: str | None, path: Path | None, deg: bool) -> np.ndarray:
+    """The waypoints ``(k, d)`` of ``--waypoints "q;q;..."`` or ``--path FILE``, in radians
+    for angles (``--deg`` converts the coordinates whose unit is rad)."""
+    if text is not None and path is None:
+        parts = [p for p in text.split(";") if p.strip()]
+        rows = [_numbers(p, f"--waypoints (waypoint {k + 1})") for k, p in enumerate(parts)]
+        source = "--waypoints"
+    elif path is not None and text is None:
+        rows = _path_file(path)
+        source = f"--path {str(path)!r}"
+    else:
+        raise InputError('give the path by --waypoints "q;q;..." or by --path FILE (one of them)')
+    for k, row in enumerate(rows):
+        if len(row) != robot.dof:
+            raise InputError(
+                f"{source}: waypoint {k + 1} has {len(row)} values, robot {robot.name!r} needs "
+                f"{robot.dof} ({', '.join(robot.coordinates)})"
+            )
+    if len(rows) < 2:
+        raise InputError(f"{source}: a path needs at least 2 waypoints, got {len(rows)}")
+    w = np.asarray(rows, dtype=float)
+    if deg:
+        w = np.where(np.array([u == "rad" for u in robot.units]), np.deg2rad(w), w)
+    return w
+
+
+def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str) -> Any:
+    """The time-optimal motion along the waypoints' path and the conservative profile beside
+    it, as an xarray Dataset over dims ``s``, ``coordinate`` and ``cable``.
+
+    The exact profile is :func:`cablecap.timeopt.time_optimal`'s (the waypoints joined by
+    its spline, n grid points, rest to rest). The conservative one is the task scaling of
+    eq. (21) (:func:`cablecap.paths.task_scaling`) on the same curve: SEACM and kappa at the
+    same poses, re-parametrised by joint-space arc length (the trapezoid rule on ||q'||,
+    exact for the polyline of collinear waypoints, where it is
+    :func:`cablecap.paths.profile`'s path) with the curve's exact curvature; it has no MCS
+    cap, which would need a workspace grid around the path. Cable forces come from
+    ``method`` (:data:`cablecap.tensions.METHODS`); with ``"min_norm"`` they are
+    ``time_optimal``'s own (bounded least squares where the wrench is outside W by more than
+    rounding, NaN elsewhere for the other methods when they find none).
+    """
+    import xarray as xr
+
+    from .dynamics import dynamics
+    from .metrics import evaluate
+    from .paths import task_scaling
+    from .tensions import METHODS, tensions
+    from .timeopt import time_optimal
+
+    if method not in METHODS:
+        raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
+    if n < 2:
+        raise InputError(f"--n must be at least 2, got {n}")
+    best = time_optimal(robot, waypoints, n, with_forces=method == "min_norm")
+    if method == "min_norm":
+        forces, residual = best.forces, best.residual
+    else:
+        got = tensions(robot, best.q, best.qdot, best.qddot, method=method)
+        forces, residual = got.forces, got.residual
+    bounds = dynamics(robot, best.q)
+
+    # qdot = q' sd, so the joint speed per unit path speed is ||q'||; arc length sigma
+    # has dsigma/ds = ||q'|| and d2q/dsigma2 = (q'' - (q'.q''/||q'||^2) q') / ||q'||^2.
+    gain = np.linalg.norm(best.dq, axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(0.5 * (gain[1:] + gain[:-1]) * np.diff(best.s))])
+    along = np.einsum("nd,nd->n", best.dq, best.ddq) / gain**2
+    bend = np.linalg.norm(best.ddq - along[:, None] * best.dq, axis=1) / gain**2
+    metrics = evaluate(robot, best.q, ("seacm", "kappa"))
+    cons = task_scaling(arc, metrics["seacm"], metrics["kappa"], bend)
+
+    units = set(robot.units)
+    joint = robot.units[0] if len(units) == 1 else "m or rad (see coordinate_units)"
+    cables = [c.name for c in robot.cables]
+
+    def var(dims: tuple[str, ...], values: Any, unit: str, name: str) -> Any:
+        return (dims, np.asarray(values, dtype=float), {"units": unit, "long_name": name})
+
+    S, SQ, SC = ("s",), ("s", "coordinate"), ("s", "cable")
+    return xr.Dataset(
+        {
+            "t": var(S, best.t, "s", "time, exact profile"),
+            "q": var(SQ, best.q, joint, "pose"),
+            "qdot": var(SQ, best.qdot, f"{joint}/s", "joint speed, exact profile"),
+            "qddot": var(SQ, best.qddot, f"{joint}/s^2", "joint acceleration, exact profile"),
+            "sd": var(S, best.sd, f"{joint}/s", "path speed ds/dt, exact profile"),
+            "sdd": var(S, best.sdd, f"{joint}/s^2", "path acceleration, exact profile"),
+            "sd_max": var(S, best.sd_max, f"{joint}/s", "exact speed limit (wrench set W)"),
+            "speed": var(S, gain * best.sd, f"{joint}/s", "||qdot||, exact profile"),
+            "forces": var(SC, forces, "N", f"cable forces ({method})"),
+            "residual": var(S, residual, "N, N m", "wrench residual ||-L^T f - w||"),
+            "f_min": var(SC, bounds.f_min, "N", "lower cable force bound"),
+            "f_max": var(SC, bounds.f_max, "N", "upper cable force bound"),
+            "seacm": var(S, metrics["seacm"], f"{joint}/s^2", "SEACM (eq. 9)"),
+            "kappa": var(S, metrics["kappa"], "1/" + joint, "kappa (eq. 22)"),
+            "conservative_sd": var(
+                S, cons.speed / gain, f"{joint}/s", "path speed, conservative (eq. 21)"
+            ),
+            "conservative_speed": var(
+                S, cons.speed, f"{joint}/s", "||qdot||, conservative (eq. 21)"
+            ),
+            "conservative_t": var(S, cons.time, "s", "time, conservative (eq. 21)"),
+        },
+        coords={
+            "s": ("s", best.s, {"units": joint, "long_name": "path parameter"}),
+            "coordinate": list(robot.coordinates),
+            "coordinate_units": ("coordinate", list(robot.units)),
+            "cable": cables,
+        },
+        attrs={
+            "robot": robot.name,
+            "duration_s": best.duration,
+            "conservative_duration_s": cons.duration,
+            "tension_method": method,
+            "time_units": "s",
+            "force_units": "N",
+            "profile": "exact: time-optimal in the available wrench set (TOPP-RA, "
+            "interpolation scheme), rest to rest",
+            "conservative_profile": "task scaling of eq. (21) on the same path, no MCS cap",
+        },
+    )
+
+
+@app.command()
+@_guard
+def trajectory(
+    model: ModelArg,
+    out: Annotated[Path, typer.Option("--out", help="output NetCDF file (.nc)")],
+    waypoints: Annotated[
+        str | None,
+        typer.Option(help='waypoints "q;q;...", each q comma-separated in the robot\'s order'),
+    ] = None,
+    path: Annotated[
+        Path | None,
+        typer.Option(
+            "--path", help="waypoints file: .npy (k, d) array, or CSV (one waypoint a line)"
+        ),
+    ] = None,
+    deg: Annotated[bool, typer.Option("--deg", help="angles given in degrees")] = False,
+    n: Annotated[int, typer.Option("--n", help="grid points along the path")] = 301,
+    method: Annotated[
+        str, typer.Option(help="tension method: min_norm, min_sum, closed_form, ...")
+    ] = "min_norm",
+    figures: Annotated[
+        Path | None,
+        typer.Option(help="folder for the figures (phase plane, tensions; PNG and PDF)"),
+    ] = None,
+    f_min: FMinOpt = None,
+    f_max: FMaxOpt = None,
+    gravity: GravityOpt = None,
+    cable_set: CableSetOpt = None,
+) -> None:
+    """The time-optimal motion along a path and its cable forces, saved as NetCDF.
+
+    The waypoints are joined by a cubic spline (the polyline itself when collinear). The
+    Dataset holds the exact profile (TOPP-RA in the available wrench set) and, beside it,
+    the conservative task scaling of eq. (21) on the same path without the MCS cap.
+    """
+    if out.suffix.lower() != ".nc":
+        raise InputError(f"--out {str(out)!r}: the file name must end in .nc")
+    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    ds = _trajectory_dataset(robot, _waypoints(robot, waypoints, path, deg), n, method)
+    ds.to_netcdf(out)
+    typer.echo(
+        f"{robot.name}: time-optimal {ds.attrs['duration_s']:.4g} s, conservative (eq. 21) "
+        f"{ds.attrs['conservative_duration_s']:.4g} s; wrote {out}",
+        err=True,
+    )
+    if figures is not None:
+        for written in _trajectory_figures(ds, figures):
+            typer.echo(f"wrote {written}", err=True)
+
+
+def _trajectory_figures(ds: Any, folder: Path) -> list[Path]:
+    """The phase plane and the tensions of a :func:`_trajectory_dataset`, PNG and PDF."""
+    import matplotlib.pyplot as plt
+
+    from . import plot
+
+    robot, units = ds.attrs["robot"], ds.s.attrs["units"]
+    written: list[Path] = []
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    plot.phase_plane(
+        ds.s.values,
+        ds.sd.values,
+        ds.sd_max.values,
+        conservative=ds.conservative_sd.values,
+        ax=ax,
+        s_units=units if " " not in units else "",
+        title=f"{robot}: time-optimal {ds.attrs['duration_s']:.3g} s, "
+        f"conservative {ds.attrs['conservative_duration_s']:.3g} s",
+    )
+    written.extend(plot.save(fig, folder / "phase_plane"))
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    plot.tension_profiles(
+        ds.t.values,
+        ds.forces.values,
+        ds.f_min.values,
+        ds.f_max.values,
+        ax=ax,
+        cables=[str(c) for c in ds.cable.values],
+        title=f"{robot}: cable forces ({ds.attrs['tension_method']})",
+    )
+    written.extend(plot.save(fig, folder / "tensions"))
+    plt.close(fig)
+    return written
+
+
 @app.command()
 @_guard
 def paper(

@@ -23,6 +23,9 @@ from typer.testing import CliRunner
 
 from cablecap.cli import app
 from cablecap.metrics import METRICS
+from cablecap.report import PATHS_DEG
+from cablecap.robots import paper_planar
+from cablecap.timeopt import time_optimal
 from test_mcs import coarse_planar_grid
 
 runner = CliRunner()
@@ -187,6 +190,10 @@ SUMMARY_KEYS = (
     "mcs_max_ball",
     "spatial_sw_fraction",
     "spatial_wcw_fraction",
+    "path_1_time_s",
+    "path_2_time_s",
+    "path_1_time_optimal_s",
+    "path_2_time_optimal_s",
 )
 
 
@@ -211,7 +218,17 @@ def test_paper_end_to_end(tmp_path: Path) -> None:
     assert round(summary["mcs_max"], 2) == 7.69
     # Published qualitatively (Section 5.3): the spatial SW is larger than its WCW.
     assert summary["spatial_sw_fraction"] > summary["spatial_wcw_fraction"]
+    # The exact profile uses all of W; the task scaling a ball inside it (eq. 21).
+    for k in (1, 2):
+        exact, conservative = summary[f"path_{k}_time_optimal_s"], summary[f"path_{k}_time_s"]
+        assert 0 < exact <= conservative, (k, exact, conservative)
+        # Fig. 9's exact profile is time_optimal's on the path's waypoints (301 points).
+        best = time_optimal(paper_planar(), np.deg2rad(PATHS_DEG[f"Path {k}"]), 301)
+        assert exact == pytest.approx(best.duration, rel=1e-12)
     report = (out / "report.md").read_text()
+    for k in (1, 2):
+        row = f"| Path {k} | {summary[f'path_{k}_time_s']:.3f} s | "
+        assert row + f"{summary[f'path_{k}_time_optimal_s']:.3f} s |" in report, k
     listed = re.findall(r"\]\(([^)]+\.(?:png|pdf))\)", report)
     assert listed, "report.md lists no figures"
     for name in listed:

@@ -23,6 +23,7 @@ from .metrics import kappa as kappa_at
 from .metrics import seacm as seacm_at
 from .model import Robot
 from .paths import capability_map, profile, task_scaling
+from .timeopt import time_optimal
 from .workspace import components, evaluate_grid, make_grid, volume_fraction
 
 #: The paper's published values (Section 5.2; REPRODUCTION.md).
@@ -134,14 +135,25 @@ def _planar(out: Path, log: Progress) -> tuple[dict[str, Any], list[Path]]:
         ylabel="MCS V_max (rad/s)",
         title="Fig. 11: MCS along the paths",
     )
-    speeds_grid = np.linspace(0.0, 8.0, 161)
-    f, axes = plt.subplots(1, len(profiles), figsize=(12, 4.8))
+    f, axes = plt.subplots(1, len(profiles), figsize=(13, 4.8))
     for ax, (name, p) in zip(np.atleast_1d(axes), profiles.items(), strict=True):
+        key = name.lower().replace(" ", "_")
         ts = task_scaling(
             p.s.values, p.seacm.values, p.kappa.values, p.curvature.values, p.mcs.values
         )
-        summary[f"{name.lower().replace(' ', '_')}_time_s"] = ts.duration
-        summary[f"{name.lower().replace(' ', '_')}_min_seacm"] = float(p.seacm.min())
+        # The exact profile, time-optimal in W itself (no forces needed: ~30 ms a path).
+        # The paper's paths are polylines of collinear waypoints, so its curve is the one
+        # the profile resampled, parametrised by the same arc length: s / s_end is u and
+        # ||qdot|| = ||q'|| sd = sd.
+        best = time_optimal(robot, paths[name], n=p.sizes["s"], with_forces=False)
+        exact = np.linalg.norm(best.qdot, axis=1)
+        summary[f"{key}_time_s"] = ts.duration
+        summary[f"{key}_time_optimal_s"] = best.duration
+        summary[f"{key}_min_seacm"] = float(p.seacm.min())
+        # Speeds up to the exact profile's peak: it runs far above the region where the
+        # conservative estimate (eq. 21) is non-negative, which is the point of the figure.
+        top = max(8.0, float(np.ceil(1.05 * exact.max())))
+        speeds_grid = np.linspace(0.0, top, 401)
         rho = capability_map(p, speeds_grid)
         plot.capability_map(
             p.u.values,
@@ -149,7 +161,10 @@ def _planar(out: Path, log: Progress) -> tuple[dict[str, Any], list[Path]]:
             rho.values,
             ax=ax,
             profile=(p.u.values, ts.speed),
-            title=f"Fig. 9: {name}, traversal {ts.duration:.2f} s",
+            title=f"Fig. 9: {name}, eq. (21) {ts.duration:.2f} s, exact {best.duration:.2f} s",
+        )
+        plot.overlay_profile(
+            ax, best.s / best.s[-1], exact, label="time-optimal (exact)", gid="exact"
         )
     files.extend(plot.save(f, out / "fig9_capability"))
     plt.close(f)
@@ -233,9 +248,20 @@ def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
         f"SEACM at q1 = (-30, -15) deg {summary['seacm_q1']:.2f} rad/s^2; "
         f"MCS with the Euclidean ball of eq. (19) {summary['mcs_max_ball']:.2f} rad/s "
         "(REPRODUCTION.md: about 8.16); "
-        f"rest-to-rest traversal times {summary['path_1_time_s']:.2f} s (Path 1) and "
-        f"{summary['path_2_time_s']:.2f} s (Path 2). The paper plots its two paths without "
-        "coordinates; the paths here are our own choice (see `report.PATHS_DEG`).",
+        "rest-to-rest traversal times of the two paths below. The paper plots its two paths "
+        "without coordinates; the paths here are our own choice (see `report.PATHS_DEG`).",
+        "",
+        "| path | task scaling (eq. 21, MCS cap; Fig. 9) | time-optimal in W (TOPP-RA) |",
+        "|---|---|---|",
+        *[
+            f"| Path {k} | {summary[f'path_{k}_time_s']:.3f} s | "
+            f"{summary[f'path_{k}_time_optimal_s']:.3f} s |"
+            for k in (1, 2)
+        ],
+        "",
+        "The task scaling keeps the motion inside the capability hypersphere, a ball inscribed "
+        "in the available acceleration set; the time-optimal profile uses the whole available "
+        "wrench set (`cablecap.time_optimal`), drawn beside it in Fig. 9.",
         "",
         "## Spatial 6-DoF, 7-cable robot (Section 5.3)",
         "",

@@ -223,7 +223,9 @@ def test_paper_end_to_end(tmp_path: Path) -> None:
         exact, conservative = summary[f"path_{k}_time_optimal_s"], summary[f"path_{k}_time_s"]
         assert 0 < exact <= conservative, (k, exact, conservative)
         # Fig. 9's exact profile is time_optimal's on the path's waypoints (301 points).
-        best = time_optimal(paper_planar(), np.deg2rad(PATHS_DEG[f"Path {k}"]), 301)
+        best = time_optimal(
+            paper_planar(), np.deg2rad(PATHS_DEG[f"Path {k}"]), 301, with_forces=False
+        )
         assert exact == pytest.approx(best.duration, rel=1e-12)
     report = (out / "report.md").read_text()
     for k in (1, 2):

@@ -192,6 +192,8 @@ def test_path_file_and_another_tension_method(tmp_path: Path, robot) -> None:
         (["--waypoints", "0,0;1,1", "--method", "fastest"], ["--method", "'fastest'"]),
         (["--waypoints", "0,0;1,1", "--n", "1"], ["--n"]),
         (["--waypoints", "0,0;0,0"], ["waypoints 0 and 1 coincide"]),
+        # Out and back: q' = 0 at the turn, half way (sqrt(0.5) of 2 sqrt(0.5)).
+        (["--waypoints", "0,0;0.5,0.5;0,0", "--n", "301"], ["turns back", "s = 0.707107"]),
     ],
 )
 def test_bad_input_exits_2_with_one_line(tmp_path: Path, args: list[str], culprits) -> None:

@@ -419,6 +419,10 @@ def _waypoints(robot: Robot, text: str | None, path: Path | None, deg: bool) -> 
     return w
 
 
+#: ||q'|| below this fraction of its maximum along the path is a cusp (see below).
+_CUSP_RTOL = 1e-9
+
+
 def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str) -> Any:
     """The time-optimal motion along the waypoints' path and the conservative profile beside
     it, as an xarray Dataset over dims ``s``, ``coordinate`` and ``cable``.
@@ -432,7 +436,7 @@ def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str
     cap, which would need a workspace grid around the path. Cable forces come from
     ``method`` (:data:`cablecap.tensions.METHODS`); with ``"min_norm"`` they are
     ``time_optimal``'s own (bounded least squares where the wrench is outside W by more than
-    rounding, NaN elsewhere for the other methods when they find none).
+    rounding); the other methods give NaN forces where they find none.
     """
     import xarray as xr
 
@@ -457,6 +461,14 @@ def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str
     # qdot = q' sd, so the joint speed per unit path speed is ||q'||; arc length sigma
     # has dsigma/ds = ||q'|| and d2q/dsigma2 = (q'' - (q'.q''/||q'||^2) q') / ||q'||^2.
     gain = np.linalg.norm(best.dq, axis=1)
+    if np.any(gain <= _CUSP_RTOL * gain.max()):
+        # Where q' vanishes the path turns back (waypoints A, B, A): its curvature in arc
+        # length is infinite there and eq. (21)'s profile is 0 / 0.
+        k = int(np.argmin(gain))
+        raise InputError(
+            f"trajectory: the path turns back at s = {best.s[k]:.6g} (q = "
+            f"{np.array2string(best.q[k], precision=4)}, q' = 0): split it there"
+        )
     arc = np.concatenate([[0.0], np.cumsum(0.5 * (gain[1:] + gain[:-1]) * np.diff(best.s))])
     along = np.einsum("nd,nd->n", best.dq, best.ddq) / gain**2
     bend = np.linalg.norm(best.ddq - along[:, None] * best.dq, axis=1) / gain**2

@@ -255,6 +255,27 @@ def _desired_sets(
     return out
 
 
+#: ``cablecap workspace``'s default metrics.
+_WORKSPACE_METRICS = ("seacm", "kappa", "sw", "pcw", "wcw", "mcs")
+
+
+def _reduce(specs: list[str] | None) -> dict[str, str] | None:
+    """``{axis: op}`` from ``--reduce AXES=OP`` options (checked by the grid's reduction)."""
+    if not specs:
+        return None
+    out: dict[str, str] = {}
+    for spec in specs:
+        axes, sep, op = spec.partition("=")
+        names = [a.strip() for a in axes.split(",") if a.strip()]
+        if not sep or not names or not op.strip():
+            raise InputError(f"--reduce {spec!r}: expected AXES=OP, e.g. a,b,c=min")
+        for name in names:
+            if name in out:
+                raise InputError(f"--reduce {spec!r}: axis {name!r} is reduced twice")
+            out[name] = op.strip()
+    return out
+
+
 @app.command()
 @_guard
 def workspace(
@@ -265,9 +286,20 @@ def workspace(
     ] = None,
     fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
     metrics: Annotated[
-        str,
-        typer.Option(help="comma-separated: " + ",".join(registry.names())),
-    ] = "seacm,kappa,sw,pcw,wcw,mcs",
+        str | None,
+        typer.Option(
+            help="comma-separated: " + ",".join(registry.names()) + f" [default: "
+            f"{','.join(_WORKSPACE_METRICS)}; under --reduce without the grid metrics]"
+        ),
+    ] = None,
+    reduce: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--reduce",
+            help="AXES=OP, e.g. a,b,c=min: fold those axes away as the grid streams; min: "
+            "worst case (total-orientation workspace), max: best (repeatable, one OP)",
+        ),
+    ] = None,
     deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
     chunk: Annotated[int | None, typer.Option(help="poses per compiled call")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress bar")] = False,
@@ -298,6 +330,8 @@ def workspace(
 
     A .zarr output is written block by block and is resumable: the same command after an
     interruption skips the finished blocks; other settings into the same store are refused.
+    ``--reduce a,b,c=min`` keeps the min over those axes only (every orientation of the box:
+    the total-orientation workspace), ``=max`` the max (the best orientation).
     """
     from .store import DEVICES, device_scope, run_grid
     from .workspace import evaluate_grid
@@ -311,14 +345,19 @@ def workspace(
     if suffix not in (".nc", ".zarr"):
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc or .zarr")
     robot = load_model(model, f_min, f_max, gravity, cable_set)
-    names = [m.strip() for m in metrics.split(",") if m.strip()]
+    reduced = _reduce(reduce)
+    if metrics is not None:
+        names = [m.strip() for m in metrics.split(",") if m.strip()]
+    else:  # the grid metrics (MCS) have no reduction
+        grid_scope = registry.names("grid") if reduced else ()
+        names = [m for m in _WORKSPACE_METRICS if m not in grid_scope]
     grid = _grid(robot, axis, fix, deg)
     t0 = time.perf_counter()
     if suffix == ".zarr":
         if {"wfw", "dw"} & set(names):
             raise InputError("metrics wfw and dw are not supported for .zarr stores yet; use .nc")
         if quiet:
-            run_grid(robot, grid, names, out, chunk_poses, scheduler, None, chunk, device)
+            run_grid(robot, grid, names, out, chunk_poses, scheduler, None, chunk, device, reduced)
         else:
             from rich.progress import (
                 BarColumn,
@@ -344,7 +383,9 @@ def workspace(
                 def show(done: int, total: int) -> None:
                     bar.update(task, completed=done, total=total)
 
-                run_grid(robot, grid, names, out, chunk_poses, scheduler, show, chunk, device)
+                run_grid(
+                    robot, grid, names, out, chunk_poses, scheduler, show, chunk, device, reduced
+                )
             typer.echo(
                 f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True
             )
@@ -354,7 +395,7 @@ def workspace(
     sets = _desired_sets(robot, wrench_box, accel_box, speed)
     if quiet:
         with device_scope(device):
-            ds = evaluate_grid(robot, grid, names, chunk=chunk, **sets)
+            ds = evaluate_grid(robot, grid, names, chunk=chunk, reduce=reduced, **sets)
     else:
         from rich.progress import Progress
 
@@ -368,6 +409,7 @@ def workspace(
                     names,
                     chunk=chunk,
                     progress=lambda n: bar.advance(task, n),
+                    reduce=reduced,
                     **sets,
                 )
     ds.to_netcdf(out)

@@ -30,6 +30,13 @@ Settings. The attribute ``cablecap_settings`` (JSON) records the robot (its TOML
 kernel chunk, the JAX platform and cablecap's version. Running into an existing store with
 other settings raises :class:`InputError` naming what differs, instead of mixing results.
 
+Reductions. With ``reduce`` (see :class:`cablecap.workspace.Reduction`) the store holds the
+reduced grid: blocks are cut over the kept axes only (``chunk_poses`` counts kept cells),
+and each block evaluates its kept cells at every combination of the reduced axes, folding
+them as they stream (:func:`cablecap.workspace.evaluate_grid`'s ``reduce``), so a block's
+memory does not grow with the reduced axes' samples. The settings record the reduction;
+the result equals ``evaluate_grid(..., reduce=...)`` bit for bit.
+
 MCS. Algorithm 1 is a neighbourhood filter over the grid. It is computed after all pose
 blocks are stored, one tile at a time (whole blocks, :data:`MCS_TILE_POSES` poses or more;
 a grid that small is one tile), from the stored ``seacm`` and ``kappa`` of the tile and a
@@ -53,7 +60,7 @@ import json
 import os
 import shutil
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -61,11 +68,20 @@ import numpy as np
 import xarray as xr
 
 from . import registry
-from ._batch import DEFAULT_CHUNK, FIXED_BATCH
+from ._batch import FIXED_BATCH
 from ._errors import InputError
 from .mcs import Shape, grid_axes, mcs_dataset, mcs_region
 from .model import Robot
-from .workspace import Axis, Grid, evaluate_grid
+from .workspace import (
+    Axis,
+    Grid,
+    Reduction,
+    compiled_batch,
+    evaluate_grid,
+    kept_grid,
+    reduction,
+    reduction_attrs,
+)
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -120,12 +136,13 @@ def _n_blocks(shape: Sequence[int], chunks: Sequence[int]) -> int:
     return int(np.prod([-(-n // c) for n, c in zip(shape, chunks, strict=True)], dtype=np.int64))
 
 
-def _subgrid(grid: Grid, region: Sequence[slice]) -> Grid:
-    """The grid restricted to ``region`` on its varying axes (fixed axes kept)."""
+def _subgrid(grid: Grid, region: Sequence[slice], whole: Sequence[str] = ()) -> Grid:
+    """The grid restricted to ``region`` on its varying axes (fixed axes and the axes named
+    in ``whole`` kept, without an entry in ``region``)."""
     it = iter(region)
     axes = []
     for a in grid.axes:
-        if a.fixed:
+        if a.fixed or a.name in whole:
             axes.append(a)
         else:
             s = next(it)
@@ -164,11 +181,14 @@ class _Job:
         chunks: tuple[int, ...],
         chunk: int | None,
         device: str | None,
+        reduce: Reduction | None,
     ) -> None:
         self.path, self.robot, self.grid, self.metrics = path, robot, grid, metrics
-        self.chunks, self.chunk, self.device = chunks, chunk, device
-        # The batch size evaluate_grid compiles for the whole grid (see _batch.batched).
-        self.batch = min(chunk or DEFAULT_CHUNK, 1 << max(0, grid.size - 1).bit_length())
+        self.chunks, self.chunk, self.device, self.reduce = chunks, chunk, device, reduce
+        # The batch size evaluate_grid compiles for the whole grid, reduced axes included.
+        self.batch = compiled_batch(grid, chunk)
+        self.shape = grid.shape if reduce is None else kept_grid(grid, reduce).shape
+        self.whole = () if reduce is None else reduce.axes
 
 
 def _marker(path: str, name: str) -> Path:
@@ -193,16 +213,18 @@ def _run_block(job: _Job, index: int) -> int:
     """Evaluate block ``index``, write it into the store, then mark it done."""
     if _marker(job.path, str(index)).exists():
         return index
-    region = _block_region(job.grid.shape, job.chunks, index)
+    region = _block_region(job.shape, job.chunks, index)
+    sub = _subgrid(job.grid, region, job.whole)
     # XLA's rounding depends on the compiled batch size: compile every chunk at the size a
     # one-call evaluate_grid of the whole grid uses, so every pose sees the same program.
     token = FIXED_BATCH.set(job.batch)
     try:
         with device_scope(job.device):
-            ds = evaluate_grid(job.robot, _subgrid(job.grid, region), job.metrics, job.batch)
+            ds = evaluate_grid(job.robot, sub, job.metrics, job.batch, reduce=job.reduce)
     finally:
         FIXED_BATCH.reset(token)
-    _write_region(ds, job.path, dict(zip(job.grid.dims, region, strict=True)))
+    dims = [d for d in job.grid.dims if d not in job.whole]
+    _write_region(ds, job.path, dict(zip(dims, region, strict=True)))
     _mark(job.path, str(index))
     return index
 
@@ -222,6 +244,7 @@ def _settings(
     chunks: tuple[int, ...],
     chunk: int | None,
     device: str | None,
+    reduce: Reduction | None,
 ) -> dict[str, Any]:
     import jax
 
@@ -239,18 +262,27 @@ def _settings(
         "chunk": chunk,
         "device": device or jax.default_backend(),
         "version": __version__,
+        "reduce": None if reduce is None else {"axes": list(reduce.axes), "op": reduce.op},
     }
 
 
 def _template(
-    robot: Robot, grid: Grid, metrics: Sequence[str], chunks: tuple[int, ...]
+    robot: Robot,
+    grid: Grid,
+    metrics: Sequence[str],
+    chunks: tuple[int, ...],
+    reduce: Reduction | None = None,
 ) -> xr.Dataset:
     """Empty (dask) arrays with the names, dtypes, attributes and coordinates of the
-    result, from a one-pose evaluation."""
+    result, from a one-pose evaluation (one pose of the reduced axes too)."""
     import dask.array as da
 
     one = _subgrid(grid, [slice(0, 1)] * len(grid.shape))
-    probe = evaluate_grid(robot, one, registry.pose_inputs(metrics))
+    probe = evaluate_grid(robot, one, registry.pose_inputs(metrics), reduce=reduce)
+    dims, shape = grid.dims, grid.shape
+    if reduce is not None:  # the probe's reduce_<axis> values are its one pose's
+        probe.attrs.update(reduction_attrs(robot, grid, reduce))
+        dims, shape = kept_grid(grid, reduce).dims, kept_grid(grid, reduce).shape
     for name in metrics:
         if registry.METRICS[name].scope == "grid":
             # One step is enough for the labels: on one pose Algorithm 1 never converges
@@ -258,10 +290,12 @@ def _template(
             probe[name] = mcs_dataset(probe, _shape(name), max_steps=1)
     coords: dict[str, Any] = {}  # xarray Variables
     for a in grid.axes:
+        if reduce is not None and a.name in reduce.axes:
+            continue
         var = probe[a.name].variable
         coords[a.name] = var if a.fixed else xr.Variable(a.name, np.asarray(a.values), var.attrs)
     data = {
-        name: xr.Variable(grid.dims, da.empty(grid.shape, dtype=v.dtype, chunks=chunks), v.attrs)
+        name: xr.Variable(dims, da.empty(shape, dtype=v.dtype, chunks=chunks), v.attrs)
         for name, v in probe.data_vars.items()
     }
     return xr.Dataset(data, coords=coords, attrs=dict(probe.attrs))
@@ -276,6 +310,7 @@ def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
         "chunk": f"kernel chunk ({old.get('chunk')} vs {new['chunk']})",
         "device": f"device ({old.get('device')} vs {new['device']})",
         "version": f"cablecap version ({old.get('version')} vs {new['version']})",
+        "reduce": f"reduction ({old.get('reduce')} vs {new.get('reduce')}; --reduce)",
     }
     keys = list(dict.fromkeys([*new, *old]))
     return [labels.get(k, k) for k in keys if old.get(k) != new.get(k)]
@@ -368,6 +403,7 @@ def run_grid(
     progress: Progress | None = None,
     chunk: int | None = None,
     device: str | None = None,
+    reduce: Reduction | Mapping[str, str] | None = None,
 ) -> xr.Dataset:
     """Evaluate ``metrics`` over ``grid`` into the Zarr store ``store``, resumably.
 
@@ -380,6 +416,9 @@ def run_grid(
         done in the store, then after every block.
     chunk : poses per compiled call inside a block (see :func:`cablecap.metrics.evaluate`).
     device : ``"cpu"``, ``"gpu"`` or ``None`` (JAX's default).
+    reduce : axes folded away as they stream, ``{axis: op}`` or a
+        :class:`cablecap.workspace.Reduction` (see :func:`cablecap.workspace.evaluate_grid`);
+        blocks are then cut over the kept axes, ``chunk_poses`` kept cells each.
 
     Returns
     -------
@@ -395,11 +434,13 @@ def run_grid(
         raise InputError(f"chunk must be at least 1, got {chunk}")
     with device_scope(device):  # refuse an unavailable device before anything is written
         pass
-    shape = grid.shape
-    chunks = block_chunks(shape, chunk_poses or auto_chunk_poses(grid.size))
-    settings = _settings(robot, grid, metrics, chunks, chunk, device)
+    red = None if reduce is None else reduction(grid, reduce, metrics)
+    kept = grid if red is None else kept_grid(grid, red)
+    shape = kept.shape
+    chunks = block_chunks(shape, chunk_poses or auto_chunk_poses(kept.size))
+    settings = _settings(robot, grid, metrics, chunks, chunk, device, red)
     with device_scope(device):
-        _open_or_create(path, lambda: _template(robot, grid, metrics, chunks), settings)
+        _open_or_create(path, lambda: _template(robot, grid, metrics, chunks, red), settings)
     total = _n_blocks(shape, chunks)
     todo = [i for i in range(total) if not _marker(str(path), str(i)).exists()]
     done = total - len(todo)
@@ -413,7 +454,7 @@ def run_grid(
             progress(done, total)
 
     job = _Job(
-        str(path.resolve()), robot, grid, registry.pose_inputs(metrics), chunks, chunk, device
+        str(path.resolve()), robot, grid, registry.pose_inputs(metrics), chunks, chunk, device, red
     )
     _execute(job, todo, scheduler, tick)
     grid_metrics = [m for m in metrics if registry.METRICS[m].scope == "grid"]

@@ -6,6 +6,15 @@ workspace conditions are the boolean variables ``sw`` (eq. 18), ``pcw`` (eq. 17)
 ``wcw`` beside the signed metric behind them, and ``valid`` masks poses that could not be
 evaluated (a cable of zero length). :func:`volume_fraction` and :func:`components`
 summarise a condition, with periodic coordinates wrapping.
+
+Reductions. ``evaluate_grid(..., reduce={"a": "min", "b": "min", "c": "min"})`` folds the
+named axes away as the grid streams: the grid is evaluated in slices over the reduced axes
+(:data:`SLICE_POSES` poses at a time, every kept pose in each) and each slice is folded into
+an accumulator the size of the kept grid, so peak memory does not grow with the number of
+samples on the reduced axes. Over a platform's rotation axes, ``"min"`` gives the
+total-orientation workspace (a condition holds at a position iff it holds at every
+orientation of the box; SEACM is the worst orientation's) and ``"max"`` the
+best-orientation map. See :class:`Reduction` for NaN and conditions.
 """
 
 from __future__ import annotations
@@ -13,12 +22,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
 from scipy import ndimage
 
 from . import registry
+from ._batch import DEFAULT_CHUNK, FIXED_BATCH
 from ._errors import InputError
 from .mcs import mcs_dataset
 from .metrics import dynamic_margin, evaluate, wrench_feasibility
@@ -32,6 +43,21 @@ SET_CONDITIONS = registry.names("desired")
 
 #: Refuse grids larger than this many poses before allocating anything.
 MAX_POSES = 2_000_000_000
+
+#: Poses evaluated at once while a reduced grid streams (at least one combination of the
+#: reduced axes at every kept pose): with the kept grid, it sets the peak memory.
+SLICE_POSES = 1 << 16
+
+#: How a reduction folds an axis away: the float fold and the condition fold of each op.
+#: ``np.minimum`` propagates NaN and ``np.fmax`` ignores it (see :class:`Reduction`).
+_FOLDS: dict[str, tuple[np.ufunc, np.ufunc]] = {
+    "min": (np.minimum, np.logical_and),
+    "max": (np.fmax, np.logical_or),
+}
+#: The ops :class:`Reduction` accepts.
+REDUCE_OPS = tuple(_FOLDS)
+#: CF convention's ``cell_methods`` word for each op.
+_CELL_METHODS = {"min": "minimum", "max": "maximum"}
 
 
 @dataclass(frozen=True)
@@ -100,6 +126,91 @@ class Grid:
         return q[keep]
 
 
+@dataclass(frozen=True)
+class Reduction:
+    """Grid axes folded away as the grid streams (:func:`evaluate_grid`'s ``reduce``).
+
+    Attributes
+    ----------
+    axes : names of varying grid axes, in the grid's order.
+    op : ``"min"`` or ``"max"``, applied to every variable over all of ``axes``.
+
+    Notes
+    -----
+    ``"min"``: a float metric is the smallest over the reduced axes and NaN if any pose
+    there could not be evaluated (a total-orientation result needs every orientation: one
+    that cannot be evaluated cannot be certified); a condition holds iff it holds at every
+    pose (all; False where not valid, so an invalid pose fails it); ``valid`` is all.
+    ``"max"``: a float metric is the largest over the poses that could be evaluated (NaN
+    only if none could); a condition holds iff it holds at some pose (any); ``valid`` is
+    any. Either way a float metric is NaN exactly where ``valid`` is False. Min and max are
+    exact in floating point, so with the same compiled batch size (which
+    :func:`evaluate_grid` pins) the result equals the fold of the unreduced grid bit for bit.
+    Grid metrics (MCS) are refused: Algorithm 1's neighbourhoods span every axis, the
+    reduced ones included, which a fold over those axes does not define.
+    """
+
+    axes: tuple[str, ...]
+    op: Literal["min", "max"]
+
+
+def reduction(
+    grid: Grid, reduce: Reduction | Mapping[str, str], metrics: Sequence[str] = ()
+) -> Reduction:
+    """``reduce`` checked against ``grid`` and ``metrics``: a :class:`Reduction` whose axes
+    are in the grid's order.
+
+    ``reduce`` is a :class:`Reduction` or a mapping ``{axis: op}``, every op the same
+    (``{"a": "min", "b": "min"}``): a min over some axes and a max over others depends on
+    their order, and is refused.
+    """
+    if isinstance(reduce, Reduction):
+        axes, ops = list(reduce.axes), {str(reduce.op)}
+    else:
+        axes, ops = [str(k) for k in reduce], {str(v) for v in reduce.values()}
+    if not axes:
+        raise InputError("reduce: no axes given")
+    if len(ops) > 1:
+        raise InputError(
+            f"reduce: one op for every axis, got {', '.join(sorted(ops))} "
+            "(a min over some axes and a max over others depends on their order)"
+        )
+    (op,) = ops
+    if op not in REDUCE_OPS:
+        raise InputError(f"reduce: op must be one of {', '.join(REDUCE_OPS)}, got {op!r}")
+    if len(set(axes)) < len(axes):
+        raise InputError(f"reduce: axis given twice in {axes}")
+    by_name = {a.name: a for a in grid.axes}
+    for name in axes:
+        if name not in by_name:
+            raise InputError(f"reduce: unknown axis {name!r} (grid axes: {', '.join(by_name)})")
+        if by_name[name].fixed:
+            raise InputError(f"reduce: axis {name!r} is fixed; only a varying axis folds away")
+    grid_metrics = [
+        m for m in metrics if m in registry.METRICS and registry.METRICS[m].scope == "grid"
+    ]
+    if grid_metrics:
+        raise InputError(
+            f"reduce: grid metric(s) {grid_metrics} cannot be reduced (Algorithm 1's "
+            "neighbourhoods span the reduced axes too); leave them out of the metrics"
+        )
+    ordered = tuple(a.name for a in grid.axes if a.name in axes)
+    return Reduction(ordered, "min" if op == "min" else "max")
+
+
+def kept_grid(grid: Grid, red: Reduction) -> Grid:
+    """``grid`` with the reduced axes pinned at their first value: its points, shape and
+    dims are those of the reduced result (the pinned values are overwritten per slice)."""
+    return Grid(tuple(Axis(a.name, a.values[:1]) if a.name in red.axes else a for a in grid.axes))
+
+
+def compiled_batch(grid: Grid, chunk: int | None = None) -> int:
+    """Poses per compiled call of a one-call evaluation of the whole ``grid`` (the rule of
+    :func:`cablecap._batch.batched`): the batch size that reduced runs and store blocks pin
+    so that every pose sees the same XLA program as in that one call."""
+    return min(chunk or DEFAULT_CHUNK, 1 << max(0, grid.size - 1).bit_length())
+
+
 def make_grid(
     robot: Robot,
     ranges: Mapping[str, tuple[float, float, float]],
@@ -156,6 +267,7 @@ def evaluate_grid(
     desired_wrenches: object = None,
     desired_accelerations: object = None,
     desired_speed: float = 0.0,
+    reduce: Reduction | Mapping[str, str] | None = None,
 ) -> xr.Dataset:
     """Evaluate ``metrics`` (from :data:`cablecap.metrics.METRICS`) at every grid pose.
 
@@ -168,6 +280,15 @@ def evaluate_grid(
     every vertex of ``desired_wrenches (P, d)`` inside W_a; margin ``wfw_margin``) and ``dw``
     (dynamic: every vertex of ``desired_accelerations (P, d)`` available at every velocity
     with ||qdot|| <= ``desired_speed``, by the bound of eq. (12); margin ``dw_margin``).
+
+    ``reduce`` (a :class:`Reduction` or ``{axis: op}``, e.g. ``{"a": "min", "b": "min",
+    "c": "min"}``) folds those axes away as the grid streams, in memory set by the kept grid
+    and :data:`SLICE_POSES`: the Dataset has the kept dims only, every variable carries
+    ``cell_methods`` (CF: ``"a: b: c: minimum"``) and the attributes ``reduce_op``,
+    ``reduce_units``,
+    ``reduce_axes`` and ``reduce_<axis>`` (the reduced axis's values, in its joint's units)
+    record the reduction. Its results equal the min (or max) of the unreduced Dataset over
+    those axes bit for bit; NaN, conditions and ``valid`` as :class:`Reduction` says.
     """
     from . import __version__
 
@@ -176,59 +297,148 @@ def evaluate_grid(
         raise InputError(problem)
     if "wfw" in metrics and desired_wrenches is None:
         raise InputError("metric 'wfw' needs desired_wrenches (vertices or a box)")
-    pose_metrics = registry.pose_inputs(metrics)
-    q = grid.points()
-    raw = evaluate(robot, q, pose_metrics, chunk=chunk, progress=progress)
-    valid = np.ones(grid.shape, dtype=bool)
+    sets = {
+        "desired_wrenches": desired_wrenches,
+        "desired_accelerations": desired_accelerations,
+        "desired_speed": desired_speed,
+    }
+    attrs = _robot_attrs(robot, __version__)
+    if reduce is None:
+        out = _pose_variables(robot, grid.points(), metrics, chunk, progress, sets)
+        dims = grid.dims
+    else:
+        red = reduction(grid, reduce, metrics)
+        # XLA's rounding depends on the compiled batch size: the slices compile at the size
+        # a one-call evaluation of the whole grid uses (a caller's pin, e.g. a store
+        # block's, wins), so each pose gets the bits of the unreduced run.
+        token = FIXED_BATCH.set(FIXED_BATCH.get() or compiled_batch(grid, chunk))
+        try:
+            out = _streamed(robot, grid, red, metrics, chunk, progress, sets)
+        finally:
+            FIXED_BATCH.reset(token)
+        dims = kept_grid(grid, red).dims
+        attrs.update(reduction_attrs(robot, grid, red))
+        method = " ".join(f"{a}:" for a in red.axes) + f" {_CELL_METHODS[red.op]}"
+        for _, var_attrs in out.values():
+            var_attrs["cell_methods"] = method
+    skip = () if reduce is None else red.axes
+    data = {name: (dims, v, var_attrs) for name, (v, var_attrs) in out.items()}
+    ds = xr.Dataset(data, coords=_coords(robot, grid, skip), attrs=attrs)
+    for name in metrics:
+        shape = registry.METRICS[name].neighbourhood
+        if shape is not None:
+            ds[name] = mcs_dataset(ds, shape)
+    return ds
+
+
+type Variables = dict[str, tuple[np.ndarray, dict[str, Any]]]
+
+
+def _pose_variables(
+    robot: Robot,
+    q: np.ndarray,
+    metrics: Sequence[str],
+    chunk: int | None,
+    progress: Callable[[int], None] | None,
+    sets: Mapping[str, Any],
+) -> Variables:
+    """The pose variables of :func:`evaluate_grid` at poses ``q (..., d)``: name ->
+    (array ``(...,)``, attributes), ``valid`` among them, in the Dataset's order."""
+    raw = evaluate(robot, q, registry.pose_inputs(metrics), chunk=chunk, progress=progress)
+    valid = np.ones(q.shape[:-1], dtype=bool)
     for v in raw.values():
         valid &= ~np.isnan(v)
-    units = _units(robot)
     munits = registry.units(robot.units)
-    coords: dict[str, object] = {}
-    for a in grid.axes:
-        attrs = {"units": units[a.name], "periodic": int(a.periodic), "step": a.step}
-        coords[a.name] = (
-            (a.name, np.asarray(a.values), attrs) if not a.fixed else ((), a.values[0], attrs)
-        )
-    data = {}
+    data: Variables = {}
     for name, v in raw.items():
         spec = registry.METRICS[name]
         if spec.boolean:
             arr: np.ndarray = np.nan_to_num(v, nan=0.0).astype(bool)
         else:
             arr = np.where(valid, v, np.nan)
-        data[name] = (grid.dims, arr, {"long_name": spec.long_name, "units": munits[spec.unit]})
-    data["valid"] = (
-        grid.dims,
-        valid,
-        {"long_name": "pose could be evaluated (no zero-length cable)", "units": "1"},
-    )
+        data[name] = (arr, {"long_name": spec.long_name, "units": munits[spec.unit]})
+    valid_attrs = {"long_name": "pose could be evaluated (no zero-length cable)", "units": "1"}
+    data["valid"] = (valid, valid_attrs)
     margins = {}
     if "wfw" in metrics:
-        margins["wfw"] = wrench_feasibility(robot, q, desired_wrenches)
+        margins["wfw"] = wrench_feasibility(robot, q, sets["desired_wrenches"])
     if "dw" in metrics:
-        margins["dw"] = dynamic_margin(robot, q, desired_accelerations, desired_speed)
+        margins["dw"] = dynamic_margin(
+            robot, q, sets["desired_accelerations"], sets["desired_speed"]
+        )
     for name, margin in margins.items():
         valid &= ~np.isnan(margin)
         spec = registry.METRICS[name]
         desc, unit = spec.long_name, spec.unit
-        data[f"{name}_margin"] = (
-            grid.dims,
-            margin,
-            {"long_name": f"{desc}: margin", "units": munits[unit]},
+        data[f"{name}_margin"] = (margin, {"long_name": f"{desc}: margin", "units": munits[unit]})
+        data[name] = (np.nan_to_num(margin, nan=-1.0) >= 0.0, {"long_name": desc, "units": "1"})
+    data["valid"] = (valid, valid_attrs)
+    return data
+
+
+def _streamed(
+    robot: Robot,
+    grid: Grid,
+    red: Reduction,
+    metrics: Sequence[str],
+    chunk: int | None,
+    progress: Callable[[int], None] | None,
+    sets: Mapping[str, Any],
+) -> Variables:
+    """:func:`_pose_variables` folded over the reduced axes, slice by slice: each slice is
+    every kept pose at a run of consecutive combinations of the reduced axes (C order), at
+    most :data:`SLICE_POSES` poses unless one combination is more."""
+    base = kept_grid(grid, red).points()  # (*kept, d)
+    cols = [i for i, a in enumerate(grid.axes) if a.name in red.axes]
+    values = [np.asarray(grid.axes[i].values) for i in cols]
+    counts = tuple(len(v) for v in values)
+    n_combos = math.prod(counts)
+    per = max(1, min(n_combos, SLICE_POSES // max(1, math.prod(base.shape[:-1]))))
+    acc: Variables = {}
+    for start in range(0, n_combos, per):
+        index = np.unravel_index(np.arange(start, min(n_combos, start + per)), counts)
+        q = np.repeat(base[..., None, :], len(index[0]), axis=-2)  # (*kept, k, d)
+        for col, v, ix in zip(cols, values, index, strict=True):
+            q[..., col] = v[ix]
+        part = _pose_variables(robot, q, metrics, chunk, progress, sets)
+        for name, (v, var_attrs) in part.items():
+            fold = _FOLDS[red.op][v.dtype == bool]
+            folded = np.asarray(fold.reduce(v, axis=-1))
+            acc[name] = (
+                folded if name not in acc else np.asarray(fold(acc[name][0], folded)),
+                var_attrs,
+            )
+    return acc
+
+
+def reduction_attrs(robot: Robot, grid: Grid, red: Reduction) -> dict[str, object]:
+    """The Dataset attributes recording ``red`` over ``grid``: ``reduce_op``,
+    ``reduce_axes`` and ``reduce_units`` (space-separated) and ``reduce_<axis>`` (its values)
+    per reduced axis."""
+    units = _units(robot)
+    out: dict[str, object] = {
+        "reduce_op": red.op,
+        "reduce_axes": " ".join(red.axes),
+        "reduce_units": " ".join(units[a] for a in red.axes),
+    }
+    for a in grid.axes:
+        if a.name in red.axes:
+            out[f"reduce_{a.name}"] = list(a.values)
+    return out
+
+
+def _coords(robot: Robot, grid: Grid, skip: Sequence[str] = ()) -> dict[str, object]:
+    """The Dataset coordinates of ``grid``'s axes, less the reduced ones (``skip``)."""
+    units = _units(robot)
+    coords: dict[str, object] = {}
+    for a in grid.axes:
+        if a.name in skip:
+            continue
+        attrs = {"units": units[a.name], "periodic": int(a.periodic), "step": a.step}
+        coords[a.name] = (
+            (a.name, np.asarray(a.values), attrs) if not a.fixed else ((), a.values[0], attrs)
         )
-        data[name] = (
-            grid.dims,
-            np.nan_to_num(margin, nan=-1.0) >= 0.0,
-            {"long_name": desc, "units": "1"},
-        )
-    data["valid"] = (data["valid"][0], valid, data["valid"][2])
-    ds = xr.Dataset(data, coords=coords, attrs=_robot_attrs(robot, __version__))
-    for name in metrics:
-        shape = registry.METRICS[name].neighbourhood
-        if shape is not None:
-            ds[name] = mcs_dataset(ds, shape)
-    return ds
+    return coords
 
 
 def _robot_attrs(robot: Robot, version: str) -> dict[str, object]:

@@ -85,13 +85,14 @@ def test_orientation_workspace_is_the_fold_of_the_full_grid(
 ) -> None:
     """Issue 12's acceptance (on 7^3 positions): the total-orientation workspace (min) and
     the best-orientation map (max) equal the fold of the unreduced 6-D grid, bit for bit,
-    also when the rotations stream in 18 slices of 7 combinations (the last one of 6)."""
+    also when the poses stream in 21 slices of one 2,048-pose batch (the last one partial,
+    slices ending inside a position's rotations)."""
     grid = _spatial_grid()
     expected = _folded(spatial_full, ROTATION, op)
     ds = cablecap.evaluate_grid(SPATIAL, grid, SPATIAL_METRICS, reduce=dict.fromkeys(ROTATION, op))
     _assert_bits(ds, expected)
     assert ds.seacm.dims == ("x", "y", "z") and set(ds.coords) == {"x", "y", "z"}
-    monkeypatch.setattr(workspace, "SLICE_POSES", 7 * 7**3)
+    monkeypatch.setattr(workspace, "SLICE_POSES", 1)
     _assert_bits(
         cablecap.evaluate_grid(SPATIAL, grid, SPATIAL_METRICS, reduce=dict.fromkeys(ROTATION, op)),
         expected,
@@ -128,8 +129,8 @@ def test_nan_and_conditions_under_min_and_max(spatial_full: xr.Dataset) -> None:
 
 
 def test_slices_do_not_grow_with_the_reduced_samples(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Memory-flat: the poses evaluated at once are bounded by SLICE_POSES (or one
-    combination of the reduced axes at every kept pose), whatever their number of samples."""
+    """Memory-flat: the poses evaluated at once are bounded by SLICE_POSES (rounded to whole
+    compiled batches), whatever the number of samples of the reduced axes."""
     seen: list[int] = []
     evaluate = workspace.evaluate
 
@@ -138,18 +139,16 @@ def test_slices_do_not_grow_with_the_reduced_samples(monkeypatch: pytest.MonkeyP
         return evaluate(robot, q, *args, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(workspace, "evaluate", spy)
-    monkeypatch.setattr(workspace, "SLICE_POSES", 1000)
-    largest = {}
-    for step in (10.0, 5.0, 2.5):  # 36, 72, 144 samples of q2
+    monkeypatch.setattr(workspace, "SLICE_POSES", 4096)
+    for samples in (144, 288, 576):  # of q2, by 2.5, 1.25 and 0.625 deg
         seen.clear()
-        s = math.radians(step)
+        s = 2 * math.pi / samples
         grid = cablecap.make_grid(
             PLANAR, {"q1": (-math.pi, math.pi, math.pi / 18), "q2": (-math.pi, math.pi, s)}
         )
         ds = cablecap.evaluate_grid(PLANAR, grid, PLANAR_METRICS, reduce={"q2": "min"})
-        assert ds.seacm.shape == (36,) and sum(seen) == 36 * round(360 / step)
-        largest[step] = max(seen)
-    assert set(largest.values()) == {1000 // 36 * 36}
+        assert ds.seacm.shape == (36,) and sum(seen) == 36 * samples
+        assert max(seen) == 4096
 
 
 def test_store_blocks_over_the_kept_axes_and_resume(tmp_path: Path) -> None:
@@ -184,6 +183,19 @@ def test_store_blocks_over_the_kept_axes_and_resume(tmp_path: Path) -> None:
     for other in ({"q1": "min"}, {"q2": "max"}, None):
         with pytest.raises(InputError, match="reduction"):
             store.run_grid(PLANAR, grid, PLANAR_METRICS, path, chunk_poses=8, reduce=other)
+
+
+def test_every_axis_reduced_gives_scalars(tmp_path: Path) -> None:
+    """Regression: with no kept axis the result is 0-d (one kept cell), in memory and in a
+    store, and equals the max over the whole unreduced grid."""
+    grid = _planar_grid(10.0)
+    full = cablecap.evaluate_grid(PLANAR, grid, PLANAR_METRICS)
+    both = {"q1": "max", "q2": "max"}
+    ds = cablecap.evaluate_grid(PLANAR, grid, PLANAR_METRICS, reduce=both)
+    _assert_bits(ds, _folded(full, ("q1", "q2"), "max"))
+    assert ds.seacm.shape == () and ds.attrs["reduce_axes"] == "q1 q2"
+    stored = store.run_grid(PLANAR, grid, PLANAR_METRICS, tmp_path / "s.zarr", reduce=both)
+    _assert_bits(stored.load(), {k: v.values for k, v in ds.data_vars.items()})
 
 
 def test_cli_reduce_writes_the_reduced_netcdf(tmp_path: Path) -> None:

@@ -79,6 +79,7 @@ from .workspace import (
     compiled_batch,
     evaluate_grid,
     kept_grid,
+    reduced_cells,
     reduction,
     reduction_attrs,
 )
@@ -136,13 +137,12 @@ def _n_blocks(shape: Sequence[int], chunks: Sequence[int]) -> int:
     return int(np.prod([-(-n // c) for n, c in zip(shape, chunks, strict=True)], dtype=np.int64))
 
 
-def _subgrid(grid: Grid, region: Sequence[slice], whole: Sequence[str] = ()) -> Grid:
-    """The grid restricted to ``region`` on its varying axes (fixed axes and the axes named
-    in ``whole`` kept, without an entry in ``region``)."""
+def _subgrid(grid: Grid, region: Sequence[slice]) -> Grid:
+    """The grid restricted to ``region`` on its varying axes (fixed axes kept)."""
     it = iter(region)
     axes = []
     for a in grid.axes:
-        if a.fixed or a.name in whole:
+        if a.fixed:
             axes.append(a)
         else:
             s = next(it)
@@ -214,19 +214,33 @@ def _run_block(job: _Job, index: int) -> int:
     if _marker(job.path, str(index)).exists():
         return index
     region = _block_region(job.shape, job.chunks, index)
-    sub = _subgrid(job.grid, region, job.whole)
     # XLA's rounding depends on the compiled batch size: compile every chunk at the size a
     # one-call evaluate_grid of the whole grid uses, so every pose sees the same program.
     token = FIXED_BATCH.set(job.batch)
     try:
         with device_scope(job.device):
-            ds = evaluate_grid(job.robot, sub, job.metrics, job.batch, reduce=job.reduce)
+            if job.reduce is None:
+                ds = evaluate_grid(job.robot, _subgrid(job.grid, region), job.metrics, job.batch)
+            else:
+                ds = _reduced_block(job, region)
     finally:
         FIXED_BATCH.reset(token)
     dims = [d for d in job.grid.dims if d not in job.whole]
     _write_region(ds, job.path, dict(zip(dims, region, strict=True)))
     _mark(job.path, str(index))
     return index
+
+
+def _reduced_block(job: _Job, region: Sequence[slice]) -> xr.Dataset:
+    """A block of a reduced grid: a C-order run of kept cells (as :func:`block_chunks` cuts
+    them), evaluated where the whole-grid run puts them (:func:`reduced_cells`)."""
+    assert job.reduce is not None
+    sizes = [s.stop - s.start for s in region]
+    first = int(np.ravel_multi_index([s.start for s in region], job.shape)) if region else 0
+    cells = range(first, first + int(np.prod(sizes, dtype=np.int64)))
+    out = reduced_cells(job.robot, job.grid, job.reduce, job.metrics, cells, job.batch)
+    dims = [d for d in job.grid.dims if d not in job.whole]
+    return xr.Dataset({name: (dims, v.reshape(sizes)) for name, v in out.items()})
 
 
 def _write_region(ds: xr.Dataset, path: str, region: dict[str, slice]) -> None:

@@ -54,6 +54,14 @@ _FOLDS: dict[str, tuple[np.ufunc, np.ufunc]] = {
     "min": (np.minimum, np.logical_and),
     "max": (np.fmax, np.logical_or),
 }
+#: Each fold's identity, by (op, condition): the accumulator's start (NaN for fmax:
+#: ``fmax(NaN, x) = x``, and a cell with no valid pose stays NaN).
+_IDENTITY = {
+    ("min", False): np.inf,
+    ("min", True): True,
+    ("max", False): np.nan,
+    ("max", True): False,
+}
 #: The ops :class:`Reduction` accepts.
 REDUCE_OPS = tuple(_FOLDS)
 #: CF convention's ``cell_methods`` word for each op.
@@ -206,7 +214,7 @@ def kept_grid(grid: Grid, red: Reduction) -> Grid:
 
 def compiled_batch(grid: Grid, chunk: int | None = None) -> int:
     """Poses per compiled call of a one-call evaluation of the whole ``grid`` (the rule of
-    :func:`cablecap._batch.batched`): the batch size that reduced runs and store blocks pin
+    ``cablecap._batch.batched``): the batch size that reduced runs and store blocks pin
     so that every pose sees the same XLA program as in that one call."""
     return min(chunk or DEFAULT_CHUNK, 1 << max(0, grid.size - 1).bit_length())
 
@@ -313,10 +321,13 @@ def evaluate_grid(
         # block's, wins), so each pose gets the bits of the unreduced run.
         token = FIXED_BATCH.set(FIXED_BATCH.get() or compiled_batch(grid, chunk))
         try:
-            out = _streamed(robot, grid, red, metrics, chunk, progress, sets)
+            kept = kept_grid(grid, red)
+            cells = range(math.prod(kept.shape))
+            out = _streamed(robot, grid, red, metrics, cells, chunk, progress, sets)
         finally:
             FIXED_BATCH.reset(token)
-        dims = kept_grid(grid, red).dims
+        dims = kept.dims
+        out = {name: (v.reshape(kept.shape), a) for name, (v, a) in out.items()}
         attrs.update(reduction_attrs(robot, grid, red))
         method = " ".join(f"{a}:" for a in red.axes) + f" {_CELL_METHODS[red.op]}"
         for _, var_attrs in out.values():
@@ -381,34 +392,83 @@ def _streamed(
     grid: Grid,
     red: Reduction,
     metrics: Sequence[str],
+    cells: range,
     chunk: int | None,
     progress: Callable[[int], None] | None,
     sets: Mapping[str, Any],
 ) -> Variables:
-    """:func:`_pose_variables` folded over the reduced axes, slice by slice: each slice is
-    every kept pose at a run of consecutive combinations of the reduced axes (C order), at
-    most :data:`SLICE_POSES` poses unless one combination is more."""
-    base = kept_grid(grid, red).points()  # (*kept, d)
-    cols = [i for i, a in enumerate(grid.axes) if a.name in red.axes]
-    values = [np.asarray(grid.axes[i].values) for i in cols]
-    counts = tuple(len(v) for v in values)
+    """:func:`_pose_variables` at the kept ``cells`` (flat C-order indices of the kept
+    grid), folded over the reduced axes: arrays ``(len(cells),)``.
+
+    Poses stream in the reduced grid's order (kept cells in C order, every combination of
+    the reduced axes in C order within each: the grid's own order when the reduced axes
+    are its last varying ones), in slices of :data:`SLICE_POSES` poses or one compiled
+    batch, whichever is more. XLA's last bits of a pose can depend on its position in a
+    compiled chunk (measured: up to 3 ulp of SEACM on the spatial robot at the chunk's last
+    position), so the slices start on batch boundaries of that order counted from the whole
+    grid's first pose, and a range of cells that starts elsewhere (a store block) is preceded
+    by copies of its first pose: every pose takes the position of a one-call evaluation.
+    """
+    batch = FIXED_BATCH.get() or compiled_batch(grid, chunk)
+    kept = kept_grid(grid, red)
+    kept_axes = [i for i, a in enumerate(grid.axes) if not a.fixed and a.name not in red.axes]
+    folded_axes = [i for i, a in enumerate(grid.axes) if a.name in red.axes]
+    counts = tuple(len(grid.axes[i].values) for i in folded_axes)
     n_combos = math.prod(counts)
-    per = max(1, min(n_combos, SLICE_POSES // max(1, math.prod(base.shape[:-1]))))
-    acc: Variables = {}
-    for start in range(0, n_combos, per):
-        index = np.unravel_index(np.arange(start, min(n_combos, start + per)), counts)
-        q = np.repeat(base[..., None, :], len(index[0]), axis=-2)  # (*kept, k, d)
-        for col, v, ix in zip(cols, values, index, strict=True):
-            q[..., col] = v[ix]
+    values = [np.asarray(a.values) for a in grid.axes]
+    first, last = cells.start * n_combos, cells.stop * n_combos
+    step = max(batch, SLICE_POSES // batch * batch)
+    acc: dict[str, np.ndarray] = {}
+    attrs: dict[str, dict[str, Any]] = {}
+    for begin in range(first - first % batch, last, step):
+        index = np.arange(max(begin, first), min(begin + step, last))
+        cell, combo = np.divmod(index, n_combos)
+        q = np.empty((index.size, len(values)))
+        # Every varying axis reduced: one kept cell, nothing to unravel (numpy refuses to).
+        at_cell = np.unravel_index(cell, kept.shape) if kept.shape else ()
+        for col, ix in zip(kept_axes, at_cell, strict=True):
+            q[:, col] = values[col][ix]
+        for col, ix in zip(folded_axes, np.unravel_index(combo, counts), strict=True):
+            q[:, col] = values[col][ix]
+        for col, a in enumerate(grid.axes):
+            if a.fixed:
+                q[:, col] = a.values[0]
+        pad = index[0] - begin  # poses before the first cell's, in the first slice only
+        if pad:
+            q = np.concatenate([np.repeat(q[:1], pad, axis=0), q])
         part = _pose_variables(robot, q, metrics, chunk, progress, sets)
+        # Contiguous runs of one cell: fold each run, then the runs into the accumulator.
+        local = cell - cells.start
+        starts = np.flatnonzero(np.r_[True, local[1:] != local[:-1]])
         for name, (v, var_attrs) in part.items():
-            fold = _FOLDS[red.op][v.dtype == bool]
-            folded = np.asarray(fold.reduce(v, axis=-1))
-            acc[name] = (
-                folded if name not in acc else np.asarray(fold(acc[name][0], folded)),
-                var_attrs,
-            )
-    return acc
+            floats, logical = _FOLDS[red.op]
+            fold = logical if v.dtype == bool else floats
+            if name not in acc:
+                acc[name] = np.full(len(cells), _IDENTITY[red.op, v.dtype == bool], v.dtype)
+                attrs[name] = var_attrs
+            runs = fold.reduceat(v[pad:], starts)
+            at = local[starts]
+            acc[name][at] = fold(acc[name][at], runs)
+    return {name: (acc[name], attrs[name]) for name in acc}
+
+
+def reduced_cells(
+    robot: Robot,
+    grid: Grid,
+    red: Reduction,
+    metrics: Sequence[str],
+    cells: range,
+    chunk: int | None = None,
+) -> dict[str, np.ndarray]:
+    """The variables of ``evaluate_grid(robot, grid, metrics, chunk, reduce=red)`` at the
+    kept ``cells`` only (flat C-order indices of the kept grid), as ``(len(cells),)``
+    arrays: one store block's, with the same bits as the whole-grid run."""
+    token = FIXED_BATCH.set(FIXED_BATCH.get() or compiled_batch(grid, chunk))
+    try:
+        out = _streamed(robot, grid, red, metrics, cells, chunk, None, {})
+    finally:
+        FIXED_BATCH.reset(token)
+    return {name: v for name, (v, _) in out.items()}
 
 
 def reduction_attrs(robot: Robot, grid: Grid, red: Reduction) -> dict[str, object]:

@@ -8,13 +8,13 @@ evaluated (a cable of zero length). :func:`volume_fraction` and :func:`component
 summarise a condition, with periodic coordinates wrapping.
 
 Reductions. ``evaluate_grid(..., reduce={"a": "min", "b": "min", "c": "min"})`` folds the
-named axes away as the grid streams: the grid is evaluated in slices over the reduced axes
-(:data:`SLICE_POSES` poses at a time, every kept pose in each) and each slice is folded into
-an accumulator the size of the kept grid, so peak memory does not grow with the number of
-samples on the reduced axes. Over a platform's rotation axes, ``"min"`` gives the
-total-orientation workspace (a condition holds at a position iff it holds at every
-orientation of the box; SEACM is the worst orientation's) and ``"max"`` the
-best-orientation map. See :class:`Reduction` for NaN and conditions.
+named axes away as the grid streams: the poses are evaluated in slices of
+:data:`SLICE_POSES` (kept cells in C order, every combination of the reduced axes within
+each) and each slice is folded into an accumulator the size of the kept grid, so peak
+memory does not grow with the number of samples on the reduced axes. Over a platform's
+rotation axes, ``"min"`` gives the total-orientation workspace (a condition holds at a
+position iff it holds at every orientation of the box; SEACM is the worst orientation's)
+and ``"max"`` the best-orientation map. See :class:`Reduction` for NaN and conditions.
 """
 
 from __future__ import annotations
@@ -44,8 +44,8 @@ SET_CONDITIONS = registry.names("desired")
 #: Refuse grids larger than this many poses before allocating anything.
 MAX_POSES = 2_000_000_000
 
-#: Poses evaluated at once while a reduced grid streams (at least one combination of the
-#: reduced axes at every kept pose): with the kept grid, it sets the peak memory.
+#: Poses evaluated at once while a reduced grid streams (rounded down to whole compiled
+#: batches, one at least): with the kept grid, it sets the peak memory.
 SLICE_POSES = 1 << 16
 
 #: How a reduction folds an axis away: the float fold and the condition fold of each op.
@@ -151,9 +151,18 @@ class Reduction:
     pose (all; False where not valid, so an invalid pose fails it); ``valid`` is all.
     ``"max"``: a float metric is the largest over the poses that could be evaluated (NaN
     only if none could); a condition holds iff it holds at some pose (any); ``valid`` is
-    any. Either way a float metric is NaN exactly where ``valid`` is False. Min and max are
-    exact in floating point, so with the same compiled batch size (which
-    :func:`evaluate_grid` pins) the result equals the fold of the unreduced grid bit for bit.
+    any. Either way a float metric is NaN exactly where ``valid`` is False.
+
+    Min and max are exact in floating point, but XLA's last bits of a pose can depend on
+    the compiled batch size and on the pose's position in a compiled chunk (measured: up to
+    3 ulp of SEACM on the spatial robot). A reduced run compiles the batch size of a
+    one-call evaluation of the whole grid and streams its poses in the order kept cells,
+    then reduced combinations, on that run's chunk boundaries; when the reduced axes are the
+    grid's last varying ones (``a, b, c`` of ``x, y, z, a, b, c``) that is the unreduced
+    order, and the result equals the fold of the unreduced grid bit for bit. With a reduced
+    axis before a kept one, poses take other positions and may differ by such ulps. A store
+    (:func:`cablecap.store.run_grid`) equals ``evaluate_grid`` with the same reduction bit
+    for bit either way.
     Grid metrics (MCS) are refused: Algorithm 1's neighbourhoods span every axis, the
     reduced ones included, which a fold over those axes does not define.
     """
@@ -207,8 +216,8 @@ def reduction(
 
 
 def kept_grid(grid: Grid, red: Reduction) -> Grid:
-    """``grid`` with the reduced axes pinned at their first value: its points, shape and
-    dims are those of the reduced result (the pinned values are overwritten per slice)."""
+    """``grid`` with the reduced axes pinned at their first value: its shape and dims are
+    those of the reduced result."""
     return Grid(tuple(Axis(a.name, a.values[:1]) if a.name in red.axes else a for a in grid.axes))
 
 
@@ -293,10 +302,10 @@ def evaluate_grid(
     "c": "min"}``) folds those axes away as the grid streams, in memory set by the kept grid
     and :data:`SLICE_POSES`: the Dataset has the kept dims only, every variable carries
     ``cell_methods`` (CF: ``"a: b: c: minimum"``) and the attributes ``reduce_op``,
-    ``reduce_units``,
-    ``reduce_axes`` and ``reduce_<axis>`` (the reduced axis's values, in its joint's units)
-    record the reduction. Its results equal the min (or max) of the unreduced Dataset over
-    those axes bit for bit; NaN, conditions and ``valid`` as :class:`Reduction` says.
+    ``reduce_axes``, ``reduce_units`` and ``reduce_<axis>`` (the reduced axis's values, in
+    its joint's units) record the reduction. Reducing the last varying axes, its results
+    equal the min (or max) of the unreduced Dataset over them bit for bit; NaN, conditions,
+    ``valid`` and other axes as :class:`Reduction` says.
     """
     from . import __version__
 
@@ -316,16 +325,9 @@ def evaluate_grid(
         dims = grid.dims
     else:
         red = reduction(grid, reduce, metrics)
-        # XLA's rounding depends on the compiled batch size: the slices compile at the size
-        # a one-call evaluation of the whole grid uses (a caller's pin, e.g. a store
-        # block's, wins), so each pose gets the bits of the unreduced run.
-        token = FIXED_BATCH.set(FIXED_BATCH.get() or compiled_batch(grid, chunk))
-        try:
-            kept = kept_grid(grid, red)
-            cells = range(math.prod(kept.shape))
-            out = _streamed(robot, grid, red, metrics, cells, chunk, progress, sets)
-        finally:
-            FIXED_BATCH.reset(token)
+        kept = kept_grid(grid, red)
+        cells = range(math.prod(kept.shape))
+        out = _streamed(robot, grid, red, metrics, cells, chunk, progress, sets)
         dims = kept.dims
         out = {name: (v.reshape(kept.shape), a) for name, (v, a) in out.items()}
         attrs.update(reduction_attrs(robot, grid, red))
@@ -409,7 +411,28 @@ def _streamed(
     grid's first pose, and a range of cells that starts elsewhere (a store block) is preceded
     by copies of its first pose: every pose takes the position of a one-call evaluation.
     """
+    # XLA's rounding depends on the compiled batch size: compile at the size a one-call
+    # evaluation of the whole grid uses (a caller's pin, a store block's, is the same).
     batch = FIXED_BATCH.get() or compiled_batch(grid, chunk)
+    token = FIXED_BATCH.set(batch)
+    try:
+        return _stream(robot, grid, red, metrics, cells, chunk, progress, sets, batch)
+    finally:
+        FIXED_BATCH.reset(token)
+
+
+def _stream(
+    robot: Robot,
+    grid: Grid,
+    red: Reduction,
+    metrics: Sequence[str],
+    cells: range,
+    chunk: int | None,
+    progress: Callable[[int], None] | None,
+    sets: Mapping[str, Any],
+    batch: int,
+) -> Variables:
+    """:func:`_streamed` with the batch size pinned to ``batch``."""
     kept = kept_grid(grid, red)
     kept_axes = [i for i, a in enumerate(grid.axes) if not a.fixed and a.name not in red.axes]
     folded_axes = [i for i, a in enumerate(grid.axes) if a.name in red.axes]
@@ -463,11 +486,7 @@ def reduced_cells(
     """The variables of ``evaluate_grid(robot, grid, metrics, chunk, reduce=red)`` at the
     kept ``cells`` only (flat C-order indices of the kept grid), as ``(len(cells),)``
     arrays: one store block's, with the same bits as the whole-grid run."""
-    token = FIXED_BATCH.set(FIXED_BATCH.get() or compiled_batch(grid, chunk))
-    try:
-        out = _streamed(robot, grid, red, metrics, cells, chunk, None, {})
-    finally:
-        FIXED_BATCH.reset(token)
+    out = _streamed(robot, grid, red, metrics, cells, chunk, None, {})
     return {name: v for name, (v, _) in out.items()}
 
 

@@ -288,8 +288,8 @@ def workspace(
     metrics: Annotated[
         str | None,
         typer.Option(
-            help="comma-separated: " + ",".join(registry.names()) + f" [default: "
-            f"{','.join(_WORKSPACE_METRICS)}; under --reduce without the grid metrics]"
+            help="comma-separated: " + ",".join(registry.names()) + " (default "
+            f"{','.join(_WORKSPACE_METRICS)}; under --reduce without the grid metrics)"
         ),
     ] = None,
     reduce: Annotated[
@@ -330,8 +330,8 @@ def workspace(
 
     A .zarr output is written block by block and is resumable: the same command after an
     interruption skips the finished blocks; other settings into the same store are refused.
-    ``--reduce a,b,c=min`` keeps the min over those axes only (every orientation of the box:
-    the total-orientation workspace), ``=max`` the max (the best orientation).
+    With --reduce a,b,c=min the output keeps the min over those axes (every orientation of
+    the box: the total-orientation workspace), with =max the max (the best orientation).
     """
     from .store import DEVICES, device_scope, run_grid
     from .workspace import evaluate_grid

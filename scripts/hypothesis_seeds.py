@@ -2,7 +2,8 @@
 
 CI runs them derandomized (one fixed set of examples); this script is the check that they
 pass for other draws too (issue 13: 20 seeds, 0 failures). Each seed is one pytest run in
-the ``dev`` profile (``CI`` unset), where ``--hypothesis-seed`` picks the examples.
+the ``dev`` profile (``CI`` unset), where ``--hypothesis-seed`` picks the examples; the runs
+share one process, so JAX compiles each kernel once, not once per seed.
 
     python scripts/hypothesis_seeds.py [--seeds 20] [--first 0]
 """
@@ -12,10 +13,11 @@ from __future__ import annotations
 import argparse
 import ast
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,20 +42,18 @@ def main() -> None:
     opts = parser.parse_args()
     tests = property_tests()
     print(f"{len(tests)} property tests: {', '.join(t.split('::')[1] for t in tests)}")
-    env = {k: v for k, v in os.environ.items() if k != "CI"}
+    os.environ.pop("CI", None)  # the dev profile: the seed decides the examples
+    os.chdir(ROOT)
     failed = []
     for seed in range(opts.first, opts.first + opts.seeds):
         t = time.perf_counter()
-        proc = subprocess.run(
-            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-             f"--hypothesis-seed={seed}", *tests],
-            cwd=ROOT, env=env, capture_output=True, text=True,
-        )  # fmt: skip
-        status = "pass" if proc.returncode == 0 else "FAIL"
+        code = pytest.main(
+            ["-q", "-p", "no:cacheprovider", "--durations=0", f"--hypothesis-seed={seed}", *tests]
+        )
+        status = "pass" if code == 0 else "FAIL"
         print(f"seed {seed:3d}: {status} ({time.perf_counter() - t:.0f} s)", flush=True)
-        if proc.returncode != 0:
+        if code != 0:
             failed.append(seed)
-            print(proc.stdout[-3000:])
     print(f"{opts.seeds} seeds, {len(failed)} failed" + (f": {failed}" if failed else ""))
     sys.exit(1 if failed else 0)
 

@@ -40,3 +40,15 @@ def _private_compilation_cache(tmp_path_factory: pytest.TempPathFactory) -> Iter
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("CABLECAP_CACHE_DIR", str(folder))
         yield
+
+
+@pytest.fixture
+def one_pose_per_compiled_call(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Compile time dominates the dynamics and metrics tests (~2 s per robot, kernel and
+    batch size), and the compiled batch size is min(chunk, number of poses). With a chunk
+    of 1 every call, whatever its batch, reuses one compiled kernel per robot and kernel.
+    Modules opt in with ``pytestmark = pytest.mark.usefixtures(...)``; tests of batching
+    itself set their own chunk."""
+    from cablecap import _batch
+
+    monkeypatch.setattr(_batch, "DEFAULT_CHUNK", 1)

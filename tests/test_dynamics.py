@@ -26,14 +26,7 @@ from cablecap import Attachment, Cable, Link, Robot
 from cablecap.dynamics import _dynamics_last
 from cablecap.robots import paper_planar, paper_spatial
 
-
-@pytest.fixture(autouse=True)
-def _one_pose_per_compiled_call(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Compile time dominates these tests (~2 s per robot and batch size), and the compiled
-    batch size is min(chunk, number of poses). With a chunk of 1 every call, whatever its
-    batch, reuses one compiled kernel per robot. Tests of batching itself set a larger chunk
-    (or restore the default) explicitly."""
-    monkeypatch.setattr(_batch, "DEFAULT_CHUNK", 1)
+pytestmark = pytest.mark.usefixtures("one_pose_per_compiled_call")
 
 
 # --------------------------------------------------------------------------------------

@@ -15,7 +15,6 @@ workspace and MCS tests import it from here.
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -30,36 +29,15 @@ import cablecap
 import cablecap._batch as _batch
 from cablecap import metrics
 from cablecap.robots import paper_planar, paper_spatial
-from cablecap.workspace import evaluate_grid, make_grid, volume_fraction
+from cablecap.workspace import volume_fraction
+from grids import planar_grid
 from oracles import hull_signed_distance
 
 PLANAR = paper_planar()
 SPATIAL = paper_spatial()
 ROBOTS = {"planar": PLANAR, "spatial": SPATIAL}
 
-#: The published grid's metrics (REPRODUCTION.md: SW, WCW, SEACM and box MCS).
-GRID_METRICS = ("seacm", "kappa", "sw", "pcw", "wcw", "mcs")
-
-#: The library's own chunk size, read before any test shrinks it (see below).
-GRID_CHUNK = _batch.DEFAULT_CHUNK
-
-
-@functools.cache
-def planar_grid() -> xr.Dataset:
-    """The planar robot over [-180, 180) deg x [-180, 180) deg at 1 deg, periodic: the grid
-    of Section 5.2. Computed once per session (~5 s); callers must not modify it."""
-    step = math.pi / 180
-    grid = make_grid(PLANAR, {"q1": (-math.pi, math.pi, step), "q2": (-math.pi, math.pi, step)})
-    # An explicit chunk: this module shrinks the default to share compiled kernels.
-    return evaluate_grid(PLANAR, grid, GRID_METRICS, chunk=GRID_CHUNK)
-
-
-@pytest.fixture(autouse=True)
-def _one_pose_per_compiled_call(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Compile time dominates (~2 s per robot, kernel and batch size). With a chunk of 1
-    every call below reuses one compiled kernel per robot and kernel; the batching test
-    sets its own chunk."""
-    monkeypatch.setattr(_batch, "DEFAULT_CHUNK", 1)
+pytestmark = pytest.mark.usefixtures("one_pose_per_compiled_call")
 
 
 def random_q(robot: cablecap.Robot, rng: np.random.Generator, n: int) -> np.ndarray:

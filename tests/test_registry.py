@@ -61,7 +61,7 @@ def test_derived_metrics_follow_from_the_kernel_outputs() -> None:
 def test_the_cli_help_lists_every_metric_and_unknown_ones_are_refused() -> None:
     command = typer.main.get_command(app).commands["workspace"]  # type: ignore[attr-defined]
     (option,) = [p for p in command.params if p.name == "metrics"]
-    assert option.help == "comma-separated: " + ",".join(registry.names())
+    assert option.help.startswith("comma-separated: " + ",".join(registry.names()) + " ")
     with pytest.raises(cablecap.InputError, match=r"unknown metric\(s\) \['nope'\]"):
         cablecap.evaluate(cablecap.robots.paper_planar(), np.zeros(2), ("seacm", "nope"))
 

@@ -589,6 +589,41 @@ def test_float64_throughout():
 # ---------------------------------------------------------------------------------------------
 
 
+def _subset_volumes(generators: np.ndarray) -> list[float]:
+    """Sine-volumes of every (d-1)-subset of the unit generators (zero columns give 0)."""
+    d, m = generators.shape
+    size = np.linalg.norm(generators, axis=0)
+    unit = generators / np.where(size > 0, size, 1.0)
+    out = []
+    for subset in itertools.combinations(range(m), d - 1):
+        # The product of the singular values, which SVD gets to ~eps absolute (a Gram
+        # determinant 1 - cos^2 would lose a volume of 1e-10 to rounding).
+        out.append(float(np.prod(np.linalg.svd(unit[:, list(subset)], compute_uv=False))))
+    return out
+
+
+def test_near_degenerate_subsets_are_invariant_to_their_conditioning() -> None:
+    """The example hypothesis found with seed 8: two generators 2.4e-11 apart in direction,
+    a sine-volume of 1.3e-10 (just above rtol). The facet they span is kept, and its normal
+    carries ~eps / volume relative error, so a permutation of the generators moves the
+    distance by ~1e-6 relative, not 1e-12: within that bound, never beyond."""
+    g = np.array(
+        [
+            [0.0, 2.36472143e-11, 0.125, 0.125],
+            [0.125, 0.125, 0.0, 0.125],
+            [0.125, 0.125, 0.125, 0.125],
+        ]
+    )
+    lo, hi, c = np.array([0.0, 0.0, 1.0, 0.0]), np.array([1.0, 1.0, 2.0, 1.0]), np.zeros(3)
+    p = np.zeros((1, 3))
+    volume = min(v for v in _subset_volumes(g) if v > 0)
+    assert 1e-10 < volume < 1e-9
+    base = distance_to_zonotope(g, lo, hi, c, p)
+    for perm in itertools.permutations(range(4)):
+        got = distance_to_zonotope(g[:, perm], lo[list(perm)], hi[list(perm)], c, p)
+        np.testing.assert_allclose(got, base, rtol=10 * np.finfo(float).eps / volume)
+
+
 @st.composite
 def zonotopes_and_points(draw):
     d = draw(st.integers(2, 3))
@@ -597,6 +632,11 @@ def zonotopes_and_points(draw):
     generators = draw(arrays(np.float64, (d, m), elements=unit))
     singular = np.linalg.svd(generators, compute_uv=False)
     assume(singular[-1] > 1e-2 * singular[0])
+    # Facets from nearly parallel generators (a subset's sine-volume just above rtol) are
+    # ill-conditioned: their normals carry ~eps / volume relative error, so exact
+    # permutation invariance cannot hold there (seed 8 drew volumes of 1.3e-10; see
+    # test_near_degenerate_subsets_are_invariant_to_their_conditioning).
+    assume(all(v == 0.0 or v > 1e-6 for v in _subset_volumes(generators)))
     lower = draw(arrays(np.float64, m, elements=unit))
     width = draw(arrays(np.float64, m, elements=st.floats(0.1, 1.0)))
     center = draw(arrays(np.float64, d, elements=unit))

@@ -7,11 +7,13 @@ import importlib
 
 import numpy as np
 import pytest
+import xarray as xr
 
 import cablecap
 from cablecap import InputError
 from cablecap.simulate import simulate
 from cablecap.validate import validate_mcs
+from grids import planar_grid
 
 PLANAR = cablecap.robots.paper_planar()
 
@@ -52,12 +54,11 @@ def test_an_infeasible_demand_shows_a_residual() -> None:
 
 
 @pytest.fixture(scope="module")
-def coarse():
-    # The paper's 1 deg grid: on a 3 deg grid the sampled neighbourhood minimum of the SEACM
-    # can overstate the continuous one, and a braking manoeuvre may then fail (seen: 1 of 60).
-    step = np.deg2rad(1.0)
-    grid = cablecap.make_grid(PLANAR, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
-    return cablecap.evaluate_grid(PLANAR, grid, ("seacm", "kappa"))
+def coarse() -> xr.Dataset:
+    # The paper's 1 deg grid (shared with test_metrics): on a 3 deg grid the sampled
+    # neighbourhood minimum of the SEACM can overstate the continuous one, and a braking
+    # manoeuvre may then fail (seen: 1 of 60).
+    return planar_grid()
 
 
 def test_braking_from_the_mcs_stops_in_the_neighbourhood(coarse) -> None:

@@ -21,6 +21,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._errors import InputError
 from .model import Robot
@@ -42,7 +43,7 @@ FIXED_BATCH: contextvars.ContextVar[int | None] = contextvars.ContextVar(
 )
 
 
-def check_q(robot: Robot, q: object, name: str = "q") -> np.ndarray:
+def check_q(robot: Robot, q: ArrayLike, name: str = "q") -> np.ndarray:
     """``q`` as a float64 array of shape (..., d), or :class:`InputError` naming the problem."""
     try:
         arr = np.asarray(q, dtype=np.float64)

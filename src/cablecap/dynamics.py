@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.extend import core as jcore
+from numpy.typing import ArrayLike
 
 from . import _soa as s
 from ._batch import batched, check_q
@@ -293,7 +294,7 @@ class Dynamics:
 
 
 @float64
-def dynamics(robot: Robot, q: object) -> Dynamics:
+def dynamics(robot: Robot, q: ArrayLike) -> Dynamics:
     """M, G, N and L at poses ``q``.
 
     Parameters

@@ -19,6 +19,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _soa as s
 from . import registry, sets
@@ -334,7 +335,7 @@ def _patch_untrusted(out: dict[str, Any]) -> dict[str, Any]:
 @float64
 def evaluate(
     robot: Robot,
-    q: object,
+    q: ArrayLike,
     names: tuple[str, ...] = METRICS,
     chunk: int | None = None,
     progress: Callable[[int], None] | None = None,
@@ -367,7 +368,7 @@ def evaluate(
 
 
 @float64
-def seacm(robot: Robot, q: object, w_ext: float = 0.0) -> np.ndarray:
+def seacm(robot: Robot, q: ArrayLike, w_ext: float = 0.0) -> np.ndarray:
     """SEACM varrho(q) (eq. 9), rad/s^2 (or m/s^2): the radius of the largest ball of
     accelerations about 0 inside A_a(q, 0). ``w_ext`` bounds an unknown external wrench
     (footnote b). q ``(..., d)`` -> ``(...,)``; NaN where a cable has zero length."""
@@ -378,14 +379,18 @@ def seacm(robot: Robot, q: object, w_ext: float = 0.0) -> np.ndarray:
 
 
 @float64
-def kappa(robot: Robot, q: object) -> np.ndarray:
+def kappa(robot: Robot, q: ArrayLike) -> np.ndarray:
     """kappa(q) (eq. 22): ||M^-1 C(q, qdot)|| <= kappa ||qdot||^2. q ``(..., d)`` -> ``(...,)``."""
     return evaluate(robot, q, ("kappa",))["kappa"]
 
 
 @float64
 def acm(
-    robot: Robot, q: object, qdot: object, desired: object = None, w_ext: float = 0.0
+    robot: Robot,
+    q: ArrayLike,
+    qdot: ArrayLike,
+    desired: ArrayLike | None = None,
+    w_ext: float = 0.0,
 ) -> np.ndarray:
     """ACM rho(q, qdot) (eq. 8) for a desired acceleration set given by its vertices.
 
@@ -407,7 +412,7 @@ def acm(
 
 
 @float64
-def capacity_margin(robot: Robot, q: object, desired_wrenches: object) -> np.ndarray:
+def capacity_margin(robot: Robot, q: ArrayLike, desired_wrenches: ArrayLike) -> np.ndarray:
     """Capacity margin s(q) (eq. 5) of W_a(q) for desired wrench vertices ``(P, d)`` or
     ``(..., P, d)`` (N or N m). q ``(..., d)`` -> ``(...,)``; >= 0 iff W_d is inside W_a."""
     qa = check_q(robot, q)
@@ -416,7 +421,7 @@ def capacity_margin(robot: Robot, q: object, desired_wrenches: object) -> np.nda
 
 
 @float64
-def wrench_feasibility(robot: Robot, q: object, desired_wrenches: object) -> np.ndarray:
+def wrench_feasibility(robot: Robot, q: ArrayLike, desired_wrenches: ArrayLike) -> np.ndarray:
     """Wrench-feasible workspace margin (eq. 4 with W_d offset by gravity): the capacity
     margin of G(q) + W_d in W_a(q), for external wrench vertices ``(P, d)``. >= 0 iff the
     robot can hold pose q at rest against every wrench of W_d (its convex hull)."""
@@ -427,7 +432,7 @@ def wrench_feasibility(robot: Robot, q: object, desired_wrenches: object) -> np.
 
 @float64
 def dynamic_margin(
-    robot: Robot, q: object, desired_accelerations: object = None, speed: float = 0.0
+    robot: Robot, q: ArrayLike, desired_accelerations: ArrayLike | None = None, speed: float = 0.0
 ) -> np.ndarray:
     """Dynamic-workspace margin: a lower bound on the ACM over every qdot with
     ||qdot|| <= ``speed`` and every desired acceleration vertex, by eq. (12):
@@ -443,7 +448,7 @@ def dynamic_margin(
 
 
 @float64
-def wrench_closure(robot: Robot, q: object) -> np.ndarray:
+def wrench_closure(robot: Robot, q: ArrayLike) -> np.ndarray:
     """Whether the columns of -L^T positively span R^d (WCW condition), ``(...,)`` bool.
     Poses that cannot be evaluated (zero-length cable) are False."""
     out = evaluate(robot, q, ("wcw",))["wcw"]
@@ -451,14 +456,14 @@ def wrench_closure(robot: Robot, q: object) -> np.ndarray:
 
 
 @float64
-def static_equilibrium(robot: Robot, q: object) -> np.ndarray:
+def static_equilibrium(robot: Robot, q: ArrayLike) -> np.ndarray:
     """Whether the robot can hold pose q at rest within its force bounds: SEACM >= 0
     (eq. 18), equivalently G(q) in W_a(q). ``(...,)`` bool, False where not evaluable."""
     return np.nan_to_num(seacm(robot, q), nan=-1.0) >= 0.0
 
 
 @float64
-def speed_bound(robot: Robot, q: object) -> np.ndarray:
+def speed_bound(robot: Robot, q: ArrayLike) -> np.ndarray:
     """sqrt(SEACM / kappa) (eq. 14): below this joint speed the ACM stays >= 0."""
     return evaluate(robot, q, ("speed_bound",))["speed_bound"]
 
@@ -468,7 +473,7 @@ def capability_radius(seacm_value: np.ndarray) -> np.ndarray:
     return np.maximum(np.asarray(seacm_value, dtype=float), 0.0)
 
 
-def box(half_widths: object, center: object = None) -> np.ndarray:
+def box(half_widths: ArrayLike, center: ArrayLike | None = None) -> np.ndarray:
     """Vertices ``(2^d, d)`` of the box ``center +- half_widths``: a desired wrench or
     acceleration set given as a box (for :func:`wrench_feasibility`, :func:`acm`,
     :func:`dynamic_margin` and ``evaluate_grid``'s desired sets)."""
@@ -480,7 +485,7 @@ def box(half_widths: object, center: object = None) -> np.ndarray:
     return c + signs * h
 
 
-def _vertices(robot: Robot, v: object, batch: tuple[int, ...], name: str) -> np.ndarray:
+def _vertices(robot: Robot, v: ArrayLike | None, batch: tuple[int, ...], name: str) -> np.ndarray:
     d = robot.dof
     arr = np.zeros((1, d)) if v is None else np.asarray(v, dtype=float)
     if arr.ndim == 1:

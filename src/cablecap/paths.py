@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
+from numpy.typing import ArrayLike
 
 from ._errors import InputError
 from .metrics import evaluate
@@ -25,7 +26,7 @@ def _wrap(dq: np.ndarray, periodic: np.ndarray) -> np.ndarray:
     return np.where(periodic, (dq + np.pi) % (2 * np.pi) - np.pi, dq)
 
 
-def resample(robot: Robot, waypoints: object, n: int = 201) -> tuple[np.ndarray, np.ndarray]:
+def resample(robot: Robot, waypoints: ArrayLike, n: int = 201) -> tuple[np.ndarray, np.ndarray]:
     """Resample a polyline of poses by arc length.
 
     Parameters
@@ -73,7 +74,7 @@ def _nearest(grid_values: xr.DataArray, q: np.ndarray, robot: Robot) -> np.ndarr
 
 
 def profile(
-    robot: Robot, waypoints: object, n: int = 201, mcs: xr.DataArray | None = None
+    robot: Robot, waypoints: ArrayLike, n: int = 201, mcs: xr.DataArray | None = None
 ) -> xr.Dataset:
     """Metric profiles along a path (Fig. 11).
 
@@ -103,7 +104,7 @@ def profile(
     )
 
 
-def capability_map(prof: xr.Dataset, speeds: object) -> xr.DataArray:
+def capability_map(prof: xr.Dataset, speeds: ArrayLike) -> xr.DataArray:
     """Estimated ACM rho_hat(s, v) = SEACM(s) - kappa(s) v^2 (eq. 21) over the path and a
     range of joint speeds v (Fig. 9): where it is >= 0 the robot keeps capability in every
     direction (eq. 13)."""
@@ -141,11 +142,11 @@ class TaskScaling:
 
 
 def task_scaling(
-    s: object,
-    seacm: object,
-    kappa: object,
-    curvature: object | None = None,
-    mcs: object | None = None,
+    s: ArrayLike,
+    seacm: ArrayLike,
+    kappa: ArrayLike,
+    curvature: ArrayLike | None = None,
+    mcs: ArrayLike | None = None,
     v_start: float = 0.0,
     v_end: float = 0.0,
 ) -> TaskScaling:

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import lsq_linear
 
 from ._errors import InputError
@@ -118,9 +119,9 @@ def forces_for(
 
 def simulate(
     robot: Robot,
-    q0: object,
-    qdot0: object,
-    dt: object,
+    q0: ArrayLike,
+    qdot0: ArrayLike,
+    dt: ArrayLike,
     steps: int,
     desired: DesiredAcceleration | None = None,
     stop: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
@@ -141,7 +142,7 @@ def simulate(
         )
     h = np.broadcast_to(np.asarray(dt, dtype=float), q.shape[:1]).copy()
     if not (np.all(h > 0) and np.all(np.isfinite(h))) or steps < 0:
-        raise InputError(f"simulate: need dt > 0 and steps >= 0, got {dt}, {steps}")
+        raise InputError(f"simulate: need dt > 0 and steps >= 0, got {dt!r}, {steps}")
     hh = h[:, None]
     t = np.zeros(q.shape[0])
     ts, qs, vs, fs, rs = [t.copy()], [q.copy()], [v.copy()], [], []

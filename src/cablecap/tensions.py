@@ -47,6 +47,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._batch import check_q
 from ._errors import InputError
@@ -107,7 +108,7 @@ class Tensions:
     method: str
 
 
-def _broadcast(robot: Robot, value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
+def _broadcast(robot: Robot, value: ArrayLike, shape: tuple[int, ...], name: str) -> np.ndarray:
     arr = check_q(robot, value, name)
     try:
         return np.broadcast_to(arr, shape)
@@ -117,11 +118,11 @@ def _broadcast(robot: Robot, value: object, shape: tuple[int, ...], name: str) -
 
 def tensions(
     robot: Robot,
-    q: object,
-    qdot: object,
-    qddot: object,
+    q: ArrayLike,
+    qdot: ArrayLike,
+    qddot: ArrayLike,
     method: str = "min_norm",
-    w_ext: object = None,
+    w_ext: ArrayLike | None = None,
 ) -> Tensions:
     """Cable forces within the pose's bounds that produce the motion ``(q, qdot, qddot)``.
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
 from ._errors import InputError, SolverError
@@ -132,7 +133,7 @@ class TimeOptimal:
     curve: Curve
     periodic: tuple[bool, ...]
 
-    def at(self, t: object, step: object | None = None) -> State:
+    def at(self, t: ArrayLike, step: ArrayLike | None = None) -> State:
         """The motion at times ``t`` ``(...,)``: pose, speed and acceleration ``(..., d)``.
 
         Between grid points sdd is constant, so s(t) = s_i + sd_i tau + sdd_i tau^2 / 2
@@ -192,7 +193,7 @@ def _waypoint_curve(robot: Robot, waypoints: np.ndarray) -> tuple[Curve, float]:
     return CubicSpline(knots, unwrapped, axis=0), float(knots[-1])
 
 
-def _grid(robot: Robot, path: Any, n: int, s: object | None) -> tuple[Curve, np.ndarray]:
+def _grid(robot: Robot, path: Any, n: int, s: ArrayLike | None) -> tuple[Curve, np.ndarray]:
     """The curve and the grid of path parameters, shape (n,)."""
     if callable(path):
         curve = path
@@ -329,10 +330,10 @@ def time_optimal(
     path: object,
     n: int = 301,
     *,
-    s: object | None = None,
+    s: ArrayLike | None = None,
     sd_start: float = 0.0,
     sd_end: float = 0.0,
-    w_ext: object | None = None,
+    w_ext: ArrayLike | None = None,
     scheme: str = "interpolation",
     with_forces: bool = True,
 ) -> TimeOptimal:

@@ -22,6 +22,7 @@ from ._errors import CablecapError, InputError, LoadError, ModelError, SolverErr
 from .model import Attachment, Cable, Link, Robot
 
 if TYPE_CHECKING:
+    from .bounds import SeacmBounds
     from .dynamics import Dynamics, dynamics
     from .mcs import mcs, mcs_dataset
     from .metrics import (
@@ -33,6 +34,7 @@ if TYPE_CHECKING:
         evaluate,
         kappa,
         seacm,
+        seacm_bounds,
         speed_bound,
         static_equilibrium,
         wrench_closure,
@@ -62,6 +64,7 @@ __version__ = "0.1.0"
 
 #: Public name -> the submodule defining it, imported when the name is first looked up.
 _LAZY: dict[str, str] = {
+    "SeacmBounds": "bounds",
     "Dynamics": "dynamics",
     "dynamics": "dynamics",
     "mcs": "mcs",
@@ -76,6 +79,7 @@ _LAZY: dict[str, str] = {
             "evaluate",
             "kappa",
             "seacm",
+            "seacm_bounds",
             "speed_bound",
             "static_equilibrium",
             "wrench_closure",
@@ -162,6 +166,7 @@ __all__ = [
     "MCSValidation",
     "ModelError",
     "Robot",
+    "SeacmBounds",
     "SolverError",
     "Tensions",
     "TimeOptimal",
@@ -189,6 +194,7 @@ __all__ = [
     "robots",
     "save",
     "seacm",
+    "seacm_bounds",
     "simulate",
     "speed_bound",
     "static_equilibrium",

@@ -176,8 +176,9 @@ def pose(
     gravity: GravityOpt = None,
     cable_set: CableSetOpt = None,
 ) -> None:
-    """Every metric at one pose."""
-    from .metrics import METRICS, evaluate
+    """Every metric at one pose, and the SEACM's method: exact (facets) or bounds."""
+    from .bounds import EXACT
+    from .metrics import METRICS, evaluate, seacm_bounds, work_estimate
 
     robot = load_model(model, f_min, f_max, gravity, cable_set)
     values = np.asarray(_numbers(q, "--q"))
@@ -197,6 +198,14 @@ def pose(
     for name, v in out.items():
         x = float(v)
         result[name] = None if math.isnan(x) else (bool(x) if registry.METRICS[name].boolean else x)
+    # Too many facets to enumerate: say so, with the certified lower bound and the gap.
+    result["method"] = work_estimate(robot).method
+    method_line = result["method"]
+    if result["method"] != EXACT:
+        lower = float(seacm_bounds(robot, values).lower)
+        result["seacm_lower"] = None if math.isnan(lower) else lower
+        if result["seacm"] is not None and not math.isnan(lower):
+            method_line = method_line[:-1] + f", gap {result['seacm'] - lower:.6g})"
     if as_json:
         typer.echo(json.dumps(result, indent=2))
         return
@@ -205,6 +214,9 @@ def pose(
     )
     for name in METRICS:
         typer.echo(f"  {name:12s} {result[name]}")
+    if "seacm_lower" in result:
+        typer.echo(f"  {'seacm_lower':12s} {result['seacm_lower']}")
+    typer.echo(f"  method: {method_line}")
 
 
 def _parse_axis(text: str, deg: bool, units: dict[str, str]) -> tuple[str, tuple[float, ...]]:

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _soa as s
-from . import registry, sets
+from . import bounds, registry, sets
 from ._batch import batched, check_q
 from ._errors import InputError
 from ._jax import float64
@@ -112,6 +112,18 @@ def _closed_form_margins(rows: sets.FacetRows, c0: Vec, sizes: list[Array]) -> t
     return distance, _min_valid(spread, rows.valid)
 
 
+def _set_arrays(q: Array, accel: AccelSet) -> dict[str, Array]:
+    """A_a(q, 0) as arrays, batch last: gens (d, m, B), lo and hi (m, B), centre (d, B)."""
+    gens, lo, hi, centre, _, _ = accel
+    like = q[0]
+    return {
+        "gens": _rows(gens, like),
+        "lo": jnp.stack(lo),
+        "hi": jnp.stack(hi),
+        "centre": jnp.stack([s.as_array(c, like) for c in centre]),
+    }
+
+
 def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     """SEACM (eq. 9) and wrench closure of A_a(q, 0) at poses ``q (d, B)``, from the facet
     normals of the Householder kernel (``trusted`` says where they hold; the caller
@@ -120,12 +132,7 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     like = q[0]
     d, m = len(gens), len(gens[0])
     centre = [s.as_array(c, like) for c in centre_v]
-    out: dict[str, Array] = {
-        "gens": _rows(gens, like),
-        "lo": jnp.stack(lo),
-        "hi": jnp.stack(hi),
-        "centre": jnp.stack(centre),
-    }
+    out = _set_arrays(q, accel)
     undefined = functools.reduce(
         jnp.logical_or, [jnp.isnan(s.as_array(g, like)) for row in gens for g in row]
     )
@@ -197,11 +204,14 @@ def _is_zero(x: Scalar) -> bool:
 
 
 def _metrics_kernel(
-    robot: Robot, q: Array, sets_wanted: bool, kappa_wanted: bool
+    robot: Robot, q: Array, sets_wanted: bool, kappa_wanted: bool, enumerate_facets: bool = True
 ) -> dict[str, Array]:
-    """The batch-last program behind :func:`evaluate`: one XLA program, dynamics shared."""
+    """The batch-last program behind :func:`evaluate`: one XLA program, dynamics shared.
+    Without ``enumerate_facets`` the sets come back as arrays, for :mod:`cablecap.bounds`."""
     accel = _accel_set(robot, q)  # M and its factor shared by both
-    out = _set_metrics(robot, q, accel) if sets_wanted else {}
+    out: dict[str, Array] = {}
+    if sets_wanted:
+        out = _set_metrics(robot, q, accel) if enumerate_facets else _set_arrays(q, accel)
     if kappa_wanted:
         out["kappa"] = _kappa(robot, q, accel[4])
     return out
@@ -330,6 +340,53 @@ def _patch_untrusted(out: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _bounded(out: dict[str, Any]) -> dict[str, Any]:
+    """Per chunk, for sets too large to enumerate: the SEACM as the upper bound of
+    :func:`cablecap.bounds.zonotope_bounds` (a real facet's value, found by local search;
+    ``lower`` beside it), wrench closure by an LP; the sets themselves dropped."""
+    out = dict(out)
+    if "gens" not in out:
+        return out
+    batch = {k: np.asarray(out.pop(k)) for k in ("gens", "lo", "hi", "centre")}
+    out["seacm_lower"], out["seacm"] = bounds.zonotope_bounds(
+        batch["gens"], batch["lo"], batch["hi"], batch["centre"]
+    )
+    undefined = np.isnan(batch["gens"]).any(axis=(-2, -1))
+    closure = bounds.positively_spanning(np.nan_to_num(batch["gens"]))
+    out["wcw"] = np.where(undefined, np.nan, closure.astype(float))
+    return out
+
+
+#: Poses per chunk when the SEACM is bounded pose by pose (seconds each for 24 DoF): the
+#: progress callback then reports every few seconds.
+BOUNDS_CHUNK = 8
+
+
+def work_estimate(robot: Robot, poses: int = 1) -> bounds.WorkEstimate:
+    """The exact SEACM's work at ``poses`` poses, and the method :func:`evaluate` takes."""
+    return bounds.estimate(robot.dof, robot.n_cables, poses)
+
+
+def _evaluate_sets(
+    robot: Robot,
+    qa: np.ndarray,
+    parts: frozenset[str],
+    chunk: int | None,
+    progress: Callable[[int], None] | None,
+) -> dict[str, np.ndarray]:
+    """The kernel's output at poses ``qa (..., d)``, by the method the work estimate picks."""
+    exact = work_estimate(robot).method == bounds.EXACT or "sets" not in parts
+    return batched(  # type: ignore[no-any-return]
+        robot,
+        _metrics_kernel,
+        qa,
+        static=("sets" in parts, "kappa" in parts, exact),
+        chunk=chunk if exact else min(chunk or BOUNDS_CHUNK, BOUNDS_CHUNK),
+        progress=progress,
+        post=(_patch_untrusted,) if exact else (_bounded,),
+    )
+
+
 @float64
 def evaluate(
     robot: Robot,
@@ -343,21 +400,18 @@ def evaluate(
     ``names`` from :data:`METRICS`. Conditions (sw, pcw, wcw) come back as float arrays
     with NaN where the pose could not be evaluated (e.g. a zero-length cable).
     ``progress`` is called with the number of poses done after every chunk.
+
+    Where an exact SEACM would visit more than :data:`cablecap.bounds.ENUMERATION_LIMIT`
+    facet subsets per pose (:func:`work_estimate`), ``seacm`` is the upper bound of
+    :func:`seacm_bounds` (the lowest facet its local search finds) and ``wcw`` comes from an
+    LP; :func:`seacm_bounds` gives the certified lower bound too.
     """
     problem = registry.unknown(names, ("pose",))
     if problem:
         raise InputError(problem)
     qa = check_q(robot, q)
     parts = registry.parts(names)
-    out: dict[str, np.ndarray] = batched(
-        robot,
-        _metrics_kernel,
-        qa,
-        static=("sets" in parts, "kappa" in parts),
-        chunk=chunk,
-        progress=progress,
-        post=(_patch_untrusted,),
-    )
+    out = _evaluate_sets(robot, qa, parts, chunk, progress)
     for name in names:
         derive = registry.METRICS[name].derive
         if derive is not None:
@@ -374,6 +428,28 @@ def seacm(robot: Robot, q: object, w_ext: float = 0.0) -> np.ndarray:
         return evaluate(robot, q, ("seacm",))["seacm"]
     qa = check_q(robot, q)
     return batched(robot, _acm_kernel, qa, static=(None, float(w_ext)))
+
+
+@float64
+def seacm_bounds(
+    robot: Robot,
+    q: object,
+    chunk: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> bounds.SeacmBounds:
+    """Bounds on the SEACM (eq. 9) at poses ``q (..., d)``, and the method that gave them.
+
+    Exact (``lower == upper``, method :data:`cablecap.bounds.EXACT`) where the work
+    estimate allows the facet enumeration; otherwise (:data:`cablecap.bounds.BOUNDS`) the
+    lower bound certified by :func:`cablecap.bounds.zonotope_bounds` and, as the upper, the
+    value of the lowest facet its local search finds (what :func:`seacm` returns).
+    ``lower``, ``upper``: ``(...,)``, NaN where a cable has zero length.
+    """
+    qa = check_q(robot, q)
+    method = work_estimate(robot).method
+    out = _evaluate_sets(robot, qa, frozenset({"sets"}), chunk, progress)
+    lower = out["seacm"] if method == bounds.EXACT else out["seacm_lower"]
+    return bounds.SeacmBounds(np.asarray(lower), np.asarray(out["seacm"]), method)
 
 
 @float64

@@ -35,6 +35,7 @@ nav:
       - joints: api/joints.md
       - dynamics: api/dynamics.md
       - sets: api/sets.md
+      - bounds: api/bounds.md
       - metrics: api/metrics.md
       - registry: api/registry.md
       - mcs: api/mcs.md

@@ -3,7 +3,7 @@
 Walks each folder given on the command line for ``NAME_bodies.xml`` files (``templates/``
 left out), takes every ``<cable_set>`` of the sibling ``NAME_cables.xml``, and for each
 pair, in a fresh process of its own, loads it with ``cablecap.load(BODIES, cable_set=ID)``
-and computes ``cablecap.seacm`` at the file's initial pose (every joint's ``q_initial``,
+and computes ``cablecap.seacm_bounds`` at the file's initial pose (every joint's ``q_initial``,
 :func:`cablecap.caspr.initial_pose`). One table row per pair, printed as soon as the pair
 ends (so nothing runs for long without output; each process has ``--timeout`` seconds
 and ``--memory-gib`` of address space): pair, d, m, facet method, SEACM, the time
@@ -21,9 +21,12 @@ the table, one line each, and the summary counts every outcome.
     python benchmarks/bench_caspr.py ../shared/caspr-models ../shared/caspr-more
         [--timeout 60] [--markdown]
 
-The "method" column is the facet construction the engine uses for the pair's acceleration
-set (see :mod:`cablecap.sets`): one Householder QR when ``m <= d + 1``, otherwise a scan
-over all ``C(m, d - 1)`` subsets of ``d - 1`` generators.
+The "method" column is how the SEACM was computed, as the work estimate chose
+(:func:`cablecap.metrics.work_estimate`): exactly, by one Householder QR when
+``m <= d + 1``, otherwise by a scan over all ``C(m, d - 1)`` subsets of ``d - 1``
+generators (:mod:`cablecap.sets`); above :data:`cablecap.bounds.ENUMERATION_LIMIT` subsets,
+by bounds (:mod:`cablecap.bounds`): the SEACM column is then the upper bound (a facet's
+value found by local search) and the column gives the certified lower bound's gap.
 """
 
 from __future__ import annotations
@@ -72,9 +75,10 @@ def work(bodies: str, cable_set: str) -> None:
             out["d"], out["m"] = robot.dof, robot.n_cables
             print(f"loaded d={robot.dof} m={robot.n_cables}", flush=True)
             t = time.perf_counter()
-            value = float(np.asarray(cablecap.seacm(robot, q)))
+            found = cablecap.seacm_bounds(robot, q)
             out["seacm_s"] = time.perf_counter() - t
-            out["seacm"] = value
+            out["seacm"] = float(np.asarray(found.upper))
+            out["lower"] = float(np.asarray(found.lower))
         except cablecap.CablecapError as e:
             out["refused"] = _one_line(f"{type(e).__name__}: {e}")
         except Exception as e:  # the benchmark reports every failure as one line
@@ -100,6 +104,7 @@ class Row:
     d: int | None = None
     m: int | None = None
     seacm: float | None = None
+    lower: float | None = None
     seacm_s: float | None = None
     wall_s: float = 0.0
     reason: str = ""
@@ -126,13 +131,22 @@ def pairs(folder: Path) -> list[tuple[str, Path, str]]:
     return out
 
 
-def method(d: int | None, m: int | None) -> str:
-    """The facet construction for an m-generator set in d dimensions (cablecap.sets)."""
-    if d is None or m is None:
+def method(row: Row) -> str:
+    """How the pair's SEACM was computed (or would be, for a pair that did not finish)."""
+    from cablecap.bounds import EXACT, estimate
+
+    if row.d is None or row.m is None:
         return ""
+    d, m = row.d, row.m
     if m <= d + 1:
-        return "QR"
-    return f"scan C({m},{d - 1}) = {math.comb(m, d - 1):,}"
+        return "exact: QR"
+    subsets = math.comb(m, d - 1)
+    if estimate(d, m).method == EXACT:
+        return f"exact: scan C({m},{d - 1}) = {subsets:,}"
+    text = f"bounds: C({m},{d - 1}) = {subsets:.2g} subsets"
+    if row.seacm is not None and row.lower is not None:
+        text += f", lower {row.lower:.6g} (gap {row.seacm - row.lower:.3g})"
+    return text
 
 
 def _short(text: str, folder: Path) -> str:
@@ -201,6 +215,7 @@ def run_pair(name: str, bodies: Path, cable_set: str, timeout: float, memory_gib
         res.get("d"),
         res.get("m"),
         res.get("seacm"),
+        res.get("lower"),
         res.get("seacm_s"),
         wall,
         warnings=res.get("warnings", []),
@@ -222,7 +237,7 @@ def _cells(row: Row) -> list[str]:
         row.pair,
         "" if row.d is None else str(row.d),
         "" if row.m is None else str(row.m),
-        method(row.d, row.m),
+        method(row),
         what,
         first,
         f"{row.wall_s:.1f} s",

@@ -155,14 +155,10 @@ def test_robot_dispatch_to_bounds_equals_the_enumeration(monkeypatch: pytest.Mon
     assert np.array_equal(via_evaluate["wcw"], exact["wcw"])
 
 
-def test_cli_pose_names_the_method(monkeypatch: pytest.MonkeyPatch) -> None:
-    runner = CliRunner()
-    args = ["pose", "paper-planar", "--q", "0,150", "--deg"]
-    exact = runner.invoke(app, args)
-    assert exact.exit_code == 0, exact.output
-    assert "method: exact (facets)" in exact.stdout
+def test_cli_pose_names_the_bounds(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The exact method's line is checked in test_cli.test_pose_text_output."""
     monkeypatch.setattr(bounds, "ENUMERATION_LIMIT", 0)
-    bounded = runner.invoke(app, args)
+    bounded = CliRunner().invoke(app, ["pose", "paper-planar", "--q", "0,150", "--deg"])
     assert bounded.exit_code == 0, bounded.output
     gap = re.search(r"method: bounds \(facet local search, gap (\S+)\)", bounded.stdout)
     assert gap is not None, bounded.stdout

@@ -69,6 +69,7 @@ def test_pose_text_output() -> None:
     result = invoke("pose", "paper-planar", "--q", "0,150", "--deg")
     assert result.exit_code == 0, result.output
     assert re.search(r"seacm\s+141\.9", result.stdout)
+    assert "method: exact (facets)" in result.stdout  # C(4, 1) facet subsets: enumerated
 
 
 def test_pose_bad_input() -> None:

@@ -376,7 +376,7 @@ def _evaluate_sets(
 ) -> dict[str, np.ndarray]:
     """The kernel's output at poses ``qa (..., d)``, by the method the work estimate picks."""
     exact = work_estimate(robot).method == bounds.EXACT or "sets" not in parts
-    return batched(  # type: ignore[no-any-return]
+    return batched(
         robot,
         _metrics_kernel,
         qa,

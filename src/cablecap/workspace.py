@@ -21,7 +21,7 @@ from scipy import ndimage
 from . import registry
 from ._errors import InputError
 from .mcs import mcs_dataset
-from .metrics import dynamic_margin, evaluate, wrench_feasibility
+from .metrics import dynamic_margin, evaluate, work_estimate, wrench_feasibility
 from .model import Robot
 
 #: Metrics computed over the grid rather than pose by pose (Algorithm 1's MCS).
@@ -224,6 +224,8 @@ def evaluate_grid(
         )
     data["valid"] = (data["valid"][0], valid, data["valid"][2])
     ds = xr.Dataset(data, coords=coords, attrs=_robot_attrs(robot, __version__))
+    if "seacm" in ds:  # exact, or the upper bound where the facets are too many to enumerate
+        ds["seacm"].attrs["method"] = work_estimate(robot).method
     for name in metrics:
         shape = registry.METRICS[name].neighbourhood
         if shape is not None:

@@ -164,3 +164,20 @@ def test_cli_pose_names_the_bounds(monkeypatch: pytest.MonkeyPatch) -> None:
     assert gap is not None, bounded.stdout
     assert re.search(r"seacm\s+141\.9", bounded.stdout)  # published: 141.91 rad/s^2
     assert float(gap.group(1)) >= 0
+
+
+def test_facet_kernels_refuse_what_they_cannot_hold(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The general facet kernel would hold all C(m, d-1) normals at once: above the limit
+    the analyses that need it refuse before allocating, naming the robot and the count."""
+    robot = cablecap.robots.paper_planar()
+    monkeypatch.setattr(bounds, "ENUMERATION_LIMIT", 0)
+    q = POSES[0]
+    calls = [
+        lambda: cablecap.seacm(robot, q, w_ext=1.0),
+        lambda: cablecap.acm(robot, q, np.zeros(2)),
+        lambda: cablecap.capacity_margin(robot, q, np.zeros((1, 2))),
+        lambda: cablecap.wrench_feasibility(robot, q, np.zeros((1, 2))),
+    ]
+    for call in calls:
+        with pytest.raises(cablecap.InputError, match=r"'paper-planar'.*C\(4, 1\) = 4 facet"):
+            call()

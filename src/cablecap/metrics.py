@@ -272,6 +272,20 @@ def _general_distance(
     return jnp.where(jnp.any(jnp.isnan(gens), axis=(-2, -1)), jnp.nan, dist)
 
 
+def _require_enumerable(robot: Robot, what: str) -> None:
+    """The general facet kernel holds all C(m, d-1) normals of a pose at once: refuse,
+    before allocating, the robots whose work estimate is above the enumeration limit."""
+    work = work_estimate(robot)
+    if work.method != bounds.EXACT:
+        raise InputError(
+            f"{what}: robot {robot.name!r} (d = {robot.dof}, m = {robot.n_cables}) has "
+            f"C({robot.n_cables}, {robot.dof - 1}) = {work.subsets_per_pose:.3g} facet "
+            f"subsets per pose, above cablecap.bounds.ENUMERATION_LIMIT = "
+            f"{bounds.ENUMERATION_LIMIT:.3g}; only the SEACM (seacm_bounds, evaluate) "
+            "serves it"
+        )
+
+
 def _acm_kernel(robot: Robot, q: Array, *rest: Any) -> Array:
     """ACM (eq. 8) at poses ``q (d, B)``: ``rest`` is ``(qdot (d, B), desired (P, d, B),
     w_ext)`` or, for the SEACM with an external wrench bound, ``(None, w_ext)``."""
@@ -427,6 +441,7 @@ def seacm(robot: Robot, q: object, w_ext: float = 0.0) -> np.ndarray:
     if not w_ext:
         return evaluate(robot, q, ("seacm",))["seacm"]
     qa = check_q(robot, q)
+    _require_enumerable(robot, "seacm with w_ext")
     return batched(robot, _acm_kernel, qa, static=(None, float(w_ext)))
 
 
@@ -477,6 +492,7 @@ def acm(
         shape = np.shape(np.asarray(qdot, dtype=object))
         raise InputError(f"qdot: shape {shape} does not broadcast to q's {qa.shape}") from None
     qd = check_q(robot, qd, "qdot")
+    _require_enumerable(robot, "acm")
     verts = _vertices(robot, desired, qa.shape[:-1], "desired")
     return batched(robot, _acm_kernel, qa, qd, verts, static=(float(w_ext),))
 
@@ -486,6 +502,7 @@ def capacity_margin(robot: Robot, q: object, desired_wrenches: object) -> np.nda
     """Capacity margin s(q) (eq. 5) of W_a(q) for desired wrench vertices ``(P, d)`` or
     ``(..., P, d)`` (N or N m). q ``(..., d)`` -> ``(...,)``; >= 0 iff W_d is inside W_a."""
     qa = check_q(robot, q)
+    _require_enumerable(robot, "capacity_margin")
     verts = _vertices(robot, desired_wrenches, qa.shape[:-1], "desired_wrenches")
     return batched(robot, _capacity_kernel, qa, verts, static=(False,))
 
@@ -496,6 +513,7 @@ def wrench_feasibility(robot: Robot, q: object, desired_wrenches: object) -> np.
     margin of G(q) + W_d in W_a(q), for external wrench vertices ``(P, d)``. >= 0 iff the
     robot can hold pose q at rest against every wrench of W_d (its convex hull)."""
     qa = check_q(robot, q)
+    _require_enumerable(robot, "wrench_feasibility")
     verts = _vertices(robot, desired_wrenches, qa.shape[:-1], "desired_wrenches")
     return batched(robot, _capacity_kernel, qa, verts, static=(True,))
 

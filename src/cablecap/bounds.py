@@ -10,9 +10,9 @@ anything runs; above :data:`ENUMERATION_LIMIT` per pose the caller uses
 :func:`zonotope_bounds` instead, which brackets the SEACM:
 
 - **upper bound**: the value ``h(+-n_S)`` of real facets (``n_S`` the normal of a
-  non-degenerate subset ``S``, with the same validity test as the enumeration), found by a
-  local search over subsets: starts from the subsets most orthogonal to the best of many
-  sampled directions, then swaps one generator in and one out while the value drops. Each
+  non-degenerate subset ``S``), found by a local search over subsets: starts from the
+  subsets most orthogonal to the best of many sampled directions, then swaps one generator
+  in and one out while the value drops. Each
   value it reports is a term of the exact minimum, so it can only overstate it.
 - **lower bound**, two certificates. Outside (the origin not in Z): for every facet,
   ``h(n) >= n.p >= -|p|`` for the point ``p = c0 + X t`` of a box-constrained least-squares
@@ -24,6 +24,12 @@ anything runs; above :data:`ENUMERATION_LIMIT` per pose the caller uses
   cheap rigorous bound closes that gap in high dimension (the exact value is a minimum of a
   convex function over the sphere), so the upper bound is the value to use and the gap says
   how far it is certified.
+
+A subset is degenerate here when one of its QR pivots is at most ``rtol``
+(:data:`cablecap.sets.DEFAULT_RTOL`), not when its (d-1)-volume is: the volume is a product
+of d-1 pivots, and at 24 DoF independent subsets of a real robot's generators have volumes
+far below 1e-10. Both tests agree on sets whose subsets are not nearly degenerate (the
+tests' random sets).
 
 Flat sets (rank below d) are answered exactly: the enumeration's value is then
 ``-max_k |u_k . mid|`` over the null directions ``u_k`` (:class:`cablecap.sets.Facets`).
@@ -126,50 +132,52 @@ def _subset_values(
     subsets: np.ndarray, unit: np.ndarray, c0: np.ndarray, x: np.ndarray, rtol: float
 ) -> np.ndarray:
     """min(h(n_S), h(-n_S)) of each subset ``(K, d-1)``, inf where it is degenerate: its
-    normal is the last column of Q in a QR of its unit columns and its (d-1)-volume is
-    ``|det R|``, as in :func:`cablecap.sets.scan_margins`."""
+    normal is the last column of Q in a QR of its unit columns (in the subset's order), and
+    it is degenerate when a pivot |R_kk| (the distance of a column from the span of those
+    before it) is at most ``rtol``."""
     picked = np.swapaxes(unit[:, subsets], 0, 1)  # (K, d, d-1)
     q, r = np.linalg.qr(picked, mode="complete")
     normal = q[..., -1]
-    volume = np.abs(np.prod(np.diagonal(r, axis1=-2, axis2=-1), axis=-1))
+    pivot = np.min(np.abs(np.diagonal(r, axis1=-2, axis2=-1)), axis=-1)
     value = np.minimum(_support(normal, c0, x), _support(-normal, c0, x))
-    return np.where(volume > rtol, value, np.inf)
+    return np.where(pivot > rtol, value, np.inf)
 
 
 def _snap(direction: np.ndarray, unit: np.ndarray, rtol: float) -> np.ndarray | None:
-    """The d-1 generators most orthogonal to ``direction`` that are independent: the facet
-    whose normal is nearest it when the direction is near one."""
+    """The d-1 generators most orthogonal to ``direction`` that are independent (each
+    farther than ``rtol`` from the span of those before it, in the order returned): the
+    facet whose normal is nearest it when the direction is near one."""
     d = unit.shape[0]
     basis = np.zeros((d, 0))
     chosen: list[int] = []
     for i in np.argsort(np.abs(direction @ unit)):
         rest = unit[:, i] - basis @ (basis.T @ unit[:, i])
         norm = float(np.linalg.norm(rest))
-        if norm > math.sqrt(rtol):
+        if norm > rtol:
             basis = np.column_stack([basis, rest / norm])
             chosen.append(int(i))
             if len(chosen) == d - 1:
-                return np.array(sorted(chosen))
+                return np.array(chosen)
     return None
 
 
 def _swap_values(
     current: np.ndarray, unit: np.ndarray, c0: np.ndarray, x: np.ndarray, rtol: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Values of every one-in, one-out exchange of the subset ``current``, and the subsets.
+    """Values of every one-out, one-in exchange of the subset ``current``, and the subsets
+    (T = S - {j} in its order, then k).
 
-    Without a QR each: removing generator j leaves T = S - {j}, whose orthogonal complement
-    is spanned by n_S and w_j (the unit row j of pinv(U_S): in span(S), orthogonal to T).
-    Adding generator k gives the normal (w_j.x_k) n_S - (n_S.x_k) w_j, and the volume
-    vol(T) dist(u_k, span T) = vol(S) |pinv_j| |(w_j.u_k, n_S.u_k)|."""
+    Without a QR each: T's orthogonal complement is spanned by n_S and w_j (the unit row j
+    of pinv(U_S): in span(S), orthogonal to T), so adding generator k gives the normal
+    (w_j.x_k) n_S - (n_S.x_k) w_j. The exchange is degenerate when u_k lies within ``rtol``
+    of span(T), at distance |(w_j.u_k, n_S.u_k)|: T's own pivots are no smaller than in S
+    (a column's distance to a span only grows when a column before it leaves)."""
     d, m = unit.shape
     outside = np.setdiff1d(np.arange(m), current)
     q, r = np.linalg.qr(unit[:, current], mode="complete")
     normal = q[:, -1]
-    volume = abs(float(np.prod(np.diag(r))))
     pinv = np.linalg.solve(r[:-1], q[:, :-1].T)  # (d-1, d): R^-1 Q1^T
-    scale = np.linalg.norm(pinv, axis=1)
-    w = pinv / scale[:, None]
+    w = pinv / np.linalg.norm(pinv, axis=1)[:, None]
     on_n, on_w = normal @ x, w @ x  # (m,), (d-1, m)
     a, b = on_w[:, outside], on_n[outside]  # (d-1, m'), (m',)
     norm = np.hypot(a, b[None])
@@ -179,11 +187,12 @@ def _swap_values(
     along = level + np.maximum(proj, 0.0).sum(axis=-1)
     against = np.maximum(-proj, 0.0).sum(axis=-1) - level
     sizes = np.linalg.norm(x[:, outside], axis=0)
-    new_volume = volume * scale[:, None] * norm / np.where(sizes > 0, sizes, 1.0)
-    values = np.where(new_volume > rtol, np.minimum(along, against), np.inf)
-    swaps = np.repeat(current[None], current.size * outside.size, axis=0)
-    slot = np.repeat(np.arange(current.size), outside.size)
-    swaps[np.arange(swaps.shape[0]), slot] = np.tile(outside, current.size)
+    distance = norm / np.where(sizes > 0, sizes, 1.0)
+    values = np.where(distance > rtol, np.minimum(along, against), np.inf)
+    kept = np.stack([np.delete(current, j) for j in range(current.size)])  # (d-1, d-2)
+    swaps = np.concatenate(
+        [np.repeat(kept, outside.size, axis=0), np.tile(outside, current.size)[:, None]], axis=1
+    )
     return values.ravel(), swaps
 
 
@@ -201,7 +210,7 @@ def _local_search(
         value = float(_subset_values(swaps[k : k + 1], unit, c0, x, rtol)[0])
         if not value < best:
             break
-        best, current = value, np.sort(swaps[k])
+        best, current = value, swaps[k]
     return best
 
 
@@ -244,6 +253,8 @@ def _one(
     whitened = float(np.linalg.norm(2.0 * (u.T @ mid) / sv))
     if whitened < 1.0:
         lower = max(lower, 0.5 * float(sv[-1]) * (1.0 - whitened))
+    if lower > 0:  # the origin certainly inside: every direction's h(n) bounds from above
+        upper = min(upper, float(_support(sample, c0, x).min()))
     return lower, upper
 
 

@@ -67,6 +67,8 @@ def test_bounds_bracket_and_local_search_finds_the_exact_value(d: int, m: int) -
         tol = 1e-9 * max(1.0, abs(exact))
         assert lower <= exact + tol
         assert upper == pytest.approx(exact, abs=tol)  # the local search reaches the minimum
+        if spread == 0.1:  # well inside: the inscribed ball certifies a positive SEACM
+            assert lower > 0
         signs.append(np.sign(exact))
     assert 1.0 in signs and -1.0 in signs  # both sides of the boundary were tested
 

@@ -17,13 +17,18 @@ anything runs; above :data:`ENUMERATION_LIMIT` per pose the caller uses
 - **lower bound**, two certificates. Outside (the origin not in Z): for every facet,
   ``h(n) >= n.p >= -|p|`` for the point ``p = c0 + X t`` of a box-constrained least-squares
   solve, so ``-|p|`` is a lower bound whatever the solver's accuracy (``p`` is feasible).
-  Inside: Z contains the ellipsoid ``E = mid + X/2 B`` (the unit ball lies in the cube
-  ``[-1, 1]^m``), and a ball of radius ``sqrt(a_min) (1 - |A^-1/2 mid|)`` about the origin
-  lies in E (``A = X X^T / 4``, ``a_min`` its least eigenvalue): a rigorous radius, but loose,
-  up to a factor ``sqrt(m)`` below the zonotope's (``|a|_1 >= |a|_2`` is all it uses). No
-  cheap rigorous bound closes that gap in high dimension (the exact value is a minimum of a
-  convex function over the sphere), so the upper bound is the value to use and the gap says
-  how far it is certified.
+  Inside, the larger of two inscribed balls: Z contains the ellipsoid ``E = mid + X/2 B``
+  (the unit ball lies in the cube ``[-1, 1]^m``), and a ball of radius
+  ``sqrt(a_min) (1 - |A^-1/2 mid|)`` about the origin lies in E (``A = X X^T / 4``,
+  ``a_min`` its least eigenvalue); and Z contains the hull of the 2d points that rays from
+  the origin along +-(the left-singular directions of X) reach (2d LPs), which contains a
+  cross-polytope, which contains a ball (:func:`_inscribed_cross`). Rigorous, but each can
+  be a factor up to ``sqrt(m)`` or ``sqrt(d)`` below the truth: no cheap rigorous bound
+  closes that gap in high dimension (the exact value is a minimum of a convex function over
+  the sphere), so the upper bound is the value to use and the gap says how far it is
+  certified. On long thin sets (real robots' acceleration sets, whose singular values
+  spread over orders of magnitude) the cross-polytope's is close: 14,755 against 20,544
+  for SJTUSnake at its initial pose, 212.3 against 213.9 for 8S_neck.
 
 A subset is degenerate here when one of its QR pivots is at most ``rtol``
 (:data:`cablecap.sets.DEFAULT_RTOL`), not when its (d-1)-volume is: the volume is a product
@@ -214,6 +219,45 @@ def _local_search(
     return best
 
 
+def _ray_reach(x: np.ndarray, c0: np.ndarray, direction: np.ndarray) -> tuple[float, float]:
+    """A point of Z on (or, to the LP's tolerance, beside) the ray from the origin along the
+    unit ``direction``, as (its length along the ray, its distance off the ray): LP
+    max t s.t. c0 + X f = t direction, 0 <= f <= 1, in units of the largest extent. The
+    point is rebuilt from the clipped f, so it lies in Z exactly; (0, 0) when the LP fails."""
+    d, m = x.shape
+    scale = float(np.linalg.norm(x, axis=0).max())
+    cost = np.zeros(m + 1)
+    cost[-1] = -1.0
+    res = scipy.optimize.linprog(
+        cost,
+        A_eq=np.hstack([x / scale, -direction[:, None]]),
+        b_eq=-c0 / scale,
+        bounds=[(0.0, 1.0)] * m + [(0.0, None)],
+        method="highs",
+    )
+    if res.status != 0:
+        return 0.0, 0.0
+    point = c0 + x @ np.clip(res.x[:m], 0.0, 1.0)
+    along = float(point @ direction)
+    return along, float(np.linalg.norm(point - along * direction))
+
+
+def _inscribed_cross(x: np.ndarray, c0: np.ndarray, axes: np.ndarray) -> float:
+    """Radius of a ball about the origin inside Z, from the points p_k^+- of Z that rays
+    along +-axes[:, k] reach: their hull contains the cross-polytope with vertices
+    r_k^+- (+-axes_k) less the points' distances e off the rays (moving vertices by at
+    most e moves every facet by at most e), and that cross-polytope contains the ball of
+    radius 1 / sqrt(sum_k 1 / min(r_k^+, r_k^-)^2) (its nearest facet's distance)."""
+    reach, off = [], 0.0
+    for axis in axes.T:
+        plus, minus = _ray_reach(x, c0, axis), _ray_reach(x, c0, -axis)
+        reach.append(min(plus[0], minus[0]))
+        off = max(off, plus[1], minus[1])
+    if min(reach) <= 0.0:
+        return 0.0
+    return float(1.0 / np.sqrt(np.sum(1.0 / np.square(reach)))) - off
+
+
 def _one(
     gens: np.ndarray, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray, rng: np.random.Generator
 ) -> tuple[float, float]:
@@ -253,6 +297,8 @@ def _one(
     whitened = float(np.linalg.norm(2.0 * (u.T @ mid) / sv))
     if whitened < 1.0:
         lower = max(lower, 0.5 * float(sv[-1]) * (1.0 - whitened))
+    if -lower <= DEFAULT_RTOL * float(size.sum()):  # the origin in Z, to rounding
+        lower = max(lower, _inscribed_cross(x, c0, u))
     if lower > 0:  # the origin certainly inside: every direction's h(n) bounds from above
         upper = min(upper, float(_support(sample, c0, x).min()))
     return lower, upper

@@ -32,7 +32,7 @@ from . import registry
 from ._batch import DEFAULT_CHUNK, FIXED_BATCH
 from ._errors import InputError
 from .mcs import mcs_dataset
-from .metrics import dynamic_margin, evaluate, wrench_feasibility
+from .metrics import dynamic_margin, evaluate, work_estimate, wrench_feasibility
 from .model import Robot
 
 #: Metrics computed over the grid rather than pose by pose (Algorithm 1's MCS).
@@ -337,6 +337,8 @@ def evaluate_grid(
     skip = () if reduce is None else red.axes
     data = {name: (dims, v, var_attrs) for name, (v, var_attrs) in out.items()}
     ds = xr.Dataset(data, coords=_coords(robot, grid, skip), attrs=attrs)
+    if "seacm" in ds:  # exact, or the upper bound where the facets are too many to enumerate
+        ds["seacm"].attrs["method"] = work_estimate(robot).method
     for name in metrics:
         shape = registry.METRICS[name].neighbourhood
         if shape is not None:

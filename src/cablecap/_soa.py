@@ -26,6 +26,13 @@ type Vec = list[Scalar]
 type Mat = list[list[Scalar]]
 
 
+def const(x: object) -> Scalar:
+    """A robot's number as an entry: a Python ``float`` (folded while tracing) unless it is
+    already a JAX array, as a design parameter traced for its gradient is
+    (:mod:`cablecap.design`)."""
+    return x if isinstance(x, jax.Array) else float(x)  # type: ignore[arg-type]
+
+
 def mul(a: Scalar, b: Scalar) -> Scalar:
     """``a * b``, folding the constants 0 and 1."""
     if isinstance(a, float):

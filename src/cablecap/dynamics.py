@@ -49,7 +49,7 @@ def _frames(robot: Robot, qs: Sequence[Scalar]) -> tuple[list[Mat], list[Vec]]:
         r_j, p_j = s.barrier(jt.transform(qs[k0 : k0 + jt.dof]))
         k0 += jt.dof
         r_p, o_p = rots[lk.parent], origins[lk.parent]
-        offset = [s.add(float(x), p) for x, p in zip(lk.location, p_j, strict=True)]
+        offset = [s.add(s.const(x), p) for x, p in zip(lk.location, p_j, strict=True)]
         origin = [s.add(o, r) for o, r in zip(o_p, s.apply(r_p, offset), strict=True)]
         origin, rot = s.barrier((origin, s.matmul(r_p, r_j)))
         origins.append(origin)
@@ -57,9 +57,9 @@ def _frames(robot: Robot, qs: Sequence[Scalar]) -> tuple[list[Mat], list[Vec]]:
     return rots, origins
 
 
-def _point(rot: Mat, origin: Vec, local: Sequence[float]) -> Vec:
+def _point(rot: Mat, origin: Vec, local: Sequence[object]) -> Vec:
     """World position of a point fixed in a frame."""
-    moved = s.apply(rot, [float(x) for x in local])
+    moved = s.apply(rot, [s.const(x) for x in local])
     return [s.add(o, m) for o, m in zip(origin, moved, strict=True)]
 
 
@@ -154,14 +154,14 @@ def mass_and_gravity(robot: Robot, qs: Sequence[Array]) -> tuple[Mat, Vec]:
             drot = [p[12 * k + 3 + 3 * a : 12 * k + 6 + 3 * a] for a in range(3)]
             rel = s.matmul(s.transpose(rot), drot)
             jw.append([rel[2][1], rel[0][2], rel[1][0]])
-        inertia: Mat = [[float(x) for x in row] for row in lk.inertia]
+        inertia: Mat = [[s.const(x) for x in row] for row in lk.inertia]
         for i in range(d):
             spin = s.apply(inertia, jw[i])
             for j in range(i + 1):
-                term = s.add(s.mul(float(lk.mass), s.dot(jv[i], jv[j])), s.dot(spin, jw[j]))
+                term = s.add(s.mul(s.const(lk.mass), s.dot(jv[i], jv[j])), s.dot(spin, jw[j]))
                 m_lower[i][j] = s.add(m_lower[i][j], term)
-            weight = s.dot([float(g) for g in robot.gravity], jv[i])
-            grav[i] = s.sub(grav[i], s.mul(float(lk.mass), weight))
+            weight = s.dot([s.const(g) for g in robot.gravity], jv[i])
+            grav[i] = s.sub(grav[i], s.mul(s.const(lk.mass), weight))
     full = [[m_lower[max(i, j)][min(i, j)] for j in range(d)] for i in range(d)]
     return full, grav
 
@@ -219,8 +219,8 @@ def force_bounds(robot: Robot, qs: Sequence[Array]) -> tuple[list[Array], list[A
     like = qs[0]
     if robot.force_bounds is None:
         return (
-            [s.as_array(float(c.f_min), like) for c in robot.cables],
-            [s.as_array(float(c.f_max), like) for c in robot.cables],
+            [s.as_array(s.const(c.f_min), like) for c in robot.cables],
+            [s.as_array(s.const(c.f_max), like) for c in robot.cables],
         )
     fn = robot.force_bounds
     q = jnp.stack(list(qs), axis=-1).reshape(-1, len(qs))

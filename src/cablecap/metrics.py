@@ -159,11 +159,17 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     return out
 
 
-def _kappa(robot: Robot, q: Array, low: Mat) -> Array:
+def _kappa(
+    robot: Robot,
+    q: Array,
+    low: Mat,
+    radius: Callable[[Mat], Array] = s.spectral_radius,
+) -> Array:
     """kappa (eq. 22) = sqrt(sum_i sigma_max(P_i)^2), P_i = sum_j (M^-1)_ij N_j, at poses
     ``q (d, B)``, with ``low`` the Cholesky factor of M(q). Each P_i is symmetric (so is
-    each N_j), hence sigma_max is its largest |eigenvalue|
-    (:func:`cablecap._soa.spectral_radius`)."""
+    each N_j), hence sigma_max is its largest |eigenvalue|, by ``radius`` (default
+    :func:`cablecap._soa.spectral_radius`, whose bisection has no useful derivative:
+    :mod:`cablecap.design` passes an eigendecomposition instead)."""
     qs = list(q)
     like = qs[0]
     d = robot.dof
@@ -188,7 +194,7 @@ def _kappa(robot: Robot, q: Array, low: Mat) -> Array:
     ]
     if all(_is_zero(e) for row in stacked for e in row):
         return jnp.zeros_like(like)
-    sig = s.spectral_radius(stacked)  # (d, B): sigma_max(P_i), P_i symmetric
+    sig = radius(stacked)  # (d, B): sigma_max(P_i), P_i symmetric
     return jnp.sqrt(functools.reduce(jnp.add, list(sig * sig)))
 
 

@@ -1,0 +1,185 @@
+"""The before/after report of ``cablecap design``: the objective's history, the SEACM map of
+the region before and after, the attachment layout in 3-D, and the numbers as JSON and
+Markdown. An edge module (matplotlib), imported by the CLI only."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _soa as s
+from .design import DesignResult, RegionObjective
+from .dynamics import _frames, _point
+from .model import Robot
+from .plot import save
+from .workspace import Grid
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+
+def world_points(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
+    """Per cable, the world positions ``(k, 3)`` of its attachments at one pose ``q (d,)``."""
+    with jax.enable_x64(True):
+        qs = [jnp.asarray([v], dtype=jnp.float64) for v in q]
+        rots, origins = _frames(robot, qs)
+        out = []
+        for path in robot.attachment_points():
+            pts = [_point(rots[k], origins[k], loc) for k, loc in path]
+            out.append(np.array([[float(s.as_array(e, qs[0])[0]) for e in p] for p in pts]))
+    return out
+
+
+def _history(ax: Axes, result: DesignResult, name: str) -> None:
+    steps = np.arange(1, len(result.history) + 1)
+    hard = np.array([h.hard for h in result.history])
+    soft = np.array([h.surrogate for h in result.history])
+    ax.plot(steps, hard, ".-", ms=3, lw=0.8, label="exact objective")
+    ax.plot(steps, soft, ".-", ms=3, lw=0.8, alpha=0.7, label="surrogate (soft-min)")
+    ax.axhline(result.before, color="grey", ls=":", lw=1, label=f"start: {result.before:.4g}")
+    ax.axhline(result.after, color="C2", ls="--", lw=1, label=f"kept: {result.after:.4g}")
+    temps = [h.temperature for h in result.history]
+    for k in range(1, len(temps)):
+        if temps[k] != temps[k - 1]:
+            ax.axvline(k + 0.5, color="k", lw=0.5, alpha=0.4)
+    ax.set_xlabel("evaluation (vertical lines: temperature stages)")
+    ax.set_ylabel(name)
+    ax.set_title(f"objective history: {name}")
+    ax.legend(fontsize=8)
+
+
+def _map_values(grid: Grid, values: np.ndarray) -> tuple[list[str], list[np.ndarray], np.ndarray]:
+    """The region's SEACM on its first two varying axes, the minimum over the others."""
+    dims = list(grid.dims)
+    axes = [np.asarray(a.values) for a in grid.axes if not a.fixed]
+    grid_values = values.reshape(grid.shape)
+    if len(dims) > 2:
+        grid_values = grid_values.min(axis=tuple(range(2, len(dims))))
+    return dims, axes, grid_values
+
+
+def _maps(axes: Sequence[Axes], grid: Grid, units: dict[str, str], before: np.ndarray,
+          after: np.ndarray) -> Any:
+    dims, coords, first = _map_values(grid, before)
+    _, _, second = _map_values(grid, after)
+    lo = float(np.nanmin([first.min(), second.min()]))
+    hi = float(np.nanmax([first.max(), second.max()]))
+    shown = [np.rad2deg(c) if units[n] == "rad" else c for n, c in zip(dims, coords, strict=False)]
+    labels = [f"{n} ({'deg' if units[n] == 'rad' else units[n]})" for n in dims]
+    mesh = None
+    for ax, values, title in zip(axes, (first, second), ("before", "after"), strict=True):
+        if len(dims) == 1:
+            ax.plot(shown[0], values)
+            ax.set_xlabel(labels[0])
+            ax.set_ylabel("SEACM")
+        else:
+            mesh = ax.pcolormesh(shown[0], shown[1], values.T, vmin=lo, vmax=hi, shading="nearest")
+            if values.min() < 0 < values.max():
+                ax.contour(shown[0], shown[1], values.T, levels=[0.0], colors="w", linewidths=1)
+            ax.set_xlabel(labels[0])
+            ax.set_ylabel(labels[1])
+            ax.set_aspect("auto")
+        extra = f", min over {', '.join(dims[2:])}" if len(dims) > 2 else ""
+        ax.set_title(f"SEACM {title}{extra}\n(white: SEACM = 0)")
+    return mesh
+
+
+def _layout(ax: Any, before: Robot, after: Robot, q: np.ndarray) -> None:
+    for robot, color, label in ((before, "0.6", "before"), (after, "C3", "after")):
+        paths = world_points(robot, q)
+        for k, pts in enumerate(paths):
+            ax.plot(*pts.T, color=color, lw=1, ls="-" if label == "after" else "--")
+            ax.scatter(*pts.T, color=color, s=12, label=label if k == 0 else None)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(f"attachments and cables at q = {np.round(q, 3).tolist()}")
+    ax.legend(fontsize=8)
+
+
+def write(
+    folder: Path,
+    obj: RegionObjective,
+    grid: Grid,
+    result: DesignResult,
+    model_file: Path,
+) -> list[Path]:
+    """Figures (PNG and PDF), ``report.json`` and ``report.md`` in ``folder``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    d = obj.design
+    units = dict(zip(d.robot.coordinates, d.robot.units, strict=True))
+    before = obj.seacm(d.x0)
+    after = obj.seacm(result.x)
+    files: list[Path] = []
+
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    _history(ax, result, obj.kind)
+    files += save(fig, folder / "history")
+    plt.close(fig)
+
+    fig, pair = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained", sharey=True)
+    mesh = _maps(pair, grid, units, before, after)
+    if mesh is not None:
+        fig.colorbar(mesh, ax=list(pair), label="SEACM")
+    files += save(fig, folder / "seacm_before_after")
+    plt.close(fig)
+
+    centre = obj.poses[np.argmin(np.linalg.norm(obj.poses - obj.poses.mean(axis=0), axis=1))]
+    fig = plt.figure(figsize=(6, 5.5), layout="constrained")
+    ax3 = fig.add_subplot(projection="3d")
+    _layout(ax3, d.robot, result.robot, centre)
+    files += save(fig, folder / "layout")
+    plt.close(fig)
+
+    summary = {
+        "robot": d.robot.name,
+        "model_file": str(model_file),
+        "objective": obj.kind,
+        "threshold": obj.threshold,
+        "region_poses": int(obj.poses.shape[0]),
+        "vary": dict(d.vary),
+        "axes": d.axes,
+        "before": result.before,
+        "after": result.after,
+        "temperatures": list(result.temperatures),
+        "evaluations": len(result.history),
+        "message": result.message,
+        "parameters": {
+            label: [float(a), float(b)]
+            for label, a, b in zip(d.labels, d.x0, result.x, strict=True)
+        },
+        "history": [[h.hard, h.surrogate, h.temperature] for h in result.history],
+    }
+    path = folder / "report.json"
+    path.write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    files.append(path)
+    rows = "\n".join(
+        f"| {label} | {a:.6g} | {b:.6g} | {b - a:+.4g} |"
+        for label, a, b in zip(d.labels, d.x0, result.x, strict=True)
+    )
+    text = (
+        f"# Design of {d.robot.name}: {obj.kind}\n\n"
+        f"Region: {obj.poses.shape[0]} poses. Optimised model: `{model_file}`.\n\n"
+        f"| | before | after |\n|---|---|---|\n"
+        f"| {obj.kind} (exact) | {result.before:.6g} | {result.after:.6g} |\n\n"
+        f"{len(result.history)} evaluations, temperatures "
+        f"{', '.join(f'{t:.3g}' for t in result.temperatures)}; optimiser: {result.message}\n\n"
+        f"![history](history.png)\n\n![SEACM before and after](seacm_before_after.png)\n\n"
+        f"![layout](layout.png)\n\n"
+        f"| parameter | before | after | change |\n|---|---|---|---|\n{rows}\n"
+    )
+    path = folder / "report.md"
+    path.write_text(text, encoding="utf-8")
+    files.append(path)
+    return files

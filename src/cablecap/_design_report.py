@@ -24,16 +24,28 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
 
-def world_points(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
-    """Per cable, the world positions ``(k, 3)`` of its attachments at one pose ``q (d,)``."""
+def world_points(robot: Robot, q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+    """Per cable, the world positions ``(k, 3)`` of its attachments at one pose ``q (d,)``;
+    and per link its joint origin and the point twice as far along its centre of mass (the
+    far end of a uniform rod), ``(n, 2, 3)``."""
     with jax.enable_x64(True):
         qs = [jnp.asarray([v], dtype=jnp.float64) for v in q]
         rots, origins = _frames(robot, qs)
+
+        def numbers(p: Sequence[s.Scalar]) -> list[float]:
+            return [float(s.as_array(e, qs[0])[0]) for e in p]
+
         out = []
         for path in robot.attachment_points():
             pts = [_point(rots[k], origins[k], loc) for k, loc in path]
-            out.append(np.array([[float(s.as_array(e, qs[0])[0]) for e in p] for p in pts]))
-    return out
+            out.append(np.array([numbers(p) for p in pts]))
+        rods = np.array(
+            [
+                [numbers(origins[k]), numbers(_point(rots[k], origins[k], [2 * c for c in lk.com]))]
+                for k, lk in enumerate(robot.links, start=1)
+            ]
+        )
+    return out, rods
 
 
 def _history(ax: Axes, result: DesignResult, name: str) -> None:
@@ -91,14 +103,19 @@ def _maps(axes: Sequence[Axes], grid: Grid, units: dict[str, str], before: np.nd
 
 
 def _layout(ax: Any, before: Robot, after: Robot, q: np.ndarray) -> None:
+    for rod in world_points(before, q)[1]:  # the links, drawn as rods
+        ax.plot(*rod.T, color="k", lw=3, alpha=0.5)
     for robot, color, label in ((before, "0.6", "before"), (after, "C3", "after")):
-        paths = world_points(robot, q)
+        paths = world_points(robot, q)[0]
         for k, pts in enumerate(paths):
             ax.plot(*pts.T, color=color, lw=1, ls="-" if label == "after" else "--")
             ax.scatter(*pts.T, color=color, s=12, label=label if k == 0 else None)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
+    points = np.concatenate(world_points(before, q)[0] + world_points(after, q)[0])
+    span = np.ptp(points, axis=0)
+    ax.set_box_aspect(tuple(np.maximum(span, 0.3 * span.max())))
     ax.set_title(f"attachments and cables at q = {np.round(q, 3).tolist()}")
     ax.legend(fontsize=8)
 

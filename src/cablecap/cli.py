@@ -504,3 +504,83 @@ def main() -> None:  # pragma: no cover - console entry point
         app()
     except KeyboardInterrupt:
         sys.exit(130)
+
+
+@app.command()
+@_guard
+def design(
+    model: ModelArg,
+    out: Annotated[Path, typer.Option("--out", help="the optimised model, .toml")],
+    vary: Annotated[
+        list[str],
+        typer.Option(
+            help="GROUP=HALF_WIDTH (repeatable): platform-attachments, base-attachments (m), "
+            "force-max (N), masses (kg)"
+        ),
+    ],
+    region: Annotated[
+        list[str] | None,
+        typer.Option("--region", help="task region axis NAME=START:STOP:STEP (repeatable)"),
+    ] = None,
+    fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
+    deg: Annotated[bool, typer.Option("--deg", help="angles in degrees")] = False,
+    objective: Annotated[
+        str, typer.Option(help="worst-seacm, mean-seacm, seacm-fraction or sw-fraction")
+    ] = "worst-seacm",
+    threshold: Annotated[float, typer.Option(help="seacm-fraction: the SEACM threshold")] = 0.0,
+    axes: Annotated[
+        str | None, typer.Option(help="attachment axes that vary (default: plane of motion)")
+    ] = None,
+    iterations: Annotated[int, typer.Option(help="optimiser iterations per stage")] = 40,
+    temperatures: Annotated[
+        str | None, typer.Option(help="surrogate temperature per stage, comma-separated")
+    ] = None,
+    force_budget: Annotated[
+        float | None, typer.Option(help="force-max: sum of f_max at most this, N (SLSQP)")
+    ] = None,
+    report: Annotated[
+        Path | None, typer.Option(help="report folder (default: OUT without .toml + '-report')")
+    ] = None,
+    f_min: FMinOpt = None,
+    f_max: FMaxOpt = None,
+    gravity: GravityOpt = None,
+    cable_set: CableSetOpt = None,
+) -> None:
+    """Optimise attachments, force bounds or masses for an objective over a task region
+    (gradients by JAX, SciPy's L-BFGS-B) and write the model and a before/after report."""
+    from . import design as dsn
+    from ._design_report import write
+    from .metrics import seacm
+    from .modelfile import load, save
+
+    if out.suffix.lower() != ".toml":
+        raise InputError(f"--out {str(out)!r}: the model file name must end in .toml")
+    if iterations < 1:
+        raise InputError(f"--iterations must be at least 1, got {iterations}")
+    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    pairs = []
+    for v in vary:
+        group, sep, half = v.partition("=")
+        if not sep:
+            raise InputError(f"--vary {v!r}: expected GROUP=HALF_WIDTH")
+        pairs.append((group.strip(), _numbers(half, f"--vary {group}")[0]))
+    try:
+        grid = _grid(robot, region, fix, deg)
+    except InputError as exc:
+        raise InputError(str(exc).replace("--axis", "--region")) from None
+    spec = dsn.design(robot, pairs, axes)
+    obj = dsn.objective(spec, grid, objective, threshold)
+    stages = _numbers(temperatures, "--temperatures") if temperatures is not None else None
+    t0 = time.perf_counter()
+    result = dsn.optimize(obj, None, stages, iterations, force_budget)
+    save(result.robot, out)
+    # The saved file is the product: its objective is recomputed from it by the engine's
+    # own SEACM kernel, not the design's differentiable one.
+    check = dsn.reduce_objective(objective, seacm(load(out), grid.points()), obj.threshold)
+    folder = report if report is not None else out.with_name(out.stem + "-report")
+    files = write(folder, obj, grid, result, out)
+    typer.echo(
+        f"{robot.name}: {objective} {result.before:.6g} -> {check:.6g} (recomputed from {out}) "
+        f"over {grid.size} poses; {len(result.history)} evaluations, "
+        f"{time.perf_counter() - t0:.1f} s; report: {len(files)} files in {folder}"
+    )

@@ -407,13 +407,33 @@ def _per_pose(
     return _kappa(robot, q, low, radius=_eig_radius)
 
 
+def _design_and_poses(d: Design, x: Any, q: Any) -> tuple[Robot, Array, tuple[int, ...]]:
+    """The robot of ``x`` ((n,), or (..., n): a design per pose) and the poses ``q (..., d)``
+    batch last ``(d, B)``; also the batch shape."""
+    qa = jnp.asarray(q, dtype=jnp.float64)
+    if qa.ndim == 0 or qa.shape[-1] != d.robot.dof:
+        raise InputError(f"q: trailing size must be d = {d.robot.dof}, got shape {qa.shape}")
+    batch = qa.shape[:-1]
+    xa = jnp.asarray(x, dtype=jnp.float64)
+    if xa.shape != (d.size,) and xa.shape != (*batch, d.size):
+        raise InputError(
+            f"x: expected shape ({d.size},) or {(*batch, d.size)} (one design per pose), "
+            f"got {xa.shape}"
+        )
+    if xa.ndim > 1:
+        # One design per pose: the robot's numbers become arrays over the batch, and every
+        # kernel, elementwise over the batch (cablecap._soa), gives each pose its own robot.
+        xa = xa.reshape(-1, d.size).T
+    return d.traced(xa), qa.reshape(-1, qa.shape[-1]).T, batch
+
+
 @float64
 def metric(
     d: Design,
     x: Any,
     q: Any,
     name: str = "seacm",
-    temperature: float | None = None,
+    temperature: Any = None,
     desired_wrenches: Any = None,
 ) -> Array:
     """A metric of the robot ``d.traced(x)`` at poses ``q``, differentiable in ``x``.
@@ -421,14 +441,17 @@ def metric(
     Parameters
     ----------
     d : the design.
-    x : array, shape (n,) — the design vector (traced under ``jax.grad`` or concrete).
+    x : array, shape (n,) or (..., n) — the design vector, one for every pose or one per
+        pose (traced under ``jax.grad``, or concrete). With one per pose, the gradient of
+        ``metric(...).sum()`` is every pose's own gradient, shape (..., n), in one pass.
     q : array, shape (..., d) — poses.
     name : ``"seacm"`` (eq. 9), ``"capacity_margin"`` (eq. 5, of ``desired_wrenches``
         (P, d) plus gravity, i.e. the wrench-feasibility margin; the origin when None),
         ``"wcw_margin"`` (min over facets of sum_i max(0, n.g_i), > 0 iff WCW) or
         ``"kappa"`` (eq. 22).
     temperature : None for the exact minimum over facets (gradient: the active facet's);
-        T > 0 for the soft-min surrogate (see the module docstring; kappa has none).
+        T > 0 (a number or a traced scalar) for the soft-min surrogate (see the module
+        docstring; kappa has none).
 
     Returns
     -------
@@ -436,29 +459,23 @@ def metric(
     """
     if name not in METRICS:
         raise InputError(f"unknown metric {name!r} (known: {', '.join(METRICS)})")
-    qa = jnp.asarray(q, dtype=jnp.float64)
-    if qa.ndim == 0 or qa.shape[-1] != d.robot.dof:
-        raise InputError(f"q: trailing size must be d = {d.robot.dof}, got shape {qa.shape}")
     wrenches = None
     if name == "capacity_margin":
         w = np.zeros((1, d.robot.dof)) if desired_wrenches is None else desired_wrenches
         wrenches = jnp.atleast_2d(jnp.asarray(w, dtype=jnp.float64))
-    batch = qa.shape[:-1]
-    flat = qa.reshape(-1, qa.shape[-1]).T  # (d, B)
-    robot = d.traced(jnp.asarray(x, dtype=jnp.float64))
+    robot, flat, batch = _design_and_poses(d, x, q)
     return _per_pose(robot, flat, name, temperature, wrenches).reshape(batch)
 
 
 @float64
 def seacm_facets(d: Design, x: Any, q: Any) -> tuple[Array, Array]:
-    """The slack of the origin to every facet ``+-n`` of A_a(q, 0) for the robot of ``x``:
-    ``(values (..., 2C), valid (..., 2C))``, C = C(m, d - 1) (invalid rows: degenerate
-    subsets); SEACM is the minimum of the valid values."""
-    qa = jnp.asarray(q, dtype=jnp.float64)
-    batch = qa.shape[:-1]
-    values, valid = _seacm_facets(d.traced(jnp.asarray(x, jnp.float64)), qa.reshape(-1, qa.shape[-1]).T)
+    """The slack of the origin to every facet ``+-n`` of A_a(q, 0) for the robot of ``x``
+    ((n,) or (..., n), as in :func:`metric`) at poses ``q (..., d)``: ``(values (..., 2C),
+    valid (..., 2C))``, C = C(m, d - 1) (invalid rows: degenerate subsets); SEACM is the
+    minimum of the valid values."""
+    robot, flat, batch = _design_and_poses(d, x, q)
+    values, valid = _seacm_facets(robot, flat)
     return values.reshape(*batch, -1), valid.reshape(*batch, -1)
-
 
 # ---------------------------------------------------------------------------------------------
 # Objectives over a region of poses and their optimisation

@@ -44,6 +44,7 @@ nav:
       - simulate: api/simulate.md
       - tensions: api/tensions.md
       - timeopt: api/timeopt.md
+      - design: api/design.md
       - validate: api/validate.md
       - plot: api/plot.md
       - report: api/report.md

@@ -76,8 +76,9 @@ def _map_values(grid: Grid, values: np.ndarray) -> tuple[list[str], list[np.ndar
     return dims, axes, grid_values
 
 
-def _maps(axes: Sequence[Axes], grid: Grid, units: dict[str, str], before: np.ndarray,
-          after: np.ndarray) -> Any:
+def _maps(
+    axes: Sequence[Axes], grid: Grid, units: dict[str, str], before: np.ndarray, after: np.ndarray
+) -> Any:
     dims, coords, first = _map_values(grid, before)
     _, _, second = _map_values(grid, after)
     lo = float(np.nanmin([first.min(), second.min()]))

@@ -59,7 +59,7 @@ import numpy as np
 
 from . import _soa as s
 from . import sets
-from ._errors import InputError, ModelError, SolverError
+from ._errors import InputError, SolverError
 from ._jax import float64
 from ._soa import Mat
 from .dynamics import cable_jacobian, force_bounds, mass_and_gravity
@@ -96,6 +96,10 @@ def _planar_axes(robot: Robot) -> str:
         if len(axes) == 1:
             return "".join(a for a in _AXES if a != axes[0])
     return _AXES
+
+
+def _vec(values: Sequence[Any]) -> tuple[float, float, float]:
+    return (float(values[0]), float(values[1]), float(values[2]))
 
 
 def _unchecked[T](template: T, **changes: object) -> T:
@@ -155,7 +159,8 @@ class Design:
                 "'force-max' cannot vary"
             )
         object.__setattr__(self, "vary", vary)
-        object.__setattr__(self, "axes", "".join(a for a in _AXES if a in axes))
+        axes = "".join(a for a in _AXES if a in axes)
+        object.__setattr__(self, "axes", axes)
         entries: list[Entry] = []
         for group in GROUPS:
             if group not in groups:
@@ -165,7 +170,7 @@ class Design:
                 for c, cable in enumerate(self.robot.cables):
                     for a, att in enumerate(cable.attachments):
                         if (att.link == 0) == on_base:
-                            entries += [(group, c, a, _AXES.index(ax)) for ax in self.axes]
+                            entries += [(group, c, a, _AXES.index(ax)) for ax in axes]
             elif group == "force-max":
                 entries += [(group, c, -1, -1) for c in range(self.robot.n_cables)]
             else:
@@ -218,7 +223,9 @@ class Design:
                 lower[k] = max(lower[k], 1e-3 * x0[k])
         return lower, upper
 
-    def _fields(self, x: Any) -> tuple[dict[tuple[int, int], list[Any]], dict[int, Any], dict[int, Any]]:
+    def _fields(
+        self, x: Any
+    ) -> tuple[dict[tuple[int, int], list[Any]], dict[int, Any], dict[int, Any]]:
         """Per varied attachment its 3 coordinates, per varied cable f_max, per link mass."""
         points: dict[tuple[int, int], list[Any]] = {}
         f_max: dict[int, Any] = {}
@@ -252,7 +259,7 @@ class Design:
             Cable(
                 c.name,
                 tuple(
-                    Attachment(att.link, tuple(points[(ci, a)]), att.reference)  # type: ignore[arg-type]
+                    Attachment(att.link, _vec(points[(ci, a)]), att.reference)
                     if (ci, a) in points
                     else att
                     for a, att in enumerate(c.attachments)
@@ -276,9 +283,7 @@ class Design:
             )
             for k, lk in enumerate(r.links)
         )
-        return Robot(
-            r.name, links, cables, r.gravity, r.force_bounds, r.coordinates, r.periodic
-        )
+        return Robot(r.name, links, cables, r.gravity, r.force_bounds, r.coordinates, r.periodic)
 
     def traced(self, x: Array) -> Robot:
         """The robot of a traced vector ``x (n,)``, for use inside ``jit``/``grad`` only:
@@ -319,8 +324,15 @@ def _first(x: Array) -> Array:
     return jnp.moveaxis(x, -1, 0)
 
 
-def _facet_slacks(normals: Array, valid: Array, gens: Array, lo: Array, hi: Array,
-                  centre: Array, points: Array | None) -> tuple[Array, Array]:
+def _facet_slacks(
+    normals: Array,
+    valid: Array,
+    gens: Array,
+    lo: Array,
+    hi: Array,
+    centre: Array,
+    points: Array | None,
+) -> tuple[Array, Array]:
     """``h(+-n) - (+-n).p`` for every facet ``+-n`` of {c + G f : lo <= f <= hi} and point
     ``p`` (``(B, P, d)``, the origin when None): shape ``(B, P * 2C)``, with validity."""
     both = jnp.concatenate([normals, -normals], axis=-2)  # (B, 2C, d)
@@ -384,7 +396,9 @@ def _eig_radius(a: Mat) -> Array:
     return jnp.max(jnp.abs(eig), axis=-1)
 
 
-def _softmin(values: Array, valid: Array, temperature: float | None, axis: int = -1) -> Array:
+def _softmin(
+    values: Array, valid: Array, temperature: Array | float | None, axis: int | None = -1
+) -> Array:
     """min over ``axis`` of the valid values, or their soft-min at ``temperature``."""
     masked = jnp.where(valid, values, jnp.inf)
     if temperature is None:
@@ -476,6 +490,7 @@ def seacm_facets(d: Design, x: Any, q: Any) -> tuple[Array, Array]:
     robot, flat, batch = _design_and_poses(d, x, q)
     values, valid = _seacm_facets(robot, flat)
     return values.reshape(*batch, -1), valid.reshape(*batch, -1)
+
 
 # ---------------------------------------------------------------------------------------------
 # Objectives over a region of poses and their optimisation
@@ -693,8 +708,11 @@ def optimize(
                 f"force budget {force_budget} N is below the start's total {start[forces].sum()} N"
             )
         constraints.append(
-            {"type": "ineq", "fun": lambda x: force_budget - x[forces].sum(),
-             "jac": lambda x: -forces.astype(float)}
+            {
+                "type": "ineq",
+                "fun": lambda x: force_budget - x[forces].sum(),
+                "jac": lambda x: -forces.astype(float),
+            }
         )
     history: list[Step] = []
     best = (-math.inf, start)
@@ -728,6 +746,4 @@ def optimize(
         raise SolverError(f"design optimisation ({obj.kind}): no finite objective was evaluated")
     x_best = best[1]
     robot = d.robot_at(x_best)
-    return DesignResult(
-        x_best, robot, before, obj.hard(x_best), tuple(history), stages, message
-    )
+    return DesignResult(x_best, robot, before, obj.hard(x_best), tuple(history), stages, message)

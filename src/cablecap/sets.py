@@ -163,7 +163,7 @@ def _unit_rows(components: Array, rtol: float | Array) -> tuple[Array, Array]:
     return jnp.where(valid, unit, 0.0), valid
 
 
-def cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
+def _cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
     """Unit normals of the hyperplanes spanned by every (d-1)-subset of generators, from all
     (d-1) x (d-1) minors of the generators scaled to unit length.
 
@@ -195,6 +195,14 @@ def cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
     signs = jnp.where(jnp.arange(d) % 2 == 0, 1.0, -1.0)[:, None]
     normals, valid = _unit_rows(jnp.moveaxis(signs * minors[..., ::-1, :], -2, 0), rtol)
     return jnp.moveaxis(normals, 0, -1), valid
+
+
+def cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
+    """The cross-product facet normals of every (d-1)-subset, batch-first, without the SVD
+    of :func:`directions_kernel`: differentiable, for :mod:`cablecap.design`, which
+    optimises sets that are not flat. Shapes as :func:`_cross_normals`: extents
+    ``(..., d, m)`` -> normals ``(..., C, d)``, valid ``(..., C)``."""
+    return _cross_normals(extents, rtol)
 
 
 def _null_directions(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
@@ -254,7 +262,7 @@ def directions_kernel(extents: Array, rtol: float | Array) -> Directions:
     extents : Array, shape (..., d, m) — generators times their ranges.
     rtol : float
     """
-    cross, cross_valid = cross_normals(extents, rtol)
+    cross, cross_valid = _cross_normals(extents, rtol)
     null, null_valid = _null_directions(extents, rtol)
     # A set where no (d-1)-subset spans a hyperplane is at most (d-2)-dimensional, even when
     # its two weakest singular values sit just above the threshold (thin in two directions):
@@ -365,7 +373,7 @@ def householder_facets(x: soa.Mat, rtol: float | Array) -> FacetRows:
     the normal ``n = z_k p_j - z_j p_k``, with ``n.u_j = z_k``, ``n.u_k = -z_j`` and
     ``n.u_l = 0`` on the subset; by Jacobi's complementary-minor theorem the generalized
     cross product of the subset's unit columns is ``|det R| n``, so validity is decided
-    exactly as in :func:`cross_normals` (``|det R| |n| > rtol``). For ``m = d`` the
+    exactly as in :func:`_cross_normals` (``|det R| |n| > rtol``). For ``m = d`` the
     subset leaving out ``k`` has ``p_k`` (``p_k . u_l = delta_kl``). For ``m > d + 1`` the
     QR only certifies the set (no normals: see :func:`scan_margins`).
     """
@@ -426,7 +434,7 @@ def _fast_directions(extents: Array, rtol: float | Array) -> tuple[Directions, A
     nb, d, m = extents.shape
     rows = householder_facets([[extents[:, a, i] for i in range(m)] for a in range(d)], rtol)
     if m > d + 1:
-        cross, valid = cross_normals(extents, rtol)
+        cross, valid = _cross_normals(extents, rtol)
         trusted = rows.trusted & valid.any(axis=-1)
     else:
         cross = jnp.stack([jnp.stack(n, axis=-1) for n in rows.normals], axis=1)
@@ -451,7 +459,7 @@ def scan_margins(x: soa.Mat, c0: soa.Vec, g: soa.Mat, rtol: float | Array) -> tu
     A subset's unit normal is the last column of Q in a Householder QR of its unit columns
     (orthogonal to all of them), and the generalized cross product's length is
     ``|det R|``, the (d-1)-volume of the subset: valid when above ``rtol``, as in
-    :func:`cross_normals`. Both margins are ``inf`` where no subset is valid.
+    :func:`_cross_normals`. Both margins are ``inf`` where no subset is valid.
     """
     d, m = len(x), len(x[0])
     like = next(e for row in x for e in row if not isinstance(e, float))

@@ -47,12 +47,20 @@ def _pairs(
     return x, q, u / np.linalg.norm(u, axis=1, keepdims=True)
 
 
+#: The desired wrench set of the capacity-margin checks: a box of +-5 N m on each joint.
+WRENCHES = cablecap.box([5.0, 5.0])
+
+
+def _extra(name: str) -> dict[str, Any]:
+    return {"desired_wrenches": WRENCHES} if name == "capacity_margin" else {}
+
+
 @functools.cache
 def _value_and_grad(d: dsn.Design, name: str) -> Callable[..., Any]:
     """Per pose, the metric and its gradient in that pose's own design: one program."""
 
     def total(x: jax.Array, q: jax.Array) -> tuple[jax.Array, jax.Array]:
-        values = dsn.metric(d, x, q, name)
+        values = dsn.metric(d, x, q, name, **_extra(name))
         return values.sum(), values
 
     with jax.enable_x64(True):
@@ -60,9 +68,9 @@ def _value_and_grad(d: dsn.Design, name: str) -> Callable[..., Any]:
 
 
 @functools.cache
-def _facets(d: dsn.Design) -> Callable[..., Any]:
+def _facets(d: dsn.Design, name: str = "seacm") -> Callable[..., Any]:
     with jax.enable_x64(True):
-        return jax.jit(functools.partial(dsn.seacm_facets, d))
+        return jax.jit(functools.partial(dsn.facets, d, name=name, **_extra(name)))
 
 
 def _check_gradients(d: dsn.Design, name: str, x: np.ndarray, q: np.ndarray, u: np.ndarray) -> int:
@@ -80,18 +88,19 @@ def _check_gradients(d: dsn.Design, name: str, x: np.ndarray, q: np.ndarray, u: 
     ad = np.einsum("pn,pn->p", np.asarray(grad), u)
     value = np.asarray(value)
     away = np.ones(len(x), dtype=bool)  # kappa: the top eigenvalues are simple here
-    if name == "seacm":
+    if name != "kappa":
         with jax.enable_x64(True):
-            facets, valid = _facets(d)(x, q)
+            facets, valid = _facets(d, name)(x, q)
         # Away from a switch: the runner-up facet (a different value: parallel generators
         # give the same facet twice) is 0.1 % of the value above the active one, far more
         # than the stencil moves it (4 h |grad| <= 4e-5 |grad|).
         slack = np.sort(np.where(np.asarray(valid), np.asarray(facets), np.inf), axis=1)
         distinct = np.where(slack - slack[:, :1] > 1e-12 * np.abs(slack[:, :1]), slack, np.inf)
         away = distinct.min(axis=1) - slack[:, 0] > 1e-3 * np.maximum(np.abs(value), 1.0)
-    # Relative to the derivative, floored at 1e-3 of the value per metre: a facet whose
-    # slack does not depend on the design (exactly zero gradient) leaves only rounding.
-    scale = np.maximum(np.abs(ad), 1e-3 * np.abs(value))
+    # Relative to the derivative, floored at 1e-3 of the value (or of 1) per unit of x: a
+    # facet whose slack does not depend on the design (an exactly zero gradient; a WCW
+    # margin of exactly 0 outside the WCW) leaves only rounding to compare.
+    scale = np.maximum(np.abs(ad), 1e-3 * np.maximum(np.abs(value), 1.0))
     error = np.abs(fd - ad) / scale
     assert np.all(error[away] <= 1e-6), (name, np.sort(error[away])[-5:])
     return int(away.sum())
@@ -163,6 +172,21 @@ def test_planar_kappa_gradient_in_the_masses(planar: dsn.Design) -> None:
     np.testing.assert_allclose(values, cablecap.kappa(planar.robot, q), rtol=1e-12)
 
 
+@pytest.mark.parametrize("name", ["capacity_margin", "wcw_margin"])
+def test_planar_margin_gradients(planar: dsn.Design, name: str) -> None:
+    x, q, u = _pairs(planar, *PLANAR_BOX, seed=4)
+    x, q, u = x[:50], q[:50], u[:50]
+    assert _check_gradients(planar, name, x, q, u) >= 25
+    with jax.enable_x64(True):
+        start = np.broadcast_to(planar.x0, x.shape)
+        values = np.asarray(_value_and_grad(planar, name)(start, q)[0][1])
+    if name == "capacity_margin":  # the engine's general facet kernel (minors and an SVD)
+        engine = cablecap.capacity_margin(planar.robot, q, WRENCHES)
+        np.testing.assert_allclose(values, engine, rtol=1e-10, atol=1e-9)
+    else:  # > 0 exactly where the engine finds wrench closure
+        np.testing.assert_array_equal(values > 1e-9, cablecap.wrench_closure(planar.robot, q))
+
+
 def test_spatial_gradients_match_finite_differences() -> None:
     d = dsn.design(
         cablecap.robots.paper_spatial(), {"platform-attachments": 0.1, "base-attachments": 0.1}
@@ -196,7 +220,7 @@ def test_surrogate_gradient_tends_to_a_subgradient_at_a_switch() -> None:
     obj = dsn.objective(d, q, "worst-seacm")
     with jax.enable_x64(True):
         facets, valid = _facets(d)(d.x0, q)
-        jac = jax.jit(jax.jacfwd(lambda x: dsn.seacm_facets(d, x, q)[0]))(jnp.asarray(d.x0))
+        jac = jax.jit(jax.jacfwd(lambda x: dsn.facets(d, x, q)[0]))(jnp.asarray(d.x0))
     values = np.where(np.asarray(valid), np.asarray(facets), np.inf).reshape(-1)
     grads = np.asarray(jac).reshape(-1, d.size)
     worst = values.min()

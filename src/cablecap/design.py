@@ -360,18 +360,19 @@ def _seacm_facets(robot: Robot, q: Array) -> tuple[Array, Array]:
 
 
 def _capacity_facets(robot: Robot, q: Array, wrenches: Array) -> tuple[Array, Array]:
-    """Slack of every desired wrench vertex ``wrenches (P, d)`` (plus gravity, eq. 4 at
-    rest) to every facet of W_a(q) = {-L^T f} (eq. 3): ``(B, 2C P)``."""
+    """Slack of every desired wrench vertex ``wrenches (P, d)`` to every facet of
+    W_a(q) = {-L^T f} (eq. 3), as :func:`cablecap.metrics.capacity_margin` (eq. 5):
+    ``(B, 2C P)``."""
     qs = list(q)
     like = qs[0]
     _, jac = cable_jacobian(robot, qs)
     lo, hi = force_bounds(robot, qs)
     gens = -jnp.swapaxes(_first(_rows(jac, like)), -1, -2)  # (B, d, m)
     low, high = _first(jnp.stack(lo)), _first(jnp.stack(hi))
-    grav = _first(s.stack(mass_and_gravity(robot, qs)[1], like))  # (B, d)
     normals, valid = sets.cross_normals(gens * (high - low)[:, None, :], sets.DEFAULT_RTOL)
-    points = wrenches[None, :, :] + grav[:, None, :]
-    return _facet_slacks(normals, valid, gens, low, high, jnp.zeros_like(grav), points)
+    points = jnp.broadcast_to(wrenches, (gens.shape[0], *wrenches.shape))
+    centre = jnp.zeros(gens.shape[:-1], gens.dtype)
+    return _facet_slacks(normals, valid, gens, low, high, centre, points)
 
 
 def _wcw_facets(robot: Robot, q: Array) -> tuple[Array, Array]:
@@ -410,13 +411,8 @@ def _per_pose(
     robot: Robot, q: Array, name: str, temperature: float | None, wrenches: Array | None
 ) -> Array:
     """The metric ``name`` at poses ``q (d, B)``: ``(B,)``."""
-    if name == "seacm":
-        return _softmin(*_seacm_facets(robot, q), temperature)
-    if name == "wcw_margin":
-        return _softmin(*_wcw_facets(robot, q), temperature)
-    if name == "capacity_margin":
-        assert wrenches is not None
-        return _softmin(*_capacity_facets(robot, q, wrenches), temperature)
+    if name != "kappa":
+        return _softmin(*_facets_of(robot, q, name, wrenches), temperature)
     low = s.cholesky(mass_and_gravity(robot, list(q))[0])
     return _kappa(robot, q, low, radius=_eig_radius)
 
@@ -460,7 +456,7 @@ def metric(
         ``metric(...).sum()`` is every pose's own gradient, shape (..., n), in one pass.
     q : array, shape (..., d) — poses.
     name : ``"seacm"`` (eq. 9), ``"capacity_margin"`` (eq. 5, of ``desired_wrenches``
-        (P, d) plus gravity, i.e. the wrench-feasibility margin; the origin when None),
+        (P, d), the origin when None),
         ``"wcw_margin"`` (min over facets of sum_i max(0, n.g_i), > 0 iff WCW) or
         ``"kappa"`` (eq. 22).
     temperature : None for the exact minimum over facets (gradient: the active facet's);
@@ -473,22 +469,46 @@ def metric(
     """
     if name not in METRICS:
         raise InputError(f"unknown metric {name!r} (known: {', '.join(METRICS)})")
-    wrenches = None
-    if name == "capacity_margin":
-        w = np.zeros((1, d.robot.dof)) if desired_wrenches is None else desired_wrenches
-        wrenches = jnp.atleast_2d(jnp.asarray(w, dtype=jnp.float64))
+    wrenches = _wrenches(d, name, desired_wrenches)
     robot, flat, batch = _design_and_poses(d, x, q)
     return _per_pose(robot, flat, name, temperature, wrenches).reshape(batch)
 
 
+def _facets_of(robot: Robot, q: Array, name: str, wrenches: Array | None) -> tuple[Array, Array]:
+    if name == "seacm":
+        return _seacm_facets(robot, q)
+    if name == "wcw_margin":
+        return _wcw_facets(robot, q)
+    assert wrenches is not None
+    return _capacity_facets(robot, q, wrenches)
+
+
+def _wrenches(d: Design, name: str, desired_wrenches: Any) -> Array | None:
+    """The desired wrench vertices ``(P, d)`` of the capacity margin (the origin if None)."""
+    if name != "capacity_margin":
+        return None
+    w = np.zeros((1, d.robot.dof)) if desired_wrenches is None else desired_wrenches
+    out = jnp.atleast_2d(jnp.asarray(w, dtype=jnp.float64))
+    if out.ndim != 2 or out.shape[-1] != d.robot.dof:
+        raise InputError(f"desired_wrenches: expected shape (P, {d.robot.dof}), got {out.shape}")
+    return out
+
+
 @float64
-def seacm_facets(d: Design, x: Any, q: Any) -> tuple[Array, Array]:
-    """The slack of the origin to every facet ``+-n`` of A_a(q, 0) for the robot of ``x``
-    ((n,) or (..., n), as in :func:`metric`) at poses ``q (..., d)``: ``(values (..., 2C),
-    valid (..., 2C))``, C = C(m, d - 1) (invalid rows: degenerate subsets); SEACM is the
-    minimum of the valid values."""
+def facets(
+    d: Design, x: Any, q: Any, name: str = "seacm", desired_wrenches: Any = None
+) -> tuple[Array, Array]:
+    """Every facet's value of a minimum-over-facets metric (``"seacm"``: the slack of the
+    origin to every facet ``+-n`` of A_a(q, 0); ``"capacity_margin"``: of every desired
+    wrench vertex to every facet of W_a; ``"wcw_margin"``), for the robot of ``x`` ((n,)
+    or (..., n), as in :func:`metric`) at poses ``q (..., d)``: ``(values (..., K),
+    valid (..., K))`` (invalid rows: degenerate subsets); the metric is the minimum of the
+    valid values."""
+    if name not in METRICS or name == "kappa":
+        raise InputError(f"facets: {name!r} is not one of seacm, capacity_margin, wcw_margin")
+    wrenches = _wrenches(d, name, desired_wrenches)
     robot, flat, batch = _design_and_poses(d, x, q)
-    values, valid = _seacm_facets(robot, flat)
+    values, valid = _facets_of(robot, flat, name, wrenches)
     return values.reshape(*batch, -1), valid.reshape(*batch, -1)
 
 

@@ -283,3 +283,29 @@ def test_cli_design_refuses_bad_options(tmp_path: Path) -> None:
     )  # fmt: skip
     assert result.exit_code == 2
     assert "--region" in result.output
+
+
+def test_objectives_and_the_force_budget() -> None:
+    """Every objective's exact value equals its reduction of the engine's SEACM; with a
+    force budget (SLSQP) the optimised bounds respect it and the worst case does not drop."""
+    robot = cablecap.robots.paper_planar()
+    d = dsn.design(robot, {"force-max": 100.0})
+    region = np.deg2rad([[0.0, 150.0], [-30.0, -15.0], [60.0, 20.0], [-100.0, 40.0]])
+    engine = cablecap.seacm(robot, region)
+    for kind in dsn.OBJECTIVES:
+        obj = dsn.objective(d, region, kind, threshold=50.0)
+        expected = {
+            "worst-seacm": engine.min(),
+            "mean-seacm": engine.mean(),
+            "seacm-fraction": np.mean(engine >= 50.0),
+            "sw-fraction": np.mean(engine >= 0.0),
+        }[kind]
+        assert obj.hard(d.x0) == pytest.approx(expected, rel=1e-11)
+    obj = dsn.objective(d, region, "worst-seacm")
+    budget = float(robot.f_max.sum()) + 40.0
+    result = dsn.optimize(obj, max_iter=10, force_budget=budget)
+    assert result.x.sum() <= budget + 1e-6
+    assert result.after >= result.before
+    assert result.robot.f_max.tolist() == result.x.tolist()
+    with pytest.raises(cablecap.InputError, match="below the start"):
+        dsn.optimize(obj, force_budget=100.0)

@@ -545,6 +545,21 @@ def _per_pose_kernel(d: Design, x: Array, qs: Array) -> Array:
     return jax.lax.map(lambda q: _softmin(*_seacm_facets(robot, q), None), qs)
 
 
+@functools.cache
+def _compiled_region(d: Design, kind: str, threshold: float) -> Callable[..., Any]:
+    """The jitted surrogate, exact objective and gradient: one per (design, objective), its
+    shapes (the region's chunks) and the temperature traced, so regions of one size and
+    every temperature stage share a compilation."""
+    kernel = functools.partial(_region_kernel, d, kind, threshold)
+    return jax.jit(jax.value_and_grad(kernel, has_aux=True))
+
+
+@functools.cache
+def _compiled_poses(d: Design) -> Callable[..., Any]:
+    """The jitted exact SEACM over a region's chunks, one per design."""
+    return jax.jit(functools.partial(_per_pose_kernel, d))
+
+
 @dataclass(frozen=True)
 class RegionObjective:
     """An objective over a region of poses, to maximise (see :func:`objective`).
@@ -562,9 +577,6 @@ class RegionObjective:
     poses: np.ndarray
     threshold: float = 0.0
     _chunked: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
-    _jitted: tuple[Callable[..., Any], Callable[..., Any]] = field(
-        init=False, repr=False, compare=False
-    )
 
     def __post_init__(self) -> None:
         n = self.poses.shape[0]
@@ -574,16 +586,12 @@ class RegionObjective:
         qs = np.ascontiguousarray(padded.reshape(steps, size, -1).transpose(0, 2, 1))
         weight = (np.arange(steps * size) < n).astype(float).reshape(steps, size)
         object.__setattr__(self, "_chunked", (qs, weight))
-        kernel = functools.partial(_region_kernel, self.design, self.kind, self.threshold)
-        grad = jax.jit(jax.value_and_grad(kernel, has_aux=True))
-        poses = jax.jit(functools.partial(_per_pose_kernel, self.design))
-        object.__setattr__(self, "_jitted", (grad, poses))
 
     @float64
     def surrogate(self, x: object, temperature: float) -> tuple[float, np.ndarray, float]:
         """``(surrogate value, its gradient (n,), hard value)`` at the design vector ``x``."""
         qs, weight = self._chunked
-        (soft, hard), grad = self._jitted[0](
+        (soft, hard), grad = _compiled_region(self.design, self.kind, self.threshold)(
             jnp.asarray(x, jnp.float64), qs, weight, jnp.float64(temperature)
         )
         return float(soft), np.asarray(grad), float(hard)
@@ -592,7 +600,7 @@ class RegionObjective:
     def seacm(self, x: object) -> np.ndarray:
         """The exact SEACM at every pose of the region, shape (N,)."""
         qs, _ = self._chunked
-        out = np.asarray(self._jitted[1](jnp.asarray(x, jnp.float64), qs))
+        out = np.asarray(_compiled_poses(self.design)(jnp.asarray(x, jnp.float64), qs))
         return out.reshape(-1)[: self.poses.shape[0]]
 
     def hard(self, x: object) -> float:

@@ -42,7 +42,12 @@ fraction's gradient is zero almost everywhere) and the static-workspace fraction
 Optimiser (:func:`optimize`): SciPy's L-BFGS-B on the surrogate, its gradient by JAX, the
 parameter boxes as bounds, the temperature lowered in stages (each stage warm-started);
 with a force budget (``sum f_max <= budget``, a linear inequality L-BFGS-B cannot take)
-SciPy's SLSQP. The design kept is the evaluated one with the best *hard* objective.
+SciPy's SLSQP. The design kept is the evaluated one with the best *hard* objective. Why
+not optax: a design has tens of parameters and each evaluation is a pass over the whole
+region, so evaluations are what costs; a quasi-Newton method with a line search needs far
+fewer of them than a first-order optax optimiser, takes the boxes as bounds (optax would
+need a projection) and has no learning rate to tune per robot and objective; SciPy is
+already a dependency.
 """
 
 from __future__ import annotations

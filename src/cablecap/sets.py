@@ -46,6 +46,7 @@ __all__ = [
     "FacetRows",
     "Facets",
     "contains",
+    "cross_normals",
     "directions_kernel",
     "distance_to_zonotope",
     "facet_directions",
@@ -209,6 +210,14 @@ def _cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
     signs = jnp.where(jnp.arange(d) % 2 == 0, 1.0, -1.0)[:, None]
     normals, valid = _unit_rows(jnp.moveaxis(signs * minors[..., ::-1, :], -2, 0), rtol)
     return jnp.moveaxis(normals, 0, -1), valid
+
+
+def cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
+    """The cross-product facet normals of every (d-1)-subset, batch-first, without the SVD
+    of :func:`directions_kernel`: differentiable, for :mod:`cablecap.design`, which
+    optimises sets that are not flat. Shapes as :func:`_cross_normals`: extents
+    ``(..., d, m)`` -> normals ``(..., C, d)``, valid ``(..., C)``."""
+    return _cross_normals(extents, rtol)
 
 
 def _null_directions(extents: Array, rtol: float | Array) -> tuple[Array, Array]:

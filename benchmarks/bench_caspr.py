@@ -19,7 +19,11 @@ loaded as ideal cables, duplicate names made unique, a completed inertia) are li
 the table, one line each, and the summary counts every outcome.
 
     python benchmarks/bench_caspr.py ../shared/caspr-models ../shared/caspr-more
-        [--timeout 60] [--markdown]
+        [--timeout 60] [--markdown] [--tau-max 50]
+
+Hybrid robots (joints with ``actuated="true"``) need ``--tau-max``: CASPR files give no
+bounds for joint actuators, and without them the loader refuses the pair, naming the
+joint.
 
 The "method" column is the facet construction the engine uses for the pair's acceleration
 set (see :mod:`cablecap.sets`): one Householder QR when ``m <= d + 1``, otherwise a scan
@@ -51,7 +55,7 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def work(bodies: str, cable_set: str) -> None:
+def work(bodies: str, cable_set: str, tau_max: float | None = None) -> None:
     """Load one pair, compute its SEACM at the initial pose and print the RESULT line.
     Everything that can go wrong becomes a field of the result, never a traceback."""
     import warnings
@@ -66,7 +70,7 @@ def work(bodies: str, cable_set: str) -> None:
         warnings.simplefilter("always")
         try:
             t = time.perf_counter()
-            robot = cablecap.load(bodies, cable_set=cable_set)
+            robot = cablecap.load(bodies, cable_set=cable_set, tau_max=tau_max)
             q = initial_pose(bodies)
             out["load_s"] = time.perf_counter() - t
             out["d"], out["m"] = robot.dof, robot.n_cables
@@ -160,8 +164,17 @@ def _first_error(stderr: str) -> str:
     return ""
 
 
-def run_pair(name: str, bodies: Path, cable_set: str, timeout: float, memory_gib: float) -> Row:
+def run_pair(
+    name: str,
+    bodies: Path,
+    cable_set: str,
+    timeout: float,
+    memory_gib: float,
+    tau_max: float | None = None,
+) -> Row:
     args = [sys.executable, __file__, "--one", str(bodies), cable_set]
+    if tau_max is not None:
+        args += ["--tau-max", str(tau_max)]
     limit = int(memory_gib * 2**30)
 
     def cap_memory() -> None:
@@ -240,10 +253,16 @@ def main() -> None:
         "--memory-gib", type=float, default=8.0, help="address-space limit per pair, GiB"
     )
     parser.add_argument("--markdown", action="store_true", help="print the table as markdown")
+    parser.add_argument(
+        "--tau-max",
+        type=float,
+        default=None,
+        help="joint actuator bounds (+-, N m or N) for hybrid robots, whose files give none",
+    )
     parser.add_argument("--one", nargs=2, metavar=("BODIES", "SET"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
-        work(*args.one)
+        work(*args.one, tau_max=args.tau_max)
         return
     if not args.folders:
         parser.error("give one or more CASPR model folders")
@@ -260,7 +279,7 @@ def main() -> None:
         print("\t".join(HEADER), flush=True)
     rows = []
     for folder, name, bodies, sid in todo:
-        row = run_pair(name, bodies.resolve(), sid, args.timeout, args.memory_gib)
+        row = run_pair(name, bodies.resolve(), sid, args.timeout, args.memory_gib, args.tau_max)
         row.reason = _short(row.reason, folder)
         row.warnings = [_short(w, folder) for w in row.warnings]
         rows.append(row)

@@ -33,15 +33,16 @@ from oracles import hull_signed_distance
 MORE = Path(__file__).resolve().parents[2] / "shared" / "caspr-more"
 
 #: Pairs refused today, and a piece of the reason each must give.
-REFUSED = {
-    "HCDM/FASTKIT_Planar[original]": "joint PLANAR_XY is actuated",
-    "HCDM/SpiderBot_UR3[CUcablerobot]": "joint R_Z is actuated",
-    "HCDM/SpiderBot_UR3[CUcablerobotWfoutPulley]": "joint R_Z is actuated",
-    "HCDM/SpiderBot_UR3_Test[CUcablerobot]": "<screw_base_rotating_pulley> attachments",
-    "HCDM/SpiderBot_UR3_Test[singleCableTest]": "<screw_base_rotating_pulley> attachments",
-    "SCDM/planar_manipulators/Passive_springs_planar[one_spring]": "is a passive spring",
-    "SCDM/planar_manipulators/Passive_springs_planar[four_springs]": "is a passive spring",
+REFUSED: dict[str, str] = {}
+
+#: Hybrid robots (joints with actuated="true"): the files give no actuator bounds, so they
+#: load with tau_max (N m or N, here the same for every actuated coordinate) and are
+#: refused without it, naming the first actuated joint.
+HYBRID = {
+    "HCDM/FASTKIT_Planar": "joint PLANAR_XY is actuated",
+    "HCDM/SpiderBot_UR3": "joint R_Z is actuated",
 }
+TAU_MAX = 50.0
 
 #: The largest robot whose SEACM the suite computes (compile time grows fast with d).
 MAX_DOF = 3
@@ -75,9 +76,15 @@ def test_pair_loads_or_is_refused_with_a_reason(
         assert REFUSED[pair] in msg
         assert "not supported yet" in msg or "does not model yet" in msg
         return
+    folder = str(bodies.relative_to(MORE).parent)
+    tau_max = None
+    if folder in HYBRID:
+        with pytest.raises(LoadError, match=re.escape(HYBRID[folder]) + ".*pass tau_max"):
+            load(bodies, cable_set=cable_set)
+        tau_max = TAU_MAX
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        robot = load(bodies, cable_set=cable_set)
+        robot = load(bodies, cable_set=cable_set, tau_max=tau_max)
     assert load(save(robot, tmp_path / "robot.toml")) == robot
     q = initial_pose(bodies)
     assert q.shape == (robot.dof,)

@@ -559,9 +559,9 @@ def test_billion_laughs_refused(tmp_path: Path) -> None:
 # ------------------------------------------------------------------- bad files
 
 
-def _raises(path: Path, *needles: str, cable_set: str | None = None) -> str:
+def _raises(path: Path, *needles: str, cable_set: str | None = None, tau_max: object = None) -> str:
     with pytest.raises(LoadError) as err:
-        load(path, cable_set=cable_set)
+        load(path, cable_set=cable_set, tau_max=tau_max)  # type: ignore[arg-type]
     msg = str(err.value)
     for needle in needles:
         assert needle in msg, f"{needle!r} not in {msg!r}"
@@ -618,7 +618,9 @@ def test_joint_axis_missing_bad_or_not_unit(tmp_path: Path) -> None:
         load(_write(tmp_path, text, name="nearly"))
 
 
-def test_actuated_joint_refused(tmp_path: Path) -> None:
+def test_actuated_joint_needs_tau_max(tmp_path: Path) -> None:
+    """CASPR files give no joint actuator bounds: without tau_max an actuated joint is
+    refused, naming it (hybrid robots that load: ``test_hybrid.py``)."""
     text = _axis_bodies('<joint type="R_Y" actuated="true" q_initial="0"/>')
     path = _write(tmp_path, text)
     _raises(
@@ -626,9 +628,12 @@ def test_actuated_joint_refused(tmp_path: Path) -> None:
         f"{path}:{_line_of(text, 'actuated')}:",
         '<link_rigid num="2" name="lower">',
         "joint R_Y is actuated",
-        "hybrid actuation",
-        "not supported yet",
+        "pass tau_max=",
+        "--tau-max",
     )
+    robot = load(path, tau_max=2.5)
+    assert robot.joint_actuators == ((1, -2.5, 2.5),)
+    _raises(path, "tau_max has 2 values for 1 actuated coordinates", tau_max=[1.0, 2.0])
 
 
 def test_initial_pose(tmp_path: Path) -> None:
@@ -663,25 +668,46 @@ def test_vsd_cable_set_loads_synthetic(tmp_path: Path) -> None:
     assert springy == load(path)
 
 
-def test_passive_springs_and_unknown_kinds_refused(tmp_path: Path) -> None:
+def test_passive_spring_without_stiffness_and_unknown_kinds_refused(tmp_path: Path) -> None:
+    """A passive spring needs <K> and <l0> (springs that load: ``test_springs.py``); an
+    unknown cable kind is refused."""
     for tag, needles in {
-        "cable_passive_linear_spring": ("is a passive spring", "does not model yet"),
+        "cable_passive_linear_spring": ("<properties>: missing <K>",),
         "cable_magic": ("cable kind <cable_magic> is not supported", "cable_vsd_torsion_spring"),
     }.items():
         cables = CABLES.replace(_cable_set("other"), _cable_set("other", tag))
         path = _write(tmp_path, _good_bodies(), cables, name=tag)
-        line = _line_of(cables, f"<{tag}")
+        at = cables.index(f"<{tag}")
+        line = _line_of(cables, "<properties>" if "spring" in tag else f"<{tag}", at)
         _raises(
             path, f"_cables.xml:{line}:", f'<{tag} name="cable 1">', *needles, cable_set="other"
         )
 
 
-def test_pulley_attachment_refused(tmp_path: Path) -> None:
-    pulley = "<base_rotating_pulley><link>0</link></base_rotating_pulley>\n        <attachment>"
-    cables = CABLES.replace("<attachment>", pulley, 1)
+def test_pulley_attachment_problems_refused(tmp_path: Path) -> None:
+    """A pulley missing a field, a pulley after the cable's first attachment and an unknown
+    pulley kind are refused with file, line and element (pulleys that load:
+    ``test_pulleys.py``)."""
+    incomplete = "<base_rotating_pulley><pulley_radius>0.1</pulley_radius></base_rotating_pulley>"
+    cables = CABLES.replace("<attachment>", incomplete + "\n        <attachment>", 1)
     path = _write(tmp_path, _good_bodies(), cables, name="pulley")
     line = _line_of(cables, "<base_rotating_pulley>")
-    _raises(path, f"pulley_cables.xml:{line}:", "<base_rotating_pulley>", "not supported yet")
+    _raises(
+        path, f"pulley_cables.xml:{line}:", "<base_rotating_pulley>", "missing <fixed_location>"
+    )
+    second = (
+        "</attachment>\n        <base_rotating_pulley><fixed_location>0 0 1</fixed_location>"
+        "<pulley_radius>0.1</pulley_radius><cable_entry_vector>0 0 1</cable_entry_vector>"
+        "</base_rotating_pulley>"
+    )
+    cables = CABLES.replace("</attachment>", second, 1)
+    path = _write(tmp_path, _good_bodies(), cables, name="second")
+    line = _line_of(cables, "<base_rotating_pulley>")
+    _raises(path, f"second_cables.xml:{line}:", "must be the cable's first attachment")
+    cables = CABLES.replace("<attachment>", "<winch_pulley/>\n        <attachment>", 1)
+    path = _write(tmp_path, _good_bodies(), cables, name="kind")
+    line = _line_of(cables, "<winch_pulley/>")
+    _raises(path, f"kind_cables.xml:{line}:", "<winch_pulley> attachments are not supported")
 
 
 def test_duplicate_cable_names_made_unique(tmp_path: Path) -> None:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 from . import robots
 from ._cache import enable_compilation_cache
 from ._errors import CablecapError, InputError, LoadError, ModelError, SolverError
-from .model import Attachment, Cable, Link, Robot
+from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 if TYPE_CHECKING:
     from .dynamics import Dynamics, dynamics
@@ -161,7 +161,9 @@ __all__ = [
     "LoadError",
     "MCSValidation",
     "ModelError",
+    "Pulley",
     "Robot",
+    "Spring",
     "SolverError",
     "Tensions",
     "TimeOptimal",

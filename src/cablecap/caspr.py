@@ -11,8 +11,10 @@ What is read, and how:
 - every joint type of :data:`cablecap.joints.JOINT_TYPES`, ``R_AXIS`` and ``P_AXIS``
   with their ``axis="x y z"`` attribute (in the parent's joint frame; normalized, with a
   :class:`CasprWarning` when its length is off 1 by more than 1e-3, since CASPR uses it
-  as given); the quaternion joints and anything else are refused, and so are joints with
-  ``actuated="true"`` (hybrid actuation is not supported yet);
+  as given); the quaternion joints and anything else are refused; joints with
+  ``actuated="true"`` (hybrid robots) get actuators with the bounds ``+-tau_max`` given
+  to :func:`load_caspr` (the files hold none; without ``tau_max`` they are refused,
+  naming the joint);
 - the inertia must be given about the centre of mass (``<inertia ref="com">``, CASPR's
   only kind) and becomes the symmetric matrix
   ``[[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]``, in the link frame. Planar
@@ -25,12 +27,20 @@ What is read, and how:
   a capability analysis needs (:data:`IDEAL_LIKE`: variable-stiffness and series-spring
   cables), which load as ideal cables with their ``force_min`` / ``force_max`` and one
   :class:`CasprWarning` per cable set naming the properties ignored (stiffness changes
-  how a force is reached, not which forces are available); a passive spring
-  (``cable_passive_linear_spring``) or any other kind in the *selected* cable set is
-  refused (other sets of the same file may hold them);
+  how a force is reached, not which forces are available); passive springs
+  (``cable_passive_linear_spring``: ``K``, ``l0``) become the robot's
+  :class:`~cablecap.model.Spring`\\ s, whose force ``K (l - l0)`` enters the dynamics
+  with gravity; any other kind in the *selected* cable set is refused (other sets of the
+  same file may hold them);
 - duplicate cable names in a set, which CASPR accepts, are made unique as ``1``, ``1#2``,
   ``1#3``, ... in file order, with a :class:`CasprWarning` (cablecap's own TOML format
   refuses duplicates);
+- a ``<base_rotating_pulley>`` as a cable's first attachment (``fixed_location``,
+  ``cable_entry_vector``, ``pulley_radius``: a :class:`~cablecap.model.Pulley`), and a
+  ``<screw_base_rotating_pulley>`` as such a pulley at its ``constant_winch_point``
+  (``cable_pulley_entry_vector``), with a :class:`CasprWarning` that the outlet's travel
+  along the screw drum's ``winch_vector`` is ignored (CASPR starts it from a hardware
+  reading that the file does not hold; it moves a few mm per metre of cable);
 - ``attachment_reference`` (``"com"`` or ``"joint"``) is kept on every attachment;
 - ``q_min`` / ``q_max`` joint attributes become the link's limits; ``q_initial`` is read
   by :func:`initial_pose`; ``end_location``, display settings, operational spaces and
@@ -49,7 +59,8 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 from xml.etree.ElementTree import Element, ParseError
@@ -60,7 +71,7 @@ from defusedxml import DefusedXmlException
 
 from ._errors import LoadError, ModelError
 from .joints import JOINT_TYPES, OWN_AXIS, JointType, joint_type
-from .model import Attachment, Cable, Link, Mat3, Robot, Vec3
+from .model import Attachment, Cable, Link, Mat3, Pulley, Robot, Spring, Vec3
 
 __all__ = [
     "CASPR_GRAVITY",
@@ -92,10 +103,15 @@ IDEAL_LIKE = (
     "cable_vsd_torsion_spring",
 )
 
+#: CASPR's swivelling base pulleys (:class:`~cablecap.model.Pulley`), read as a cable's
+#: first attachment.
+_PULLEYS = ("base_rotating_pulley", "screw_base_rotating_pulley")
+
 #: The properties every ideal cable reads; the rest of an IDEAL_LIKE cable's are ignored.
 _IDEAL_PROPERTIES = ("force_min", "force_max")
 
-#: CASPR's passive springs: a force K (l - l0) set by the pose, not commanded.
+#: CASPR's passive springs (:class:`~cablecap.model.Spring`): a force K (l - l0) set by
+#: the pose, not commanded.
 _PASSIVE = ("cable_passive_linear_spring",)
 
 #: How far (relative) a joint axis's length may be off 1 before the loader says so.
@@ -280,7 +296,41 @@ def _links_element(doc: _Doc) -> Element:
     raise doc.error(root, f"root element <{root.tag}> is not a CASPR bodies file's <bodies_system>")
 
 
-def _read_links(doc: _Doc) -> tuple[Link, ...]:
+class _Torques:
+    """Actuator bounds for the actuated joints, handed out in file order: ``tau_max`` is
+    one number for every actuated coordinate or one per actuated coordinate (``None``: the
+    caller gave none, and an actuated joint is refused)."""
+
+    def __init__(self, tau_max: float | Sequence[float] | None) -> None:
+        self.values = None if tau_max is None else np.atleast_1d(np.asarray(tau_max, float))
+        self.used = 0
+
+    def take(self, doc: _Doc, joint: Element, what: str, dof: int) -> tuple[float, ...]:
+        jname = joint.get("type")
+        if self.values is None:
+            raise doc.error(
+                joint,
+                f'{what}: joint {jname} is actuated (actuated="true"), and CASPR files give '
+                f"no bounds for joint actuators: pass tau_max=... (a number, or one per "
+                f"actuated coordinate; N m or N) to load(), or --tau-max on the command line",
+            )
+        if self.values.size == 1:
+            return (float(self.values[0]),) * dof
+        part = self.values[self.used : self.used + dof]
+        self.used += dof
+        if part.size != dof:
+            raise doc.error(joint, f"{what}: tau_max has too few values for joint {jname}")
+        return tuple(float(v) for v in part)
+
+    def check_all_used(self, doc: _Doc) -> None:
+        if self.values is not None and self.values.size > 1 and self.used != self.values.size:
+            raise doc.error(
+                doc.root,
+                f"tau_max has {self.values.size} values for {self.used} actuated coordinates",
+            )
+
+
+def _read_links(doc: _Doc, torques: _Torques) -> tuple[Link, ...]:
     links_el = _links_element(doc)
     links: list[Link] = []
     for k, el in enumerate(links_el, start=1):
@@ -288,13 +338,13 @@ def _read_links(doc: _Doc) -> tuple[Link, ...]:
             raise doc.error(
                 el, f"{_describe(el)}: unsupported link kind (cablecap reads <link_rigid>)"
             )
-        links.append(_read_link(doc, el, k, links))
+        links.append(_read_link(doc, el, k, links, torques))
     if not links:
         raise doc.error(links_el, "<links> holds no <link_rigid>")
     return tuple(links)
 
 
-def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
+def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link], torques: _Torques) -> Link:
     what = _describe(el)
     num = el.get("num")
     if num is None or num.strip() != str(k):
@@ -314,14 +364,11 @@ def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
             f"{what}: joint type {jname!r} is not supported by cablecap "
             f"(supported: {', '.join(JOINT_TYPES)})",
         )
-    if (joint.get("actuated") or "").strip().lower() == "true":
-        raise doc.error(
-            joint,
-            f'{what}: joint {jname} is actuated (actuated="true"): hybrid actuation (joint '
-            f"actuators beside the cables) is not supported yet",
-        )
     axis = _read_axis(doc, joint, jname, what)
     dof = JOINT_TYPES[jname].dof
+    tau: tuple[float, ...] | None = None
+    if (joint.get("actuated") or "").strip().lower() == "true":
+        tau = torques.take(doc, joint, what, dof)
     limits: dict[str, tuple[float, ...] | None] = {}
     for attr in ("q_min", "q_max"):
         text = joint.get(attr)
@@ -364,6 +411,8 @@ def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link]) -> Link:
             q_min=limits["q_min"],
             q_max=limits["q_max"],
             axis=axis,
+            tau_min=None if tau is None else tuple(-t for t in tau),
+            tau_max=tau,
         )
 
     try:
@@ -493,20 +542,20 @@ def _select_set(doc: _Doc, cable_set: str | None) -> Element:
     return found[0]
 
 
-def _read_cables(doc: _Doc, set_el: Element, n_links: int) -> tuple[Cable, ...]:
+def _read_cables(
+    doc: _Doc, set_el: Element, n_links: int
+) -> tuple[tuple[Cable, ...], tuple[Spring, ...]]:
+    """The cable set's cables and its passive springs, in file order."""
     set_id = set_el.get("id")
     cables: list[Cable] = []
+    springs: list[Spring] = []
     # Per IDEAL_LIKE kind: how many cables, and the property tags ignored.
     simplified: dict[str, tuple[int, set[str]]] = {}
     for k, el in enumerate(set_el, start=1):
         what = _describe(el)
         if el.tag in _PASSIVE:
-            raise doc.error(
-                el,
-                f"{what} in cable set {set_id!r}: <{el.tag}> is a passive spring (a force "
-                f"K (l - l0) set by the pose, entering eq. (1) like gravity), which "
-                f"cablecap does not model yet; choose another cable set (cable_set=...)",
-            )
+            springs.append(_read_spring(doc, el, k, n_links))
+            continue
         if el.tag != "cable_ideal" and el.tag not in IDEAL_LIKE:
             raise doc.error(
                 el,
@@ -534,7 +583,7 @@ def _read_cables(doc: _Doc, set_el: Element, n_links: int) -> tuple[Cable, ...]:
             CasprWarning,
             stacklevel=3,
         )
-    return _unique_names(doc, set_el, tuple(cables))
+    return _unique_names(doc, set_el, tuple(cables)), tuple(springs)
 
 
 def _unique_names(doc: _Doc, set_el: Element, cables: tuple[Cable, ...]) -> tuple[Cable, ...]:
@@ -556,7 +605,7 @@ def _unique_names(doc: _Doc, set_el: Element, cables: tuple[Cable, ...]) -> tupl
         new = f"{c.name}#{k}"
         taken.add(new)
         renamed.append(f"{c.name!r} -> {new!r}")
-        out.append(Cable(new, c.attachments, c.f_min, c.f_max))
+        out.append(replace(c, name=new))
     if renamed:
         warnings.warn(
             f"{doc.path}:{doc.line(set_el)}: cable set {set_el.get('id')!r}: duplicate "
@@ -567,23 +616,57 @@ def _unique_names(doc: _Doc, set_el: Element, cables: tuple[Cable, ...]) -> tupl
     return tuple(out)
 
 
+def _read_spring(doc: _Doc, el: Element, k: int, n_links: int) -> Spring:
+    """A ``<cable_passive_linear_spring>``: stiffness ``<K>`` (N/m) and rest length
+    ``<l0>`` (m) with its attachments (pulleys are not read for springs)."""
+    what = _describe(el)
+    name = el.get("name") or f"spring {k}"
+    props = doc.child(el, "properties", what)
+    stiffness = doc.number(props, "K", f"{what} <properties>")
+    rest = doc.number(props, "l0", f"{what} <properties>")
+    atts, pulley = _read_path(doc, el, what, n_links)
+    if pulley is not None:
+        raise doc.error(el, f"{what}: a passive spring over a pulley is not supported")
+    spring: Spring = doc.build(el, lambda: Spring(name, tuple(atts), stiffness, rest))
+    return spring
+
+
 def _read_cable(doc: _Doc, el: Element, k: int, n_links: int) -> Cable:
     what = _describe(el)
     name = el.get("name") or f"cable {k}"
-    ref = el.get("attachment_reference")
-    if ref not in ("com", "joint"):
-        raise doc.error(el, f'{what}: attachment_reference must be "com" or "joint", got {ref!r}')
     props = doc.child(el, "properties", what)
     f_min = doc.number(props, "force_min", f"{what} <properties>")
     f_max = doc.number(props, "force_max", f"{what} <properties>")
+    atts, pulley = _read_path(doc, el, what, n_links)
+    cable: Cable = doc.build(el, lambda: Cable(name, tuple(atts), f_min, f_max, pulley))
+    return cable
+
+
+def _read_path(
+    doc: _Doc, el: Element, what: str, n_links: int
+) -> tuple[list[Attachment], Pulley | None]:
+    """The ``<attachments>`` of a cable or spring element, and its pulley if it has one."""
+    ref = el.get("attachment_reference")
+    if ref not in ("com", "joint"):
+        raise doc.error(el, f'{what}: attachment_reference must be "com" or "joint", got {ref!r}')
     atts_el = doc.child(el, "attachments", what)
     atts: list[Attachment] = []
-    for a_el in atts_el:
+    pulley: Pulley | None = None
+    for j, a_el in enumerate(atts_el):
+        if a_el.tag in _PULLEYS:
+            if j > 0:
+                raise doc.error(
+                    a_el,
+                    f"{what}: <{a_el.tag}> must be the cable's first attachment (a pulley on "
+                    f"the base, where the cable enters), here it is attachment {j + 1}",
+                )
+            pulley = _read_pulley(doc, a_el, what)
+            continue
         if a_el.tag.endswith("pulley"):
             raise doc.error(
                 a_el,
-                f"{what}: <{a_el.tag}> attachments (a cable wrapping a pulley) are not "
-                f"supported yet; choose a cable set without pulleys (cable_set=...)",
+                f"{what}: <{a_el.tag}> attachments are not supported (cablecap reads "
+                f"<{'>, <'.join(_PULLEYS)}>); choose another cable set (cable_set=...)",
             )
         if a_el.tag != "attachment":
             raise doc.error(a_el, f"{what}: unexpected <{a_el.tag}> in <attachments>")
@@ -596,8 +679,36 @@ def _read_cable(doc: _Doc, el: Element, k: int, n_links: int) -> Cable:
             )
         loc = doc.vec3(a_el, "location", f"{what} <attachment>")
         atts.append(Attachment(link, loc, "com" if ref == "com" else "joint"))
-    cable: Cable = doc.build(el, lambda: Cable(name, tuple(atts), f_min, f_max))
-    return cable
+    return atts, pulley
+
+
+def _read_pulley(doc: _Doc, el: Element, what: str) -> Pulley:
+    """A ``<base_rotating_pulley>`` (entry point ``fixed_location``, swivel axis
+    ``cable_entry_vector``, ``pulley_radius``), or a ``<screw_base_rotating_pulley>`` read
+    as one with its outlet fixed at ``constant_winch_point`` (with a warning)."""
+    where = f"{what} <{el.tag}>"
+    if el.tag == "base_rotating_pulley":
+        location = doc.vec3(el, "fixed_location", where)
+        axis = doc.vec3(el, "cable_entry_vector", where)
+    else:
+        location = doc.vec3(el, "constant_winch_point", where)
+        axis = doc.vec3(el, "cable_pulley_entry_vector", where)
+        groove = doc.number(el, "winch_groove_width", where)
+        drum = doc.number(el, "winch_radius", where)
+        # A screw drum moves its outlet (and the pulley) along winch_vector by one groove
+        # per turn, groove / (2 pi drum radius) per metre of cable; where the outlet starts
+        # is a hardware reading in CASPR, not in the file.
+        warnings.warn(
+            f"{doc.path}:{doc.line(el)}: {where}: read as a base rotating pulley whose "
+            f"outlet stays at constant_winch_point; its travel along winch_vector "
+            f"({groove / (2.0 * math.pi * drum) * 1e3:.3g} mm per metre of cable) is "
+            f"ignored",
+            CasprWarning,
+            stacklevel=5,
+        )
+    radius = doc.number(el, "pulley_radius", where)
+    pulley: Pulley = doc.build(el, lambda: Pulley(location, axis, radius))
+    return pulley
 
 
 def _paths(bodies_path: PathLike, cables_path: PathLike | None) -> tuple[Path, Path, str]:
@@ -654,7 +765,10 @@ def initial_pose(bodies_path: PathLike) -> np.ndarray:
 
 
 def load_caspr(
-    bodies_path: PathLike, cables_path: PathLike | None = None, cable_set: str | None = None
+    bodies_path: PathLike,
+    cables_path: PathLike | None = None,
+    cable_set: str | None = None,
+    tau_max: float | Sequence[float] | None = None,
 ) -> Robot:
     """A robot from a CASPR bodies file and cables file.
 
@@ -664,6 +778,10 @@ def load_caspr(
     cables_path : the cables file; default: the sibling ``NAME_cables.xml``.
     cable_set : id of the ``<cable_set>`` to use; default: the file's
         ``default_cable_set`` (or its only set).
+    tau_max : bounds of the joint actuators of a hybrid robot (joints with
+        ``actuated="true"``), which CASPR files do not give: each actuated coordinate's
+        generalised force in ``[-tau_max, tau_max]`` (N m or N), one number for all or
+        one per actuated coordinate in file order. Required when a joint is actuated.
 
     Returns
     -------
@@ -676,13 +794,15 @@ def load_caspr(
     """
     bodies, cables_file, name = _paths(bodies_path, cables_path)
     bdoc = _Doc(bodies)
-    links = _read_links(bdoc)
+    torques = _Torques(tau_max)
+    links = _read_links(bdoc, torques)
+    torques.check_all_used(bdoc)
     if cables_path is None and not cables_file.exists():
         raise LoadError(f"{bodies}: its cables file {cables_file} does not exist")
     cdoc = _Doc(cables_file)
     set_el = _select_set(cdoc, cable_set)
-    cables = _read_cables(cdoc, set_el, len(links))
+    cables, springs = _read_cables(cdoc, set_el, len(links))
     try:
-        return Robot(name, links, cables, gravity=CASPR_GRAVITY)
+        return Robot(name, links, cables, gravity=CASPR_GRAVITY, springs=springs)
     except ModelError as e:
         raise LoadError(f"{bodies} + {cables_file} (cable set {set_el.get('id')!r}): {e}") from None

@@ -119,14 +119,22 @@ def load_model(
     f_max: str | None = None,
     gravity: str | None = None,
     cable_set: str | None = None,
+    tau_max: str | None = None,
 ) -> Robot:
     """A built-in robot by name or a model file, with optional overrides."""
     if model in BUILTIN:
+        if tau_max is not None:
+            raise InputError(f"--tau-max: the built-in robot {model!r} has no actuated joint")
         robot = BUILTIN[model]()
     elif Path(model).exists():
         from .modelfile import load
 
-        robot = load(model, cable_set=cable_set)
+        taus = _numbers(tau_max, "--tau-max") if tau_max is not None else None
+        robot = load(
+            model,
+            cable_set=cable_set,
+            tau_max=taus[0] if taus is not None and len(taus) == 1 else taus,
+        )
     else:
         raise InputError(
             f"MODEL {model!r} is neither a built-in robot ({', '.join(BUILTIN)}) nor a file"
@@ -152,6 +160,14 @@ FMaxOpt = Annotated[
 ]
 GravityOpt = Annotated[str | None, typer.Option(help="gravity vector gx,gy,gz in m/s^2")]
 CableSetOpt = Annotated[str | None, typer.Option(help="CASPR cable set id")]
+TauMaxOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--tau-max",
+        help="joint actuator bounds of a hybrid robot (+-value, N m or N): one value or "
+        "one per actuated coordinate",
+    ),
+]
 
 
 @app.command()
@@ -175,11 +191,12 @@ def pose(
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
     cable_set: CableSetOpt = None,
+    tau_max: TauMaxOpt = None,
 ) -> None:
     """Every metric at one pose."""
     from .metrics import METRICS, evaluate
 
-    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
     values = np.asarray(_numbers(q, "--q"))
     if values.shape != (robot.dof,):
         raise InputError(
@@ -275,6 +292,7 @@ def workspace(
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
     cable_set: CableSetOpt = None,
+    tau_max: TauMaxOpt = None,
     chunk_poses: Annotated[
         int | None, typer.Option(help=".zarr: poses per block (Zarr chunk); default automatic")
     ] = None,
@@ -310,7 +328,7 @@ def workspace(
     suffix = out.suffix.lower()
     if suffix not in (".nc", ".zarr"):
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc or .zarr")
-    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
     names = [m.strip() for m in metrics.split(",") if m.strip()]
     grid = _grid(robot, axis, fix, deg)
     t0 = time.perf_counter()
@@ -414,6 +432,7 @@ def convert(
     source: Annotated[str, typer.Argument(help="model file or built-in name")],
     target: Annotated[Path, typer.Argument(help="output .toml file")],
     cable_set: CableSetOpt = None,
+    tau_max: TauMaxOpt = None,
     f_min: FMinOpt = None,
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
@@ -421,7 +440,7 @@ def convert(
     """Convert a model (e.g. a CASPR file) to cablecap's TOML format."""
     from .modelfile import save
 
-    robot = load_model(source, f_min, f_max, gravity, cable_set)
+    robot = load_model(source, f_min, f_max, gravity, cable_set, tau_max)
     save(robot, target)
     typer.echo(f"wrote {target}", err=True)
 
@@ -459,6 +478,7 @@ def validate_mcs_command(
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
     cable_set: CableSetOpt = None,
+    tau_max: TauMaxOpt = None,
 ) -> None:
     """Check the MCS by simulation: brake from V_max(q) and count failures."""
     from dataclasses import asdict
@@ -466,7 +486,7 @@ def validate_mcs_command(
     from .validate import positive_controllability, validate_mcs
     from .workspace import evaluate_grid, make_grid
 
-    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
     if samples < 1:
         raise InputError(f"--samples must be at least 1, got {samples}")
     if axis:

@@ -23,7 +23,7 @@ from . import _soa as s
 from ._batch import batched, check_q
 from ._jax import float64
 from ._soa import Mat, Scalar, Vec
-from .model import Robot
+from .model import Cable, Pulley, Robot
 
 Array = jax.Array
 
@@ -73,18 +73,67 @@ def _bodies(robot: Robot, qs: Sequence[Scalar]) -> list[Scalar]:
     return out
 
 
+def _pulley_length(pulley: Pulley, b: Vec) -> Scalar:
+    """Length of a cable from a swivelling base pulley's entry point to the point ``b``:
+    the arc it wraps plus the straight run from the tangent point to ``b``; 0 (so the pose
+    gets NaN, as for a zero-length segment) where the geometry is undefined: ``b`` on the
+    swivel axis (no pulley plane) or on or inside the pulley circle (no tangent).
+
+    In the pulley's plane, with the centre C at the origin, u the unit vector from the axis
+    towards ``b`` and a the axis, the entry point is (-r, 0) and ``b`` is (x, y) =
+    (rho - r, (b - entry) . a), rho the distance of ``b`` from the axis. The tangent run is
+    t = sqrt(x^2 + y^2 - r^2); the cable, moving along a at the entry point, wraps the angle
+    pi - atan2(y, x) - atan2(t, r) (the direction of ``b`` seen from C, less the angle
+    between C->b and C->tangent point, acos(r / |C b|)). Every branch is smooth where the
+    geometry is defined: atan2's cut (x < 0, y = 0) lies inside the circle."""
+    norm = float(np.linalg.norm(pulley.axis))
+    axis = [float(v) / norm for v in pulley.axis]
+    r = float(pulley.radius)
+    d = [s.sub(bi, float(fi)) for bi, fi in zip(b, pulley.location, strict=True)]
+    along = s.dot(d, axis)
+    perp = [s.sub(di, s.mul(along, ai)) for di, ai in zip(d, axis, strict=True)]
+    rho2 = jnp.asarray(s.dot(perp, perp))
+    x = jnp.sqrt(jnp.where(rho2 > ZERO_LENGTH**2, rho2, 1.0)) - r
+    y = jnp.asarray(along)
+    t2 = x * x + y * y - r * r
+    ok = (rho2 > ZERO_LENGTH**2) & (t2 > ZERO_LENGTH**2)
+    t = jnp.sqrt(jnp.where(ok, t2, 1.0))
+    wrap = jnp.pi - jnp.arctan2(jnp.where(ok, y, 1.0), jnp.where(ok, x, 1.0)) - jnp.arctan2(t, r)
+    # The double where keeps the gradient finite where the pose is NaN'd anyway.
+    return jnp.where(ok, r * wrap + t, 0.0)
+
+
 def _segments(robot: Robot, qs: Sequence[Scalar]) -> list[Scalar]:
-    """Length of every cable segment, cables in order."""
+    """Length of every cable segment, cables in order; a cable with a pulley starts with
+    the pulley's segment (:func:`_pulley_length`)."""
+    pulleys = [c.pulley for c in robot.cables]
+    return _path_segments(robot, qs, robot.attachment_points(), pulleys)
+
+
+def _path_segments(
+    robot: Robot,
+    qs: Sequence[Scalar],
+    paths: Sequence[Sequence[tuple[int, Sequence[float]]]],
+    pulleys: Sequence[Pulley | None],
+) -> list[Scalar]:
+    """Length of every segment of the paths (each a list of ``(link, local point)``), in
+    order; a path with a pulley starts with the pulley's segment."""
     rots, origins = _frames(robot, qs)
     lengths: list[Scalar] = []
-    for path in robot.attachment_points():
+    for path, pulley in zip(paths, pulleys, strict=True):
         pts = [_point(rots[k], origins[k], loc) for k, loc in path]
+        if pulley is not None:
+            lengths.append(_pulley_length(pulley, pts[0]))
         for a, b in zip(pts, pts[1:], strict=False):
             diff = [s.sub(y, x) for x, y in zip(a, b, strict=True)]
             sq = jnp.asarray(s.dot(diff, diff))
             # sqrt of a sum of squares with a safe gradient at 0: the pose is NaN'd later.
             lengths.append(jnp.sqrt(jnp.where(sq > 0, sq, 1.0)) * (sq > 0))
     return lengths
+
+
+def _n_segments(cable: Cable) -> int:
+    return len(cable.attachments) - 1 + (cable.pulley is not None)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -141,7 +190,7 @@ def _partials(
 def mass_and_gravity(robot: Robot, qs: Sequence[Array]) -> tuple[Mat, Vec]:
     """M(q) (d x d) and G(q) (d): kinetic energy of each link's centre-of-mass translation
     plus its rotation with the body-frame angular velocity; G = dV/dq with the potential
-    V = -sum_k m_k g . c_k(q)."""
+    V = -sum_k m_k g . c_k(q), plus the passive springs' k (l - l0)^2 / 2."""
     d = robot.dof
     values, partials = _partials(lambda x: _bodies(robot, x), qs)
     m_lower: Mat = [[0.0] * (i + 1) for i in range(d)]
@@ -162,8 +211,33 @@ def mass_and_gravity(robot: Robot, qs: Sequence[Array]) -> tuple[Mat, Vec]:
                 m_lower[i][j] = s.add(m_lower[i][j], term)
             weight = s.dot([float(g) for g in robot.gravity], jv[i])
             grav[i] = s.sub(grav[i], s.mul(float(lk.mass), weight))
+    if robot.springs:
+        grav = [s.add(g, w) for g, w in zip(grav, _spring_wrench(robot, qs), strict=True)]
     full = [[m_lower[max(i, j)][min(i, j)] for j in range(d)] for i in range(d)]
     return full, grav
+
+
+def _spring_wrench(robot: Robot, qs: Sequence[Array]) -> Vec:
+    """The passive springs' term of G (d): sum over springs of L_s^T k (l_s - l0), the
+    gradient of their potential k (l_s - l0)^2 / 2, so it enters eq. (1) beside gravity
+    (a spring pulling with tension t acts as a cable would, -L_s^T t, on the right-hand
+    side). A spring with a zero-length segment has no direction: its pose gets NaN."""
+    paths = robot.spring_points()
+    segments, partials = _partials(
+        lambda x: _path_segments(robot, x, paths, [None] * len(paths)), qs
+    )
+    out: Vec = [0.0] * robot.dof
+    start = 0
+    for spring in robot.springs:
+        own = range(start, start + len(spring.attachments) - 1)
+        start = own.stop
+        short = functools.reduce(jnp.logical_or, [segments[k] < ZERO_LENGTH for k in own])
+        length = s.total([segments[k] for k in own])
+        tension = s.mul(float(spring.stiffness), s.sub(length, float(spring.rest_length)))
+        tension = jnp.where(short, jnp.nan, tension)
+        for j, p in enumerate(partials):
+            out[j] = s.add(out[j], s.mul(tension, s.total([p[k] for k in own])))
+    return out
 
 
 def _lower(m: Mat) -> list[Scalar]:
@@ -199,7 +273,7 @@ def cable_jacobian(robot: Robot, qs: Sequence[Array]) -> tuple[list[Scalar], Mat
     rows: Mat = []
     start = 0
     for cable in robot.cables:
-        own = range(start, start + len(cable.attachments) - 1)
+        own = range(start, start + _n_segments(cable))
         start = own.stop
         short = functools.reduce(jnp.logical_or, [segments[k] < ZERO_LENGTH for k in own])
         lengths.append(s.total([segments[k] for k in own]))
@@ -240,6 +314,27 @@ def force_bounds(robot: Robot, qs: Sequence[Array]) -> tuple[list[Array], list[A
     )
 
 
+def joint_actuation(robot: Robot) -> tuple[tuple[int, float, float, float], ...]:
+    """The joint actuators of a hybrid robot as generators of its wrench set, beside the
+    cables': per generator ``(j, sign, lo, hi)``, the wrench ``sign e_j`` (e_j the unit
+    vector of coordinate j) scaled by a force in ``[lo, hi]``, ``0 <= lo <= hi``.
+
+    An actuator whose range [tau_min, tau_max] straddles 0 gives two generators, +e_j on
+    [0, tau_max] and -e_j on [0, -tau_min]: their Minkowski sum is the segment
+    [tau_min, tau_max] e_j, so every set built from them is the same, and the wrench
+    closure test, which asks whether the generators *positively* span R^d, sees that the
+    actuator pushes both ways (a cable only pulls)."""
+    out: list[tuple[int, float, float, float]] = []
+    for j, lo, hi in robot.joint_actuators:
+        if lo >= 0.0:
+            out.append((j, 1.0, lo, hi))
+        elif hi <= 0.0:
+            out.append((j, -1.0, -hi, -lo))
+        else:
+            out += [(j, 1.0, 0.0, hi), (j, -1.0, 0.0, -lo)]
+    return tuple(out)
+
+
 def _dynamics_last(robot: Robot, q: Array, with_n: bool = True) -> dict[str, Array]:
     """Every dynamics term at poses ``q (d, B)``, batch last: M ``(d, d, B)``, G ``(d, B)``,
     N ``(d, d, d, B)`` (when asked for), L ``(m, d, B)``, lengths, f_min, f_max ``(m, B)``."""
@@ -269,7 +364,8 @@ class Dynamics:
     Attributes
     ----------
     M : array, shape (..., d, d) — mass-inertia matrix.
-    G : array, shape (..., d) — gravity term.
+    G : array, shape (..., d) — gravity term, with the passive springs' forces (a robot
+        with :attr:`~cablecap.Robot.springs`): every metric sees them.
     N : array, shape (..., d, d, d) — Christoffel matrices, C_i = qdot^T N[..., i, :, :] qdot.
     L : array, shape (..., m, d) — cable Jacobian d(lengths)/dq; NaN rows for cables with a
         zero-length segment.

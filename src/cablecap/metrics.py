@@ -30,6 +30,7 @@ from .dynamics import (
     cable_jacobian,
     christoffel,
     force_bounds,
+    joint_actuation,
     mass_and_gravity,
 )
 from .model import Robot
@@ -77,6 +78,11 @@ def _accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
     ]  # row i of L = column i of L^T
     centre = [s.neg(x) for x in s.cho_solve(low, rhs)]
     lo, hi = force_bounds(robot, qs)
+    # A hybrid robot's joint actuators: the generators M^-1 (sign e_j) beside the cables'.
+    for j, sign, t_lo, t_hi in joint_actuation(robot):
+        unit: Vec = [sign if i == j else 0.0 for i in range(robot.dof)]
+        cols.append(s.cho_solve(low, unit))
+        lo, hi = [*lo, s.as_array(t_lo, qs[0])], [*hi, s.as_array(t_hi, qs[0])]
     return s.barrier((s.transpose(cols), lo, hi, centre, low, grav))
 
 
@@ -292,6 +298,15 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
     _, jac = cable_jacobian(robot, qs)
     lo, hi = force_bounds(robot, qs)
     gens = -jnp.swapaxes(_rows(jac, like), 0, 1)  # (d, m, B)
+    actuators = joint_actuation(robot)
+    if actuators:  # a hybrid robot: W = {-L^T f + S tau}
+        units = np.zeros((robot.dof, len(actuators)))
+        for k, (j, sign, t_lo, t_hi) in enumerate(actuators):
+            units[j, k] = sign
+            lo, hi = [*lo, s.as_array(t_lo, like)], [*hi, s.as_array(t_hi, like)]
+        gens = jnp.concatenate(
+            [gens, jnp.broadcast_to(units[..., None], (*units.shape, like.shape[-1]))], axis=1
+        )
     if with_gravity:
         wrenches = wrenches + s.stack(mass_and_gravity(robot, qs)[1], like)[None]
     return _general_distance(

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -62,6 +62,10 @@ class Link:
     axis : for ``R_AXIS`` / ``P_AXIS`` joints (required there, refused elsewhere), the
         axis the link turns about or slides along, in the parent's joint frame; any
         non-zero length, normalized where it is used (:mod:`cablecap.joints`).
+    tau_min, tau_max : for an actuated joint (a hybrid robot: CASPR's
+        ``actuated="true"``), the bounds of its actuator's generalised force on each joint
+        coordinate (N m for angles, N for lengths); both or neither. The actuator adds
+        ``S tau`` to the available wrench set, W = {-L^T f + S tau}.
     """
 
     name: str
@@ -74,6 +78,8 @@ class Link:
     q_min: tuple[float, ...] | None = None
     q_max: tuple[float, ...] | None = None
     axis: Vec3 | None = None
+    tau_min: tuple[float, ...] | None = None
+    tau_max: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         what = f"link {self.name!r}"
@@ -111,6 +117,23 @@ class Link:
         if self.q_min is not None and self.q_max is not None:
             if any(lo > hi for lo, hi in zip(self.q_min, self.q_max, strict=True)):
                 raise ModelError(f"{what}: q_min {self.q_min} exceeds q_max {self.q_max}")
+        if (self.tau_min is None) != (self.tau_max is None):
+            raise ModelError(f"{what}: an actuated joint needs both tau_min and tau_max")
+        for name in ("tau_min", "tau_max"):
+            lim = getattr(self, name)
+            if lim is not None:
+                arr = np.atleast_1d(np.asarray(lim, dtype=float))
+                if arr.shape != (jt.dof,) or not np.all(np.isfinite(arr)):
+                    raise ModelError(f"{what}: {name} needs {jt.dof} finite numbers, got {lim!r}")
+                object.__setattr__(self, name, tuple(float(v) for v in arr))
+        if self.tau_min is not None and self.tau_max is not None:
+            if any(lo > hi for lo, hi in zip(self.tau_min, self.tau_max, strict=True)):
+                raise ModelError(f"{what}: tau_min {self.tau_min} exceeds tau_max {self.tau_max}")
+
+    @property
+    def actuated(self) -> bool:
+        """Whether the joint has an actuator of its own (bounds ``tau_min``, ``tau_max``)."""
+        return self.tau_max is not None
 
     @property
     def joint_type(self) -> JointType:
@@ -132,23 +155,68 @@ class Attachment:
 
 
 @dataclass(frozen=True)
+class Pulley:
+    """A pulley on the base that swivels about the cable's entry axis (a caster, CASPR's
+    ``base_rotating_pulley``, its issue #4).
+
+    The cable arrives along ``axis`` and touches the pulley at ``location``, which stays
+    fixed while the pulley swivels: the pulley's plane always contains the axis and the
+    cable's next attachment, its centre lies ``radius`` from ``location`` perpendicular to
+    the axis, towards that attachment. The cable wraps the pulley from ``location`` to the
+    point where its straight run to the next attachment is tangent.
+
+    Attributes
+    ----------
+    location : the entry point, world frame, m.
+    axis : the cable's direction as it arrives at ``location`` (the swivel axis); any
+        non-zero length, normalized where it is used.
+    radius : m, > 0.
+    """
+
+    location: Vec3
+    axis: Vec3
+    radius: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "location", _vec3(self.location, "pulley location"))
+        axis = _vec3(self.axis, "pulley axis")
+        if not any(axis):
+            raise ModelError("pulley axis: must be non-zero, got (0, 0, 0)")
+        object.__setattr__(self, "axis", axis)
+        radius = _finite(self.radius, "pulley radius")
+        if radius <= 0.0:
+            raise ModelError(f"pulley radius: must be positive, got {radius}")
+        object.__setattr__(self, "radius", radius)
+
+
+@dataclass(frozen=True)
 class Cable:
     """A cable: an ordered path of attachments and its force bounds ``f_min <= f <= f_max``.
 
     A cable with more than two attachments runs across several links (multi-segment);
-    its length is the sum of its segments.
+    its length is the sum of its segments. A cable with a ``pulley`` starts there: it
+    wraps the pulley, then runs straight to its first attachment (so one attachment is
+    enough); its length adds the wrapped arc and that straight run.
     """
 
     name: str
     attachments: tuple[Attachment, ...]
     f_min: float = 0.0
     f_max: float = 1.0
+    pulley: Pulley | None = None
 
     def __post_init__(self) -> None:
         what = f"cable {self.name!r}"
         atts = tuple(self.attachments)
-        if len(atts) < 2:
-            raise ModelError(f"{what}: needs at least two attachments, got {len(atts)}")
+        if self.pulley is not None and not isinstance(self.pulley, Pulley):
+            raise ModelError(f"{what}: pulley is not a Pulley: {self.pulley!r}")
+        need = 1 if self.pulley is not None else 2
+        if len(atts) < need:
+            kind = "with a pulley " if self.pulley is not None else ""
+            raise ModelError(
+                f"{what}: a cable {kind}needs at least {need} attachment"
+                f"{'s' if need > 1 else ''}, got {len(atts)}"
+            )
         fixed = []
         for k, a in enumerate(atts):
             if not isinstance(a, Attachment):
@@ -170,6 +238,43 @@ class Cable:
         object.__setattr__(self, "f_max", hi)
 
 
+@dataclass(frozen=True)
+class Spring:
+    """A passive spring along a path of attachments (CASPR's
+    ``cable_passive_linear_spring``): its tension is ``stiffness (l - rest_length)``, set by
+    the pose, not commanded, and enters eq. (1) like gravity (``G`` gains
+    ``L_s^T stiffness (l - rest_length)``). As in CASPR, the law holds on both sides of the
+    rest length: a spring shorter than ``rest_length`` pushes (a coil spring in
+    compression).
+
+    Attributes
+    ----------
+    name : the spring's name.
+    attachments : its path, as a cable's (at least two points).
+    stiffness : N/m, >= 0.
+    rest_length : m, >= 0.
+    """
+
+    name: str
+    attachments: tuple[Attachment, ...]
+    stiffness: float
+    rest_length: float
+
+    def __post_init__(self) -> None:
+        what = f"spring {self.name!r}"
+        # The path is validated as a cable's (the force bounds are a cable's defaults).
+        path = Cable(self.name, self.attachments)
+        object.__setattr__(self, "attachments", path.attachments)
+        k = _finite(self.stiffness, f"{what} stiffness")
+        l0 = _finite(self.rest_length, f"{what} rest_length")
+        if k < 0.0:
+            raise ModelError(f"{what}: stiffness must be >= 0, got {k}")
+        if l0 < 0.0:
+            raise ModelError(f"{what}: rest_length must be >= 0, got {l0}")
+        object.__setattr__(self, "stiffness", k)
+        object.__setattr__(self, "rest_length", l0)
+
+
 ForceBoundsFn = Callable[..., tuple[object, object]]
 
 
@@ -189,6 +294,8 @@ class Robot:
         omitted (a single link keeps its joint's names, e.g. ``x y z a b c``; several links
         get a link-number suffix, e.g. ``q1 q2``).
     periodic : per coordinate, whether it wraps (default: revolute angles do).
+    springs : passive springs (:class:`Spring`), whose pose-dependent forces enter the
+        dynamics with gravity.
     """
 
     name: str
@@ -198,6 +305,7 @@ class Robot:
     force_bounds: ForceBoundsFn | None = None
     coordinates: tuple[str, ...] = ()
     periodic: tuple[bool, ...] = ()
+    springs: tuple[Spring, ...] = ()
 
     def __post_init__(self) -> None:
         links, cables = tuple(self.links), tuple(self.cables)
@@ -224,24 +332,35 @@ class Robot:
         cdup = {n for n in cnames if cnames.count(n) > 1}
         if cdup:
             raise ModelError(f"robot {self.name!r}: duplicate cable names {sorted(cdup)}")
-        for c in cables:
-            for a in c.attachments:
+        springs = tuple(self.springs)
+        for k, sp in enumerate(springs, start=1):
+            if not isinstance(sp, Spring):
+                raise ModelError(f"robot {self.name!r}: spring {k} is not a Spring: {sp!r}")
+        snames = [sp.name for sp in springs]
+        sdup = {n for n in snames if snames.count(n) > 1}
+        if sdup:
+            raise ModelError(f"robot {self.name!r}: duplicate spring names {sorted(sdup)}")
+        paths = [("cable", c.name, c.attachments) for c in cables]
+        paths += [("spring", sp.name, sp.attachments) for sp in springs]
+        for kind, name, atts in paths:
+            for a in atts:
                 if not 0 <= a.link <= len(links):
                     raise ModelError(
-                        f"cable {c.name!r}: attached to link {a.link}, which does not exist "
+                        f"{kind} {name!r}: attached to link {a.link}, which does not exist "
                         f"(links are 0..{len(links)})"
                     )
-            if all(a.link == 0 for a in c.attachments):
-                raise ModelError(f"cable {c.name!r}: every attachment is on the base")
-            for a, b in zip(c.attachments, c.attachments[1:], strict=False):
+            if all(a.link == 0 for a in atts):
+                raise ModelError(f"{kind} {name!r}: every attachment is on the base")
+            for a, b in zip(atts, atts[1:], strict=False):
                 if a.link == b.link and np.allclose(
                     self._joint_frame(a), self._joint_frame(b), atol=1e-12
                 ):
                     raise ModelError(
-                        f"cable {c.name!r}: consecutive attachments coincide on link {a.link}"
+                        f"{kind} {name!r}: consecutive attachments coincide on link {a.link}"
                     )
         object.__setattr__(self, "links", links)
         object.__setattr__(self, "cables", cables)
+        object.__setattr__(self, "springs", springs)
         object.__setattr__(self, "gravity", _vec3(self.gravity, f"robot {self.name!r} gravity"))
         d = self.dof
         coords = tuple(self.coordinates) or self._default_coordinates()
@@ -276,6 +395,19 @@ class Robot:
         return sum(lk.joint_type.dof for lk in self.links)
 
     @property
+    def joint_actuators(self) -> tuple[tuple[int, float, float], ...]:
+        """The joint actuators of a hybrid robot: per actuated coordinate, its index in q
+        and the bounds of its generalised force, ``(j, tau_min, tau_max)``."""
+        out: list[tuple[int, float, float]] = []
+        j = 0
+        for lk in self.links:
+            dof = lk.joint_type.dof
+            if lk.tau_min is not None and lk.tau_max is not None:
+                out += [(j + k, lk.tau_min[k], lk.tau_max[k]) for k in range(dof)]
+            j += dof
+        return tuple(out)
+
+    @property
     def n_cables(self) -> int:
         """Number of cables m."""
         return len(self.cables)
@@ -297,6 +429,12 @@ class Robot:
         """Per cable, its attachments as ``(link, location in the link's joint frame)``."""
         return tuple(
             tuple((a.link, self._joint_frame(a)) for a in c.attachments) for c in self.cables
+        )
+
+    def spring_points(self) -> tuple[tuple[tuple[int, Vec3], ...], ...]:
+        """Per spring, its attachments as ``(link, location in the link's joint frame)``."""
+        return tuple(
+            tuple((a.link, self._joint_frame(a)) for a in sp.attachments) for sp in self.springs
         )
 
     def with_force_bounds(
@@ -322,11 +460,18 @@ class Robot:
         lo = expand(f_min, self.f_min, "f_min")
         hi = expand(f_max, self.f_max, "f_max")
         cables = tuple(
-            Cable(c.name, c.attachments, float(a), float(b))
+            replace(c, f_min=float(a), f_max=float(b))
             for c, a, b in zip(self.cables, lo, hi, strict=True)
         )
         return Robot(
-            self.name, self.links, cables, self.gravity, None, self.coordinates, self.periodic
+            self.name,
+            self.links,
+            cables,
+            self.gravity,
+            None,
+            self.coordinates,
+            self.periodic,
+            self.springs,
         )
 
     def with_gravity(self, gravity: Sequence[float]) -> Robot:
@@ -339,4 +484,5 @@ class Robot:
             self.force_bounds,
             self.coordinates,
             self.periodic,
+            self.springs,
         )

@@ -25,6 +25,8 @@ explains every key)::
     q_max = [3.14]
     # axis = [0.0, 1.0, 0.0]     # R_AXIS / P_AXIS only (required there): the axis the
                                  # link turns about / slides along, parent's joint frame
+    # tau_min = [-5.0]           # optional, both or neither: an actuated joint (hybrid
+    # tau_max = [5.0]            # robot), its actuator's force per coordinate, N m or N
 
     [[cables]]
     name = "cable 1"
@@ -33,6 +35,18 @@ explains every key)::
     attachments = [              # the cable's path, in order; reference: "joint" (default)
         { link = 0, location = [-0.5, 0.0, 0.0] },          # or "com"
         { link = 1, location = [-0.1, 0.0, 0.3], reference = "com" },
+    ]
+    # pulley = { location = [...], axis = [...], radius = 0.02 }  # optional: the cable
+    #   enters a swivelling base pulley at location along axis, wraps it, then runs to
+    #   its first attachment (cablecap.model.Pulley); one attachment is then enough
+
+    [[springs]]                  # optional: passive springs (cablecap.model.Spring),
+    name = "spring 1"            # tension stiffness (l - rest_length), N
+    stiffness = 50.0             # N/m
+    rest_length = 0.4            # m
+    attachments = [              # as a cable's
+        { link = 0, location = [0.0, 0.0, 1.0] },
+        { link = 1, location = [0.0, 0.0, 0.3] },
     ]
 
 ``inertia`` may also be three numbers, the principal moments ``[Ixx, Iyy, Izz]`` (a
@@ -49,20 +63,22 @@ import os
 import re
 import tomllib
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 from ._errors import InputError, LoadError, ModelError
 from .caspr import load_caspr
-from .model import Attachment, Cable, Link, Robot
+from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 __all__ = ["dumps", "load", "load_toml", "save"]
 
 PathLike = str | os.PathLike[str]
 
-_TOP_KEYS = ("name", "gravity", "coordinates", "periodic", "links", "cables")
+_TOP_KEYS = ("name", "gravity", "coordinates", "periodic", "links", "cables", "springs")
 _TOP_REQUIRED = ("name", "gravity", "links", "cables")
 _LINK_KEYS = (
     "name",
@@ -75,9 +91,14 @@ _LINK_KEYS = (
     "q_min",
     "q_max",
     "axis",
+    "tau_min",
+    "tau_max",
 )
 _LINK_REQUIRED = ("name", "joint", "parent", "location", "mass", "com", "inertia")
-_CABLE_KEYS = ("name", "f_min", "f_max", "attachments")
+_CABLE_KEYS = ("name", "f_min", "f_max", "attachments", "pulley")
+_CABLE_REQUIRED = ("name", "f_min", "f_max", "attachments")
+_PULLEY_KEYS = ("location", "axis", "radius")
+_SPRING_KEYS = ("name", "stiffness", "rest_length", "attachments")
 _ATTACHMENT_KEYS = ("link", "location", "reference")
 _ATTACHMENT_REQUIRED = ("link", "location")
 
@@ -98,6 +119,7 @@ def load(
     f_min: float | Sequence[float] | None = None,
     f_max: float | Sequence[float] | None = None,
     gravity: Sequence[float] | None = None,
+    tau_max: float | Sequence[float] | None = None,
 ) -> Robot:
     """A robot from a model file, with optional overrides.
 
@@ -108,6 +130,9 @@ def load(
     cable_set : CASPR only: the id of the cable set (default: the file's default set).
     f_min, f_max : new force bounds, N: a number for all cables or one per cable.
     gravity : a new gravity vector, m/s^2.
+    tau_max : joint actuator bounds of a hybrid robot, each actuated coordinate's force in
+        ``[-tau_max, tau_max]`` (N m or N): a number for all or one per actuated
+        coordinate. Required for a CASPR file with actuated joints (which gives none).
 
     Raises
     ------
@@ -120,13 +145,15 @@ def load(
         if cable_set is not None:
             raise LoadError(f"{p}: cable_set={cable_set!r} applies to CASPR files only")
         robot = load_toml(p)
+        if tau_max is not None:
+            robot = _with_tau_max(robot, tau_max, p)
     elif lname.endswith("_bodies.xml"):
-        robot = load_caspr(p, cable_set=cable_set)
+        robot = load_caspr(p, cable_set=cable_set, tau_max=tau_max)
     elif lname.endswith("_cables.xml"):
         bodies = p.with_name(p.name[: -len("_cables.xml")] + "_bodies.xml")
         if not bodies.exists():
             raise LoadError(f"{p}: its bodies file {bodies} does not exist")
-        robot = load_caspr(bodies, p, cable_set=cable_set)
+        robot = load_caspr(bodies, p, cable_set=cable_set, tau_max=tau_max)
     elif lname.endswith(".xml"):
         raise LoadError(
             f"{p}: an XML model must be a CASPR pair, NAME_bodies.xml + NAME_cables.xml"
@@ -143,6 +170,30 @@ def load(
     except ModelError as e:
         raise LoadError(f"{p}: override: {e}") from None
     return robot
+
+
+def _with_tau_max(robot: Robot, tau_max: float | Sequence[float], p: Path) -> Robot:
+    """``robot`` with its joint actuators' bounds replaced by ``+-tau_max``."""
+    n = len(robot.joint_actuators)
+    values = np.atleast_1d(np.asarray(tau_max, dtype=float))
+    if n == 0 or values.size not in (1, n):
+        raise LoadError(
+            f"{p}: override: tau_max needs 1 or {n} values (one per actuated coordinate), "
+            f"got {values.size}" + ("; the robot has no actuated joint" if n == 0 else "")
+        )
+    values = np.broadcast_to(values, (n,))
+    links, k = [], 0
+    try:
+        for lk in robot.links:
+            if lk.actuated:
+                dof = lk.joint_type.dof
+                part = tuple(float(v) for v in values[k : k + dof])
+                k += dof
+                lk = replace(lk, tau_min=tuple(-v for v in part), tau_max=part)
+            links.append(lk)
+        return replace(robot, links=tuple(links))
+    except ModelError as e:
+        raise LoadError(f"{p}: override: {e}") from None
 
 
 def _toml_error_line(message: str) -> int | None:
@@ -264,6 +315,13 @@ class _Reader:
             self.cable(t, k)
             for k, t in enumerate(self.array_of_tables(top["cables"], "cables"), start=1)
         )
+        springs = tuple(
+            self.spring(t, k)
+            for k, t in enumerate(
+                self.array_of_tables(top["springs"], "springs") if "springs" in top else [],
+                start=1,
+            )
+        )
         coordinates: tuple[str, ...] = ()
         if "coordinates" in top:
             c = top["coordinates"]
@@ -277,9 +335,43 @@ class _Reader:
                 raise self.error(f"periodic: expected a list of true/false, got {per!r}")
             periodic = tuple(per)
         try:
-            return Robot(name, links, cables, gravity, None, coordinates, periodic)
+            return Robot(name, links, cables, gravity, None, coordinates, periodic, springs)
         except ModelError as e:
             raise self.error(str(e)) from None
+
+    def spring(self, table: object, k: int) -> Spring:
+        label = f"spring {k}"
+        if isinstance(table, Mapping) and isinstance(table.get("name"), str):
+            label = f"spring {k} ({table['name']!r})"
+        t = self.check_keys(table, _SPRING_KEYS, _SPRING_KEYS, label)
+        try:
+            return Spring(
+                self.string(t["name"], f"{label} name"),
+                self.attachments(t["attachments"], label),
+                self.number(t["stiffness"], f"{label} stiffness"),
+                self.number(t["rest_length"], f"{label} rest_length"),
+            )
+        except ModelError as e:
+            raise self.error(f"{label}: {e}") from None
+
+    def attachments(self, atts: object, label: str) -> tuple[Attachment, ...]:
+        if not isinstance(atts, list):
+            raise self.error(f"{label} attachments: expected a list of tables, got {atts!r}")
+        attachments = []
+        for j, a in enumerate(atts):
+            what = f"{label} attachment {j}"
+            at = self.check_keys(a, _ATTACHMENT_KEYS, _ATTACHMENT_REQUIRED, what)
+            ref = self.string(at.get("reference", "joint"), f"{what} reference")
+            if ref not in ("joint", "com"):
+                raise self.error(f'{what}: reference must be "joint" or "com", got {ref!r}')
+            attachments.append(
+                Attachment(
+                    self.integer(at["link"], f"{what} link"),
+                    self.vec3(at["location"], f"{what} location"),
+                    "com" if ref == "com" else "joint",
+                )
+            )
+        return tuple(attachments)
 
     def link(self, table: object, k: int) -> Link:
         label = f"link {k}"
@@ -302,6 +394,8 @@ class _Reader:
                 q_min=q_lim["q_min"],
                 q_max=q_lim["q_max"],
                 axis=self.vec3(t["axis"], f"{label} axis") if "axis" in t else None,
+                tau_min=self.limits(t["tau_min"], f"{label} tau_min") if "tau_min" in t else None,
+                tau_max=self.limits(t["tau_max"], f"{label} tau_max") if "tau_max" in t else None,
             )
         except ModelError as e:
             raise self.error(f"{label}: {e}") from None
@@ -310,30 +404,27 @@ class _Reader:
         label = f"cable {k}"
         if isinstance(table, Mapping) and isinstance(table.get("name"), str):
             label = f"cable {k} ({table['name']!r})"
-        t = self.check_keys(table, _CABLE_KEYS, _CABLE_KEYS, label)
-        atts = t["attachments"]
-        if not isinstance(atts, list):
-            raise self.error(f"{label} attachments: expected a list of tables, got {atts!r}")
-        attachments = []
-        for j, a in enumerate(atts):
-            what = f"{label} attachment {j}"
-            at = self.check_keys(a, _ATTACHMENT_KEYS, _ATTACHMENT_REQUIRED, what)
-            ref = self.string(at.get("reference", "joint"), f"{what} reference")
-            if ref not in ("joint", "com"):
-                raise self.error(f'{what}: reference must be "joint" or "com", got {ref!r}')
-            attachments.append(
-                Attachment(
-                    self.integer(at["link"], f"{what} link"),
-                    self.vec3(at["location"], f"{what} location"),
-                    "com" if ref == "com" else "joint",
+        t = self.check_keys(table, _CABLE_KEYS, _CABLE_REQUIRED, label)
+        attachments = self.attachments(t["attachments"], label)
+        pulley = None
+        if "pulley" in t:
+            what = f"{label} pulley"
+            pt = self.check_keys(t["pulley"], _PULLEY_KEYS, _PULLEY_KEYS, what)
+            try:
+                pulley = Pulley(
+                    self.vec3(pt["location"], f"{what} location"),
+                    self.vec3(pt["axis"], f"{what} axis"),
+                    self.number(pt["radius"], f"{what} radius"),
                 )
-            )
+            except ModelError as e:
+                raise self.error(f"{label}: {e}") from None
         try:
             return Cable(
                 self.string(t["name"], f"{label} name"),
-                tuple(attachments),
+                attachments,
                 self.number(t["f_min"], f"{label} f_min"),
                 self.number(t["f_max"], f"{label} f_max"),
+                pulley,
             )
         except ModelError as e:
             raise self.error(f"{label}: {e}") from None
@@ -383,19 +474,46 @@ def _document(robot: Robot) -> dict[str, Any]:
             t["q_max"] = list(lk.q_max)
         if lk.axis is not None:
             t["axis"] = list(lk.axis)
+        if lk.tau_min is not None and lk.tau_max is not None:
+            t["tau_min"] = list(lk.tau_min)
+            t["tau_max"] = list(lk.tau_max)
         links.append(t)
     doc["links"] = links
     cables = []
     for c in robot.cables:
-        atts = []
-        for a in c.attachments:
-            at: dict[str, Any] = {"link": a.link, "location": list(a.location)}
-            if a.reference != "joint":
-                at["reference"] = a.reference
-            atts.append(at)
-        cables.append({"name": c.name, "f_min": c.f_min, "f_max": c.f_max, "attachments": atts})
+        atts = _attachments(c.attachments)
+        ct: dict[str, Any] = {"name": c.name, "f_min": c.f_min, "f_max": c.f_max}
+        if c.pulley is not None:
+            p = c.pulley
+            ct["pulley"] = {
+                "location": list(p.location),
+                "axis": list(p.axis),
+                "radius": p.radius,
+            }
+        ct["attachments"] = atts
+        cables.append(ct)
     doc["cables"] = cables
+    if robot.springs:
+        doc["springs"] = [
+            {
+                "name": sp.name,
+                "stiffness": sp.stiffness,
+                "rest_length": sp.rest_length,
+                "attachments": _attachments(sp.attachments),
+            }
+            for sp in robot.springs
+        ]
     return doc
+
+
+def _attachments(attachments: Sequence[Attachment]) -> list[dict[str, Any]]:
+    out = []
+    for a in attachments:
+        at: dict[str, Any] = {"link": a.link, "location": list(a.location)}
+        if a.reference != "joint":
+            at["reference"] = a.reference
+        out.append(at)
+    return out
 
 
 def dumps(robot: Robot) -> str:
@@ -426,7 +544,15 @@ def dumps(robot: Robot) -> str:
         out.append(f"name = {_lit(c['name'])}\n")
         out.append(f"f_min = {_lit(c['f_min'])}\n")
         out.append(f"f_max = {_lit(c['f_max'])}\n")
+        if "pulley" in c:
+            out.append(f"pulley = {_inline(c['pulley'])}\n")
         rows = "".join(f"    {_inline(a)},\n" for a in c["attachments"])
+        out.append(f"attachments = [\n{rows}]\n")
+    for sp in doc.get("springs", []):
+        out.append("\n[[springs]]\n")
+        for key in ("name", "stiffness", "rest_length"):
+            out.append(f"{key} = {_lit(sp[key])}\n")
+        rows = "".join(f"    {_inline(a)},\n" for a in sp["attachments"])
         out.append(f"attachments = [\n{rows}]\n")
     text = "".join(out)
     # The layout is hand-composed from tomli_w's literals: check it reads back as the data.

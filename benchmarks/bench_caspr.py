@@ -64,6 +64,7 @@ def work(bodies: str, cable_set: str, tau_max: float | None = None) -> None:
 
     import cablecap
     from cablecap.caspr import initial_pose
+    from cablecap.dynamics import joint_actuation
 
     out: dict[str, object] = {}
     with warnings.catch_warnings(record=True) as caught:
@@ -74,7 +75,8 @@ def work(bodies: str, cable_set: str, tau_max: float | None = None) -> None:
             q = initial_pose(bodies)
             out["load_s"] = time.perf_counter() - t
             out["d"], out["m"] = robot.dof, robot.n_cables
-            print(f"loaded d={robot.dof} m={robot.n_cables}", flush=True)
+            out["k"] = len(joint_actuation(robot))
+            print(f"loaded d={robot.dof} m={robot.n_cables} k={out['k']}", flush=True)
             t = time.perf_counter()
             value = float(np.asarray(cablecap.seacm(robot, q)))
             out["seacm_s"] = time.perf_counter() - t
@@ -103,6 +105,7 @@ class Row:
     outcome: str  # one of OUTCOMES
     d: int | None = None
     m: int | None = None
+    k: int = 0  # generators of the joint actuators (hybrid robots)
     seacm: float | None = None
     seacm_s: float | None = None
     wall_s: float = 0.0
@@ -193,7 +196,15 @@ def run_pair(
         loaded = [ln for ln in stdout.splitlines() if ln.startswith("loaded ")]
         dims = dict(kv.split("=") for kv in loaded[0].split()[1:]) if loaded else {}
         d, m = (int(dims["d"]), int(dims["m"])) if dims else (None, None)
-        return Row(name, "timed out", d, m, wall_s=wall, reason=f"no result in {timeout:.0f} s")
+        return Row(
+            name,
+            "timed out",
+            d,
+            m,
+            k=int(dims.get("k", 0)),
+            wall_s=wall,
+            reason=f"no result in {timeout:.0f} s",
+        )
     wall = time.perf_counter() - t
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(RESULT)]
     if not lines:
@@ -213,9 +224,10 @@ def run_pair(
         "computed",
         res.get("d"),
         res.get("m"),
-        res.get("seacm"),
-        res.get("seacm_s"),
-        wall,
+        k=res.get("k", 0),
+        seacm=res.get("seacm"),
+        seacm_s=res.get("seacm_s"),
+        wall_s=wall,
         warnings=res.get("warnings", []),
     )
     if "refused" in res:
@@ -234,15 +246,23 @@ def _cells(row: Row) -> list[str]:
     return [
         row.pair,
         "" if row.d is None else str(row.d),
-        "" if row.m is None else str(row.m),
-        method(row.d, row.m),
+        "" if row.m is None else f"{row.m}" + (f" + {row.k}" if row.k else ""),
+        method(row.d, None if row.m is None else row.m + row.k),
         what,
         first,
         f"{row.wall_s:.1f} s",
     ]
 
 
-HEADER = ["pair", "d", "m", "method", "SEACM at q_initial", "first SEACM", "wall"]
+HEADER = [
+    "pair",
+    "d",
+    "m (+ joint actuators)",
+    "method",
+    "SEACM at q_initial",
+    "first SEACM",
+    "wall",
+]
 
 
 def main() -> None:

@@ -573,6 +573,27 @@ def _read_cables(
         cables.append(cable)
     if not cables:
         raise doc.error(set_el, f"cable set {set_id!r} holds no cable")
+    screws = set_el.findall("*/attachments/screw_base_rotating_pulley")
+    if screws:
+        # A screw drum moves its outlet (and the pulley) along winch_vector by one groove
+        # per turn, groove / (2 pi drum radius) per metre of cable; where the outlet starts
+        # is a hardware reading in CASPR, not in the file.
+        rates = sorted(
+            {
+                float(el.findtext("winch_groove_width", "nan"))
+                / (2.0 * math.pi * float(el.findtext("winch_radius", "nan")))
+                * 1e3
+                for el in screws
+            }
+        )
+        warnings.warn(
+            f"{doc.path}:{doc.line(screws[0])}: cable set {set_id!r}: {len(screws)} "
+            f"<screw_base_rotating_pulley> read as base rotating pulleys whose outlet stays "
+            f"at constant_winch_point; its travel along winch_vector "
+            f"({', '.join(f'{r:.3g}' for r in rates)} mm per metre of cable) is ignored",
+            CasprWarning,
+            stacklevel=3,
+        )
     for tag, (count, ignored) in simplified.items():
         plural = "s" if count > 1 else ""
         warnings.warn(
@@ -693,19 +714,9 @@ def _read_pulley(doc: _Doc, el: Element, what: str) -> Pulley:
     else:
         location = doc.vec3(el, "constant_winch_point", where)
         axis = doc.vec3(el, "cable_pulley_entry_vector", where)
-        groove = doc.number(el, "winch_groove_width", where)
-        drum = doc.number(el, "winch_radius", where)
-        # A screw drum moves its outlet (and the pulley) along winch_vector by one groove
-        # per turn, groove / (2 pi drum radius) per metre of cable; where the outlet starts
-        # is a hardware reading in CASPR, not in the file.
-        warnings.warn(
-            f"{doc.path}:{doc.line(el)}: {where}: read as a base rotating pulley whose "
-            f"outlet stays at constant_winch_point; its travel along winch_vector "
-            f"({groove / (2.0 * math.pi * drum) * 1e3:.3g} mm per metre of cable) is "
-            f"ignored",
-            CasprWarning,
-            stacklevel=5,
-        )
+        # Read for the file's checks and the warning of _read_cables.
+        doc.number(el, "winch_groove_width", where)
+        doc.number(el, "winch_radius", where)
     radius = doc.number(el, "pulley_radius", where)
     pulley: Pulley = doc.build(el, lambda: Pulley(location, axis, radius))
     return pulley

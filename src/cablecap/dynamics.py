@@ -368,7 +368,8 @@ class Dynamics:
         with :attr:`~cablecap.Robot.springs`): every metric sees them.
     N : array, shape (..., d, d, d) — Christoffel matrices, C_i = qdot^T N[..., i, :, :] qdot.
     L : array, shape (..., m, d) — cable Jacobian d(lengths)/dq; NaN rows for cables with a
-        zero-length segment.
+        zero-length segment or an undefined pulley geometry (the next attachment on the
+        pulley's swivel axis or inside its circle).
     lengths : array, shape (..., m) — cable lengths.
     f_min, f_max : array, shape (..., m) — the cable force bounds at these poses (the
         robot's ``force_bounds`` function where it has one, else the cables' constants):

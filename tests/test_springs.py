@@ -108,6 +108,8 @@ def test_spring_validation_and_toml_round_trip(tmp_path: Path) -> None:
         Spring("s", atts, -1.0, 0.5)
     with pytest.raises(ModelError, match="rest_length must be >= 0"):
         Spring("s", atts, 1.0, -0.5)
+    with pytest.raises(ModelError, match="spring 's': needs at least 2 attachments, got 1"):
+        Spring("s", atts[:1], 1.0, 0.5)
     body = with_springs.links
     with pytest.raises(ModelError, match="spring 's': every attachment is on the base"):
         Robot("r", body, with_springs.cables, springs=(Spring("s", atts[:1] * 2, 1.0, 0.0),))

@@ -154,6 +154,21 @@ class Attachment:
     reference: Reference = "joint"
 
 
+def _checked_attachments(atts: Sequence[object], what: str) -> tuple[Attachment, ...]:
+    """A cable's or spring's attachments, validated and normalized."""
+    fixed = []
+    for k, a in enumerate(atts):
+        if not isinstance(a, Attachment):
+            raise ModelError(f"{what}: attachment {k} is not an Attachment: {a!r}")
+        if a.reference not in ("joint", "com"):
+            raise ModelError(f"{what}: attachment {k} has unknown reference {a.reference!r}")
+        loc = _vec3(a.location, f"{what} attachment {k} location")
+        if isinstance(a.link, bool) or int(a.link) != a.link:
+            raise ModelError(f"{what}: attachment {k} link must be an integer, got {a.link!r}")
+        fixed.append(Attachment(int(a.link), loc, a.reference))
+    return tuple(fixed)
+
+
 @dataclass(frozen=True)
 class Pulley:
     """A pulley on the base that swivels about the cable's entry axis (a caster, CASPR's
@@ -217,17 +232,7 @@ class Cable:
                 f"{what}: a cable {kind}needs at least {need} attachment"
                 f"{'s' if need > 1 else ''}, got {len(atts)}"
             )
-        fixed = []
-        for k, a in enumerate(atts):
-            if not isinstance(a, Attachment):
-                raise ModelError(f"{what}: attachment {k} is not an Attachment: {a!r}")
-            if a.reference not in ("joint", "com"):
-                raise ModelError(f"{what}: attachment {k} has unknown reference {a.reference!r}")
-            loc = _vec3(a.location, f"{what} attachment {k} location")
-            if isinstance(a.link, bool) or int(a.link) != a.link:
-                raise ModelError(f"{what}: attachment {k} link must be an integer, got {a.link!r}")
-            fixed.append(Attachment(int(a.link), loc, a.reference))
-        object.__setattr__(self, "attachments", tuple(fixed))
+        object.__setattr__(self, "attachments", _checked_attachments(atts, what))
         lo = _finite(self.f_min, f"{what} f_min")
         hi = _finite(self.f_max, f"{what} f_max")
         if lo < 0.0:
@@ -262,9 +267,10 @@ class Spring:
 
     def __post_init__(self) -> None:
         what = f"spring {self.name!r}"
-        # The path is validated as a cable's (the force bounds are a cable's defaults).
-        path = Cable(self.name, self.attachments)
-        object.__setattr__(self, "attachments", path.attachments)
+        atts = tuple(self.attachments)
+        if len(atts) < 2:
+            raise ModelError(f"{what}: needs at least 2 attachments, got {len(atts)}")
+        object.__setattr__(self, "attachments", _checked_attachments(atts, what))
         k = _finite(self.stiffness, f"{what} stiffness")
         l0 = _finite(self.rest_length, f"{what} rest_length")
         if k < 0.0:

@@ -2,7 +2,7 @@
 <cables default_cable_set="two">
   <cable_set id="two">
     <cable_passive_linear_spring name="left" attachment_reference="joint">
-      <properties><K>5</K><l0>0.5</l0></properties>
+      <properties><K>5</K></properties>
       <attachments>
         <attachment><link>0</link><location>-0.5 0 0</location></attachment>
         <attachment><link>1</link><location>0 0 0.8</location></attachment>

@@ -19,7 +19,11 @@ loaded as ideal cables, duplicate names made unique, a completed inertia) are li
 the table, one line each, and the summary counts every outcome.
 
     python benchmarks/bench_caspr.py ../shared/caspr-models ../shared/caspr-more
-        [--timeout 60] [--markdown]
+        [--timeout 60] [--markdown] [--tau-max 50]
+
+Hybrid robots (joints with ``actuated="true"``) need ``--tau-max``: CASPR files give no
+bounds for joint actuators, and without them the loader refuses the pair, naming the
+joint.
 
 The "method" column is how the SEACM was computed, as the work estimate chose
 (:func:`cablecap.metrics.work_estimate`): exactly, by one Householder QR when
@@ -54,7 +58,7 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def work(bodies: str, cable_set: str) -> None:
+def work(bodies: str, cable_set: str, tau_max: float | None = None) -> None:
     """Load one pair, compute its SEACM at the initial pose and print the RESULT line.
     Everything that can go wrong becomes a field of the result, never a traceback."""
     import warnings
@@ -63,17 +67,19 @@ def work(bodies: str, cable_set: str) -> None:
 
     import cablecap
     from cablecap.caspr import initial_pose
+    from cablecap.dynamics import joint_actuation
 
     out: dict[str, object] = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             t = time.perf_counter()
-            robot = cablecap.load(bodies, cable_set=cable_set)
+            robot = cablecap.load(bodies, cable_set=cable_set, tau_max=tau_max)
             q = initial_pose(bodies)
             out["load_s"] = time.perf_counter() - t
             out["d"], out["m"] = robot.dof, robot.n_cables
-            print(f"loaded d={robot.dof} m={robot.n_cables}", flush=True)
+            out["k"] = len(joint_actuation(robot))
+            print(f"loaded d={robot.dof} m={robot.n_cables} k={out['k']}", flush=True)
             t = time.perf_counter()
             found = cablecap.seacm_bounds(robot, q)
             out["seacm_s"] = time.perf_counter() - t
@@ -103,6 +109,7 @@ class Row:
     outcome: str  # one of OUTCOMES
     d: int | None = None
     m: int | None = None
+    k: int = 0  # generators of the joint actuators (hybrid robots)
     seacm: float | None = None
     lower: float | None = None
     seacm_s: float | None = None
@@ -137,7 +144,7 @@ def method(row: Row) -> str:
 
     if row.d is None or row.m is None:
         return ""
-    d, m = row.d, row.m
+    d, m = row.d, row.m + row.k  # the joint actuators' generators count as cables do
     if m <= d + 1:
         return "exact: QR"
     subsets = math.comb(m, d - 1)
@@ -174,8 +181,17 @@ def _first_error(stderr: str) -> str:
     return ""
 
 
-def run_pair(name: str, bodies: Path, cable_set: str, timeout: float, memory_gib: float) -> Row:
+def run_pair(
+    name: str,
+    bodies: Path,
+    cable_set: str,
+    timeout: float,
+    memory_gib: float,
+    tau_max: float | None = None,
+) -> Row:
     args = [sys.executable, __file__, "--one", str(bodies), cable_set]
+    if tau_max is not None:
+        args += ["--tau-max", str(tau_max)]
     limit = int(memory_gib * 2**30)
 
     def cap_memory() -> None:
@@ -194,7 +210,15 @@ def run_pair(name: str, bodies: Path, cable_set: str, timeout: float, memory_gib
         loaded = [ln for ln in stdout.splitlines() if ln.startswith("loaded ")]
         dims = dict(kv.split("=") for kv in loaded[0].split()[1:]) if loaded else {}
         d, m = (int(dims["d"]), int(dims["m"])) if dims else (None, None)
-        return Row(name, "timed out", d, m, wall_s=wall, reason=f"no result in {timeout:.0f} s")
+        return Row(
+            name,
+            "timed out",
+            d,
+            m,
+            k=int(dims.get("k", 0)),
+            wall_s=wall,
+            reason=f"no result in {timeout:.0f} s",
+        )
     wall = time.perf_counter() - t
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(RESULT)]
     if not lines:
@@ -214,10 +238,11 @@ def run_pair(name: str, bodies: Path, cable_set: str, timeout: float, memory_gib
         "computed",
         res.get("d"),
         res.get("m"),
-        res.get("seacm"),
-        res.get("lower"),
-        res.get("seacm_s"),
-        wall,
+        k=res.get("k", 0),
+        seacm=res.get("seacm"),
+        lower=res.get("lower"),
+        seacm_s=res.get("seacm_s"),
+        wall_s=wall,
         warnings=res.get("warnings", []),
     )
     if "refused" in res:
@@ -236,7 +261,7 @@ def _cells(row: Row) -> list[str]:
     return [
         row.pair,
         "" if row.d is None else str(row.d),
-        "" if row.m is None else str(row.m),
+        "" if row.m is None else f"{row.m}" + (f" + {row.k}" if row.k else ""),
         method(row),
         what,
         first,
@@ -244,7 +269,15 @@ def _cells(row: Row) -> list[str]:
     ]
 
 
-HEADER = ["pair", "d", "m", "method", "SEACM at q_initial", "first SEACM", "wall"]
+HEADER = [
+    "pair",
+    "d",
+    "m (+ joint actuators)",
+    "method",
+    "SEACM at q_initial",
+    "first SEACM",
+    "wall",
+]
 
 
 def main() -> None:
@@ -255,10 +288,16 @@ def main() -> None:
         "--memory-gib", type=float, default=8.0, help="address-space limit per pair, GiB"
     )
     parser.add_argument("--markdown", action="store_true", help="print the table as markdown")
+    parser.add_argument(
+        "--tau-max",
+        type=float,
+        default=None,
+        help="joint actuator bounds (+-, N m or N) for hybrid robots, whose files give none",
+    )
     parser.add_argument("--one", nargs=2, metavar=("BODIES", "SET"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
-        work(*args.one)
+        work(*args.one, tau_max=args.tau_max)
         return
     if not args.folders:
         parser.error("give one or more CASPR model folders")
@@ -275,7 +314,7 @@ def main() -> None:
         print("\t".join(HEADER), flush=True)
     rows = []
     for folder, name, bodies, sid in todo:
-        row = run_pair(name, bodies.resolve(), sid, args.timeout, args.memory_gib)
+        row = run_pair(name, bodies.resolve(), sid, args.timeout, args.memory_gib, args.tau_max)
         row.reason = _short(row.reason, folder)
         row.warnings = [_short(w, folder) for w in row.warnings]
         rows.append(row)

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 from . import robots
 from ._cache import enable_compilation_cache
 from ._errors import CablecapError, InputError, LoadError, ModelError, SolverError
-from .model import Attachment, Cable, Link, Robot
+from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 if TYPE_CHECKING:
     from .bounds import SeacmBounds
@@ -165,8 +165,10 @@ __all__ = [
     "LoadError",
     "MCSValidation",
     "ModelError",
+    "Pulley",
     "Robot",
     "SeacmBounds",
+    "Spring",
     "SolverError",
     "Tensions",
     "TimeOptimal",

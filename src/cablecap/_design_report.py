@@ -15,7 +15,7 @@ import numpy as np
 
 from . import _soa as s
 from .design import DesignResult, RegionObjective
-from .dynamics import _frames, _point
+from .dynamics import frames, point
 from .model import Robot
 from .plot import save
 from .workspace import Grid
@@ -30,18 +30,18 @@ def world_points(robot: Robot, q: np.ndarray) -> tuple[list[np.ndarray], np.ndar
     far end of a uniform rod), ``(n, 2, 3)``."""
     with jax.enable_x64(True):
         qs = [jnp.asarray([v], dtype=jnp.float64) for v in q]
-        rots, origins = _frames(robot, qs)
+        rots, origins = frames(robot, qs)
 
         def numbers(p: Sequence[s.Scalar]) -> list[float]:
             return [float(s.as_array(e, qs[0])[0]) for e in p]
 
         out = []
         for path in robot.attachment_points():
-            pts = [_point(rots[k], origins[k], loc) for k, loc in path]
+            pts = [point(rots[k], origins[k], loc) for k, loc in path]
             out.append(np.array([numbers(p) for p in pts]))
         rods = np.array(
             [
-                [numbers(origins[k]), numbers(_point(rots[k], origins[k], [2 * c for c in lk.com]))]
+                [numbers(origins[k]), numbers(point(rots[k], origins[k], [2 * c for c in lk.com]))]
                 for k, lk in enumerate(robot.links, start=1)
             ]
         )

@@ -118,6 +118,11 @@ def stack(entries: Sequence[Scalar], like: jax.Array) -> jax.Array:
     return jnp.stack([as_array(e, like) for e in entries])
 
 
+def stack_mat(a: Sequence[Sequence[Scalar]], like: jax.Array) -> jax.Array:
+    """A nested-list matrix as one array: shape ``(rows, cols, *like.shape)``."""
+    return jnp.stack([stack(row, like) for row in a])
+
+
 def cholesky(a: Mat) -> Mat:
     """Lower Cholesky factor of a symmetric positive definite nested-list matrix (only its
     lower triangle is read), unrolled: no LAPACK call, every step elementwise over the

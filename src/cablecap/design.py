@@ -68,7 +68,7 @@ from ._errors import InputError, SolverError
 from ._jax import float64
 from ._soa import Mat
 from .dynamics import cable_jacobian, force_bounds, mass_and_gravity
-from .metrics import _accel_set, _kappa, _rows
+from .metrics import accel_set, kappa_kernel
 from .model import Attachment, Cable, Link, Robot
 
 Array = jax.Array
@@ -355,9 +355,9 @@ def _seacm_facets(robot: Robot, q: Array) -> tuple[Array, Array]:
     (eq. 9): ``(B, 2C)`` and which facets are valid. The facets are the cross-product normals
     of every (d-1)-subset (the construction of :func:`cablecap.sets.facets_kernel`, without
     its SVD: a flat set, which has none of these, is outside what a design can optimise)."""
-    gens, lo, hi, centre, _, _ = _accel_set(robot, q)
+    gens, lo, hi, centre, _, _ = accel_set(robot, q)
     like = q[0]
-    g = _first(_rows(gens, like))  # (B, d, m)
+    g = _first(s.stack_mat(gens, like))  # (B, d, m)
     low, high = _first(jnp.stack(lo)), _first(jnp.stack(hi))
     c = _first(s.stack(centre, like))
     normals, valid = sets.cross_normals(g * (high - low)[:, None, :], sets.DEFAULT_RTOL)
@@ -372,7 +372,7 @@ def _capacity_facets(robot: Robot, q: Array, wrenches: Array) -> tuple[Array, Ar
     like = qs[0]
     _, jac = cable_jacobian(robot, qs)
     lo, hi = force_bounds(robot, qs)
-    gens = -jnp.swapaxes(_first(_rows(jac, like)), -1, -2)  # (B, d, m)
+    gens = -jnp.swapaxes(_first(s.stack_mat(jac, like)), -1, -2)  # (B, d, m)
     low, high = _first(jnp.stack(lo)), _first(jnp.stack(hi))
     normals, valid = sets.cross_normals(gens * (high - low)[:, None, :], sets.DEFAULT_RTOL)
     points = jnp.broadcast_to(wrenches, (gens.shape[0], *wrenches.shape))
@@ -384,9 +384,9 @@ def _wcw_facets(robot: Robot, q: Array) -> tuple[Array, Array]:
     """The wrench-closure margins sum_i max(0, +-n.g_i) of {G f : 0 <= f <= 1} over the
     facets ``+-n`` of A_a(q, 0) (as :func:`cablecap.metrics.wrench_closure` decides):
     ``(B, 2C)``; > 0 at every facet iff the cables positively span R^d."""
-    gens, _, _, _, _, _ = _accel_set(robot, q)
+    gens, _, _, _, _, _ = accel_set(robot, q)
     like = q[0]
-    g = _first(_rows(gens, like))
+    g = _first(s.stack_mat(gens, like))
     normals, valid = sets.cross_normals(g, sets.DEFAULT_RTOL)
     zeros = jnp.zeros(g.shape[:-2] + g.shape[-1:], g.dtype)
     return _facet_slacks(normals, valid, g, zeros, zeros + 1.0, zeros[..., : g.shape[-2]], None)
@@ -419,7 +419,7 @@ def _per_pose(
     if name != "kappa":
         return _softmin(*_facets_of(robot, q, name, wrenches), temperature)
     low = s.cholesky(mass_and_gravity(robot, list(q))[0])
-    return _kappa(robot, q, low, radius=_eig_radius)
+    return kappa_kernel(robot, q, low, radius=_eig_radius)
 
 
 def _design_and_poses(d: Design, x: Any, q: Any) -> tuple[Robot, Array, tuple[int, ...]]:

@@ -31,6 +31,7 @@ from .dynamics import (
     cable_jacobian,
     christoffel,
     force_bounds,
+    joint_actuation,
     mass_and_gravity,
 )
 from .model import Robot
@@ -53,12 +54,12 @@ METRICS = registry.names("pose")
 # ---------------------------------------------------------------------------------------------
 
 
-#: A_a(q, qdot) as :func:`_accel_set` gives it: generators, f_min, f_max, centre, the
+#: A_a(q, qdot) as :func:`accel_set` gives it: generators, f_min, f_max, centre, the
 #: Cholesky factor of M and G.
 type AccelSet = tuple[Mat, list[Array], list[Array], Vec, Mat, Vec]
 
 
-def _accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
+def accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
     """A_a(q, qdot) (eq. 7): generators (d x m), bounds (m), (m), centre (d); also the
     Cholesky factor of M and the gravity term G. Generators are the columns of -M^-1 L^T,
     the centre -M^-1 (C + G): M is factorized once (unrolled, no LAPACK) and solved for
@@ -78,11 +79,12 @@ def _accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
     ]  # row i of L = column i of L^T
     centre = [s.neg(x) for x in s.cho_solve(low, rhs)]
     lo, hi = force_bounds(robot, qs)
+    # A hybrid robot's joint actuators: the generators M^-1 (sign e_j) beside the cables'.
+    for j, sign, t_lo, t_hi in joint_actuation(robot):
+        unit: Vec = [sign if i == j else 0.0 for i in range(robot.dof)]
+        cols.append(s.cho_solve(low, unit))
+        lo, hi = [*lo, s.as_array(t_lo, qs[0])], [*hi, s.as_array(t_hi, qs[0])]
     return s.barrier((s.transpose(cols), lo, hi, centre, low, grav))
-
-
-def _rows(a: Mat, like: Array) -> Array:
-    return jnp.stack([s.stack(row, like) for row in a])
 
 
 def _min_valid(values: list[Scalar], valid: list[Array]) -> Array:
@@ -118,7 +120,7 @@ def _set_arrays(q: Array, accel: AccelSet) -> dict[str, Array]:
     gens, lo, hi, centre, _, _ = accel
     like = q[0]
     return {
-        "gens": _rows(gens, like),
+        "gens": s.stack_mat(gens, like),
         "lo": jnp.stack(lo),
         "hi": jnp.stack(hi),
         "centre": jnp.stack([s.as_array(c, like) for c in centre]),
@@ -168,7 +170,7 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     return out
 
 
-def _kappa(
+def kappa_kernel(
     robot: Robot,
     q: Array,
     low: Mat,
@@ -216,12 +218,12 @@ def _metrics_kernel(
 ) -> dict[str, Array]:
     """The batch-last program behind :func:`evaluate`: one XLA program, dynamics shared.
     Without ``enumerate_facets`` the sets come back as arrays, for :mod:`cablecap.bounds`."""
-    accel = _accel_set(robot, q)  # M and its factor shared by both
+    accel = accel_set(robot, q)  # M and its factor shared by both
     out: dict[str, Array] = {}
     if sets_wanted:
         out = _set_metrics(robot, q, accel) if enumerate_facets else _set_arrays(q, accel)
     if kappa_wanted:
-        out["kappa"] = _kappa(robot, q, accel[4])
+        out["kappa"] = kappa_kernel(robot, q, accel[4])
     return out
 
 
@@ -301,13 +303,13 @@ def _acm_kernel(robot: Robot, q: Array, *rest: Any) -> Array:
         qdot, desired, w_ext = None, jnp.zeros((1, robot.dof, q.shape[-1]), q.dtype), rest[1]
     else:
         qdot, desired, w_ext = rest
-    gens, lo, hi, centre, low, _ = _accel_set(robot, q, qdot)
+    gens, lo, hi, centre, low, _ = accel_set(robot, q, qdot)
     like = q[0]
     shrink = None
     if w_ext:
-        shrink = w_ext * _first(_rows(s.cho_inverse(low), like))
+        shrink = w_ext * _first(s.stack_mat(s.cho_inverse(low), like))
     return _general_distance(
-        _first(_rows(gens, like)),
+        _first(s.stack_mat(gens, like)),
         _first(jnp.stack(lo)),
         _first(jnp.stack(hi)),
         _first(s.stack(centre, like)),
@@ -323,7 +325,16 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
     like = qs[0]
     _, jac = cable_jacobian(robot, qs)
     lo, hi = force_bounds(robot, qs)
-    gens = -jnp.swapaxes(_rows(jac, like), 0, 1)  # (d, m, B)
+    gens = -jnp.swapaxes(s.stack_mat(jac, like), 0, 1)  # (d, m, B)
+    actuators = joint_actuation(robot)
+    if actuators:  # a hybrid robot: W = {-L^T f + S tau}
+        units = np.zeros((robot.dof, len(actuators)))
+        for k, (j, sign, t_lo, t_hi) in enumerate(actuators):
+            units[j, k] = sign
+            lo, hi = [*lo, s.as_array(t_lo, like)], [*hi, s.as_array(t_hi, like)]
+        gens = jnp.concatenate(
+            [gens, jnp.broadcast_to(units[..., None], (*units.shape, like.shape[-1]))], axis=1
+        )
     if with_gravity:
         wrenches = wrenches + s.stack(mass_and_gravity(robot, qs)[1], like)[None]
     return _general_distance(

@@ -154,11 +154,41 @@ def axis_robot() -> Robot:
     return Robot("axes", links, cables, gravity=(0.8, 1.5, -9.6))
 
 
+def long_robot() -> Robot:
+    """A 3-D 5-link chain of 9 coordinates, above ``DENSE_DOF``: its dynamics take the
+    dense form (arrays over the coordinates). S_EULER_XYZ, U_XY, R_AXIS, P_AXIS and R_Z,
+    non-diagonal inertias, cables spanning several links, tilted gravity."""
+    rng = np.random.default_rng(20261216)
+    joints = [("S_EULER_XYZ", None), ("U_XY", None), ("R_AXIS", (0.3, -0.5, 0.8))]
+    joints += [("P_AXIS", (1.0, 0.4, -0.2)), ("R_Z", None)]
+    links = tuple(
+        Link(
+            f"link {k}",
+            jt,
+            parent=k,
+            location=tuple(float(v) for v in rng.uniform(-0.3, 0.3, 3)),
+            mass=float(rng.uniform(0.5, 2.0)),
+            com=tuple(float(v) for v in rng.uniform(-0.1, 0.2, 3)),
+            inertia=_inertia(rng, tuple(float(v) for v in rng.uniform(0.02, 0.03, 3))),
+            axis=axis,
+        )
+        for k, (jt, axis) in enumerate(joints)
+    )
+    cables = []
+    for c in range(12):
+        base = Attachment(0, tuple(float(v) for v in rng.uniform(-1.5, 1.5, 3)))
+        on = [1 + c % 5] if c < 8 else [1 + c % 5, 5]
+        pts = [Attachment(k, tuple(float(v) for v in rng.uniform(-0.1, 0.1, 3))) for k in on]
+        cables.append(Cable(f"c{c}", (base, *pts)))
+    return Robot("long", links, tuple(cables), gravity=(0.4, -0.9, -9.7))
+
+
 ROBOTS = {
     "planar": paper_planar,
     "chain": chain_robot,
     "spatial": paper_spatial,
     "axes": axis_robot,
+    "long": long_robot,
 }
 
 
@@ -400,9 +430,9 @@ def _shapes(robot: Robot) -> dict[str, tuple[int, ...]]:
     return {"M": (d, d), "G": (d,), "N": (d, d, d), "L": (m, d), "lengths": (m,)}
 
 
-# Batching does not depend on the joint types: the axis robot is left out (its compile
+# Batching does not depend on the joint types: the axis and long robots are left out (a compile
 # would add ~7 s here and check nothing the other three do not).
-@pytest.mark.parametrize("name", [n for n in ROBOTS if n != "axes"])
+@pytest.mark.parametrize("name", [n for n in ROBOTS if n not in ("axes", "long")])
 @pytest.mark.parametrize("batch", [(), (5,), (2, 3)], ids=["scalar", "5", "2x3"])
 def test_batched_equals_single_pose_loop(
     name: str, batch: tuple[int, ...], monkeypatch: pytest.MonkeyPatch

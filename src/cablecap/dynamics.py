@@ -31,6 +31,20 @@ Array = jax.Array
 #: A cable segment shorter than this (m) has no defined direction: its pose gets NaN.
 ZERO_LENGTH = 1e-12
 
+#: From this many coordinates on, derivatives and the dynamics' products are formed as
+#: arrays over the coordinates (one linearization vmapped over the d unit tangents, then
+#: einsums) instead of unrolled entry by entry: the unrolled program grows as d^2 x links
+#: for M and d^3 x links for N, which XLA took over 15 minutes to compile for a 24-DoF
+#: CASPR robot (42 MB of HLO) and most of BioBiped's (9 DoF) first call to trace, while the
+#: dense one stays small. Below it the unrolled form wins at run time (one vmapped jvp ran
+#: 4x slower than d unrolled ones on the 6-DoF paper robot) and keeps structural zeros.
+DENSE_DOF = 8
+
+
+def is_dense(d: int) -> bool:
+    """Whether poses of ``d`` coordinates take the dense form (see :data:`DENSE_DOF`)."""
+    return d >= DENSE_DOF
+
 
 # ---------------------------------------------------------------------------------------------
 # Forward kinematics, batch-last: every coordinate q_j is an array over the batch, every
@@ -159,14 +173,28 @@ def _dependencies(f: Callable[..., list[Array]], like: Array, n: int) -> list[se
     return [of(v) for v in jaxpr.outvars]
 
 
+def _linearized(g: Callable[[Array], Array], q: Array) -> tuple[Array, Array]:
+    """``g(q)`` for ``q (d, B)`` (any shape ``(..., B)``) and its Jacobian ``(d, ..., B)``:
+    ``g`` traced once, its tangent map vmapped over the d unit tangents (the dense form)."""
+    values, tangent = jax.linearize(g, q)
+    eye = jnp.broadcast_to(jnp.eye(q.shape[0], dtype=q.dtype)[:, :, None], (q.shape[0], *q.shape))
+    return values, jax.vmap(tangent)(eye)
+
+
 def _partials(
     f: Callable[[Sequence[Array]], list[Scalar]], qs: Sequence[Array]
 ) -> tuple[list[Scalar], list[list[Scalar]]]:
     """``f(qs)`` and its partial derivatives ``[df/dq_0, ..., df/dq_{d-1}]`` by ``jax.jvp``,
     one coordinate at a time; outputs that do not depend on q_j get the constant 0.0, so
     sparsity (a link that q_j does not move) costs nothing downstream. (One jvp vmapped over
-    all tangents makes a d times smaller program but ran 4x slower: measured, not kept.)"""
+    all tangents makes a d times smaller program but ran 4x slower: measured, kept for the
+    dense form only, :data:`DENSE_DOF`.)"""
     like = qs[0]
+    if is_dense(len(qs)):
+        stacked, jac = _linearized(
+            lambda x: jnp.stack([s.as_array(v, like) for v in f(list(x))]), s.stack(qs, like)
+        )
+        return list(stacked), [list(row) for row in jac]
 
     def arrays(*xs: Array) -> list[Array]:
         return [s.as_array(v, like) for v in f(xs)]
@@ -191,7 +219,49 @@ def _partials(
 def mass_and_gravity(robot: Robot, qs: Sequence[Array]) -> tuple[Mat, Vec]:
     """M(q) (d x d) and G(q) (d): kinetic energy of each link's centre-of-mass translation
     plus its rotation with the body-frame angular velocity; G = dV/dq with the potential
-    V = -sum_k m_k g . c_k(q), plus the passive springs' k (l - l0)^2 / 2."""
+    V = -sum_k m_k g . c_k(q), plus the passive springs' k (l - l0)^2 / 2. Entries over the
+    batch; from :data:`DENSE_DOF` coordinates on, views of
+    :func:`mass_and_gravity_array`'s arrays."""
+    if is_dense(len(qs)):
+        mass, grav = mass_and_gravity_array(robot, qs)
+        return [list(row) for row in mass], list(grav)
+    return _mass_unrolled(robot, qs)
+
+
+def mass_and_gravity_array(robot: Robot, qs: Sequence[Array]) -> tuple[Array, Array]:
+    """M ``(d, d, B)`` and G ``(d, B)`` as :func:`_mass_unrolled` forms them, from the
+    bodies' Jacobian ``(d, links, 12, B)`` by einsums over links and axes."""
+    d, k = len(qs), len(robot.links)
+    like = qs[0]
+    values, jac = _linearized(
+        lambda x: jnp.stack([s.as_array(v, like) for v in _bodies(robot, list(x))]),
+        s.stack(qs, like),
+    )
+    batch = values.shape[1:]
+    values = values.reshape(k, 12, *batch)
+    jac = jac.reshape(d, k, 12, *batch)
+    jv = jac[:, :, :3]  # (d, k, 3, B): d com_k / dq_j
+    rot = values[:, 3:].reshape(k, 3, 3, *batch)
+    drot = jac[:, :, 3:].reshape(d, k, 3, 3, *batch)
+    rel = jnp.einsum("kab...,jkac...->jkbc...", rot, drot)  # R^T dR/dq_j
+    jw = jnp.stack([rel[:, :, 2, 1], rel[:, :, 0, 2], rel[:, :, 1, 0]], axis=2)  # (d, k, 3, B)
+    masses = jnp.stack([jnp.asarray(lk.mass, like.dtype) for lk in robot.links])
+    inertia = jnp.stack([jnp.asarray(lk.inertia, like.dtype) for lk in robot.links])
+    mass = jnp.einsum("k,ika...,jka...->ij...", masses, jv, jv) + jnp.einsum(
+        "kab,ikb...,jka...->ij...", inertia, jw, jw
+    )
+    # The lower triangle mirrored, as the unrolled form does: exactly symmetric.
+    lower = np.tril(np.ones((d, d), bool)).reshape(d, d, *[1] * len(batch))
+    mass = jnp.where(lower, mass, jnp.swapaxes(mass, 0, 1))
+    gravity = jnp.asarray(robot.gravity, like.dtype)
+    grav = -jnp.einsum("k,a,ika...->i...", masses, gravity, jv)
+    if robot.springs:
+        grav = grav + s.stack(_spring_wrench(robot, qs), like)
+    return mass, grav
+
+
+def _mass_unrolled(robot: Robot, qs: Sequence[Array]) -> tuple[Mat, Vec]:
+    """:func:`mass_and_gravity` entry by entry, structural zeros kept as constants."""
     d = robot.dof
     values, partials = _partials(lambda x: _bodies(robot, x), qs)
     m_lower: Mat = [[0.0] * (i + 1) for i in range(d)]
@@ -247,7 +317,10 @@ def _lower(m: Mat) -> list[Scalar]:
 
 def christoffel(robot: Robot, qs: Sequence[Array]) -> list[Mat]:
     """N (d x d x d) with C_i = qdot^T N[i] qdot: Christoffel symbols of the first kind,
-    N[i][j][k] = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2 (symmetric in j, k)."""
+    N[i][j][k] = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2 (symmetric in j, k); from
+    :data:`DENSE_DOF` coordinates on, views of :func:`christoffel_array`."""
+    if is_dense(len(qs)):
+        return [[list(row) for row in n_i] for n_i in christoffel_array(robot, qs)]
     d = robot.dof
     _, dm_flat = _partials(lambda x: _lower(mass_and_gravity(robot, x)[0]), qs)
 
@@ -262,6 +335,18 @@ def christoffel(robot: Robot, qs: Sequence[Array]) -> list[Mat]:
         ]
         for i in range(d)
     ]
+
+
+def christoffel_array(robot: Robot, qs: Sequence[Array]) -> Array:
+    """:func:`christoffel` as one array ``(d, d, d, B)``: the dense form's dM/dq by one
+    linearization of :func:`mass_and_gravity_array`, whatever d (the consumers of the dense form use
+    it directly instead of d^3 entries)."""
+    if not is_dense(len(qs)):
+        like = qs[0]
+        return jnp.stack([s.stack_mat(n_i, like) for n_i in christoffel(robot, qs)])
+    _, dm = _linearized(lambda x: mass_and_gravity_array(robot, list(x))[0], s.stack(qs, qs[0]))
+    # dm[k, i, j] = dM_ij / dq_k; N[i, j, k] = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2.
+    return 0.5 * (jnp.moveaxis(dm, 0, 2) + jnp.swapaxes(dm, 0, 1) - dm)
 
 
 def cable_jacobian(robot: Robot, qs: Sequence[Array]) -> tuple[list[Scalar], Mat]:
@@ -341,20 +426,23 @@ def _dynamics_last(robot: Robot, q: Array, with_n: bool = True) -> dict[str, Arr
     N ``(d, d, d, B)`` (when asked for), L ``(m, d, B)``, lengths, f_min, f_max ``(m, B)``."""
     qs = list(q)
     like = qs[0]
-    mass, grav = mass_and_gravity(robot, qs)
+    if is_dense(len(qs)):
+        mass_a, grav_a = mass_and_gravity_array(robot, qs)
+    else:
+        mass, grav = mass_and_gravity(robot, qs)
+        mass_a, grav_a = s.stack_mat(mass, like), s.stack(grav, like)
     lengths, jac = cable_jacobian(robot, qs)
     lo, hi = force_bounds(robot, qs)
     out = {
         "f_min": jnp.stack(lo),
         "f_max": jnp.stack(hi),
-        "M": jnp.stack([s.stack(row, like) for row in mass]),
-        "G": s.stack(grav, like),
-        "L": jnp.stack([s.stack(row, like) for row in jac]),
+        "M": mass_a,
+        "G": grav_a,
+        "L": s.stack_mat(jac, like),
         "lengths": s.stack(lengths, like),
     }
     if with_n:
-        n = christoffel(robot, qs)
-        out["N"] = jnp.stack([jnp.stack([s.stack(r, like) for r in m]) for m in n])
+        out["N"] = christoffel_array(robot, qs)
     return out
 
 

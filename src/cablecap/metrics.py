@@ -30,9 +30,12 @@ from ._soa import Mat, Scalar, Vec
 from .dynamics import (
     cable_jacobian,
     christoffel,
+    christoffel_array,
     force_bounds,
+    is_dense,
     joint_actuation,
     mass_and_gravity,
+    mass_and_gravity_array,
 )
 from .model import Robot
 
@@ -65,6 +68,8 @@ def accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
     the centre -M^-1 (C + G): M is factorized once (unrolled, no LAPACK) and solved for
     each column."""
     qs = list(q)
+    if is_dense(len(qs)):
+        return _accel_set_dense(robot, q, qdot)
     mass, grav = mass_and_gravity(robot, qs)
     _, jac = cable_jacobian(robot, qs)
     rhs = grav
@@ -78,6 +83,14 @@ def accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
         [s.neg(x) for x in s.cho_solve(low, row)] for row in jac
     ]  # row i of L = column i of L^T
     centre = [s.neg(x) for x in s.cho_solve(low, rhs)]
+    return _with_actuators(robot, qs, cols, centre, low, grav)
+
+
+def _with_actuators(
+    robot: Robot, qs: list[Array], cols: Mat, centre: Vec, low: Mat, grav: Vec
+) -> AccelSet:
+    """The set from the cables' generator columns: the force bounds and, on a hybrid
+    robot, the joint actuators' generators beside the cables'."""
     lo, hi = force_bounds(robot, qs)
     # A hybrid robot's joint actuators: the generators M^-1 (sign e_j) beside the cables'.
     for j, sign, t_lo, t_hi in joint_actuation(robot):
@@ -85,6 +98,26 @@ def accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
         cols.append(s.cho_solve(low, unit))
         lo, hi = [*lo, s.as_array(t_lo, qs[0])], [*hi, s.as_array(t_hi, qs[0])]
     return s.barrier((s.transpose(cols), lo, hi, centre, low, grav))
+
+
+def _accel_set_dense(robot: Robot, q: Array, qdot: Array | None) -> AccelSet:
+    """:func:`accel_set` in the dense form (:data:`cablecap.dynamics.DENSE_DOF`): M and N
+    as arrays, the Cholesky factor unrolled (d^3 / 6 entries) but each substitution solving
+    for every cable at once (entries ``(m, B)``), so the program grows as d^2, not d^2 m."""
+    qs = list(q)
+    like = qs[0]
+    mass_a, grav_a = mass_and_gravity_array(robot, qs)
+    _, jac = cable_jacobian(robot, qs)
+    rhs_a = grav_a
+    if qdot is not None:
+        n = christoffel_array(robot, qs)
+        rhs_a = rhs_a + jnp.einsum("j...,ijk...,k...->i...", qdot, n, qdot)
+    mass_a, rhs_a, jac_a = s.barrier((mass_a, rhs_a, s.stack_mat(jac, like)))
+    low = s.barrier(s.cholesky([list(row) for row in mass_a]))
+    solved = s.cho_solve(low, list(jnp.swapaxes(jac_a, 0, 1)))  # d entries (m, B)
+    cols: Mat = [[-jnp.asarray(x)[c] for x in solved] for c in range(robot.n_cables)]
+    centre = [s.neg(x) for x in s.cho_solve(low, list(rhs_a))]
+    return _with_actuators(robot, qs, cols, centre, low, list(grav_a))
 
 
 def _min_valid(values: list[Scalar], valid: list[Array]) -> Array:
@@ -184,6 +217,8 @@ def kappa_kernel(
     qs = list(q)
     like = qs[0]
     d = robot.dof
+    if is_dense(d):
+        return _kappa_dense(robot, qs, low)
     n = christoffel(robot, qs)
     m_inv = s.cho_inverse(low)
     p = [
@@ -207,6 +242,19 @@ def kappa_kernel(
         return jnp.zeros_like(like)
     sig = radius(stacked)  # (d, B): sigma_max(P_i), P_i symmetric
     return jnp.sqrt(functools.reduce(jnp.add, list(sig * sig)))
+
+
+def _kappa_dense(robot: Robot, qs: list[Array], low: Mat) -> Array:
+    """:func:`kappa_kernel` in the dense form (:data:`cablecap.dynamics.DENSE_DOF`): N and
+    P_i = sum_j (M^-1)_ij N_j as arrays, M^-1 by one substitution over all columns, and
+    sigma_max(P_i) = max |eigenvalue| by ``eigvalsh`` (LAPACK; jaxlib >= 0.11.1 runs it
+    safely from many threads): the unrolled Householder bisection grows as d^3 per matrix."""
+    d = robot.dof
+    eye = np.eye(d)[:, :, None]
+    m_inv = jnp.stack(s.cho_solve(low, list(eye)))  # (d, d, B), row i of M^-1
+    p = jnp.einsum("ij...,jab...->...iab", m_inv, christoffel_array(robot, qs))
+    sig = jnp.max(jnp.abs(jnp.linalg.eigvalsh(p)), axis=-1)  # (B, d)
+    return jnp.sqrt(jnp.sum(sig * sig, axis=-1))
 
 
 def _is_zero(x: Scalar) -> bool:
@@ -359,7 +407,7 @@ def _patch_untrusted(out: dict[str, Any]) -> dict[str, Any]:
     seacm, wcw = np.array(out["seacm"]), np.array(out["wcw"])
     undefined = np.isnan(np.asarray(batch["gens"])).any(axis=(-2, -1))
     rest = np.flatnonzero(~trusted & ~undefined)
-    size = sets.FALLBACK_BATCH
+    size = sets.fallback_batch(*batch["gens"].shape[-2:])  # leaves (B, d, m)
     for start in range(0, rest.size, size):
         index = rest[start : start + size]
         padded = np.resize(index, size)  # repeats: same results, written twice

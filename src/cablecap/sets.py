@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -545,6 +546,23 @@ _fast_jit = jax.jit(_fast_directions)
 #: compiled size, so that a set's result never depends on which others share its call.
 FALLBACK_BATCH = 64
 
+#: Facet subsets per call of the general kernel: sets with many subsets are taken fewer at
+#: a time (BioBiped's C(18, 8) = 43,758 subsets: 4 poses a call, 0.2 s instead of 3 s for
+#: a full call of 64 when a single pose is untrusted).
+FALLBACK_SUBSETS = 2**18
+
+
+def fallback_batch(d: int, m: int) -> int:
+    """Poses per call of the general kernel for sets of ``m`` generators in R^d: the
+    largest power of two up to :data:`FALLBACK_BATCH` whose calls visit at most
+    :data:`FALLBACK_SUBSETS` subsets; fixed per (d, m), so still independent of which
+    sets share a call."""
+    subsets = math.comb(m, d - 1) if 1 <= d <= m + 1 else 1
+    size = FALLBACK_BATCH
+    while size > 1 and size * subsets > FALLBACK_SUBSETS:
+        size //= 2
+    return size
+
 
 def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
     """:func:`directions_kernel` of a batch, fast: the Householder kernel where it is trusted, the
@@ -566,9 +584,10 @@ def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
     else:
         out, trusted = _fast_jit(flat, rtol)
         rest = np.flatnonzero(~np.asarray(trusted))
-        for start in range(0, rest.size, FALLBACK_BATCH):
-            index = rest[start : start + FALLBACK_BATCH]
-            padded = np.resize(index, FALLBACK_BATCH)  # repeats: same results, written twice
+        size = fallback_batch(d, m)
+        for start in range(0, rest.size, size):
+            index = rest[start : start + size]
+            padded = np.resize(index, size)  # repeats: same results, written twice
             general = _directions_jit(flat[padded], rtol)
             out = Directions(
                 *(o.at[index].set(g[: index.size]) for o, g in zip(out, general, strict=True))

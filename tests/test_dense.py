@@ -1,0 +1,81 @@
+"""The dense form of the kernels (arrays over the coordinates, ``DENSE_DOF`` and above)
+equals the unrolled one (entry by entry) on the same robots and poses.
+
+Both forms are traced here in fresh programs with the threshold moved: 1 forces the dense
+form on robots of any size, 100 the unrolled one. The long robot (9 coordinates) takes the
+dense form by default; its dynamics are also checked against pinocchio and finite
+differences in ``test_dynamics.py``.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cablecap import _soa as s
+from cablecap import metrics
+from test_dynamics import ROBOTS, random_q
+
+dynamics = importlib.import_module("cablecap.dynamics")
+
+#: Both forms do the same arithmetic in a different order: agreement to rounding.
+RTOL = 1e-12
+
+
+def _both(monkeypatch: pytest.MonkeyPatch, fn, q: np.ndarray) -> tuple[dict, dict]:
+    """``fn(q (d, B)) -> dict of arrays`` in the dense form, then in the unrolled one."""
+    out = []
+    for threshold in (1, 100):
+        monkeypatch.setattr(dynamics, "DENSE_DOF", threshold)
+        with jax.enable_x64(True):
+            res = jax.jit(fn)(jnp.asarray(q.T))
+            out.append({k: np.asarray(v) for k, v in res.items()})
+    return out[0], out[1]
+
+
+def _close(dense: dict, unrolled: dict) -> None:
+    assert dense.keys() == unrolled.keys()
+    for key in dense:
+        scale = np.abs(unrolled[key]).max()
+        assert scale > 0 or key == "f_min", key  # something to compare
+        atol = RTOL * scale
+        np.testing.assert_allclose(dense[key], unrolled[key], rtol=0, atol=atol, err_msg=key)
+
+
+@pytest.mark.parametrize("name", ["chain"])
+def test_dynamics_dense_equals_unrolled(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    robot = ROBOTS[name]()
+    q = random_q(robot, np.random.default_rng(11), 3)
+    dense, unrolled = _both(monkeypatch, lambda x: dynamics._dynamics_last(robot, x), q)
+    _close(dense, unrolled)
+
+
+@pytest.mark.parametrize("name", ["chain"])
+def test_acceleration_set_and_kappa_dense_equal_unrolled(
+    name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    robot = ROBOTS[name]()
+    rng = np.random.default_rng(12)
+    q = random_q(robot, rng, 3)
+    qdot = jnp.asarray(rng.normal(size=q.shape).T)
+
+    def terms(x):
+        like = x[0]
+        gens, lo, hi, centre, low, grav = metrics.accel_set(robot, x)
+        moving = metrics.accel_set(robot, x, qdot)
+        return {
+            "gens": s.stack_mat(gens, like),
+            "hi": jnp.stack(hi),
+            "centre": s.stack(centre, like),
+            "centre_moving": s.stack(moving[3], like),
+            "low": s.stack_mat(low, like),
+            "grav": s.stack(grav, like),
+            "kappa": metrics.kappa_kernel(robot, x, low),
+        }
+
+    dense, unrolled = _both(monkeypatch, terms, q)
+    _close(dense, unrolled)

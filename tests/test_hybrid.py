@@ -2,7 +2,7 @@
 
 The oracle is the 2^(m+k) corners + ConvexHull construction (``oracles.py``) with the
 joint actuators as k extra generators: M^-1 e_j on [tau_min, tau_max] in the acceleration
-set, e_j in the wrench set. The robot, written here, is planar: an actuated carriage
+set, e_j in the wrench set. The robot (``robots_hybrid.py``) is planar: an actuated carriage
 (P_X) carrying an actuated arm (R_Y) carrying an unactuated link (R_Y) that three cables
 pull. WCW for a hybrid robot (the definition taken): the cables' -L_i^T, which only pull,
 and the actuators' +-e_j (the ones whose range holds both signs) positively span R^d.
@@ -18,47 +18,13 @@ import numpy as np
 import pytest
 
 import cablecap
-from cablecap import Attachment, Cable, InputError, Link, LoadError, ModelError, Robot
+from cablecap import InputError, Link, LoadError, ModelError
 from cablecap.cli import load_model
 from cablecap.modelfile import load, save
 from oracles import hull_signed_distance
+from robots_hybrid import TAU_MAX, TAU_MIN, hybrid
 
 MORE = Path(__file__).resolve().parents[2] / "shared" / "caspr-more"
-
-TAU_MIN, TAU_MAX = np.array([-30.0, -4.0]), np.array([30.0, 8.0])
-
-
-def hybrid() -> Robot:
-    rod = ((0.02, 0.0, 0.0), (0.0, 0.02, 0.0), (0.0, 0.0, 0.001))
-    links = (
-        Link("carriage", "P_X", mass=2.0, inertia=rod, tau_min=(-30.0,), tau_max=(30.0,)),
-        Link(
-            "arm",
-            "R_Y",
-            parent=1,
-            mass=1.0,
-            com=(0.0, 0.0, 0.25),
-            inertia=rod,
-            tau_min=(-4.0,),
-            tau_max=(8.0,),
-        ),
-        Link(
-            "tip",
-            "R_Y",
-            parent=2,
-            location=(0.0, 0.0, 0.5),
-            mass=0.5,
-            com=(0.0, 0.0, 0.1),
-            inertia=rod,
-        ),
-    )
-    anchors = ((-1.0, 0.0, 1.5), (1.0, 0.0, 1.5), (0.0, 0.0, -0.5))
-    on_tip = ((-0.05, 0.0, 0.2), (0.05, 0.0, 0.2), (0.0, 0.0, 0.0))
-    cables = tuple(
-        Cable(f"c{i}", (Attachment(0, a), Attachment(3, b)), 2.0, 60.0)
-        for i, (a, b) in enumerate(zip(anchors, on_tip, strict=True))
-    )
-    return Robot("hybrid planar", links, cables, gravity=(0.0, 0.0, -9.81))
 
 
 def test_hybrid_metrics_equal_the_corner_hull_with_actuator_generators() -> None:

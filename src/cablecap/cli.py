@@ -524,10 +524,10 @@ def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str
         raise InputError(f"--n must be at least 2, got {n}")
     best = time_optimal(robot, waypoints, n, with_forces=method == "min_norm")
     if method == "min_norm":
-        forces, residual = best.forces, best.residual
+        forces, tau, residual = best.forces, best.tau, best.residual
     else:
         got = tensions(robot, best.q, best.qdot, best.qddot, method=method)
-        forces, residual = got.forces, got.residual
+        forces, tau, residual = got.forces, got.tau, got.residual
     bounds = dynamics(robot, best.q)
 
     # qdot = q' sd, so the joint speed per unit path speed is ||q'||; arc length sigma
@@ -555,6 +555,18 @@ def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str
         return (dims, np.asarray(values, dtype=float), {"units": unit, "long_name": name})
 
     S, SQ, SC = ("s",), ("s", "coordinate"), ("s", "cable")
+    # A hybrid robot's joint actuators (dim "actuator", their coordinates' names).
+    acts = robot.joint_actuators
+    actuated = [robot.coordinates[j] for j, _, _ in acts]
+    joint_vars = (
+        {
+            "tau": var(("s", "actuator"), tau, "N m or N", f"joint actuator forces ({method})"),
+            "tau_min": var(("actuator",), [t[1] for t in acts], "N m or N", "lower tau bound"),
+            "tau_max": var(("actuator",), [t[2] for t in acts], "N m or N", "upper tau bound"),
+        }
+        if acts
+        else {}
+    )
     return xr.Dataset(
         {
             "t": var(S, best.t, "s", "time, exact profile"),
@@ -566,9 +578,10 @@ def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str
             "sd_max": var(S, best.sd_max, f"{joint}/s", "exact speed limit (wrench set W)"),
             "speed": var(S, gain * best.sd, f"{joint}/s", "||qdot||, exact profile"),
             "forces": var(SC, forces, "N", f"cable forces ({method})"),
-            "residual": var(S, residual, "N, N m", "wrench residual ||-L^T f - w||"),
+            "residual": var(S, residual, "N, N m", "wrench residual ||-L^T f + S tau - w||"),
             "f_min": var(SC, bounds.f_min, "N", "lower cable force bound"),
             "f_max": var(SC, bounds.f_max, "N", "upper cable force bound"),
+            **joint_vars,
             "seacm": var(S, metrics["seacm"], f"{joint}/s^2", "SEACM (eq. 9)"),
             "kappa": var(S, metrics["kappa"], "1/" + joint, "kappa (eq. 22)"),
             "conservative_sd": var(
@@ -584,6 +597,7 @@ def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str
             "coordinate": list(robot.coordinates),
             "coordinate_units": ("coordinate", list(robot.units)),
             "cable": cables,
+            **({"actuator": actuated} if acts else {}),
         },
         attrs={
             "robot": robot.name,
@@ -627,6 +641,7 @@ def trajectory(
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
     cable_set: CableSetOpt = None,
+    tau_max: TauMaxOpt = None,
 ) -> None:
     """The time-optimal motion along a path and its cable forces, saved as NetCDF.
 
@@ -636,7 +651,7 @@ def trajectory(
     """
     if out.suffix.lower() != ".nc":
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc")
-    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
     ds = _trajectory_dataset(robot, _waypoints(robot, waypoints, path, deg), n, method)
     ds.to_netcdf(out)
     typer.echo(
@@ -857,6 +872,7 @@ def design(
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
     cable_set: CableSetOpt = None,
+    tau_max: TauMaxOpt = None,
 ) -> None:
     """Optimise attachments, force bounds or masses for an objective over a task region
     (gradients by JAX, SciPy's L-BFGS-B) and write the model and a before/after report."""
@@ -869,7 +885,7 @@ def design(
         raise InputError(f"--out {str(out)!r}: the model file name must end in .toml")
     if iterations < 1:
         raise InputError(f"--iterations must be at least 1, got {iterations}")
-    robot = load_model(model, f_min, f_max, gravity, cable_set)
+    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
     pairs = []
     for v in vary:
         group, sep, half = v.partition("=")

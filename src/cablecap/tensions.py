@@ -31,6 +31,21 @@ optimum is a vertex, the candidates with |S| = m - rank A. Every candidate solve
 wrench equation to rounding (``A P = 0``), whatever the conditioning of ``P[S, S]``; no
 feasible candidate means the wrench is outside the available wrench set W(q).
 
+A hybrid robot (joints with their own actuators, :attr:`cablecap.Robot.joint_actuators`)
+has k more bounded unknowns, the actuators' generalised forces tau (N m or N) on their
+coordinates (S the d x k selection of those coordinates, as in the capability metrics):
+
+    -L(q)^T f + S tau = w,    f_min <= f <= f_max,    tau_min <= tau <= tau_max.
+
+The exact methods optimise over the whole actuation vector (f, tau), not over f alone (which
+would leave tau undetermined wherever the actuators have room): ``"min_norm"`` minimises
+``||f||^2 + ||tau||^2`` (unique), ``"min_sum"`` its 1-norm ``sum f + sum |tau|`` (an actuator
+pushes both ways, so its effort is |tau|: tau is split into the parts tau+ = max(tau, 0)
+and tau- = max(-tau, 0), the generators +e_j and -e_j of
+:func:`cablecap.dynamics.joint_actuation`, and at the optimum one of them is 0). Both
+weigh a newton of cable force and a newton metre (or newton) of joint force alike. The
+closed forms are defined for cables only: they refuse a hybrid robot.
+
 Enumeration suits the small redundancy of most cable robots (the paper's planar robot: 33
 QP candidates per pose, the spatial one: 15); measured against per-pose solvers in
 ``benchmarks/bench_tensions.py``. Robots with more candidates than :data:`MAX_CANDIDATES`
@@ -51,7 +66,7 @@ from numpy.typing import ArrayLike
 
 from ._batch import check_q
 from ._errors import InputError
-from .dynamics import dynamics
+from .dynamics import dynamics, joint_actuation
 from .model import Robot
 
 #: The methods, by name.
@@ -94,11 +109,15 @@ class Tensions:
     feasible : array, shape (...,) bool — whether forces were found. For ``"min_norm"`` and
         ``"min_sum"`` False means the wrench lies outside the available wrench set; the
         closed-form methods can also fail inside it (they search only part of it).
-    residual : array, shape (...,) — ``||-L^T f - wrench||``, N or N m (rounding where
-        feasible); NaN where not.
-    wrench : array, shape (..., d) — the wrench the cables must produce,
-        ``M qdd + C + G + w_ext`` (eq. 1).
+    residual : array, shape (...,) — ``||-L^T f + S tau - wrench||``, N or N m (rounding
+        where feasible); NaN where not.
+    wrench : array, shape (..., d) — the wrench the cables (and joint actuators) must
+        produce, ``M qdd + C + G + w_ext`` (eq. 1).
     method : the method's name.
+    tau : array, shape (..., k) — a hybrid robot's joint actuator forces, N m or N, one per
+        actuated coordinate in the order of :attr:`cablecap.Robot.joint_actuators`, within
+        ``tau_min <= tau <= tau_max``; NaN where ``forces`` are. k = 0 for a cable-only
+        robot.
     """
 
     forces: np.ndarray
@@ -106,6 +125,49 @@ class Tensions:
     residual: np.ndarray
     wrench: np.ndarray
     method: str
+    tau: np.ndarray
+
+
+def actuator_names(robot: Robot) -> str:
+    """The joints that have actuators, with their coordinates, for error messages:
+    ``"carriage (x1), arm (ry2)"``."""
+    names = []
+    j = 0
+    for lk in robot.links:
+        dof = lk.joint_type.dof
+        if lk.actuated:
+            names.append(f"{lk.name} ({', '.join(robot.coordinates[j : j + dof])})")
+        j += dof
+    return ", ".join(names)
+
+
+def joint_columns(robot: Robot, split: bool = False) -> tuple[np.ndarray, ...]:
+    """A hybrid robot's joint actuators as columns beside the cables' ``-L^T``:
+    ``(S (d, g), lo (g,), hi (g,), to_tau (k, g))``, with ``tau = to_tau @ x`` for the g
+    column magnitudes x. Unsplit (g = k): S selects the actuated coordinates, bounds
+    ``[tau_min, tau_max]``, ``to_tau`` the identity. ``split``: the generators of
+    :func:`cablecap.dynamics.joint_actuation` (sign e_j on [lo, hi], lo >= 0; an actuator
+    whose range holds 0 gives +e_j and -e_j), so that ``sum x = sum |tau|`` at an optimum.
+    A cable-only robot gets g = k = 0."""
+    d = robot.dof
+    acts = robot.joint_actuators
+    index = {j: a for a, (j, _, _) in enumerate(acts)}
+    if split:
+        gens = joint_actuation(robot)
+        cols = np.zeros((d, len(gens)))
+        to_tau = np.zeros((len(acts), len(gens)))
+        for g, (j, sign, _, _) in enumerate(gens):
+            cols[j, g] = sign
+            to_tau[index[j], g] = sign
+        lo = np.array([g[2] for g in gens], dtype=float)
+        hi = np.array([g[3] for g in gens], dtype=float)
+        return cols, lo, hi, to_tau
+    cols = np.zeros((d, len(acts)))
+    for a, (j, _, _) in enumerate(acts):
+        cols[j, a] = 1.0
+    lo = np.array([t[1] for t in acts], dtype=float)
+    hi = np.array([t[2] for t in acts], dtype=float)
+    return cols, lo, hi, np.eye(len(acts))
 
 
 def _broadcast(robot: Robot, value: ArrayLike, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -138,18 +200,26 @@ def tensions(
 
     Returns
     -------
-    Tensions with forces (..., m), feasible (...,), residual (...,) and wrench (..., d).
-    Infeasible poses (and poses with a zero-length cable) get NaN forces and
-    ``feasible=False``, never an exception.
+    Tensions with forces (..., m), tau (..., k), feasible (...,), residual (...,) and
+    wrench (..., d); on a hybrid robot the joint actuators' forces tau share the work (see
+    the module's docstring). Infeasible poses (and poses with a zero-length cable) get NaN
+    forces and ``feasible=False``, never an exception.
 
     Raises
     ------
-    InputError : a bad argument (shape, NaN, unknown method).
+    InputError : a bad argument (shape, NaN, unknown method), or a closed-form method on a
+        hybrid robot (they distribute cable forces only: use ``"min_norm"``).
     """
     if method not in METHODS:
         close = difflib.get_close_matches(str(method), METHODS, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise InputError(f"method: unknown {method!r}{hint} (known: {', '.join(METHODS)})")
+    if robot.joint_actuators and method not in ("min_norm", "min_sum"):
+        raise InputError(
+            f"method {method!r} distributes cable forces only, and {robot.name!r} is a hybrid "
+            f"robot with joint actuators on {actuator_names(robot)}: use method='min_norm' "
+            "(or 'min_sum'), which include the actuators"
+        )
     qa = check_q(robot, q, "q")
     shape = qa.shape
     qd = _broadcast(robot, qdot, shape, "qdot")
@@ -161,19 +231,29 @@ def tensions(
     a = -np.swapaxes(dyn.L, -1, -2).reshape(-1, d, m)
     w = wrench.reshape(-1, d)
     lo, hi = dyn.f_min.reshape(-1, m), dyn.f_max.reshape(-1, m)
-    forces = np.full((w.shape[0], m), np.nan)
+    n = w.shape[0]
+    # A hybrid robot's actuators: more unknowns, columns S beside -L^T (split for the LP,
+    # whose objective is then sum f + sum |tau|).
+    cols, t_lo, t_hi, to_tau = joint_columns(robot, split=method == "min_sum")
+    g = cols.shape[1]
+    if g:
+        a = np.concatenate([a, np.broadcast_to(cols, (n, d, g))], axis=-1)
+        lo = np.concatenate([lo, np.broadcast_to(t_lo, (n, g))], axis=-1)
+        hi = np.concatenate([hi, np.broadcast_to(t_hi, (n, g))], axis=-1)
+    x = np.full((n, m + g), np.nan)
     # A zero-length cable has no direction (NaN row of L): its pose has no forces.
     ok = np.isfinite(a).all(axis=(1, 2)) & np.isfinite(lo).all(-1) & np.isfinite(hi).all(-1)
     if ok.any():
-        forces[ok] = _SOLVERS[method](a[ok], w[ok], lo[ok], hi[ok])
-    forces, feasible, residual = _accept(a, w, lo, hi, forces)
+        x[ok] = _SOLVERS[method](a[ok], w[ok], lo[ok], hi[ok])
+    x, feasible, residual = _accept(a, w, lo, hi, x)
     lead = shape[:-1]
     return Tensions(
-        forces.reshape((*lead, m)),
+        x[:, :m].reshape((*lead, m)),
         feasible.reshape(lead),
         residual.reshape(lead),
         wrench,
         method,
+        (x[:, m:] @ to_tau.T).reshape((*lead, to_tau.shape[0])),
     )
 
 

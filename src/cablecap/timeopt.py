@@ -9,7 +9,9 @@ and, C(q, qdot) being quadratic in qdot (C = qdot^T N qdot), eq. (1) asks the ca
     w = M(q) (q' sdd + q'' sd^2) + C(q, q') sd^2 + G(q) + w_ext  =  a(s) u + b(s) x + c(s),
 
 affine in u = sdd and x = sd^2. The motion is feasible where w lies in the available wrench
-set W(q) = {-L^T f : f_min <= f <= f_max}, a zonotope whose facets ``n_k . w <= h_k``
+set W(q) = {-L^T f : f_min <= f <= f_max} (a hybrid robot's joint actuators add their
+columns: {-L^T f + S tau : f and tau within bounds}, S the actuated coordinates, as in
+:mod:`cablecap.tensions`), a zonotope whose facets ``n_k . w <= h_k``
 (:func:`cablecap.sets.facets`) become, at each grid point s_i, linear constraints
 ``(n_k . a) u + (n_k . b) x <= h_k - n_k . c`` in the phase plane (u, x).
 
@@ -41,13 +43,14 @@ from ._errors import InputError, SolverError
 from .dynamics import dynamics
 from .model import Robot
 from .sets import Facets, facets
-from .simulate import forces_for
-from .tensions import tensions
+from .simulate import actuation_for
+from .tensions import joint_columns, tensions
 
 __all__ = ["ACTIVE_RTOL", "State", "TimeOptimal", "time_optimal"]
 
 #: A facet counts as active where the needed wrench's slack to it is at most this fraction
-#: of the size of W (the radius bound sum_j |L_j| max(|f_min,j|, |f_max,j|)).
+#: of the size of W (the radius bound sum_j |L_j| max(|f_min,j|, |f_max,j|), plus
+#: max(|tau_min|, |tau_max|) per joint actuator of a hybrid robot).
 ACTIVE_RTOL = 1e-6
 
 #: The forward pass may find the speed a rounding error outside the interval the backward
@@ -95,7 +98,11 @@ class TimeOptimal:
         [-pi, pi).
     dq, ddq : array, shape (n, d) — the path's derivatives q'(s), q''(s).
     forces : array, shape (n, m) — cable forces within their bounds realising the motion.
-    residual : array, shape (n,) — ``|| -L^T forces - w ||``, N: 0 where they produce it.
+    tau : array, shape (n, k) — a hybrid robot's joint actuator forces (N m or N) within
+        their bounds, realising it with ``forces``: one per actuated coordinate, in the
+        order of :attr:`cablecap.Robot.joint_actuators` (k = 0 for a cable-only robot).
+    residual : array, shape (n,) — ``|| -L^T forces + S tau - w ||``, N: 0 where they
+        produce it.
     slack : array, shape (n,) — the least facet slack ``h_k - n_k . w`` (N) of step i's
         wrench constraints at sdd_i: at point i (collocation), or at point i with x_i and
         point i+1 with x_i+1 (interpolation); at the last point, its own. >= 0 where the
@@ -123,6 +130,7 @@ class TimeOptimal:
     dq: np.ndarray
     ddq: np.ndarray
     forces: np.ndarray
+    tau: np.ndarray
     residual: np.ndarray
     slack: np.ndarray
     active: np.ndarray
@@ -312,17 +320,20 @@ def _wrench_facets(gens: np.ndarray, f_min: np.ndarray, f_max: np.ndarray) -> Fa
 
 def _forces(
     robot: Robot, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Cable forces ``(n, m)`` within their bounds producing the motion's wrench, and the
-    wrench residual ``(n,)``: the least-norm tensions (:func:`cablecap.tensions.tensions`,
-    ``"min_norm"``) where W holds the wrench; bounded least squares (the nearest wrench the
-    cables can make) at the grid points where it lies outside W by more than rounding."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cable forces ``(n, m)`` and joint actuator forces ``(n, k)`` within their bounds
+    producing the motion's wrench, and the wrench residual ``(n,)``: the least-norm
+    tensions (:func:`cablecap.tensions.tensions`, ``"min_norm"``) where W holds the wrench;
+    bounded least squares (the nearest wrench the robot can make) at the grid points where
+    it lies outside W by more than rounding."""
     got = tensions(robot, q, qdot, qddot, method="min_norm")
-    forces, residual = got.forces.copy(), got.residual.copy()
+    forces, tau, residual = got.forces.copy(), got.tau.copy(), got.residual.copy()
     miss = ~got.feasible
     if miss.any():
-        forces[miss], residual[miss] = forces_for(robot, q[miss], qdot[miss], qddot[miss])
-    return forces, residual
+        forces[miss], tau[miss], residual[miss] = actuation_for(
+            robot, q[miss], qdot[miss], qddot[miss]
+        )
+    return forces, tau, residual
 
 
 def time_optimal(
@@ -337,7 +348,8 @@ def time_optimal(
     scheme: str = "interpolation",
     with_forces: bool = True,
 ) -> TimeOptimal:
-    """The fastest motion along a geometric path that the cables can produce.
+    """The fastest motion along a geometric path that the cables (and a hybrid robot's
+    joint actuators) can produce.
 
     Parameters
     ----------
@@ -354,8 +366,8 @@ def time_optimal(
     scheme : one of :data:`SCHEMES`: ``"interpolation"`` (default) keeps the motion
         within W between grid points to second order in ds, so that it can be followed
         (see ``tests/test_time_optimal.py``); ``"collocation"`` is TOPP-RA's first form.
-    with_forces : False skips the cable forces (``forces`` and ``residual`` are NaN), the
-        costly part when only the profile or its duration is wanted.
+    with_forces : False skips the cable forces (``forces``, ``tau`` and ``residual`` are
+        NaN), the costly part when only the profile or its duration is wanted.
 
     Returns
     -------
@@ -394,7 +406,13 @@ def time_optimal(
     if not np.all(np.isfinite(gens)):
         k = int(np.flatnonzero(~np.isfinite(gens).all(axis=(1, 2)))[0])
         raise InputError(f"time_optimal: a cable has no direction at s = {grid[k]:.6g}")
-    hrep = _wrench_facets(gens, dyn.f_min, dyn.f_max)
+    # A hybrid robot's joint actuators: their columns S and bounds beside the cables'.
+    cols, t_lo, t_hi, _ = joint_columns(robot)
+    g = cols.shape[1]
+    gens = np.concatenate([gens, np.broadcast_to(cols, (npts, *cols.shape))], axis=-1)
+    lo = np.concatenate([dyn.f_min, np.broadcast_to(t_lo, (npts, g))], axis=-1)
+    hi = np.concatenate([dyn.f_max, np.broadcast_to(t_hi, (npts, g))], axis=-1)
+    hrep = _wrench_facets(gens, lo, hi)
     point = _point_rows(hrep, wa, wb, wc)
     point_lo, point_hi = _limit_curve(point)
     empty = point_lo > point_hi
@@ -438,14 +456,13 @@ def time_optimal(
         np.min(step.c - step.a * u[:-1, None, None] - step.b * x[:-1, None, None], axis=(1, 2)),
         np.min(last.c - last.a * u[-1] - last.b * x[-1]),
     )
-    size = np.sum(
-        np.linalg.norm(dyn.L, axis=-1) * np.maximum(np.abs(dyn.f_min), np.abs(dyn.f_max)), axis=-1
-    )
+    size = np.sum(np.linalg.norm(gens, axis=-2) * np.maximum(np.abs(lo), np.abs(hi)), axis=-1)
     active = np.abs(slack) <= ACTIVE_RTOL * size
     if with_forces:
-        forces, residual = _forces(robot, q_u, qdot, qddot)
+        forces, tau, residual = _forces(robot, q_u, qdot, qddot)
     else:
         forces, residual = np.full((npts, robot.n_cables), np.nan), np.full(npts, np.nan)
+        tau = np.full((npts, g), np.nan)
     return TimeOptimal(
         s=grid,
         sd=sd,
@@ -457,6 +474,7 @@ def time_optimal(
         dq=dq,
         ddq=ddq,
         forces=forces,
+        tau=tau,
         residual=residual,
         slack=slack,
         active=active,

@@ -201,9 +201,14 @@ def test_time_optimal_uses_the_actuators() -> None:
     a, w, lo, hi = system(ROBOT, got.q, got.qdot, got.qddot)
     x = np.concatenate([got.forces, got.tau], axis=1)
     assert np.all(x >= lo - 1e-9 * 60) and np.all(x <= hi + 1e-9 * 60)
-    made = np.einsum("ndm,nm->nd", a, x)
-    np.testing.assert_allclose(made, w, rtol=0, atol=1e-7 * 60)
+    np.testing.assert_allclose(np.einsum("ndm,nm->nd", a, x), w, rtol=0, atol=1e-7 * 60)
     assert np.any(np.abs(got.tau) > 1.0)
+    # with an external wrench, (f, tau) balance it too (eq. 1)
+    ext = np.array([2.0, 0.5, -0.3])
+    pushed = cablecap.time_optimal(ROBOT, PATH, n, w_ext=ext)
+    a2, w2, _, _ = system(ROBOT, pushed.q, pushed.qdot, pushed.qddot)
+    made = np.einsum("ndm,nm->nd", a2, np.concatenate([pushed.forces, pushed.tau], axis=1))
+    np.testing.assert_allclose(made, w2 + ext, rtol=0, atol=1e-7 * 60)
     dyn = cablecap.dynamics(ROBOT, got.q)
     assert np.all(np.isfinite(got.sd_max))  # the path bends: every point has a limit
     for k in (0, n // 3, n // 2, n - 1):

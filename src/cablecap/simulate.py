@@ -143,14 +143,22 @@ def _stage(
 
 
 def actuation_for(
-    robot: Robot, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray
+    robot: Robot,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    qdd: np.ndarray,
+    w_ext: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Bounded least-squares cable forces ``(n, m)`` and joint actuator forces ``(n, k)``
     (a hybrid robot's, in the order of :attr:`cablecap.Robot.joint_actuators`; k = 0 for
     a cable-only robot) for desired accelerations ``(n, d)``, and the wrench residual
-    ``(n,)`` of ``-L^T f + S tau`` against ``M qdd + C + G``."""
+    ``(n,)`` of ``-L^T f + S tau`` against ``M qdd + C + G + w_ext`` (``w_ext (d,)`` or
+    ``(n, d)``, an external wrench, default 0)."""
     dyn = dynamics(robot, q)
-    return _bounded_forces(dyn, _needed(dyn, qdot, qdd), _joints(robot))
+    need = _needed(dyn, qdot, qdd)
+    if w_ext is not None:
+        need = need + np.asarray(w_ext, dtype=float)
+    return _bounded_forces(dyn, need, _joints(robot))
 
 
 def forces_for(

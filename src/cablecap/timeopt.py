@@ -319,19 +319,20 @@ def _wrench_facets(gens: np.ndarray, f_min: np.ndarray, f_max: np.ndarray) -> Fa
 
 
 def _forces(
-    robot: Robot, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
+    robot: Robot, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray, w_ext: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cable forces ``(n, m)`` and joint actuator forces ``(n, k)`` within their bounds
     producing the motion's wrench, and the wrench residual ``(n,)``: the least-norm
     tensions (:func:`cablecap.tensions.tensions`, ``"min_norm"``) where W holds the wrench;
     bounded least squares (the nearest wrench the robot can make) at the grid points where
-    it lies outside W by more than rounding."""
-    got = tensions(robot, q, qdot, qddot, method="min_norm")
+    it lies outside W by more than rounding. The external wrench ``w_ext (d,)`` is part of
+    what they must produce (eq. 1)."""
+    got = tensions(robot, q, qdot, qddot, method="min_norm", w_ext=w_ext)
     forces, tau, residual = got.forces.copy(), got.tau.copy(), got.residual.copy()
     miss = ~got.feasible
     if miss.any():
         forces[miss], tau[miss], residual[miss] = actuation_for(
-            robot, q[miss], qdot[miss], qddot[miss]
+            robot, q[miss], qdot[miss], qddot[miss], w_ext
         )
     return forces, tau, residual
 
@@ -459,7 +460,7 @@ def time_optimal(
     size = np.sum(np.linalg.norm(gens, axis=-2) * np.maximum(np.abs(lo), np.abs(hi)), axis=-1)
     active = np.abs(slack) <= ACTIVE_RTOL * size
     if with_forces:
-        forces, tau, residual = _forces(robot, q_u, qdot, qddot)
+        forces, tau, residual = _forces(robot, q_u, qdot, qddot, ext)
     else:
         forces, residual = np.full((npts, robot.n_cables), np.nan), np.full(npts, np.nan)
         tau = np.full((npts, g), np.nan)

@@ -178,6 +178,12 @@ def write(
             for label, a, b in zip(d.labels, d.x0, result.x, strict=True)
         },
         "history": [[h.hard, h.surrogate, h.temperature] for h in result.history],
+        "min_cable_length": result.min_cable_length,
+        "shortest_cables": None
+        if result.shortest_cables is None
+        else dict(
+            zip((c.name for c in d.robot.cables), result.shortest_cables.tolist(), strict=True)
+        ),
     }
     path = folder / "report.json"
     path.write_text(json.dumps(summary, indent=1), encoding="utf-8")
@@ -186,11 +192,17 @@ def write(
         f"| {label} | {a:.6g} | {b:.6g} | {b - a:+.4g} |"
         for label, a, b in zip(d.labels, d.x0, result.x, strict=True)
     )
+    constraint = ""
+    if result.min_cable_length is not None and result.shortest_cables is not None:
+        constraint = (
+            f"Minimum cable length {result.min_cable_length:.6g} m; shortest cable over the "
+            f"region after: {result.shortest_cables.min():.6g} m.\n\n"
+        )
     text = (
         f"# Design of {d.robot.name}: {obj.kind}\n\n"
         f"Region: {obj.poses.shape[0]} poses. Optimised model: `{model_file}`.\n\n"
         f"| | before | after |\n|---|---|---|\n"
-        f"| {obj.kind} (exact) | {result.before:.6g} | {result.after:.6g} |\n\n"
+        f"| {obj.kind} (exact) | {result.before:.6g} | {result.after:.6g} |\n\n{constraint}"
         f"{len(result.history)} evaluations, temperatures "
         f"{', '.join(f'{t:.3g}' for t in result.temperatures)}; optimiser: {result.message}\n\n"
         f"![history](history.png)\n\n![SEACM before and after](seacm_before_after.png)\n\n"

@@ -827,7 +827,8 @@ def design(
         list[str],
         typer.Option(
             help="GROUP=HALF_WIDTH (repeatable): platform-attachments, base-attachments (m), "
-            "force-max (N), masses (kg)"
+            "force-max (N), masses (kg), inertias (principal moments, kg m^2), frame-scale "
+            "(relative: 0.2 scales the base points by 0.8..1.2)"
         ),
     ],
     region: Annotated[
@@ -850,6 +851,10 @@ def design(
     force_budget: Annotated[
         float | None, typer.Option(help="force-max: sum of f_max at most this, N (SLSQP)")
     ] = None,
+    min_cable_length: Annotated[
+        float | None,
+        typer.Option(help="every cable at least this long over the region, m (SLSQP)"),
+    ] = None,
     report: Annotated[
         Path | None, typer.Option(help="report folder (default: OUT without .toml + '-report')")
     ] = None,
@@ -858,8 +863,9 @@ def design(
     gravity: GravityOpt = None,
     cable_set: CableSetOpt = None,
 ) -> None:
-    """Optimise attachments, force bounds or masses for an objective over a task region
-    (gradients by JAX, SciPy's L-BFGS-B) and write the model and a before/after report."""
+    """Optimise attachments, force bounds, masses, inertias or the frame's size for an
+    objective over a task region (gradients by JAX, SciPy's L-BFGS-B; SLSQP with
+    constraints) and write the model and a before/after report."""
     from . import design as dsn
     from ._design_report import write
     from .metrics import seacm
@@ -884,7 +890,7 @@ def design(
     obj = dsn.objective(spec, grid, objective, threshold)
     stages = _numbers(temperatures, "--temperatures") if temperatures is not None else None
     t0 = time.perf_counter()
-    result = dsn.optimize(obj, None, stages, iterations, force_budget)
+    result = dsn.optimize(obj, None, stages, iterations, force_budget, min_cable_length)
     save(result.robot, out)
     # The saved file is the product: its objective is recomputed from it by the engine's
     # own SEACM kernel, not the design's differentiable one.

@@ -7,8 +7,35 @@ them out in one flat vector ``x (n,)``:
 - ``"platform-attachments"``: every attachment on a moving link, its coordinates in the
   attachment's own frame (the link's joint frame or its centre of mass), m;
 - ``"base-attachments"``: every attachment on the base (link 0), world frame, m;
-- ``"force-max"``: every cable's upper force bound f_max, N;
-- ``"masses"``: every link's mass, kg (its inertia is kept).
+- ``"force-max"``: every cable's upper force bound f_max, N. A robot with pose-dependent
+  bounds (``Robot.force_bounds``, a function of q) varies one scale factor s_c per cable
+  instead, its upper bound becoming f_max(q) s_c (its lower bound f_min(q) kept): x0 = 1,
+  the half-width relative (0.2: s_c in [0.8, 1.2]), s_c >= :data:`MIN_SCALE`. A scale
+  factor is the natural number to vary there: the bound's shape in q is the actuator's
+  (a motor's torque curve, a winch's speed limit), its size is the choice of motor. The
+  scaled bound is max(f_max(q) s_c, f_min(q)): the box of s_c cannot see q, and an
+  inverted force range, f_max < f_min, would read as the range [f_max, f_min] in the
+  support functions; clamped, the cable holds f_min there (and s_c has no gradient);
+- ``"masses"``: every link's mass, kg (its inertia is kept: vary ``"inertias"`` too);
+- ``"inertias"``: every link's three principal moments of inertia about its centre of
+  mass, kg m^2, the principal axes held fixed: for a diagonal tensor (the usual CAD or
+  URDF output) the link's own axes, entries Ixx, Iyy, Izz; otherwise the original
+  tensor's eigenvectors, entries I1 <= I2 <= I3 at x0, ``I = R diag(I1, I2, I3) R^T``.
+  A designer changes how mass is spread, not which way the body's axes point, and the
+  three moments are what a valid tensor constrains simply: each >= 0 (the box keeps
+  positive ones >= 1e-3 of their start, zero ones >= 0) and each at most the sum of the
+  other two (the triangle inequality, which :class:`cablecap.Link` checks). No box can
+  keep the triangle inequality (the paper's planar rods, Ixx = Iyy = 1/12, Izz = 0, sit
+  on it), so :meth:`Design.robot_at` refuses a vector that breaks it (``InputError``) and
+  :func:`optimize` adds it as linear constraints (SLSQP). A planar robot's links turn
+  about one axis only, so only that moment (Iyy for ``R_Y`` joints) moves its metrics;
+  the others vary for the constraint's sake (raising Iyy of a rod needs Izz raised);
+- ``"frame-scale"``: one scalar s multiplying every base (link 0) attachment about the
+  world origin, the "how big should the frame be" question with its proportions kept
+  (vary ``"base-attachments"`` for the shape; with both, the moved points are scaled).
+  x0 = 1, the half-width relative (0.2: s in [0.8, 1.2]), s >= :data:`MIN_SCALE`.
+  Springs' base anchors scale with the frame; a robot with pulleys is refused (the
+  engine holds a pulley's location as a constant, so it could not scale with a gradient).
 
 Attachments vary on :attr:`Design.axes` only: all three for a spatial robot, the plane of
 motion for a planar one (every joint a revolute about one common axis), so a planar design
@@ -41,8 +68,14 @@ fraction's gradient is zero almost everywhere) and the static-workspace fraction
 
 Optimiser (:func:`optimize`): SciPy's L-BFGS-B on the surrogate, its gradient by JAX, the
 parameter boxes as bounds, the temperature lowered in stages (each stage warm-started);
-with a force budget (``sum f_max <= budget``, a linear inequality L-BFGS-B cannot take)
-SciPy's SLSQP. The design kept is the evaluated one with the best *hard* objective. Why
+with constraints, which L-BFGS-B cannot take, SciPy's SLSQP: a force budget
+(``sum f_max <= budget``, linear), the principal moments' triangle inequality (linear) and
+a minimum cable length (``min_cable_length``: per cable, its shortest length over the
+region >= the minimum, the lengths by :func:`cablecap.dynamics.cable_jacobian` through
+the traced robot, their Jacobian by JAX). Asking for a minimum length switches to SLSQP
+rather than refusing: the constraint is the point of asking, and SLSQP on the same
+surrogate and gradients is the same method with constraints. The design kept is the
+evaluated one with the best *hard* objective among those meeting every constraint. Why
 not optax: a design has tens of parameters and each evaluation is a pass over the whole
 region, so evaluations are what costs; a quasi-Newton method with a line search needs far
 fewer of them than a first-order optax optimiser, takes the boxes as bounds (optax would
@@ -55,7 +88,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import jax
@@ -69,12 +102,19 @@ from ._jax import float64
 from ._soa import Mat
 from .dynamics import cable_jacobian, force_bounds, mass_and_gravity
 from .metrics import accel_set, kappa_kernel
-from .model import Attachment, Cable, Link, Robot
+from .model import Attachment, ForceBoundsFn, Mat3, Robot, Vec3
 
 Array = jax.Array
 
 #: The parameter groups, in the order their entries appear in the vector.
-GROUPS = ("platform-attachments", "base-attachments", "force-max", "masses")
+GROUPS = (
+    "platform-attachments",
+    "base-attachments",
+    "force-max",
+    "masses",
+    "inertias",
+    "frame-scale",
+)
 
 #: The differentiable per-pose metrics of :func:`metric`.
 METRICS = ("seacm", "capacity_margin", "wcw_margin", "kappa")
@@ -87,6 +127,15 @@ ObjectiveName = Literal["worst-seacm", "mean-seacm", "seacm-fraction", "sw-fract
 #: Poses per step of the objective's loop over a region: bounds the memory of the
 #: reverse pass (its residuals are kept per step), whatever the region's size.
 REGION_CHUNK = 2048
+
+#: Relative tolerance of the principal moments' triangle inequality, as
+#: :class:`cablecap.Link` validates it (1e-9 of the largest moment).
+INERTIA_RTOL = 1e-9
+
+#: The lowest scale factor (``frame-scale``, and ``force-max`` of a robot with
+#: pose-dependent bounds) a box reaches, whatever its half-width: a frame shrunk to a point
+#: or a cable scaled to no force is not a design.
+MIN_SCALE = 1e-3
 
 _AXES = "xyz"
 
@@ -103,7 +152,7 @@ def _planar_axes(robot: Robot) -> str:
     return _AXES
 
 
-def _vec(values: Sequence[Any]) -> tuple[float, float, float]:
+def _vec(values: Any) -> tuple[float, float, float]:
     return (float(values[0]), float(values[1]), float(values[2]))
 
 
@@ -117,8 +166,78 @@ def _unchecked[T](template: T, **changes: object) -> T:
     return obj
 
 
+def _principal(inertia: Sequence[Sequence[float]]) -> tuple[Mat3, Vec3, bool]:
+    """The principal axes (columns of R) and moments of an inertia tensor, I = R diag(l) R^T;
+    a diagonal tensor keeps the link's own axes (R = identity, moments Ixx, Iyy, Izz), so
+    its labels and its varied moments are the ones a designer reads off a CAD model."""
+    arr = np.asarray(inertia, dtype=float)
+    if not np.any(arr - np.diag(np.diag(arr))):
+        eye = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+        return eye, _vec(np.diag(arr)), True
+    moments, axes = np.linalg.eigh(arr)
+    rot = (_vec(axes[0]), _vec(axes[1]), _vec(axes[2]))
+    return rot, _vec(moments), False
+
+
+def _tensor(rot: Mat3, moments: Sequence[Any]) -> list[list[Any]]:
+    """R diag(moments) R^T, exactly symmetric (the upper triangle mirrored); entries that
+    are structurally zero (a diagonal tensor's off-diagonals) stay the Python float 0.0,
+    which the engine folds as a constant."""
+    out: list[list[Any]] = [[0.0] * 3 for _ in range(3)]
+    for a in range(3):
+        for b in range(a, 3):
+            terms = [rot[a][i] * rot[b][i] for i in range(3)]
+            entry: Any = 0.0
+            for w, m in zip(terms, moments, strict=True):
+                if w != 0.0:
+                    entry = entry + w * m
+            out[a][b] = out[b][a] = entry
+    return out
+
+
+def _triangle_violation(moments: Sequence[float]) -> float:
+    """How far principal moments are from physical: max(-l_min, l_k - l_i - l_j), <= 0
+    when every moment is >= 0 and each is at most the sum of the other two."""
+    l1, l2, l3 = (float(m) for m in moments)
+    return max(-l1, -l2, -l3, l3 - l1 - l2, l2 - l1 - l3, l1 - l2 - l3)
+
+
 #: One entry of the vector: (group, cable or link index, attachment index, axis index).
 type Entry = tuple[str, int, int, int]
+
+
+@dataclass(frozen=True)
+class ScaledForceBounds:
+    """A robot's pose-dependent force bounds with each cable's upper bound scaled:
+    ``q -> (f_min(q), max(f_max(q) * scales, f_min(q)))``, what :meth:`Design.robot_at`
+    gives a robot with a ``force_bounds`` function when ``force-max`` varies. A frozen
+    dataclass (not a closure) so that two robots of one design vector compare (and hash)
+    equal."""
+
+    bounds: ForceBoundsFn
+    scales: tuple[float, ...]
+
+    def __call__(self, q: Any) -> tuple[Any, Any]:
+        lo, hi = self.bounds(q)
+        return lo, _scaled_upper(lo, hi, jnp.asarray(self.scales))
+
+
+def _scaled_upper(lo: Any, hi: Any, scales: Array) -> Array:
+    """``max(f_max(q) s, f_min(q))``: a scaled upper bound never below the lower one (an
+    inverted range would read as the range [f_max, f_min] in the support functions)."""
+    return jnp.maximum(jnp.asarray(hi) * scales, jnp.asarray(lo))
+
+
+@dataclass
+class _Fields:
+    """The varied numbers of one design vector, by what they change (entries of ``x``:
+    floats or traced JAX scalars)."""
+
+    points: dict[tuple[int, int], list[Any]]
+    f_max: dict[int, Any]
+    masses: dict[int, Any]
+    moments: dict[int, list[Any]]
+    scale: Any
 
 
 @dataclass(frozen=True)
@@ -130,18 +249,25 @@ class Design:
     robot : the original robot (``x0`` is its numbers).
     vary : ``(group, half_width)`` pairs, groups from :data:`GROUPS`: each varied number
         lies in the box ``x0 +- half_width`` (m for attachments, N for ``force-max``, kg
-        for ``masses``; forces stay >= f_min, masses > 0).
+        for ``masses``, kg m^2 for ``inertias``; relative for ``frame-scale`` and for
+        ``force-max`` of a robot with pose-dependent bounds, whose numbers are scale
+        factors, x0 = 1). Forces stay >= f_min, masses and moments > 0 (a moment of 0
+        stays >= 0), scale factors >= :data:`MIN_SCALE`.
     axes : the attachment coordinates that vary (``"xyz"``, ``"xz"``, ...); default the
         plane of motion of a planar robot, else all three.
     entries : derived: per vector entry ``(group, cable or link, attachment, axis)`` (-1
-        where not applicable), groups in :data:`GROUPS` order, then cables, attachments and
-        axes in the robot's order.
+        where not applicable; for ``inertias`` the axis is the principal moment's index),
+        groups in :data:`GROUPS` order, then cables, attachments and axes in the robot's
+        order.
+    principal : derived, per link: the principal axes ``R`` (columns) and moments of its
+        inertia, ``I = R diag(moments) R^T`` (``R`` the identity for a diagonal tensor).
     """
 
     robot: Robot
     vary: tuple[tuple[str, float], ...]
     axes: str | None = None
     entries: tuple[Entry, ...] = field(init=False, repr=False)
+    principal: tuple[tuple[Mat3, Vec3, bool], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         vary = tuple((str(g), float(h)) for g, h in self.vary)
@@ -158,14 +284,14 @@ class Design:
         axes = self.axes if self.axes is not None else _planar_axes(self.robot)
         if not axes or any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
             raise InputError(f"axes must be distinct letters of 'xyz', got {axes!r}")
-        if "force-max" in groups and self.robot.force_bounds is not None:
-            raise InputError(
-                f"robot {self.robot.name!r} has pose-dependent force bounds: "
-                "'force-max' cannot vary"
-            )
+        if "frame-scale" in groups:
+            self._check_frame_scale()
         object.__setattr__(self, "vary", vary)
         axes = "".join(a for a in _AXES if a in axes)
         object.__setattr__(self, "axes", axes)
+        object.__setattr__(
+            self, "principal", tuple(_principal(lk.inertia) for lk in self.robot.links)
+        )
         entries: list[Entry] = []
         for group in GROUPS:
             if group not in groups:
@@ -178,9 +304,33 @@ class Design:
                             entries += [(group, c, a, _AXES.index(ax)) for ax in axes]
             elif group == "force-max":
                 entries += [(group, c, -1, -1) for c in range(self.robot.n_cables)]
-            else:
+            elif group == "masses":
                 entries += [(group, k, -1, -1) for k in range(len(self.robot.links))]
+            elif group == "inertias":
+                entries += [
+                    (group, k, -1, i) for k in range(len(self.robot.links)) for i in range(3)
+                ]
+            else:
+                entries.append((group, -1, -1, -1))
         object.__setattr__(self, "entries", tuple(entries))
+
+    def _check_frame_scale(self) -> None:
+        r = self.robot
+        for c in r.cables:
+            if c.pulley is not None:
+                # The engine reads a pulley's location as Python floats
+                # (cablecap.dynamics), so a traced, scaled one has no gradient.
+                raise InputError(
+                    f"'frame-scale': cable {c.name!r} has a pulley, whose location cannot be "
+                    "scaled differentiably; vary 'base-attachments' instead"
+                )
+        if not any(a.link == 0 for c in r.cables for a in c.attachments):
+            raise InputError(f"'frame-scale': robot {r.name!r} has no base attachment to scale")
+
+    @property
+    def pose_dependent_bounds(self) -> bool:
+        """Whether ``force-max`` varies scale factors of a pose-dependent upper bound."""
+        return self.robot.force_bounds is not None and any(g == "force-max" for g, _ in self.vary)
 
     @property
     def size(self) -> int:
@@ -189,13 +339,22 @@ class Design:
 
     @property
     def labels(self) -> tuple[str, ...]:
-        """A name per entry, e.g. ``"cable 1 attachment 2 x"``, ``"cable 3 f_max"``."""
+        """A name per entry, e.g. ``"cable 1 attachment 2 x"``, ``"cable 3 f_max"``,
+        ``"link link 1 Iyy"`` (``I1``..``I3`` for a non-diagonal tensor's principal
+        moments, ascending), ``"frame scale"``."""
         out = []
         for group, i, a, axis in self.entries:
             if group == "masses":
                 out.append(f"link {self.robot.links[i].name} mass")
+            elif group == "inertias":
+                diagonal = self.principal[i][2]
+                name = f"I{_AXES[axis] * 2}" if diagonal else f"I{axis + 1}"
+                out.append(f"link {self.robot.links[i].name} {name}")
             elif group == "force-max":
-                out.append(f"{self.robot.cables[i].name} f_max")
+                scale = " scale" if self.pose_dependent_bounds else ""
+                out.append(f"{self.robot.cables[i].name} f_max{scale}")
+            elif group == "frame-scale":
+                out.append("frame scale")
             else:
                 out.append(f"{self.robot.cables[i].name} attachment {a + 1} {_AXES[axis]}")
         return tuple(out)
@@ -207,8 +366,12 @@ class Design:
         for group, i, a, axis in self.entries:
             if group == "masses":
                 out.append(self.robot.links[i].mass)
+            elif group == "inertias":
+                out.append(self.principal[i][1][axis])
             elif group == "force-max":
-                out.append(self.robot.cables[i].f_max)
+                out.append(1.0 if self.pose_dependent_bounds else self.robot.cables[i].f_max)
+            elif group == "frame-scale":
+                out.append(1.0)
             else:
                 out.append(self.robot.cables[i].attachments[a].location[axis])
         return np.array(out, dtype=float)
@@ -216,34 +379,54 @@ class Design:
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The box ``(lower (n,), upper (n,))`` of the vector: ``x0 +- half_width`` per
-        group, forces kept >= the cable's f_min and masses > 0."""
+        group, forces kept >= the cable's f_min, masses and positive moments >= 1e-3 of
+        their start (a zero moment >= 0), scale factors >= :data:`MIN_SCALE`. A box cannot
+        keep principal moments within the triangle inequality: :func:`optimize` adds it
+        as linear constraints and :meth:`robot_at` refuses a vector that breaks it."""
         half = dict(self.vary)
         x0 = self.x0
         h = np.array([half[g] for g, *_ in self.entries])
         lower, upper = x0 - h, x0 + h
         for k, (group, i, _, _) in enumerate(self.entries):
-            if group == "force-max":
+            if group == "force-max" and not self.pose_dependent_bounds:
                 lower[k] = max(lower[k], self.robot.cables[i].f_min)
-            elif group == "masses":
+            elif group in ("masses", "inertias"):
                 lower[k] = max(lower[k], 1e-3 * x0[k])
+            elif group in ("force-max", "frame-scale"):
+                lower[k] = max(lower[k], MIN_SCALE)
         return lower, upper
 
-    def _fields(
-        self, x: Any
-    ) -> tuple[dict[tuple[int, int], list[Any]], dict[int, Any], dict[int, Any]]:
-        """Per varied attachment its 3 coordinates, per varied cable f_max, per link mass."""
-        points: dict[tuple[int, int], list[Any]] = {}
-        f_max: dict[int, Any] = {}
-        masses: dict[int, Any] = {}
+    def _fields(self, x: Any) -> _Fields:
+        """The varied numbers of ``x`` by what they change; base attachments already
+        multiplied by the frame scale (after ``base-attachments`` moved them)."""
+        fields = _Fields({}, {}, {}, {}, None)
         for k, (group, i, a, axis) in enumerate(self.entries):
             if group == "masses":
-                masses[i] = x[k]
+                fields.masses[i] = x[k]
+            elif group == "inertias":
+                moments = fields.moments.setdefault(i, list(self.principal[i][1]))
+                moments[axis] = x[k]
             elif group == "force-max":
-                f_max[i] = x[k]
+                fields.f_max[i] = x[k]
+            elif group == "frame-scale":
+                fields.scale = x[k]
             else:
-                loc = points.setdefault((i, a), list(self.robot.cables[i].attachments[a].location))
+                loc = fields.points.setdefault(
+                    (i, a), list(self.robot.cables[i].attachments[a].location)
+                )
                 loc[axis] = x[k]
-        return points, f_max, masses
+        if fields.scale is not None:
+            for ci, c in enumerate(self.robot.cables):
+                for a, att in enumerate(c.attachments):
+                    if att.link == 0:
+                        loc = fields.points.get((ci, a), list(att.location))
+                        fields.points[(ci, a)] = self._scaled(loc, fields.scale)
+        return fields
+
+    @staticmethod
+    def _scaled(loc: Sequence[Any], scale: Any) -> list[Any]:
+        # A coordinate that is the float 0.0 stays one: the engine folds it as a constant.
+        return [v if isinstance(v, float) and v == 0.0 else scale * v for v in loc]
 
     def _check(self, x: object) -> np.ndarray:
         arr = np.asarray(x, dtype=float)
@@ -253,63 +436,132 @@ class Design:
             raise InputError("design vector: not finite")
         return arr
 
+    def inertia_violation(self, x: object) -> float:
+        """How far the principal moments of ``x`` are from physical, relative to each
+        link's largest moment (max over links of :func:`_triangle_violation` / scale):
+        <= 0 when valid; -inf without the ``inertias`` group."""
+        fields = self._fields(self._check(x))
+        worst = -math.inf
+        for moments in fields.moments.values():
+            scale = max(max(abs(float(m)) for m in moments), 1e-300)
+            worst = max(worst, _triangle_violation(moments) / scale)
+        return worst
+
     def robot_at(self, x: object) -> Robot:
         """The validated robot of a concrete vector ``x (n,)`` (what :func:`cablecap.save`
-        writes); :class:`ModelError` if it is not a valid robot (e.g. coinciding
-        attachments)."""
+        writes); :class:`InputError` if its principal moments are negative or break the
+        triangle inequality, :class:`ModelError` if it is not a valid robot otherwise
+        (e.g. coinciding attachments)."""
         arr = self._check(x)
-        points, f_max, masses = self._fields(arr)
+        fields = self._fields(arr)
         r = self.robot
+        for k, moments in fields.moments.items():
+            scale = max(max(abs(float(m)) for m in moments), 1e-300)
+            if _triangle_violation(moments) > INERTIA_RTOL * scale:
+                raise InputError(
+                    f"design vector: link {r.links[k].name!r} inertias: principal moments "
+                    f"{[float(m) for m in moments]} are not physical (each must be >= 0 and "
+                    "at most the sum of the other two)"
+                )
+        scaled_bounds = self.pose_dependent_bounds
         cables = tuple(
-            Cable(
-                c.name,
-                tuple(
-                    Attachment(att.link, _vec(points[(ci, a)]), att.reference)
-                    if (ci, a) in points
+            replace(
+                c,
+                attachments=tuple(
+                    Attachment(att.link, _vec(fields.points[(ci, a)]), att.reference)
+                    if (ci, a) in fields.points
                     else att
                     for a, att in enumerate(c.attachments)
                 ),
-                c.f_min,
-                float(f_max.get(ci, c.f_max)),
+                f_max=c.f_max if scaled_bounds else float(fields.f_max.get(ci, c.f_max)),
             )
             for ci, c in enumerate(r.cables)
         )
-        links = tuple(
-            Link(
-                lk.name,
-                lk.joint,
-                lk.parent,
-                lk.location,
-                float(masses.get(k, lk.mass)),
-                lk.com,
-                lk.inertia,
-                lk.q_min,
-                lk.q_max,
+        links = []
+        for k, lk in enumerate(r.links):
+            changes: dict[str, Any] = {"mass": float(fields.masses.get(k, lk.mass))}
+            varied = fields.moments.get(k)
+            # Unchanged moments keep the tensor as given (R diag(l) R^T rounds it).
+            if varied is not None and tuple(float(m) for m in varied) != self.principal[k][1]:
+                rot = self.principal[k][0]
+                changes["inertia"] = tuple(_vec(row) for row in _tensor(rot, varied))
+            links.append(replace(lk, **changes))
+        springs = r.springs
+        if fields.scale is not None:  # springs anchored on the frame move with it
+            springs = tuple(
+                replace(
+                    sp,
+                    attachments=tuple(
+                        Attachment(0, _vec(self._scaled(a.location, fields.scale)), a.reference)
+                        if a.link == 0
+                        else a
+                        for a in sp.attachments
+                    ),
+                )
+                for sp in r.springs
             )
-            for k, lk in enumerate(r.links)
+        force_bounds = r.force_bounds
+        if scaled_bounds and r.force_bounds is not None:
+            scales = tuple(float(fields.f_max[c]) for c in range(r.n_cables))
+            if any(v != 1.0 for v in scales):
+                force_bounds = ScaledForceBounds(r.force_bounds, scales)
+        return replace(
+            r, links=tuple(links), cables=cables, springs=springs, force_bounds=force_bounds
         )
-        return Robot(r.name, links, cables, r.gravity, r.force_bounds, r.coordinates, r.periodic)
 
     def traced(self, x: Array) -> Robot:
         """The robot of a traced vector ``x (n,)``, for use inside ``jit``/``grad`` only:
         its varied numbers are the entries of ``x`` (JAX scalars), the others the original
         floats. Not validated and not hashable: never pass it to the public analyses."""
-        points, f_max, masses = self._fields(x)
+        fields = self._fields(x)
         r = self.robot
+        scaled_bounds = self.pose_dependent_bounds
         cables = []
         for ci, c in enumerate(r.cables):
             atts = tuple(
-                _unchecked(att, location=tuple(points[(ci, a)])) if (ci, a) in points else att
+                _unchecked(att, location=tuple(fields.points[(ci, a)]))
+                if (ci, a) in fields.points
+                else att
                 for a, att in enumerate(c.attachments)
             )
             changes: dict[str, object] = {"attachments": atts}
-            if ci in f_max:
-                changes["f_max"] = f_max[ci]
+            if ci in fields.f_max and not scaled_bounds:
+                changes["f_max"] = fields.f_max[ci]
             cables.append(_unchecked(c, **changes))
-        links = tuple(
-            _unchecked(lk, mass=masses[k]) if k in masses else lk for k, lk in enumerate(r.links)
-        )
-        return _unchecked(r, links=links, cables=tuple(cables))
+        links = []
+        for k, lk in enumerate(r.links):
+            link_changes: dict[str, object] = {}
+            if k in fields.masses:
+                link_changes["mass"] = fields.masses[k]
+            if k in fields.moments:
+                rot = self.principal[k][0]
+                link_changes["inertia"] = tuple(
+                    tuple(row) for row in _tensor(rot, fields.moments[k])
+                )
+            links.append(_unchecked(lk, **link_changes) if link_changes else lk)
+        robot_changes: dict[str, object] = {"links": tuple(links), "cables": tuple(cables)}
+        if fields.scale is not None:  # springs anchored on the frame move with it
+            robot_changes["springs"] = tuple(
+                _unchecked(
+                    sp,
+                    attachments=tuple(
+                        _unchecked(a, location=tuple(self._scaled(a.location, fields.scale)))
+                        if a.link == 0
+                        else a
+                        for a in sp.attachments
+                    ),
+                )
+                for sp in r.springs
+            )
+        if scaled_bounds and r.force_bounds is not None:
+            base, scales = r.force_bounds, [fields.f_max[c] for c in range(r.n_cables)]
+
+            def bounds(q: Array) -> tuple[Any, Any]:
+                lo, hi = base(q)
+                return lo, _scaled_upper(lo, hi, jnp.stack(scales))
+
+            robot_changes["force_bounds"] = bounds
+        return _unchecked(r, **robot_changes)
 
 
 def design(
@@ -422,9 +674,12 @@ def _per_pose(
     return kappa_kernel(robot, q, low, radius=_eig_radius)
 
 
-def _design_and_poses(d: Design, x: Any, q: Any) -> tuple[Robot, Array, tuple[int, ...]]:
-    """The robot of ``x`` ((n,), or (..., n): a design per pose) and the poses ``q (..., d)``
-    batch last ``(d, B)``; also the batch shape."""
+def _per_design[T](
+    d: Design, x: Any, q: Any, fn: Callable[[Robot, Array], T]
+) -> tuple[T, tuple[int, ...]]:
+    """``fn(robot, poses (d, B))`` (outputs batch first, ``(B, ...)``) for the robot of
+    ``x`` ((n,), or (..., n): a design per pose) at the poses ``q (..., d)``; also the batch
+    shape."""
     qa = jnp.asarray(q, dtype=jnp.float64)
     if qa.ndim == 0 or qa.shape[-1] != d.robot.dof:
         raise InputError(f"q: trailing size must be d = {d.robot.dof}, got shape {qa.shape}")
@@ -435,11 +690,20 @@ def _design_and_poses(d: Design, x: Any, q: Any) -> tuple[Robot, Array, tuple[in
             f"x: expected shape ({d.size},) or {(*batch, d.size)} (one design per pose), "
             f"got {xa.shape}"
         )
+    flat = qa.reshape(-1, qa.shape[-1])
+    if xa.ndim > 1 and d.pose_dependent_bounds:
+        # A pose-dependent bound is evaluated per pose under the engine's own vmap, which
+        # cannot pair a pose with its design's scale factors: map the designs instead.
+        def one(xi: Array, qi: Array) -> T:
+            out = fn(d.traced(xi), qi[:, None])
+            return jax.tree.map(lambda v: v[0], out)
+
+        return jax.vmap(one)(xa.reshape(-1, d.size), flat), batch
     if xa.ndim > 1:
         # One design per pose: the robot's numbers become arrays over the batch, and every
         # kernel, elementwise over the batch (cablecap._soa), gives each pose its own robot.
         xa = xa.reshape(-1, d.size).T
-    return d.traced(xa), qa.reshape(-1, qa.shape[-1]).T, batch
+    return fn(d.traced(xa), flat.T), batch
 
 
 @float64
@@ -475,8 +739,10 @@ def metric(
     if name not in METRICS:
         raise InputError(f"unknown metric {name!r} (known: {', '.join(METRICS)})")
     wrenches = _wrenches(d, name, desired_wrenches)
-    robot, flat, batch = _design_and_poses(d, x, q)
-    return _per_pose(robot, flat, name, temperature, wrenches).reshape(batch)
+    values, batch = _per_design(
+        d, x, q, lambda robot, flat: _per_pose(robot, flat, name, temperature, wrenches)
+    )
+    return values.reshape(batch)
 
 
 def _facets_of(robot: Robot, q: Array, name: str, wrenches: Array | None) -> tuple[Array, Array]:
@@ -512,8 +778,9 @@ def facets(
     if name not in METRICS or name == "kappa":
         raise InputError(f"facets: {name!r} is not one of seacm, capacity_margin, wcw_margin")
     wrenches = _wrenches(d, name, desired_wrenches)
-    robot, flat, batch = _design_and_poses(d, x, q)
-    values, valid = _facets_of(robot, flat, name, wrenches)
+    (values, valid), batch = _per_design(
+        d, x, q, lambda robot, flat: _facets_of(robot, flat, name, wrenches)
+    )
     return values.reshape(*batch, -1), valid.reshape(*batch, -1)
 
 
@@ -565,6 +832,28 @@ def _compiled_poses(d: Design) -> Callable[..., Any]:
     return jax.jit(functools.partial(_per_pose_kernel, d))
 
 
+def _lengths_kernel(d: Design, x: Array, qs: Array, weight: Array) -> Array:
+    """Per cable, its shortest length (m) over the poses ``qs (K, d, C)`` of the robot of
+    ``x``: ``(m,)`` (lengths by :func:`cablecap.dynamics.cable_jacobian`, the Jacobian
+    itself unused and dropped by XLA)."""
+    robot = d.traced(x)
+
+    def chunk(q: Array) -> Array:
+        lengths, _ = cable_jacobian(robot, list(q))
+        return jnp.stack([s.as_array(v, q[0]) for v in lengths])  # (m, C)
+
+    per = jax.lax.map(chunk, qs)  # (K, m, C)
+    return jnp.min(jnp.where(weight[:, None, :] > 0, per, jnp.inf), axis=(0, 2))
+
+
+@functools.cache
+def _compiled_lengths(d: Design) -> Callable[..., Any]:
+    """The jitted shortest length per cable over a region and its Jacobian ``(m, n)`` in
+    the design (the active pose's gradient: a minimum over poses), one per design."""
+    kernel = functools.partial(_lengths_kernel, d)
+    return jax.jit(lambda x, qs, w: (kernel(x, qs, w), jax.jacrev(kernel)(x, qs, w)))
+
+
 @dataclass(frozen=True)
 class RegionObjective:
     """An objective over a region of poses, to maximise (see :func:`objective`).
@@ -607,6 +896,14 @@ class RegionObjective:
         qs, _ = self._chunked
         out = np.asarray(_compiled_poses(self.design)(jnp.asarray(x, jnp.float64), qs))
         return out.reshape(-1)[: self.poses.shape[0]]
+
+    @float64
+    def shortest_cables(self, x: object) -> tuple[np.ndarray, np.ndarray]:
+        """Per cable, its shortest length over the region at ``x`` (m), ``(m,)``, and the
+        Jacobian of those lengths in the design, ``(m, n)``."""
+        qs, weight = self._chunked
+        lengths, jac = _compiled_lengths(self.design)(jnp.asarray(x, jnp.float64), qs, weight)
+        return np.asarray(lengths), np.asarray(jac)
 
     def hard(self, x: object) -> float:
         """The exact (hard-min, indicator) objective at ``x``."""
@@ -673,6 +970,9 @@ class DesignResult:
     history : every evaluation, in order.
     temperatures : the temperature of each stage.
     message : the last stage's optimiser message.
+    min_cable_length : the constraint's minimum length, m (None without it).
+    shortest_cables : with it, per cable its shortest length over the region at ``x``
+        (m), shape (m,).
     """
 
     x: np.ndarray
@@ -682,6 +982,8 @@ class DesignResult:
     history: tuple[Step, ...]
     temperatures: tuple[float, ...]
     message: str
+    min_cable_length: float | None = None
+    shortest_cables: np.ndarray | None = None
 
 
 def default_temperatures(obj: RegionObjective, x: object) -> tuple[float, ...]:
@@ -698,16 +1000,43 @@ def default_temperatures(obj: RegionObjective, x: object) -> tuple[float, ...]:
     return tuple(0.1 * scale / 3**k for k in range(3))
 
 
+#: Slack an evaluated design may have in a constraint and still be kept, relative to the
+#: constraint's scale (the budget, the minimum length, a link's largest moment): SLSQP
+#: meets its constraints to about this, and a nanometre or a 1e-9 N is no design change.
+FEASIBILITY_RTOL = 1e-9
+
+
+def _triangle_rows(d: Design, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """The linear constraints ``A x >= 0`` that keep every varied link's principal moments
+    within the triangle inequality l_i + l_j - l_k >= 0, rows ``(r, n)``: only those the box
+    can break (lower_i + lower_j < upper_k; the box already keeps the moments >= 0)."""
+    rows = []
+    for k in range(len(d.robot.links)):
+        at = [j for j, (g, i, _, _) in enumerate(d.entries) if g == "inertias" and i == k]
+        if not at:
+            continue
+        for big in range(3):
+            pair = [at[a] for a in range(3) if a != big]
+            if lower[pair].sum() < upper[at[big]]:
+                row = np.zeros(d.size)
+                row[pair] = 1.0
+                row[at[big]] = -1.0
+                rows.append(row)
+    return np.array(rows).reshape(-1, d.size)
+
+
 def optimize(
     obj: RegionObjective,
     x0: object = None,
     temperatures: Sequence[float] | None = None,
     max_iter: int = 40,
     force_budget: float | None = None,
+    min_cable_length: float | None = None,
 ) -> DesignResult:
     """Maximise ``obj`` over the design's box by SciPy's L-BFGS-B on the surrogate, one
-    run per temperature (warm-started), gradients by JAX; with ``force_budget`` (N, sum of
-    the varied f_max <= budget) SLSQP, which takes the linear inequality.
+    run per temperature (warm-started), gradients by JAX; SciPy's SLSQP instead (L-BFGS-B
+    takes bounds only) when there are constraints: a force budget, a minimum cable length,
+    or principal moments (``inertias``) whose box can break the triangle inequality.
 
     Parameters
     ----------
@@ -716,11 +1045,19 @@ def optimize(
     temperatures : the surrogate's temperature per stage (default
         :func:`default_temperatures`).
     max_iter : optimiser iterations per stage.
-    force_budget : the total of the varied f_max, N (needs the ``force-max`` group).
+    force_budget : the total of the varied f_max, N (needs the ``force-max`` group of a
+        robot with constant force bounds).
+    min_cable_length : m, > 0: every cable's length at every pose of the region stays >=
+        this (a cable too short to reel, a platform too close to the frame). One
+        inequality per cable, its shortest length over the region minus the minimum; its
+        Jacobian by JAX (the shortest pose's gradient). It holds at the region's poses,
+        not between them; the start need not meet it.
 
     Returns
     -------
-    DesignResult; :class:`SolverError` if no evaluation gave a finite objective.
+    DesignResult, the design kept being the evaluated one with the best hard objective
+    among those meeting every constraint (to :data:`FEASIBILITY_RTOL`); :class:`SolverError`
+    if none gave a finite objective.
     """
     import scipy.optimize
 
@@ -733,20 +1070,59 @@ def optimize(
         raise InputError(f"temperatures must be positive, got {stages}")
     forces = np.array([g == "force-max" for g, *_ in d.entries])
     constraints: list[dict[str, Any]] = []
+    # Whether an evaluated design meets every constraint: only those are kept.
+    checks: list[Callable[[np.ndarray], bool]] = []
     if force_budget is not None:
         if not forces.any():
             raise InputError("force_budget needs the 'force-max' parameter group")
+        if d.pose_dependent_bounds:
+            raise InputError(
+                f"force_budget: robot {d.robot.name!r} has pose-dependent force bounds, whose "
+                "'force-max' entries are scale factors, not newtons"
+            )
         if start[forces].sum() > force_budget:
             raise InputError(
                 f"force budget {force_budget} N is below the start's total {start[forces].sum()} N"
             )
+        budget = float(force_budget)
         constraints.append(
             {
                 "type": "ineq",
-                "fun": lambda x: force_budget - x[forces].sum(),
+                "fun": lambda x: budget - x[forces].sum(),
                 "jac": lambda x: -forces.astype(float),
             }
         )
+        checks.append(lambda x: x[forces].sum() <= budget + FEASIBILITY_RTOL * abs(budget))
+    triangle = _triangle_rows(d, lower, upper)
+    if triangle.size:
+        if d.inertia_violation(start) > INERTIA_RTOL:
+            raise InputError("the start's principal moments break the triangle inequality")
+        constraints.append(
+            {"type": "ineq", "fun": lambda x: triangle @ x, "jac": lambda x: triangle}
+        )
+        checks.append(lambda x: d.inertia_violation(x) <= INERTIA_RTOL)
+    if min_cable_length is not None:
+        shortest = float(min_cable_length)
+        if not (math.isfinite(shortest) and shortest > 0):
+            raise InputError(f"min_cable_length must be > 0 (m), got {min_cable_length}")
+        last: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+        def lengths(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            # SLSQP asks for the values and the Jacobian separately, at the same x.
+            key = np.asarray(x, dtype=float).tobytes()
+            if key not in last:
+                last.clear()
+                last[key] = obj.shortest_cables(x)
+            return last[key]
+
+        constraints.append(
+            {
+                "type": "ineq",
+                "fun": lambda x: lengths(x)[0] - shortest,
+                "jac": lambda x: lengths(x)[1],
+            }
+        )
+        checks.append(lambda x: bool(lengths(x)[0].min() >= shortest * (1 - FEASIBILITY_RTOL)))
     history: list[Step] = []
     best = (-math.inf, start)
     before = obj.hard(start)
@@ -758,7 +1134,7 @@ def optimize(
             nonlocal best
             soft, grad, hard = obj.surrogate(v, t)
             history.append(Step(hard, soft, t))
-            if math.isfinite(hard) and hard > best[0]:
+            if math.isfinite(hard) and hard > best[0] and all(ok(v) for ok in checks):
                 best = (hard, np.array(v))
             if not math.isfinite(soft):  # a pose without a valid facet: step back
                 return math.inf, np.zeros_like(v)
@@ -776,7 +1152,21 @@ def optimize(
         x = np.clip(result.x, lower, upper)
         message = str(result.message)
     if not math.isfinite(best[0]):
-        raise SolverError(f"design optimisation ({obj.kind}): no finite objective was evaluated")
+        why = " meeting every constraint" if checks else ""
+        raise SolverError(
+            f"design optimisation ({obj.kind}): no finite objective{why} was evaluated"
+        )
     x_best = best[1]
     robot = d.robot_at(x_best)
-    return DesignResult(x_best, robot, before, obj.hard(x_best), tuple(history), stages, message)
+    lengths_at = None if min_cable_length is None else obj.shortest_cables(x_best)[0]
+    return DesignResult(
+        x_best,
+        robot,
+        before,
+        obj.hard(x_best),
+        tuple(history),
+        stages,
+        message,
+        None if min_cable_length is None else float(min_cable_length),
+        lengths_at,
+    )

@@ -9,7 +9,9 @@ gradient and the finite differences reuse the same shapes).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -42,9 +44,28 @@ def _pairs(
     rng = np.random.default_rng(seed)
     lo, hi = d.bounds
     x = d.x0 + (rng.uniform(size=(PAIRS, d.size)) - 0.5) * (hi - lo) / 2
+    _physical(d, x)
     q = rng.uniform(low, high, size=(PAIRS, d.robot.dof))
     u = rng.normal(size=(PAIRS, d.size))
     return x, q, u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+def _physical(d: dsn.Design, x: np.ndarray) -> None:
+    """Moves each link's third principal moment into [|I1 - I2|, I1 + I2], where all three
+    triangle inequalities hold (the paper's planar rods sit on one: 1/12 = 1/12 + 0), so
+    the random designs are physical bodies."""
+    for k in range(len(d.robot.links)):
+        at = [j for j, (g, i, _, _) in enumerate(d.entries) if g == "inertias" and i == k]
+        if at:
+            a, b = x[:, at[0]], x[:, at[1]]
+            x[:, at[2]] = np.clip(x[:, at[2]], np.abs(a - b), a + b)
+
+
+def _along(d: dsn.Design, u: np.ndarray, groups: tuple[str, ...]) -> np.ndarray:
+    """The directions ``u`` restricted to the entries of ``groups``, unit length again."""
+    keep = np.array([g in groups for g, *_ in d.entries])
+    v = np.where(keep, u, 0.0)
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 #: The desired wrench set of the capacity-margin checks: a box of +-5 N m on each joint.
@@ -94,13 +115,28 @@ def _check_gradients(d: dsn.Design, name: str, x: np.ndarray, q: np.ndarray, u: 
         # Away from a switch: the runner-up facet (a different value: parallel generators
         # give the same facet twice) is 0.1 % of the value above the active one, far more
         # than the stencil moves it (4 h |grad| <= 4e-5 |grad|).
-        slack = np.sort(np.where(np.asarray(valid), np.asarray(facets), np.inf), axis=1)
+        masked = np.where(np.asarray(valid), np.asarray(facets), np.inf)
+        slack = np.sort(masked, axis=1)
         distinct = np.where(slack - slack[:, :1] > 1e-12 * np.abs(slack[:, :1]), slack, np.inf)
         away = distinct.min(axis=1) - slack[:, 0] > 1e-3 * np.maximum(np.abs(value), 1.0)
+        # And the active facet stays the minimum at every point of the stencil: a steep
+        # direction (the spatial robot's moments, 0.004 kg m^2, moved by 2e-5) can cross
+        # a switch that the 0.1 % margin does not see.
+        active = np.argmin(masked, axis=1)[:, None]
+        for step in (-2 * STEP, -STEP, STEP, 2 * STEP):
+            with jax.enable_x64(True):
+                moved, ok = _facets(d, name)(x + step * u, q)
+            moved = np.where(np.asarray(ok), np.asarray(moved), np.inf)
+            own = np.take_along_axis(moved, active, axis=1)[:, 0]
+            away &= own <= moved.min(axis=1) + 1e-12 * np.abs(own)
     # Relative to the derivative, floored at 1e-3 of the value (or of 1) per unit of x: a
     # facet whose slack does not depend on the design (an exactly zero gradient; a WCW
-    # margin of exactly 0 outside the WCW) leaves only rounding to compare.
-    scale = np.maximum(np.abs(ad), 1e-3 * np.maximum(np.abs(value), 1.0))
+    # margin of exactly 0 outside the WCW) leaves only rounding to compare. Floored too at
+    # 1 % of the gradient's size on u's entries: a direction nearly orthogonal to the
+    # gradient sums terms that cancel (the spatial robot's moments: terms of 7, a sum of
+    # 6e-4), and the stencil's rounding is that of the terms.
+    size = np.linalg.norm(np.where(u != 0, np.asarray(grad), 0.0), axis=1)
+    scale = np.maximum(np.abs(ad), np.maximum(1e-2 * size, 1e-3 * np.maximum(np.abs(value), 1.0)))
     error = np.abs(fd - ad) / scale
     assert np.all(error[away] <= 1e-6), (name, np.sort(error[away])[-5:])
     return int(away.sum())
@@ -113,18 +149,30 @@ SPATIAL_BOX = (
 )
 
 
+#: The new groups of issue 12, checked on their own directions beside the joint ones.
+NEW_GROUPS = ("inertias", "frame-scale")
+
+
 @pytest.fixture(scope="module")
 def planar() -> dsn.Design:
+    """Every group at once: one compiled program per metric checks them all."""
     return dsn.design(
         cablecap.robots.paper_planar(),
-        {"platform-attachments": 0.05, "base-attachments": 0.2, "force-max": 50.0, "masses": 0.5},
+        {
+            "platform-attachments": 0.05,
+            "base-attachments": 0.2,
+            "force-max": 50.0,
+            "masses": 0.5,
+            "inertias": 0.03,
+            "frame-scale": 0.2,
+        },
     )
 
 
 def test_vector_maps_to_the_robot(planar: dsn.Design) -> None:
     robot = planar.robot
     assert planar.axes == "xz"  # R_Y joints: the plane of motion
-    assert planar.size == 4 * 2 + 4 * 2 + 4 + 2
+    assert planar.size == 4 * 2 + 4 * 2 + 4 + 2 + 2 * 3 + 1
     assert planar.robot_at(planar.x0) == robot
     x = planar.x0.copy()
     k = planar.labels.index("cable 3 attachment 1 x")
@@ -136,15 +184,20 @@ def test_vector_maps_to_the_robot(planar: dsn.Design) -> None:
     lo, hi = planar.bounds
     assert (lo[f], hi[f]) == (200.0, 300.0)
     assert lo[planar.labels.index("link link 1 mass")] == 0.5
+    # Moments: a zero one stays >= 0, the scale is relative.
+    k = planar.labels.index("link link 2 Izz")
+    assert (planar.x0[k], lo[k], hi[k]) == (0.0, 0.0, 0.03)
+    k = planar.labels.index("frame scale")
+    assert (planar.x0[k], lo[k], hi[k]) == (1.0, 0.8, 1.2)
 
 
 def test_bad_designs_name_the_culprit(planar: dsn.Design) -> None:
     robot = planar.robot
-    with pytest.raises(cablecap.InputError, match="'frame-scale'"):
-        dsn.design(robot, {"frame-scale": 0.1})
+    with pytest.raises(cablecap.InputError, match="'frame-size'"):
+        dsn.design(robot, {"frame-size": 0.1})
     with pytest.raises(cablecap.InputError, match="half-width"):
         dsn.design(robot, {"force-max": -1.0})
-    with pytest.raises(cablecap.InputError, match=r"shape \(22,\)"):
+    with pytest.raises(cablecap.InputError, match=r"shape \(29,\)"):
         planar.robot_at(np.zeros(3))
     with pytest.raises(cablecap.InputError, match="'worst'"):
         dsn.objective(planar, np.zeros((1, 2)), "worst")
@@ -154,6 +207,9 @@ def test_planar_gradients_match_finite_differences(planar: dsn.Design) -> None:
     x, q, u = _pairs(planar, *PLANAR_BOX, seed=1)
     kept = _check_gradients(planar, "seacm", x, q, u)
     assert kept >= PAIRS // 2  # the rest sit within 0.1 % of a facet switch
+    # The new groups on their own (the same program): a wrong inertia or scale gradient
+    # could hide in a direction the attachments dominate.
+    assert _check_gradients(planar, "seacm", x, q, _along(planar, u, NEW_GROUPS)) >= PAIRS // 2
     # The traced robot is the robot: the engine's own kernel (scan over subsets, m > d + 1)
     # on the validated robot of one design gives the same SEACM.
     with jax.enable_x64(True):
@@ -165,6 +221,7 @@ def test_planar_gradients_match_finite_differences(planar: dsn.Design) -> None:
 def test_planar_kappa_gradient_in_the_masses(planar: dsn.Design) -> None:
     x, q, u = _pairs(planar, *PLANAR_BOX, seed=2)
     _check_gradients(planar, "kappa", x, q, u)
+    _check_gradients(planar, "kappa", x, q, _along(planar, u, ("masses", "inertias")))
     # Against the engine's bisection (an independent eigenvalue method), at the start.
     with jax.enable_x64(True):
         start = np.broadcast_to(planar.x0, x.shape)
@@ -189,11 +246,19 @@ def test_planar_margin_gradients(planar: dsn.Design, name: str) -> None:
 
 def test_spatial_gradients_match_finite_differences() -> None:
     d = dsn.design(
-        cablecap.robots.paper_spatial(), {"platform-attachments": 0.1, "base-attachments": 0.1}
+        cablecap.robots.paper_spatial(),
+        {
+            "platform-attachments": 0.1,
+            "base-attachments": 0.1,
+            "inertias": 0.001,
+            "frame-scale": 0.1,
+        },
     )
-    assert d.size == 7 * 3 * 2
+    assert d.size == 7 * 3 * 2 + 3 + 1
     x, q, u = _pairs(d, *SPATIAL_BOX, seed=3)
     assert _check_gradients(d, "seacm", x, q, u) >= PAIRS // 2
+    # The new groups on their own, through the same compiled program.
+    assert _check_gradients(d, "seacm", x, q, _along(d, u, NEW_GROUPS)) >= PAIRS // 2
     with jax.enable_x64(True):
         values = np.asarray(_value_and_grad(d, "seacm")(x, q)[0][1])
     # The engine (Householder kernel, m = d + 1) on the validated robot of one design.
@@ -309,3 +374,220 @@ def test_objectives_and_the_force_budget() -> None:
     assert result.robot.f_max.tolist() == result.x.tolist()
     with pytest.raises(cablecap.InputError, match="below the start"):
         dsn.optimize(obj, force_budget=100.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 12's remaining groups and the cable-length constraint
+# ---------------------------------------------------------------------------------------------
+
+
+def _pose_batch(x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One design and a few poses padded to the PAIRS shapes of the shared compiled
+    programs (the padding repeats the first pose)."""
+    xs = np.broadcast_to(x, (PAIRS, x.size))
+    qs = np.concatenate([q, np.repeat(q[:1], PAIRS - len(q), 0)])
+    return xs, qs
+
+
+def test_frame_scale_is_the_frame_multiplied(planar: dsn.Design, tmp_path: Path) -> None:
+    """``frame-scale`` s is the robot whose base attachments are s times the original
+    (built here by hand): the same robot, the same SEACM by the engine's kernel; with
+    ``base-attachments`` too, the moved points are scaled."""
+    robot = planar.robot
+    x = planar.x0.copy()
+    x[planar.labels.index("frame scale")] = 1.15
+    by_hand = dataclasses.replace(
+        robot,
+        cables=tuple(
+            dataclasses.replace(
+                c,
+                attachments=tuple(
+                    cablecap.Attachment(0, tuple(1.15 * v for v in a.location), a.reference)
+                    if a.link == 0
+                    else a
+                    for a in c.attachments
+                ),
+            )
+            for c in robot.cables
+        ),
+    )
+    assert planar.robot_at(x) == by_hand
+    q = np.deg2rad([[10.0, 20.0], [-40.0, 60.0], [120.0, -30.0]])
+    with jax.enable_x64(True):
+        values = np.asarray(_value_and_grad(planar, "seacm")(*_pose_batch(x, q))[0][1])
+    np.testing.assert_allclose(values[:3], cablecap.seacm(by_hand, q), rtol=1e-11)
+    x[planar.labels.index("cable 1 attachment 1 x")] = -0.4
+    assert planar.robot_at(x).cables[0].attachments[0].location == (1.15 * -0.4, 0.0, 0.0)
+    # The scaled robot is what the model file holds.
+    path = cablecap.save(planar.robot_at(x), tmp_path / "scaled.toml")
+    assert cablecap.load(path) == planar.robot_at(x)
+
+
+def test_inertias_are_principal_moments(planar: dsn.Design, tmp_path: Path) -> None:
+    """``inertias`` varies principal moments: the robot of a vector is the one built by
+    hand with that tensor (and the TOML file holds it); moments breaking the triangle
+    inequality are refused; a non-diagonal tensor keeps its principal axes."""
+    robot = planar.robot
+    x = planar.x0.copy()
+    x[planar.labels.index("link link 2 Iyy")] = 0.1
+    x[planar.labels.index("link link 2 Izz")] = 0.02
+    rod = ((1 / 12, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, 0.0, 0.02))
+    by_hand = dataclasses.replace(
+        robot, links=(robot.links[0], dataclasses.replace(robot.links[1], inertia=rod))
+    )
+    assert planar.robot_at(x) == by_hand
+    path = cablecap.save(planar.robot_at(x), tmp_path / "inertia.toml")
+    assert cablecap.load(path) == by_hand
+    # Iyy 0.1 > Ixx + Izz = 1/12: not a body.
+    x[planar.labels.index("link link 2 Izz")] = 0.0
+    with pytest.raises(cablecap.InputError, match="link 'link 2' inertias"):
+        planar.robot_at(x)
+    assert planar.inertia_violation(x) == pytest.approx((0.1 - 1 / 12) / 0.1)
+    # A tilted body: I = R diag(m) R^T, R a rotation about (1, 2, 2) / 3 by 0.7 rad.
+    axis = np.array([1.0, 2.0, 2.0]) / 3
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    rot = np.eye(3) + np.sin(0.7) * k + (1 - np.cos(0.7)) * k @ k
+    moments = np.array([0.004, 0.008, 0.011])
+    spatial = cablecap.robots.paper_spatial()
+    tilted = dataclasses.replace(
+        spatial,
+        links=(dataclasses.replace(spatial.links[0], inertia=rot @ np.diag(moments) @ rot.T),),
+    )
+    d = dsn.design(tilted, {"inertias": 0.002})
+    assert d.labels == ("link platform I1", "link platform I2", "link platform I3")
+    np.testing.assert_allclose(d.x0, moments, rtol=1e-12)
+    assert d.robot_at(d.x0) == tilted
+    new = moments + np.array([0.001, -0.0015, 0.0005])
+    inertia = np.array(d.robot_at(new).links[0].inertia)
+    np.testing.assert_allclose(inertia, rot @ np.diag(new) @ rot.T, atol=1e-15)
+
+
+def _pose_dependent() -> cablecap.Robot:
+    """The planar robot with a pose-dependent upper bound, a different phase per cable."""
+
+    def bounds(q: jax.Array) -> tuple[jax.Array, jax.Array]:
+        return jnp.zeros(4), 250.0 * (1.0 + 0.3 * jnp.cos(q[0] + jnp.arange(4.0)))
+
+    return dataclasses.replace(cablecap.robots.paper_planar(), force_bounds=bounds)
+
+
+def test_force_max_scales_a_pose_dependent_bound() -> None:
+    """With pose-dependent force bounds ``force-max`` varies a scale per cable: the
+    robot's bound is the original times the scale, and the SEACM gradient in the scales
+    (one design per pose, a vmap over designs) matches finite differences."""
+    robot = _pose_dependent()
+    d = dsn.design(robot, {"force-max": 0.3})
+    assert d.labels[0] == "cable 1 f_max scale"
+    assert d.robot_at(d.x0) == robot
+    np.testing.assert_array_equal(d.bounds[0], np.full(4, 0.7))
+    x, q, u = _pairs(d, *PLANAR_BOX, seed=5)
+    x, q, u = x[:40], q[:40], u[:40]
+    scaled = d.robot_at(x[0])
+    assert scaled.force_bounds is not None
+    with jax.enable_x64(True):
+        for pose in q[:3]:
+            lo, hi = scaled.force_bounds(jnp.asarray(pose))
+            lo0, hi0 = robot.force_bounds(jnp.asarray(pose))  # type: ignore[misc]
+            np.testing.assert_array_equal(lo, lo0)
+            np.testing.assert_allclose(hi, np.asarray(hi0) * x[0], rtol=1e-15)
+    assert _check_gradients(d, "seacm", x, q, u) >= 20
+    with jax.enable_x64(True):
+        values = np.asarray(_value_and_grad(d, "seacm")(x, q)[0][1])
+    assert values[0] == pytest.approx(float(cablecap.seacm(scaled, q[0])), rel=1e-11)
+    obj = dsn.objective(d, q[:2])
+    with pytest.raises(cablecap.InputError, match="pose-dependent"):
+        dsn.optimize(obj, temperatures=[1.0], force_budget=1000.0)
+
+
+#: A region whose worst-case SEACM grows with the frame while cables 1 and 3 shorten
+#: (0.396 m at scale 1, 0.344 m at 1.2): a 2 x 2 grid, and the same on the command line, so
+#: that the API and CLI tests share one design and its compiled programs.
+SHORT_REGION = {"q1": (-np.pi / 3, np.pi / 3, 2 * np.pi / 3), "q2": (0.0, np.pi / 2, np.pi / 2)}
+SHORT_CLI = ["--region", "q1=-60:60:120", "--region", "q2=0:90:90", "--deg"]
+SHORTEST = 0.36
+
+
+def _planar_lengths(robot: cablecap.Robot, scale: float, poses: np.ndarray) -> np.ndarray:
+    """Cable lengths ``(N, m)`` of the planar robot with its frame scaled, by forward
+    kinematics written out here (rotations about y, link 2 at 1 m along link 1)."""
+
+    def rot(a: np.ndarray) -> np.ndarray:
+        c, s = np.cos(a), np.sin(a)
+        z = np.zeros_like(a)
+        return np.stack([c, z, s, z, z + 1, z, -s, z, c], -1).reshape(-1, 3, 3)
+
+    r1 = rot(poses[:, 0])
+    r2 = r1 @ rot(poses[:, 1])
+    frames = {1: (np.zeros((len(poses), 3)), r1), 2: (r1 @ np.array([0.0, 0.0, 1.0]), r2)}
+    out = []
+    for c in robot.cables:
+        base, tip = c.attachments
+        origin, r = frames[tip.link]
+        local = np.array(tip.location) + np.array(robot.links[tip.link - 1].com)
+        out.append(np.linalg.norm(origin + r @ local - scale * np.array(base.location), axis=1))
+    return np.stack(out, 1)
+
+
+def test_min_cable_length_binds_and_holds(tmp_path: Path) -> None:
+    """Unconstrained, the frame grows to its bound (scale 1.2: cables 1 and 3 at 0.344 m);
+    with ``min_cable_length`` 0.36 m every cable of the saved model stays >= 0.36 m at every
+    pose (the engine's lengths) and one sits on the bound. The constraint's values and
+    Jacobian match lengths by hand and their finite differences."""
+    robot = cablecap.robots.paper_planar()
+    grid = cablecap.make_grid(robot, SHORT_REGION)
+    poses = grid.points().reshape(-1, 2)
+    d = dsn.design(robot, {"frame-scale": 0.2})
+    obj = dsn.objective(d, grid, "worst-seacm")
+    with pytest.raises(cablecap.InputError, match="min_cable_length"):
+        dsn.optimize(obj, temperatures=[1.0], min_cable_length=-1.0)
+    for scale in (0.85, 1.05, 1.15):
+        lengths, jac = obj.shortest_cables(np.array([scale]))
+        by_hand = _planar_lengths(robot, scale, poses)
+        np.testing.assert_allclose(lengths, by_hand.min(axis=0), rtol=1e-13)
+        # Away from a change of shortest pose: the next pose's length (a different value:
+        # link 1's cables do not see q2, so two poses tie exactly, with one gradient) is
+        # 1 mm longer.
+        ordered = np.sort(by_hand, axis=0)
+        distinct = np.where(ordered - ordered[:1] > 1e-12, ordered, np.inf)
+        assert np.all(distinct.min(axis=0) - ordered[0] > 1e-3)
+        fd = sum(
+            w * _planar_lengths(robot, scale + k * STEP, poses).min(axis=0)
+            for k, w in ((2, -1), (1, 8), (-1, -8), (-2, 1))
+        ) / (12 * STEP)
+        np.testing.assert_allclose(jac[:, 0], fd, rtol=1e-7, atol=1e-9)
+    assert _planar_lengths(robot, 1.2, poses).min() < SHORTEST < obj.shortest_cables(d.x0)[0].min()
+    result = dsn.optimize(obj, max_iter=4, min_cable_length=SHORTEST)
+    saved = cablecap.load(cablecap.save(result.robot, tmp_path / "scaled.toml"))
+    with jax.enable_x64(True):
+        lengths = cablecap.dynamics(saved, poses).lengths
+    assert lengths.min() >= SHORTEST * (1 - 1e-9)
+    assert lengths.min() <= SHORTEST * (1 + 1e-6)  # active: the frame stops short of 1.2
+    assert result.after > result.before
+    assert result.shortest_cables is not None
+    np.testing.assert_allclose(result.shortest_cables, lengths.min(axis=0), rtol=1e-13)
+
+
+def test_cli_design_frame_scale_with_a_minimum_length(tmp_path: Path) -> None:
+    """``--vary frame-scale=0.2 --min-cable-length 0.36`` writes a model that loads, whose
+    base attachments are the paper robot's times the reported scale, its cables >= 0.36 m
+    over the region."""
+    out = tmp_path / "scaled.toml"
+    result = CliRunner().invoke(
+        app,
+        ["design", "paper-planar", "--vary", "frame-scale=0.2", "--min-cable-length", "0.36",
+         *SHORT_CLI, "--iterations", "4", "--out", str(out)],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "scaled-report" / "report.json").read_text())
+    assert report["min_cable_length"] == SHORTEST
+    before, scale = report["parameters"]["frame scale"]
+    assert before == 1.0 and 0.8 <= scale <= 1.2 and scale != 1.0
+    loaded = cablecap.load(out)
+    original = cablecap.robots.paper_planar()
+    for c, c0 in zip(loaded.cables, original.cables, strict=True):
+        base, base0 = c.attachments[0], c0.attachments[0]
+        assert base.link == 0
+        np.testing.assert_allclose(base.location, scale * np.array(base0.location), rtol=1e-15)
+        assert c.attachments[1] == c0.attachments[1]
+    poses = cablecap.make_grid(original, SHORT_REGION).points().reshape(-1, 2)
+    assert _planar_lengths(original, scale, poses).min() >= SHORTEST * (1 - 1e-9)

@@ -483,11 +483,11 @@ def test_force_max_scales_a_pose_dependent_bound() -> None:
     x, q, u = _pairs(d, *PLANAR_BOX, seed=5)
     x, q, u = x[:40], q[:40], u[:40]
     scaled = d.robot_at(x[0])
-    assert scaled.force_bounds is not None
+    assert scaled.force_bounds is not None and robot.force_bounds is not None
     with jax.enable_x64(True):
         for pose in q[:3]:
             lo, hi = scaled.force_bounds(jnp.asarray(pose))
-            lo0, hi0 = robot.force_bounds(jnp.asarray(pose))  # type: ignore[misc]
+            lo0, hi0 = robot.force_bounds(jnp.asarray(pose))
             np.testing.assert_array_equal(lo, lo0)
             np.testing.assert_allclose(hi, np.asarray(hi0) * x[0], rtol=1e-15)
     assert _check_gradients(d, "seacm", x, q, u) >= 20

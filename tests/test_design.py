@@ -460,6 +460,42 @@ def test_inertias_are_principal_moments(planar: dsn.Design, tmp_path: Path) -> N
     new = moments + np.array([0.001, -0.0015, 0.0005])
     inertia = np.array(d.robot_at(new).links[0].inertia)
     np.testing.assert_allclose(inertia, rot @ np.diag(new) @ rot.T, atol=1e-15)
+    # The traced robot carries the same tensor, and its derivative in moment i is the
+    # principal axis' outer product r_i r_i^T (what the dynamics differentiate through).
+    with jax.enable_x64(True):
+
+        def traced(v: jax.Array) -> jax.Array:
+            return jnp.stack([jnp.stack(row) for row in d.traced(v).links[0].inertia])
+
+        np.testing.assert_allclose(traced(jnp.asarray(new)), inertia, atol=1e-15)
+        jac = np.asarray(jax.jacfwd(traced)(jnp.asarray(new)))
+    for i in range(3):
+        np.testing.assert_allclose(jac[..., i], np.outer(rot[:, i], rot[:, i]), atol=1e-14)
+
+
+def test_robot_at_keeps_what_it_does_not_vary() -> None:
+    """Pulleys, springs (their base anchors scaled with the frame) and the rest of the
+    robot pass through :meth:`Design.robot_at`; ``frame-scale`` refuses pulleys."""
+    base = cablecap.robots.paper_planar()
+    pulley = cablecap.Pulley((-0.5, 0.0, 0.0), (0.0, 0.0, 1.0), 0.02)
+    with_pulley = dataclasses.replace(
+        base, cables=(dataclasses.replace(base.cables[0], pulley=pulley), *base.cables[1:])
+    )
+    d = dsn.design(with_pulley, {"masses": 0.1})
+    assert d.robot_at(d.x0) == with_pulley
+    with pytest.raises(cablecap.InputError, match="'frame-scale': cable 'cable 1' has a pulley"):
+        dsn.design(with_pulley, {"frame-scale": 0.1})
+    spring = cablecap.Spring(
+        "spring",
+        (cablecap.Attachment(0, (0.3, 0.0, 0.2)), cablecap.Attachment(1, (0.0, 0.0, 0.6))),
+        50.0,
+        0.2,
+    )
+    sprung = dataclasses.replace(base, springs=(spring,))
+    d = dsn.design(sprung, {"frame-scale": 0.2})
+    moved = d.robot_at(np.array([1.1]))
+    assert moved.springs[0].attachments[0].location == (1.1 * 0.3, 0.0, 1.1 * 0.2)
+    assert moved.springs[0].attachments[1] == spring.attachments[1]
 
 
 def _pose_dependent() -> cablecap.Robot:

@@ -78,14 +78,24 @@ def _extra(name: str) -> dict[str, Any]:
 
 @functools.cache
 def _value_and_grad(d: dsn.Design, name: str) -> Callable[..., Any]:
-    """Per pose, the metric and its gradient in that pose's own design: one program."""
+    """Per pose, the metric and its gradient in that pose's own design, and (but for kappa)
+    every facet's value and validity: one program (compiling the facets apart cost as
+    much again)."""
 
-    def total(x: jax.Array, q: jax.Array) -> tuple[jax.Array, jax.Array]:
+    def total(x: jax.Array, q: jax.Array) -> tuple[jax.Array, tuple[jax.Array, ...]]:
         values = dsn.metric(d, x, q, name, **_extra(name))
-        return values.sum(), values
+        if name == "kappa":
+            return values.sum(), (values,)
+        return values.sum(), (values, *dsn.facets(d, x, q, name, **_extra(name)))
 
     with jax.enable_x64(True):
         return jax.jit(jax.value_and_grad(total, has_aux=True))
+
+
+def _values(d: dsn.Design, name: str, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The metric at every pair, by the program of :func:`_value_and_grad`."""
+    with jax.enable_x64(True):
+        return np.asarray(_value_and_grad(d, name)(x, q)[0][1][0])
 
 
 @functools.cache
@@ -100,22 +110,20 @@ def _check_gradients(d: dsn.Design, name: str, x: np.ndarray, q: np.ndarray, u: 
     pairs were away from one."""
     fn = _value_and_grad(d, name)
     with jax.enable_x64(True):
-        (_, value), grad = fn(x, q)
-
-        def at(step: float) -> np.ndarray:
-            return np.asarray(fn(x + step * u, q)[0][1])
-
-        fd = (8 * (at(STEP) - at(-STEP)) - (at(2 * STEP) - at(-2 * STEP))) / (12 * STEP)
+        (_, (value, *facets)), grad = fn(x, q)
+        stencil = {k: fn(x + k * STEP * u, q)[0][1] for k in (-2, -1, 1, 2)}
+    fd = (
+        8 * (np.asarray(stencil[1][0]) - np.asarray(stencil[-1][0]))
+        - (np.asarray(stencil[2][0]) - np.asarray(stencil[-2][0]))
+    ) / (12 * STEP)
     ad = np.einsum("pn,pn->p", np.asarray(grad), u)
     value = np.asarray(value)
     away = np.ones(len(x), dtype=bool)  # kappa: the top eigenvalues are simple here
     if name != "kappa":
-        with jax.enable_x64(True):
-            facets, valid = _facets(d, name)(x, q)
         # Away from a switch: the runner-up facet (a different value: parallel generators
         # give the same facet twice) is 0.1 % of the value above the active one, far more
         # than the stencil moves it (4 h |grad| <= 4e-5 |grad|).
-        masked = np.where(np.asarray(valid), np.asarray(facets), np.inf)
+        masked = np.where(np.asarray(facets[1]), np.asarray(facets[0]), np.inf)
         slack = np.sort(masked, axis=1)
         distinct = np.where(slack - slack[:, :1] > 1e-12 * np.abs(slack[:, :1]), slack, np.inf)
         away = distinct.min(axis=1) - slack[:, 0] > 1e-3 * np.maximum(np.abs(value), 1.0)
@@ -123,9 +131,7 @@ def _check_gradients(d: dsn.Design, name: str, x: np.ndarray, q: np.ndarray, u: 
         # direction (the spatial robot's moments, 0.004 kg m^2, moved by 2e-5) can cross
         # a switch that the 0.1 % margin does not see.
         active = np.argmin(masked, axis=1)[:, None]
-        for step in (-2 * STEP, -STEP, STEP, 2 * STEP):
-            with jax.enable_x64(True):
-                moved, ok = _facets(d, name)(x + step * u, q)
+        for _, moved, ok in stencil.values():
             moved = np.where(np.asarray(ok), np.asarray(moved), np.inf)
             own = np.take_along_axis(moved, active, axis=1)[:, 0]
             away &= own <= moved.min(axis=1) + 1e-12 * np.abs(own)
@@ -212,8 +218,7 @@ def test_planar_gradients_match_finite_differences(planar: dsn.Design) -> None:
     assert _check_gradients(planar, "seacm", x, q, _along(planar, u, NEW_GROUPS)) >= PAIRS // 2
     # The traced robot is the robot: the engine's own kernel (scan over subsets, m > d + 1)
     # on the validated robot of one design gives the same SEACM.
-    with jax.enable_x64(True):
-        values = np.asarray(_value_and_grad(planar, "seacm")(x, q)[0][1])
+    values = _values(planar, "seacm", x, q)
     engine = cablecap.seacm(planar.robot_at(x[0]), q[:8])
     np.testing.assert_allclose(values[:1], engine[:1], rtol=1e-11)
 
@@ -223,9 +228,8 @@ def test_planar_kappa_gradient_in_the_masses(planar: dsn.Design) -> None:
     _check_gradients(planar, "kappa", x, q, u)
     _check_gradients(planar, "kappa", x, q, _along(planar, u, ("masses", "inertias")))
     # Against the engine's bisection (an independent eigenvalue method), at the start.
-    with jax.enable_x64(True):
-        start = np.broadcast_to(planar.x0, x.shape)
-        values = np.asarray(_value_and_grad(planar, "kappa")(start, q)[0][1])
+    start = np.broadcast_to(planar.x0, x.shape)
+    values = _values(planar, "kappa", start, q)
     np.testing.assert_allclose(values, cablecap.kappa(planar.robot, q), rtol=1e-12)
 
 
@@ -234,9 +238,8 @@ def test_planar_margin_gradients(planar: dsn.Design, name: str) -> None:
     x, q, u = _pairs(planar, *PLANAR_BOX, seed=4)
     x, q, u = x[:50], q[:50], u[:50]
     assert _check_gradients(planar, name, x, q, u) >= 25
-    with jax.enable_x64(True):
-        start = np.broadcast_to(planar.x0, x.shape)
-        values = np.asarray(_value_and_grad(planar, name)(start, q)[0][1])
+    start = np.broadcast_to(planar.x0, x.shape)
+    values = _values(planar, name, start, q)
     if name == "capacity_margin":  # the engine's general facet kernel (minors and an SVD)
         engine = cablecap.capacity_margin(planar.robot, q, WRENCHES)
         np.testing.assert_allclose(values, engine, rtol=1e-10, atol=1e-9)
@@ -259,8 +262,7 @@ def test_spatial_gradients_match_finite_differences() -> None:
     assert _check_gradients(d, "seacm", x, q, u) >= PAIRS // 2
     # The new groups on their own, through the same compiled program.
     assert _check_gradients(d, "seacm", x, q, _along(d, u, NEW_GROUPS)) >= PAIRS // 2
-    with jax.enable_x64(True):
-        values = np.asarray(_value_and_grad(d, "seacm")(x, q)[0][1])
+    values = _values(d, "seacm", x, q)
     # The engine (Householder kernel, m = d + 1) on the validated robot of one design.
     assert values[0] == pytest.approx(float(cablecap.seacm(d.robot_at(x[0]), q[0])), rel=1e-11)
 
@@ -350,28 +352,42 @@ def test_cli_design_refuses_bad_options(tmp_path: Path) -> None:
     assert "--region" in result.output
 
 
+#: A region whose worst-case SEACM grows with the frame while cables 1 and 3 shorten
+#: (0.396 m at scale 1, 0.344 m at 1.2): a 2 x 2 grid, and the same on the command line.
+SHORT_REGION = {"q1": (-np.pi / 3, np.pi / 3, 2 * np.pi / 3), "q2": (0.0, np.pi / 2, np.pi / 2)}
+SHORT_CLI = ["--region", "q1=-60:60:120", "--region", "q2=0:90:90", "--deg"]
+SHORTEST = 0.36
+
+#: The design of the objective, force-budget, minimum-length and CLI-constraint tests: one
+#: design and one region, so they share its compiled programs.
+SHARED = (("force-max", 100.0), ("frame-scale", 0.2))
+SHARED_CLI = ["--vary", "force-max=100", "--vary", "frame-scale=0.2"]
+
+
 def test_objectives_and_the_force_budget() -> None:
     """Every objective's exact value equals its reduction of the engine's SEACM; with a
     force budget (SLSQP) the optimised bounds respect it and the worst case does not drop."""
     robot = cablecap.robots.paper_planar()
-    d = dsn.design(robot, {"force-max": 100.0})
-    region = np.deg2rad([[0.0, 150.0], [-30.0, -15.0], [60.0, 20.0], [-100.0, 40.0]])
-    engine = cablecap.seacm(robot, region)
+    d = dsn.design(robot, SHARED)
+    region = cablecap.make_grid(robot, SHORT_REGION)
+    engine = cablecap.seacm(robot, region.points()).reshape(-1)
+    middle = float(np.median(engine))  # a threshold half the poses meet
     for kind in dsn.OBJECTIVES:
-        obj = dsn.objective(d, region, kind, threshold=50.0)
+        obj = dsn.objective(d, region, kind, threshold=middle)
         expected = {
             "worst-seacm": engine.min(),
             "mean-seacm": engine.mean(),
-            "seacm-fraction": np.mean(engine >= 50.0),
+            "seacm-fraction": np.mean(engine >= middle),
             "sw-fraction": np.mean(engine >= 0.0),
         }[kind]
         assert obj.hard(d.x0) == pytest.approx(expected, rel=1e-11)
     obj = dsn.objective(d, region, "worst-seacm")
     budget = float(robot.f_max.sum()) + 40.0
     result = dsn.optimize(obj, max_iter=10, force_budget=budget)
-    assert result.x.sum() <= budget + 1e-6
+    forces = result.x[:4]
+    assert forces.sum() <= budget + 1e-6
     assert result.after >= result.before
-    assert result.robot.f_max.tolist() == result.x.tolist()
+    assert result.robot.f_max.tolist() == forces.tolist()
     with pytest.raises(cablecap.InputError, match="below the start"):
         dsn.optimize(obj, force_budget=100.0)
 
@@ -413,8 +429,7 @@ def test_frame_scale_is_the_frame_multiplied(planar: dsn.Design, tmp_path: Path)
     )
     assert planar.robot_at(x) == by_hand
     q = np.deg2rad([[10.0, 20.0], [-40.0, 60.0], [120.0, -30.0]])
-    with jax.enable_x64(True):
-        values = np.asarray(_value_and_grad(planar, "seacm")(*_pose_batch(x, q))[0][1])
+    values = _values(planar, "seacm", *_pose_batch(x, q))
     np.testing.assert_allclose(values[:3], cablecap.seacm(by_hand, q), rtol=1e-11)
     x[planar.labels.index("cable 1 attachment 1 x")] = -0.4
     assert planar.robot_at(x).cables[0].attachments[0].location == (1.15 * -0.4, 0.0, 0.0)
@@ -527,20 +542,11 @@ def test_force_max_scales_a_pose_dependent_bound() -> None:
             np.testing.assert_array_equal(lo, lo0)
             np.testing.assert_allclose(hi, np.asarray(hi0) * x[0], rtol=1e-15)
     assert _check_gradients(d, "seacm", x, q, u) >= 20
-    with jax.enable_x64(True):
-        values = np.asarray(_value_and_grad(d, "seacm")(x, q)[0][1])
+    values = _values(d, "seacm", x, q)
     assert values[0] == pytest.approx(float(cablecap.seacm(scaled, q[0])), rel=1e-11)
     obj = dsn.objective(d, q[:2])
     with pytest.raises(cablecap.InputError, match="pose-dependent"):
         dsn.optimize(obj, temperatures=[1.0], force_budget=1000.0)
-
-
-#: A region whose worst-case SEACM grows with the frame while cables 1 and 3 shorten
-#: (0.396 m at scale 1, 0.344 m at 1.2): a 2 x 2 grid, and the same on the command line, so
-#: that the API and CLI tests share one design and its compiled programs.
-SHORT_REGION = {"q1": (-np.pi / 3, np.pi / 3, 2 * np.pi / 3), "q2": (0.0, np.pi / 2, np.pi / 2)}
-SHORT_CLI = ["--region", "q1=-60:60:120", "--region", "q2=0:90:90", "--deg"]
-SHORTEST = 0.36
 
 
 def _planar_lengths(robot: cablecap.Robot, scale: float, poses: np.ndarray) -> np.ndarray:
@@ -565,19 +571,22 @@ def _planar_lengths(robot: cablecap.Robot, scale: float, poses: np.ndarray) -> n
 
 
 def test_min_cable_length_binds_and_holds(tmp_path: Path) -> None:
-    """Unconstrained, the frame grows to its bound (scale 1.2: cables 1 and 3 at 0.344 m);
-    with ``min_cable_length`` 0.36 m every cable of the saved model stays >= 0.36 m at every
-    pose (the engine's lengths) and one sits on the bound. The constraint's values and
-    Jacobian match lengths by hand and their finite differences."""
+    """The worst case grows with the frame (scale 1.2 would put cables 1 and 3 at 0.344
+    m); with ``min_cable_length`` 0.36 m every cable of the saved model stays >= 0.36 m at
+    every pose (the engine's lengths) and one sits on the bound. The constraint's values
+    and Jacobian match lengths by hand and their finite differences."""
     robot = cablecap.robots.paper_planar()
     grid = cablecap.make_grid(robot, SHORT_REGION)
     poses = grid.points().reshape(-1, 2)
-    d = dsn.design(robot, {"frame-scale": 0.2})
+    d = dsn.design(robot, SHARED)
     obj = dsn.objective(d, grid, "worst-seacm")
     with pytest.raises(cablecap.InputError, match="min_cable_length"):
         dsn.optimize(obj, temperatures=[1.0], min_cable_length=-1.0)
     for scale in (0.85, 1.05, 1.15):
-        lengths, jac = obj.shortest_cables(np.array([scale]))
+        x = d.x0.copy()
+        x[-1] = scale
+        lengths, jac = obj.shortest_cables(x)
+        assert not jac[:, :4].any()  # forces do not move the cables
         by_hand = _planar_lengths(robot, scale, poses)
         np.testing.assert_allclose(lengths, by_hand.min(axis=0), rtol=1e-13)
         # Away from a change of shortest pose: the next pose's length (a different value:
@@ -590,7 +599,7 @@ def test_min_cable_length_binds_and_holds(tmp_path: Path) -> None:
             w * _planar_lengths(robot, scale + k * STEP, poses).min(axis=0)
             for k, w in ((2, -1), (1, 8), (-1, -8), (-2, 1))
         ) / (12 * STEP)
-        np.testing.assert_allclose(jac[:, 0], fd, rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(jac[:, -1], fd, rtol=1e-7, atol=1e-9)
     assert _planar_lengths(robot, 1.2, poses).min() < SHORTEST < obj.shortest_cables(d.x0)[0].min()
     result = dsn.optimize(obj, max_iter=4, min_cable_length=SHORTEST)
     saved = cablecap.load(cablecap.save(result.robot, tmp_path / "scaled.toml"))
@@ -604,14 +613,14 @@ def test_min_cable_length_binds_and_holds(tmp_path: Path) -> None:
 
 
 def test_cli_design_frame_scale_with_a_minimum_length(tmp_path: Path) -> None:
-    """``--vary frame-scale=0.2 --min-cable-length 0.36`` writes a model that loads, whose
-    base attachments are the paper robot's times the reported scale, its cables >= 0.36 m
-    over the region."""
+    """``--vary force-max=100 --vary frame-scale=0.2 --min-cable-length 0.36`` writes a
+    model that loads, whose base attachments are the paper robot's times the reported
+    scale and whose f_max are the reported ones, its cables >= 0.36 m over the region."""
     out = tmp_path / "scaled.toml"
     result = CliRunner().invoke(
         app,
-        ["design", "paper-planar", "--vary", "frame-scale=0.2", "--min-cable-length", "0.36",
-         *SHORT_CLI, "--iterations", "4", "--out", str(out)],
+        ["design", "paper-planar", *SHARED_CLI, "--min-cable-length", "0.36", *SHORT_CLI,
+         "--iterations", "4", "--out", str(out)],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
     report = json.loads((tmp_path / "scaled-report" / "report.json").read_text())
@@ -625,5 +634,6 @@ def test_cli_design_frame_scale_with_a_minimum_length(tmp_path: Path) -> None:
         assert base.link == 0
         np.testing.assert_allclose(base.location, scale * np.array(base0.location), rtol=1e-15)
         assert c.attachments[1] == c0.attachments[1]
+        assert c.f_max == report["parameters"][f"{c.name} f_max"][1]
     poses = cablecap.make_grid(original, SHORT_REGION).points().reshape(-1, 2)
     assert _planar_lengths(original, scale, poses).min() >= SHORTEST * (1 - 1e-9)

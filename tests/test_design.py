@@ -350,6 +350,13 @@ def test_cli_design_refuses_bad_options(tmp_path: Path) -> None:
     )  # fmt: skip
     assert result.exit_code == 2
     assert "--region" in result.output
+    result = CliRunner().invoke(
+        app,
+        ["design", "paper-planar", "--vary", "frame-scale=0.1", "--min-cable-length", "-1",
+         *SHORT_CLI, "--out", str(tmp_path / "x.toml")],
+    )  # fmt: skip
+    assert result.exit_code == 2
+    assert "--min-cable-length must be > 0" in result.output
 
 
 #: A region whose worst-case SEACM grows with the frame while cables 1 and 3 shorten

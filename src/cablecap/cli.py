@@ -875,6 +875,8 @@ def design(
         raise InputError(f"--out {str(out)!r}: the model file name must end in .toml")
     if iterations < 1:
         raise InputError(f"--iterations must be at least 1, got {iterations}")
+    if min_cable_length is not None and not (0 < min_cable_length < math.inf):
+        raise InputError(f"--min-cable-length must be > 0 (m), got {min_cable_length}")
     robot = load_model(model, f_min, f_max, gravity, cable_set)
     pairs = []
     for v in vary:

@@ -1065,6 +1065,10 @@ def optimize(
     lower, upper = d.bounds
     start = d.x0 if x0 is None else d._check(x0)
     start = np.clip(start, lower, upper)
+    if min_cable_length is not None and not (
+        math.isfinite(min_cable_length) and min_cable_length > 0
+    ):
+        raise InputError(f"min_cable_length must be > 0 (m), got {min_cable_length}")
     stages = tuple(float(t) for t in (temperatures or default_temperatures(obj, start)))
     if not stages or not all(math.isfinite(t) and t > 0 for t in stages):
         raise InputError(f"temperatures must be positive, got {stages}")
@@ -1095,16 +1099,13 @@ def optimize(
         checks.append(lambda x: x[forces].sum() <= budget + FEASIBILITY_RTOL * abs(budget))
     triangle = _triangle_rows(d, lower, upper)
     if triangle.size:
-        if d.inertia_violation(start) > INERTIA_RTOL:
-            raise InputError("the start's principal moments break the triangle inequality")
+        d.robot_at(start)  # InputError naming the link if the start's moments are not physical
         constraints.append(
             {"type": "ineq", "fun": lambda x: triangle @ x, "jac": lambda x: triangle}
         )
         checks.append(lambda x: d.inertia_violation(x) <= INERTIA_RTOL)
     if min_cable_length is not None:
         shortest = float(min_cable_length)
-        if not (math.isfinite(shortest) and shortest > 0):
-            raise InputError(f"min_cable_length must be > 0 (m), got {min_cable_length}")
         last: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
         def lengths(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

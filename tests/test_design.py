@@ -552,6 +552,8 @@ def test_force_max_scales_a_pose_dependent_bound() -> None:
     values = _values(d, "seacm", x, q)
     assert values[0] == pytest.approx(float(cablecap.seacm(scaled, q[0])), rel=1e-11)
     obj = dsn.objective(d, q[:2])
+    # The objective's path (one design for the region, no vmap) gives the same robot.
+    assert obj.seacm(x[0])[0] == pytest.approx(values[0], rel=1e-12)
     with pytest.raises(cablecap.InputError, match="pose-dependent"):
         dsn.optimize(obj, temperatures=[1.0], force_budget=1000.0)
 

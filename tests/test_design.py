@@ -1,10 +1,13 @@
 """cablecap.design: the parameter vector <-> robot mapping, the metrics' gradients against
 central finite differences (and the engine's values), the soft-min surrogate at a facet
-switch, and the design loop end to end through the CLI (planar robot, static workspace).
+switch, the design loop end to end through the CLI (planar robot, static workspace), and
+issue 12's later items: principal moments, the frame scale, scales of pose-dependent force
+bounds and the minimum cable length (binding, its Jacobian against lengths by hand).
 
 Compile time dominates here: every check of one robot shares one compiled program (a
 design per pose, :func:`cablecap.design.metric`, so one reverse pass gives every pair's
-gradient and the finite differences reuse the same shapes).
+gradient, its facets come along, and the finite differences reuse the same shapes); the
+planar fixture varies every group at once, and the constraint tests share one design.
 """
 
 from __future__ import annotations

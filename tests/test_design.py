@@ -369,9 +369,10 @@ SHORT_CLI = ["--region", "q1=-60:60:120", "--region", "q2=0:90:90", "--deg"]
 SHORTEST = 0.36
 
 #: The design of the objective, force-budget, minimum-length and CLI-constraint tests: one
-#: design and one region, so they share its compiled programs.
-SHARED = (("force-max", 100.0), ("frame-scale", 0.2))
-SHARED_CLI = ["--vary", "force-max=100", "--vary", "frame-scale=0.2"]
+#: design and one region, so they share its compiled programs. The rods' moments sit on
+#: the triangle inequality (1/12 = 1/12 + 0), so every optimisation of it keeps that too.
+SHARED = (("force-max", 100.0), ("inertias", 0.05), ("frame-scale", 0.2))
+SHARED_CLI = ["--vary", "force-max=100", "--vary", "inertias=0.05", "--vary", "frame-scale=0.2"]
 
 
 def test_objectives_and_the_force_budget() -> None:
@@ -398,6 +399,11 @@ def test_objectives_and_the_force_budget() -> None:
     assert forces.sum() <= budget + 1e-6
     assert result.after >= result.before
     assert result.robot.f_max.tolist() == forces.tolist()
+    # The moments moved (Iyy, the one the dynamics see, and the others with it) and stayed
+    # a body's: each at most the sum of the other two.
+    moments = result.x[4:10].reshape(2, 3)
+    assert np.abs(moments - d.x0[4:10].reshape(2, 3)).max() > 1e-3
+    assert np.all(2 * moments.max(axis=1) <= moments.sum(axis=1) + 1e-12)
     with pytest.raises(cablecap.InputError, match="below the start"):
         dsn.optimize(obj, force_budget=100.0)
 
@@ -598,7 +604,7 @@ def test_min_cable_length_binds_and_holds(tmp_path: Path) -> None:
         x = d.x0.copy()
         x[-1] = scale
         lengths, jac = obj.shortest_cables(x)
-        assert not jac[:, :4].any()  # forces do not move the cables
+        assert not jac[:, :-1].any()  # forces and moments do not move the cables
         by_hand = _planar_lengths(robot, scale, poses)
         np.testing.assert_allclose(lengths, by_hand.min(axis=0), rtol=1e-13)
         # Away from a change of shortest pose: the next pose's length (a different value:

@@ -67,3 +67,27 @@ def test_zero_length_cable_is_flagged_in_the_dataset() -> None:
     assert not bool(bad.valid) and np.isnan(float(bad.seacm))
     assert not bool(bad.sw) and not bool(bad.wcw) and float(bad.mcs) == 0.0
     assert int((~ds.valid).sum()) == 1  # only that pose
+
+
+def test_set_flat_in_two_directions_is_basis_free() -> None:
+    """A zonotope of rank 2 in R^4 (flat in two directions): the SVD's null basis is any
+    rotation of the null space, picked by rounding. The origin's signed distance is minus
+    its Euclidean distance to the set (here its projection on the affine hull lies inside
+    the set, so that is the distance to the hull), computed by a bounded least squares;
+    it is the same under rotations of the whole picture, which rotate the SVD's basis."""
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(5)
+    plane = np.linalg.qr(rng.normal(size=(4, 4)))[0]
+    gens = plane[:, :2] @ rng.normal(size=(2, 5))  # rank 2
+    lo, hi = np.zeros(5), np.ones(5)
+    # The centre: the set's midpoint, moved off the plane by a known vector.
+    off = plane[:, 2:] @ np.array([0.3, -0.4])
+    centre = -gens @ (lo + hi) / 2 + off
+    fit = lsq_linear(gens, -centre, bounds=(lo, hi), tol=1e-15)
+    reference = -np.linalg.norm(gens @ fit.x + centre)
+    np.testing.assert_allclose(reference, -0.5, rtol=1e-12)  # |off|: the hull's distance
+    for _ in range(5):
+        rot = np.linalg.qr(rng.normal(size=(4, 4)))[0]
+        got = cablecap.sets.distance_to_zonotope(rot @ gens, lo, hi, rot @ centre, np.zeros((1, 4)))
+        np.testing.assert_allclose(got, [reference], rtol=1e-12)

@@ -97,7 +97,12 @@ class Facets:
     directions ``u_k`` of the effective generators ``g_i (upper_i - lower_i)`` and their
     negatives. The latter are valid only along null directions, i.e. when the set is flat
     (has no interior); their offset is ``n.`` of the set's midpoint, so the signed distance
-    of a flat set is ``-|n.(p - midpoint)| <= 0`` exactly.
+    of a flat set is ``-|n.(p - midpoint)| <= 0`` exactly. A set flat in k >= 2 directions
+    has no canonical null basis (the SVD's is any rotation of it, picked by rounding), so
+    the rows are basis-free (:func:`_canonical_null`): the null-space projector's columns,
+    normalized, with the direction of the midpoint's null component in place of the longest,
+    which makes the origin's distance ``-|P midpoint|`` (to the set's affine hull), as for
+    k = 1.
     """
 
     normals: np.ndarray
@@ -595,6 +600,29 @@ def facet_directions(extents: Array, rtol: float = DEFAULT_RTOL) -> Directions:
     return Directions(*(jnp.reshape(o, (*batch, *o.shape[1:])) for o in out))
 
 
+#: A null-projector column shorter than this (squared) is rounding noise, not a direction:
+#: its normalized direction would be off by eps / sqrt(P_ii), here at most ~1e-12.
+NULL_COLUMN_MIN = 1e-8
+
+
+def _canonical_null(null: Array, midpoint: Array) -> tuple[Array, Array]:
+    """Basis-free null rows ``(..., d, d)`` and their validity from an orthonormal null basis
+    (rows, zero where not valid) and the set's midpoint ``(..., d)``: row i is the
+    projector's column P e_i / |P e_i|, except that the longest column gives way to
+    P midpoint / |P midpoint| (where that is not zero). With one null direction n every row
+    is +-n, as before; with more, nothing depends on which basis the SVD returned."""
+    proj = jnp.einsum("...kd,...ke->...de", null, null)
+    diag = jnp.diagonal(proj, axis1=-2, axis2=-1)
+    valid = diag > NULL_COLUMN_MIN
+    rows = proj / jnp.sqrt(jnp.where(valid, diag, 1.0))[..., None]
+    aim = jnp.einsum("...de,...e->...d", proj, midpoint)
+    size = jnp.linalg.norm(aim, axis=-1, keepdims=True)
+    longest = jnp.arange(diag.shape[-1]) == jnp.argmax(diag, axis=-1, keepdims=True)
+    swap = (longest & valid & (size > 0))[..., None]
+    rows = jnp.where(swap, (aim / jnp.where(size > 0, size, 1.0))[..., None, :], rows)
+    return jnp.where(valid[..., None], rows, 0.0), valid
+
+
 def facets_kernel(
     generators: Array,
     lower: Array,
@@ -635,13 +663,20 @@ def facets_kernel(
     # using the exact midpoint for both signs makes the distance of a flat set exactly
     # -|n.(p - midpoint)| <= 0, rather than a few ulps above zero on the set.
     midpoint = center + jnp.einsum("...dm,...m->...d", generators, (lower + upper) / 2)
+    null, null_valid = _canonical_null(null, midpoint)
     level = jnp.einsum("...kd,...d->...k", null, midpoint)
-    offsets = jnp.concatenate([shifted, level, -level], axis=-1)
-    normals = jnp.concatenate([both, null, -null], axis=-2)
-    valid = jnp.concatenate([cross_valid, cross_valid, null_valid, null_valid], axis=-1)
     # The centre may carry batch axes that the generators and bounds lack.
-    normals = jnp.broadcast_to(normals, (*offsets.shape, normals.shape[-1]))
-    return FacetArrays(normals, offsets, jnp.broadcast_to(valid, offsets.shape))
+    batch = jnp.broadcast_shapes(shifted.shape[:-1], level.shape[:-1])
+    d = null.shape[-1]
+
+    def wide(x: Array, *tail: int) -> Array:
+        return jnp.broadcast_to(x, (*batch, *tail))
+
+    f = both.shape[-2]
+    offsets = jnp.concatenate([wide(shifted, f), wide(level, d), -wide(level, d)], -1)
+    normals = jnp.concatenate([wide(both, f, d), wide(null, d, d), -wide(null, d, d)], -2)
+    flags = [wide(cross_valid, f // 2)] * 2 + [wide(null_valid, d)] * 2
+    return FacetArrays(normals, offsets, jnp.concatenate(flags, axis=-1))
 
 
 def signed_distance_kernel(normals: Array, offsets: Array, valid: Array, points: Array) -> Array:

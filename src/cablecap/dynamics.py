@@ -353,7 +353,11 @@ def cable_jacobian(robot: Robot, qs: Sequence[Array]) -> tuple[list[Scalar], Mat
     """Cable lengths (m) and L = d(lengths)/dq (m x d), each cable the sum of its segments;
     rows of cables with a zero-length segment are NaN (no defined direction), so the pose is
     flagged instead of silently wrong. One kinematics pass gives the segments, their
-    derivatives and the zero-length test."""
+    derivatives and the zero-length test. From :data:`DENSE_DOF` coordinates on, views of
+    :func:`cable_jacobian_array`."""
+    if is_dense(len(qs)):
+        lengths_a, jac_a = cable_jacobian_array(robot, qs)
+        return list(lengths_a), [list(row) for row in jac_a]
     segments, partials = _partials(lambda x: _segments(robot, x), qs)
     lengths: list[Scalar] = []
     rows: Mat = []
@@ -370,6 +374,27 @@ def cable_jacobian(robot: Robot, qs: Sequence[Array]) -> tuple[list[Scalar], Mat
             ]
         )
     return lengths, rows
+
+
+def cable_jacobian_array(robot: Robot, qs: Sequence[Array]) -> tuple[Array, Array]:
+    """:func:`cable_jacobian` as arrays, lengths ``(m, B)`` and L ``(m, d, B)``: in the dense
+    form (:data:`DENSE_DOF`), the segments' Jacobian summed per cable by one einsum."""
+    like = qs[0]
+    if not is_dense(len(qs)):
+        lengths, rows = cable_jacobian(robot, qs)
+        return s.stack(lengths, like), s.stack_mat(rows, like)
+    segments, jac = _linearized(
+        lambda x: jnp.stack([s.as_array(v, like) for v in _segments(robot, list(x))]),
+        s.stack(qs, like),
+    )
+    counts = [_n_segments(c) for c in robot.cables]
+    owner = np.zeros((len(counts), sum(counts)))  # owner[c, k]: segment k belongs to cable c
+    for c, start in enumerate(np.cumsum([0, *counts[:-1]])):
+        owner[c, start : start + counts[c]] = 1.0
+    short = jnp.einsum("cs,s...->c...", owner, (segments < ZERO_LENGTH).astype(like.dtype)) > 0
+    summed = jnp.einsum("cs,s...->c...", owner, segments)
+    per_cable = jnp.einsum("cs,js...->cj...", owner, jac)
+    return summed, jnp.where(short[:, None], jnp.nan, per_cable)
 
 
 def force_bounds(robot: Robot, qs: Sequence[Array]) -> tuple[list[Array], list[Array]]:
@@ -431,15 +456,15 @@ def _dynamics_last(robot: Robot, q: Array, with_n: bool = True) -> dict[str, Arr
     else:
         mass, grav = mass_and_gravity(robot, qs)
         mass_a, grav_a = s.stack_mat(mass, like), s.stack(grav, like)
-    lengths, jac = cable_jacobian(robot, qs)
+    lengths, jac = cable_jacobian_array(robot, qs)
     lo, hi = force_bounds(robot, qs)
     out = {
         "f_min": jnp.stack(lo),
         "f_max": jnp.stack(hi),
         "M": mass_a,
         "G": grav_a,
-        "L": s.stack_mat(jac, like),
-        "lengths": s.stack(lengths, like),
+        "L": jac,
+        "lengths": lengths,
     }
     if with_n:
         out["N"] = christoffel_array(robot, qs)

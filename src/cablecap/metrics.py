@@ -29,6 +29,7 @@ from ._jax import float64
 from ._soa import Mat, Scalar, Vec
 from .dynamics import (
     cable_jacobian,
+    cable_jacobian_array,
     christoffel,
     christoffel_array,
     force_bounds,
@@ -105,14 +106,13 @@ def _accel_set_dense(robot: Robot, q: Array, qdot: Array | None) -> AccelSet:
     as arrays, the Cholesky factor unrolled (d^3 / 6 entries) but each substitution solving
     for every cable at once (entries ``(m, B)``), so the program grows as d^2, not d^2 m."""
     qs = list(q)
-    like = qs[0]
     mass_a, grav_a = mass_and_gravity_array(robot, qs)
-    _, jac = cable_jacobian(robot, qs)
+    _, jac_a = cable_jacobian_array(robot, qs)
     rhs_a = grav_a
     if qdot is not None:
         n = christoffel_array(robot, qs)
         rhs_a = rhs_a + jnp.einsum("j...,ijk...,k...->i...", qdot, n, qdot)
-    mass_a, rhs_a, jac_a = s.barrier((mass_a, rhs_a, s.stack_mat(jac, like)))
+    mass_a, rhs_a, jac_a = s.barrier((mass_a, rhs_a, jac_a))
     low = s.barrier(s.cholesky([list(row) for row in mass_a]))
     solved = s.cho_solve(low, list(jnp.swapaxes(jac_a, 0, 1)))  # d entries (m, B)
     cols: Mat = [[-jnp.asarray(x)[c] for x in solved] for c in range(robot.n_cables)]

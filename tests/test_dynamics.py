@@ -342,6 +342,12 @@ def test_cable_jacobian_matches_finite_differences(name: str) -> None:
 # --------------------------------------------------------------------------------------
 
 
+#: Robots whose dM/dq is also taken in reverse mode (a third way, against forward mode and
+#: central differences): one per form of the kernels, the unrolled and the dense; reverse
+#: mode through the others' kernels doubles their compile time and checks nothing new.
+REVERSE_MODE = ("chain", "long")
+
+
 @functools.cache
 def single_pose_terms(name: str):
     """A jitted ``q (d,) -> dict`` of the batch-last kernel on one pose (a batch of 1) plus
@@ -353,11 +359,13 @@ def single_pose_terms(name: str):
         return _dynamics_last(robot, qq[:, None], with_n=False)["M"][..., 0]
 
     def terms(q):
-        return {
+        out = {
             **{k: v[..., 0] for k, v in _dynamics_last(robot, q[:, None]).items()},
             "dM_fwd": jax.jacfwd(mass)(q),  # [i, j, k] = dM_ij/dq_k
-            "dM_rev": jax.jacrev(mass)(q),
         }
+        if name in REVERSE_MODE:
+            out["dM_rev"] = jax.jacrev(mass)(q)
+        return out
 
     return jax.jit(terms)
 
@@ -379,7 +387,8 @@ def test_mass_matrix_derivative_three_ways(name: str) -> None:
     d, h = robot.dof, 1e-6
     q = random_q(robot, np.random.default_rng(5), 1)[0]
     ref = single(name, q)
-    fwd, rev = ref["dM_fwd"], ref["dM_rev"]
+    fwd = ref["dM_fwd"]
+    rev = ref.get("dM_rev", fwd)
     assert fwd.dtype == rev.dtype == np.float64
     assert fwd.shape == (d, d, d)
     assert np.abs(fwd).max() > 1e-3  # M really depends on q
@@ -389,7 +398,8 @@ def test_mass_matrix_derivative_three_ways(name: str) -> None:
     fd = np.moveaxis((m_steps[:d] - m_steps[d:]) / (2 * h), 0, -1)
     np.testing.assert_allclose(fwd, fd, rtol=0, atol=1e-6)
     np.testing.assert_allclose(rev, fd, rtol=0, atol=1e-6)
-    # N from its definition (Christoffel symbols of the first kind) with jacrev's dM/dq.
+    # N from its definition (Christoffel symbols of the first kind) with the jacobian of M
+    # taken outside the kernel (jacrev's where computed).
     n_ref = 0.5 * (rev + np.swapaxes(rev, 1, 2) - np.transpose(rev, (2, 0, 1)))
     np.testing.assert_allclose(ref["N"], n_ref, rtol=0, atol=1e-10)
     np.testing.assert_allclose(cablecap.dynamics(robot, q).N, ref["N"], rtol=0, atol=1e-12)

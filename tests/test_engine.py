@@ -3,13 +3,14 @@
 ``cablecap.evaluate`` runs one XLA program per robot: dynamics by jvp, M^-1 by an unrolled
 Cholesky, facets of m <= d + 1 sets from one Householder QR, of m > d + 1 sets from a loop
 over every (d-1)-subset, kappa's eigenvalues by Jacobi rotations. Here every number is
-recomputed by the general route from cablecap.dynamics (batch-first): numpy's inverse,
+recomputed by the general route from the dense form of the dynamics: numpy's inverse,
 the general facet kernel (all minors, an SVD for flatness) and numpy's eigvalsh, and the
 two must agree to 1e-9 relative on the built-in robots and on every CASPR robot.
 """
 
 from __future__ import annotations
 
+import importlib
 import warnings
 from pathlib import Path
 
@@ -24,6 +25,8 @@ from cablecap.caspr import load_caspr
 from cablecap.model import Robot
 from cablecap.sets import facets_kernel, signed_distance_kernel
 from poses import joint_limit_poses
+
+dynamics_module = importlib.import_module("cablecap.dynamics")
 
 CASPR = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
 
@@ -58,14 +61,25 @@ def _poses(robot: Robot, n: int, seed: int) -> np.ndarray:
     return joint_limit_poses(robot, n, seed)
 
 
+def _dense_dynamics(robot: Robot, q: np.ndarray) -> dict[str, np.ndarray]:
+    """M, G, N, L and the force bounds at poses ``q (n, d)`` in the dense form of the
+    dynamics (arrays over the coordinates, einsums; ``test_dense.py`` holds it to the
+    unrolled form, ``test_dynamics.py`` to pinocchio), batch first. Its program is several
+    times smaller than the unrolled one the engine uses: a third of the compile time."""
+    with pytest.MonkeyPatch.context() as mp, jax.enable_x64(True):
+        mp.setattr(dynamics_module, "DENSE_DOF", 1)
+        out = jax.jit(lambda x: dynamics_module._dynamics_last(robot, x))(jnp.asarray(q.T))
+        return {k: np.moveaxis(np.asarray(v), -1, 0) for k, v in out.items()}
+
+
 def _general(robot: Robot, q: np.ndarray) -> dict[str, np.ndarray]:
-    """SEACM, WCW and kappa by the general route, from cablecap.dynamics."""
-    dyn = cablecap.dynamics(robot, q)
-    m_inv = np.linalg.inv(dyn.M)
-    gens = -m_inv @ np.swapaxes(dyn.L, -1, -2)
-    centre = -np.einsum("nij,nj->ni", m_inv, dyn.G)
+    """SEACM, WCW and kappa by the general route, from the dense dynamics."""
+    dyn = _dense_dynamics(robot, q)
+    m_inv = np.linalg.inv(dyn["M"])
+    gens = -m_inv @ np.swapaxes(dyn["L"], -1, -2)
+    centre = -np.einsum("nij,nj->ni", m_inv, dyn["G"])
     n, d, m = gens.shape
-    lo, hi = dyn.f_min, dyn.f_max
+    lo, hi = dyn["f_min"], dyn["f_max"]
     with jax.enable_x64(True):
         normals, offsets, valid = jax.jit(facets_kernel)(gens, lo, hi, centre)
         seacm = np.asarray(signed_distance_kernel(normals, offsets, valid, jnp.zeros((n, 1, d))))[
@@ -75,7 +89,7 @@ def _general(robot: Robot, q: np.ndarray) -> dict[str, np.ndarray]:
         _, w_offsets, _ = jax.jit(facets_kernel)(gens, zero, one, np.zeros((n, d)))
         margin = np.min(np.where(np.asarray(valid), np.asarray(w_offsets), np.inf), axis=-1)
     scale = np.max(np.linalg.norm(gens, axis=-2), axis=-1)
-    p = np.einsum("nij,njab->niab", m_inv, dyn.N)
+    p = np.einsum("nij,njab->niab", m_inv, dyn["N"])
     sig = np.max(np.abs(np.linalg.eigvalsh(p)), axis=-1)
     return {
         "seacm": seacm,

@@ -31,7 +31,7 @@ from cablecap.caspr import (
     load_caspr,
 )
 from cablecap.modelfile import dumps, load, save
-from poses import joint_limit_poses
+from poses import cable_lengths, joint_limit_poses
 
 CASPR = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "two_link_planar.toml"
@@ -96,9 +96,10 @@ def test_caspr_robot_loads_and_evaluates(bodies: Path, cable_set: str) -> None:
         .find(f"cable_set[@id='{cable_set}']")
     )
     q = joint_limit_poses(robot)
-    out = metrics.evaluate(robot, q, ("seacm", "kappa", "wcw"))
-    lengths = cablecap.dynamics(robot, q).lengths
-    ok = np.all(lengths > 1e-9, axis=-1)
+    # kappa depends on the bodies only: test_engine checks it, file by file, against the
+    # general route; here every cable set's sets.
+    out = metrics.evaluate(robot, q, ("seacm", "wcw"))
+    ok = np.all(cable_lengths(robot, q) > 1e-9, axis=-1)
     assert ok.sum() >= 15, "too few poses with every cable of non-zero length"
     for name, values in out.items():
         assert values.shape == (len(q),)
@@ -111,9 +112,9 @@ def test_caspr_robot_toml_round_trip(bodies: Path, cable_set: str, tmp_path: Pat
     robot = _load_quiet(bodies, cable_set)
     again = load(save(robot, tmp_path / "robot.toml"))
     assert again == robot
-    q = joint_limit_poses(robot, seed=1)
-    a = metrics.evaluate(robot, q, ("seacm", "kappa", "wcw"))
-    b = metrics.evaluate(again, q, ("seacm", "kappa", "wcw"))
+    q = joint_limit_poses(robot)
+    a = metrics.evaluate(robot, q, ("seacm", "wcw"))
+    b = metrics.evaluate(again, q, ("seacm", "wcw"))
     for name in a:
         np.testing.assert_array_equal(a[name], b[name])
 
@@ -253,11 +254,12 @@ def test_caspr_spatial_matches_builtin() -> None:
         builtin.cables,
         builtin.gravity,
     )
-    for mine, ref in ((hybrid, builtin), (loaded, unit)):
-        got = metrics.evaluate(mine, q, ("seacm", "kappa"))
-        want = metrics.evaluate(ref, q, ("seacm", "kappa"))
-        for name in ("seacm", "kappa"):
-            np.testing.assert_allclose(got[name], want[name], rtol=0, atol=1e-12)
+    # (1) needs no evaluation: the robots are equal fields for fields. (2) differs in the
+    # name and in the joint limits' last bits (read from text), which no metric reads.
+    got = metrics.evaluate(loaded, q, ("seacm", "kappa"))
+    want = metrics.evaluate(unit, q, ("seacm", "kappa"))
+    for name in ("seacm", "kappa"):
+        np.testing.assert_allclose(got[name], want[name], rtol=0, atol=1e-12)
 
 
 # ------------------------------------------------------------------- TOML format

@@ -27,12 +27,14 @@ def test_import_loads_no_heavy_module() -> None:
 
 
 def test_pose_command_loads_no_heavy_data_module() -> None:
-    """``cablecap pose`` needs JAX and the kernels, not xarray, dask, matplotlib or zarr."""
+    """``cablecap pose`` needs JAX and the kernels, not xarray, dask, matplotlib, zarr or
+    scipy.optimize (0.3 s of imports: only the bounds of many-DoF robots use it)."""
     out = python(
         "import sys; from cablecap.cli import app; "
         "app(['--no-cache', 'pose', 'paper-planar', '--q', '0,150', '--deg'], "
         "standalone_mode=False); "
-        "print(sorted(m for m in ('xarray', 'dask', 'matplotlib', 'zarr') if m in sys.modules))"
+        "print(sorted(m for m in ('xarray', 'dask', 'matplotlib', 'zarr', 'scipy.optimize') "
+        "if m in sys.modules))"
     )
     assert out.splitlines()[-1] == "[]", out
 

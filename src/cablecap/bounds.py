@@ -46,7 +46,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 from numpy.typing import ArrayLike
 
 from ._errors import SolverError
@@ -229,6 +228,8 @@ def _ray_reach(x: np.ndarray, c0: np.ndarray, direction: np.ndarray) -> tuple[fl
     scale = float(np.linalg.norm(x, axis=0).max())
     cost = np.zeros(m + 1)
     cost[-1] = -1.0
+    import scipy.optimize  # here, not at import: `cablecap pose` never needs it
+
     res = scipy.optimize.linprog(
         cost,
         A_eq=np.hstack([x / scale, -direction[:, None]]),
@@ -290,6 +291,8 @@ def _one(
         if start is not None:
             upper = min(upper, _local_search(start, unit, c0, x, DEFAULT_RTOL))
     # Lower, outside: -|p| for the feasible point p of Z nearest the origin.
+    import scipy.optimize  # here, not at import: `cablecap pose` never needs it
+
     nearest = scipy.optimize.lsq_linear(x, -c0, bounds=(0.0, 1.0), method="bvls")
     lower = -float(np.linalg.norm(c0 + x @ np.clip(nearest.x, 0.0, 1.0)))
     # Lower, inside: the ball about 0 in the ellipsoid mid + (X/2) B inside Z.
@@ -354,6 +357,8 @@ def positively_spanning(gens: ArrayLike) -> np.ndarray:
         if not np.all(np.isfinite(one)) or np.linalg.matrix_rank(one) < d:
             continue
         scale = np.linalg.norm(one, axis=0).max()
+        import scipy.optimize  # here, not at import: `cablecap pose` never needs it
+
         res = scipy.optimize.linprog(
             cost,
             A_ub=rows,

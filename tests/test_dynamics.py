@@ -343,9 +343,10 @@ def test_cable_jacobian_matches_finite_differences(name: str) -> None:
 
 
 #: Robots whose dM/dq is also taken in reverse mode (a third way, against forward mode and
-#: central differences): one per form of the kernels, the unrolled and the dense; reverse
-#: mode through the others' kernels doubles their compile time and checks nothing new.
-REVERSE_MODE = ("chain", "long")
+#: central differences): one per form of the kernels, the unrolled (the 3-DoF axis robot,
+#: the cheapest) and the dense; reverse mode through the others' kernels doubles their
+#: compile time and checks nothing new.
+REVERSE_MODE = ("axes", "long")
 
 
 @functools.cache

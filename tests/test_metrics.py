@@ -358,12 +358,12 @@ def batch_of_eight(robot: cablecap.Robot) -> np.ndarray:
 
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_batched_equals_loop_of_single_calls(monkeypatch: pytest.MonkeyPatch, name: str) -> None:
+    # evaluate only: metrics.seacm / metrics.kappa are evaluate with one name, and each
+    # metric set is a program of its own (two more compiles per batch size, checking the
+    # same batching).
     robot = ROBOTS[name]
     q = batch_of_eight(robot)
-    single = {
-        "seacm": np.array([metrics.seacm(robot, x) for x in q]),
-        "kappa": np.array([metrics.kappa(robot, x) for x in q]),
-    }
+    single = {}
     names = ("seacm", "kappa", "speed_bound", "sw", "pcw", "wcw")
     each = [metrics.evaluate(robot, x, names) for x in q]
     for n in names:
@@ -372,8 +372,7 @@ def test_batched_equals_loop_of_single_calls(monkeypatch: pytest.MonkeyPatch, na
     monkeypatch.setattr(_batch, "DEFAULT_CHUNK", 8)  # the whole batch in one compiled call
     for shape in ((8,), (2, 4)):
         qb = q.reshape((*shape, robot.dof))
-        got = {"seacm": metrics.seacm(robot, qb), "kappa": metrics.kappa(robot, qb)}
-        got.update({f"evaluate {k}": v for k, v in metrics.evaluate(robot, qb, names).items()})
+        got = {f"evaluate {k}": v for k, v in metrics.evaluate(robot, qb, names).items()}
         for key, v in got.items():
             assert v.shape == shape, key
             # NaN (the zero-length pose) must match NaN: assert_allclose's equal_nan.

@@ -418,63 +418,48 @@ def _streamed(
     batch = FIXED_BATCH.get() or compiled_batch(grid, chunk)
     token = FIXED_BATCH.set(batch)
     try:
-        return _stream(robot, grid, red, metrics, cells, chunk, progress, sets, batch)
+        kept = kept_grid(grid, red)
+        kept_axes = [i for i, a in enumerate(grid.axes) if not a.fixed and a.name not in red.axes]
+        folded_axes = [i for i, a in enumerate(grid.axes) if a.name in red.axes]
+        counts = tuple(len(grid.axes[i].values) for i in folded_axes)
+        n_combos = math.prod(counts)
+        values = [np.asarray(a.values) for a in grid.axes]
+        first, last = cells.start * n_combos, cells.stop * n_combos
+        step = max(batch, SLICE_POSES // batch * batch)
+        acc: dict[str, np.ndarray] = {}
+        attrs: dict[str, dict[str, Any]] = {}
+        for begin in range(first - first % batch, last, step):
+            index = np.arange(max(begin, first), min(begin + step, last))
+            cell, combo = np.divmod(index, n_combos)
+            q = np.empty((index.size, len(values)))
+            # Every varying axis reduced: one kept cell, nothing to unravel (numpy refuses to).
+            at_cell = np.unravel_index(cell, kept.shape) if kept.shape else ()
+            for col, ix in zip(kept_axes, at_cell, strict=True):
+                q[:, col] = values[col][ix]
+            for col, ix in zip(folded_axes, np.unravel_index(combo, counts), strict=True):
+                q[:, col] = values[col][ix]
+            for col, a in enumerate(grid.axes):
+                if a.fixed:
+                    q[:, col] = a.values[0]
+            pad = index[0] - begin  # poses before the first cell's, in the first slice only
+            if pad:
+                q = np.concatenate([np.repeat(q[:1], pad, axis=0), q])
+            part = _pose_variables(robot, q, metrics, chunk, progress, sets)
+            # Contiguous runs of one cell: fold each run, then the runs into the accumulator.
+            local = cell - cells.start
+            starts = np.flatnonzero(np.r_[True, local[1:] != local[:-1]])
+            for name, (v, var_attrs) in part.items():
+                floats, logical = _FOLDS[red.op]
+                fold = logical if v.dtype == bool else floats
+                if name not in acc:
+                    acc[name] = np.full(len(cells), _IDENTITY[red.op, v.dtype == bool], v.dtype)
+                    attrs[name] = var_attrs
+                runs = fold.reduceat(v[pad:], starts)
+                at = local[starts]
+                acc[name][at] = fold(acc[name][at], runs)
+        return {name: (acc[name], attrs[name]) for name in acc}
     finally:
         FIXED_BATCH.reset(token)
-
-
-def _stream(
-    robot: Robot,
-    grid: Grid,
-    red: Reduction,
-    metrics: Sequence[str],
-    cells: range,
-    chunk: int | None,
-    progress: Callable[[int], None] | None,
-    sets: Mapping[str, Any],
-    batch: int,
-) -> Variables:
-    """:func:`_streamed` with the batch size pinned to ``batch``."""
-    kept = kept_grid(grid, red)
-    kept_axes = [i for i, a in enumerate(grid.axes) if not a.fixed and a.name not in red.axes]
-    folded_axes = [i for i, a in enumerate(grid.axes) if a.name in red.axes]
-    counts = tuple(len(grid.axes[i].values) for i in folded_axes)
-    n_combos = math.prod(counts)
-    values = [np.asarray(a.values) for a in grid.axes]
-    first, last = cells.start * n_combos, cells.stop * n_combos
-    step = max(batch, SLICE_POSES // batch * batch)
-    acc: dict[str, np.ndarray] = {}
-    attrs: dict[str, dict[str, Any]] = {}
-    for begin in range(first - first % batch, last, step):
-        index = np.arange(max(begin, first), min(begin + step, last))
-        cell, combo = np.divmod(index, n_combos)
-        q = np.empty((index.size, len(values)))
-        # Every varying axis reduced: one kept cell, nothing to unravel (numpy refuses to).
-        at_cell = np.unravel_index(cell, kept.shape) if kept.shape else ()
-        for col, ix in zip(kept_axes, at_cell, strict=True):
-            q[:, col] = values[col][ix]
-        for col, ix in zip(folded_axes, np.unravel_index(combo, counts), strict=True):
-            q[:, col] = values[col][ix]
-        for col, a in enumerate(grid.axes):
-            if a.fixed:
-                q[:, col] = a.values[0]
-        pad = index[0] - begin  # poses before the first cell's, in the first slice only
-        if pad:
-            q = np.concatenate([np.repeat(q[:1], pad, axis=0), q])
-        part = _pose_variables(robot, q, metrics, chunk, progress, sets)
-        # Contiguous runs of one cell: fold each run, then the runs into the accumulator.
-        local = cell - cells.start
-        starts = np.flatnonzero(np.r_[True, local[1:] != local[:-1]])
-        for name, (v, var_attrs) in part.items():
-            floats, logical = _FOLDS[red.op]
-            fold = logical if v.dtype == bool else floats
-            if name not in acc:
-                acc[name] = np.full(len(cells), _IDENTITY[red.op, v.dtype == bool], v.dtype)
-                attrs[name] = var_attrs
-            runs = fold.reduceat(v[pad:], starts)
-            at = local[starts]
-            acc[name][at] = fold(acc[name][at], runs)
-    return {name: (acc[name], attrs[name]) for name in acc}
 
 
 def reduced_cells(

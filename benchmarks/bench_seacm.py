@@ -7,8 +7,8 @@ distance) on a sample of the same poses, measured in the same run, with the rati
 
     python benchmarks/bench_seacm.py [--step 0.01] [--sample 40] [--all]
 
-``--all`` times SEACM, WCW and kappa together (the ratio is then against SEACM by the hull
-method alone, so it understates the advantage).
+``--all`` also times SEACM, WCW and kappa together, in the same run (that ratio is against
+SEACM by the hull method alone, so it understates the advantage).
 """
 
 from __future__ import annotations
@@ -77,20 +77,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--step", type=float, default=0.01, help="spatial grid step, m")
     ap.add_argument("--sample", type=int, default=40, help="poses timed with ConvexHull")
-    ap.add_argument(
-        "--all", action="store_true", help="time SEACM + WCW + kappa together (issue: scale)"
-    )
+    ap.add_argument("--all", action="store_true", help="also time SEACM + WCW + kappa together")
     args = ap.parse_args()
-    names = ("seacm", "wcw", "kappa") if args.all else ("seacm",)
+    runs = [("seacm",), ("seacm", "wcw", "kappa")] if args.all else [("seacm",)]
     print(
         f"machine: {platform.machine()} {platform.processor() or ''}, "
         f"{__import__('os').cpu_count()} cores, python {platform.python_version()}, "
         f"jax {__import__('jax').__version__}"
     )
-    planar = robots.paper_planar()
-    bench(planar, grid_poses(planar, np.deg2rad(1.0)), args.sample, names)
-    spatial = robots.paper_spatial()
-    bench(spatial, grid_poses(spatial, args.step), args.sample, names)
+    planar, spatial = robots.paper_planar(), robots.paper_spatial()
+    for robot, step in ((planar, np.deg2rad(1.0)), (spatial, args.step)):
+        q = grid_poses(robot, step)
+        for names in runs:
+            bench(robot, q, args.sample, names)
 
 
 if __name__ == "__main__":

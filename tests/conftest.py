@@ -32,14 +32,29 @@ settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 @pytest.fixture(autouse=True, scope="session")
 def _private_compilation_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """The CLI turns JAX's persistent compilation cache on by default, in the user's cache
-    folder: the suite's CLI calls (in process and in subprocesses) use a folder of their own
-    instead, so a test run neither reads nor fills the user's cache. Tests of the cache set
-    the variables themselves."""
-    folder = tmp_path_factory.mktemp("jax-cache")
+    """One persistent compilation cache for the whole run, in a folder of the run's own.
+
+    The CLI turns JAX's persistent compilation cache on by default, in the user's cache
+    folder: the suite's CLI calls (in process and in subprocesses) use this folder instead,
+    so a test run neither reads nor fills the user's cache. The library calls of the suite
+    use it too, and the xdist workers share it: many test files compile the same robots'
+    kernels, and each program is then compiled once per run instead of once per file and
+    process. Tests of the cache set the variables themselves.
+    """
+    from cablecap import _cache
+
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # the run's folder, shared by its workers
+    folder = base / "jax-cache"
+    folder.mkdir(exist_ok=True)
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("CABLECAP_CACHE_DIR", str(folder))
-        yield
+        mp.setenv(_cache.CACHE_DIR_ENV, str(folder))
+        restore = _cache.scoped_compilation_cache(folder)
+        try:
+            yield
+        finally:
+            restore()
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from cablecap import _soa as s
-from cablecap import metrics
+from cablecap import metrics, sets
 from test_dynamics import ROBOTS, random_q
 
 dynamics = importlib.import_module("cablecap.dynamics")
@@ -79,3 +79,35 @@ def test_acceleration_set_and_kappa_dense_equal_unrolled(
 
     dense, unrolled = _both(monkeypatch, terms, q)
     _close(dense, unrolled)
+
+
+@pytest.mark.parametrize(("d", "m"), [(3, 6), (9, 12)])
+@pytest.mark.parametrize("normalize", [True, False])
+def test_lapack_certificate_equals_unrolled(d: int, m: int, normalize: bool) -> None:
+    """For m > d + 1 the dense form certifies the set by LAPACK's QR (``lapack=True``):
+    the same trusted flags as the unrolled QR on sets from round to flat (one direction
+    squashed by 1 ... 1e-14, one exactly flat, one with a zero extent, one not finite),
+    and the same lengths."""
+    rng = np.random.default_rng(d)
+    squash = np.logspace(0, -14, 60)
+    x = rng.normal(size=(len(squash) + 3, d, m))
+    x[: len(squash), -1, :] *= squash[:, None]  # flat along e_d in the limit
+    x[-3, -1, :] = 0.0
+    x[-2, :, 0] = 0.0
+    x[-1, 0, 0] = np.nan
+    got = []
+    with jax.enable_x64(True):
+        for lapack in (False, True):
+
+            def cert(a, lapack=lapack):
+                rows = sets.householder_facets(
+                    [[a[i, j] for j in range(m)] for i in range(d)], 1e-10, normalize, lapack
+                )
+                return rows.trusted, jnp.stack(rows.lengths)
+
+            got.append([np.asarray(v) for v in jax.jit(cert)(jnp.asarray(np.moveaxis(x, 0, -1)))])
+    (trusted, lengths), (trusted_lapack, lengths_lapack) = got
+    assert trusted.any() and not trusted.all()
+    assert not trusted[-3:].any()
+    np.testing.assert_array_equal(trusted_lapack, trusted)
+    np.testing.assert_array_equal(lengths_lapack, lengths)

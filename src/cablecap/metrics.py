@@ -179,7 +179,9 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     ranges = [b - a for a, b in zip(lo, hi, strict=True)]
     extents = [[s.mul(g, r) for g, r in zip(row, ranges, strict=True)] for row in gens]
     # Not normalized: sets of extreme scale come back untrusted, for _patch_untrusted.
-    rows = s.barrier(sets.householder_facets(extents, sets.DEFAULT_RTOL, normalize=False))
+    rows = s.barrier(
+        sets.householder_facets(extents, sets.DEFAULT_RTOL, normalize=False, lapack=is_dense(d))
+    )
     # The set is c0 + sum_i [0, x_i] with c0 = c + G f_min: its support along n is
     # h(n) = n.c0 + sum_i max(0, n.x_i).
     c0 = [s.add(c, s.dot(row, lo)) for c, row in zip(centre, gens, strict=True)]

@@ -390,10 +390,25 @@ def _back_substitute(r_mat: soa.Mat, inv_diag: list[Array], b: Sequence[soa.Scal
 SAFE_SCALE = (1e-140, 1e140)
 
 
-def householder_facets(x: soa.Mat, rtol: float | Array, normalize: bool = True) -> FacetRows:
+def _lapack_certificate(unit_rows: soa.Mat, x: soa.Mat) -> tuple[list[Array], Array]:
+    """R's diagonal (d entries) and ``|R^-1|_F`` of ``U^T = Q R`` (``unit_rows``, m x d
+    nested lists over the batch ``...``) by LAPACK's QR and triangular solve."""
+    like = next(e for row in x for e in row if not isinstance(e, float))
+    d = len(unit_rows[0])
+    ut = jnp.moveaxis(soa.stack_mat(unit_rows, like), (0, 1), (-2, -1))  # (..., m, d)
+    r_arr = jnp.linalg.qr(ut, mode="r")  # (..., d, d)
+    diag = list(jnp.moveaxis(jnp.diagonal(r_arr, axis1=-2, axis2=-1), -1, 0))
+    eye = jnp.broadcast_to(jnp.eye(d, dtype=r_arr.dtype), r_arr.shape)
+    inverse = jax.scipy.linalg.solve_triangular(r_arr, eye, lower=False)
+    return diag, jnp.sqrt(jnp.sum(inverse * inverse, axis=(-2, -1)))
+
+
+def householder_facets(
+    x: soa.Mat, rtol: float | Array, normalize: bool = True, lapack: bool = False
+) -> FacetRows:
     """Facet normals of zonotopes with extents ``x`` (d x m entries, ``m >= d >= 2``) from
-    one Householder QR of the unit columns, unrolled: no LAPACK call, no pivoting, every
-    step elementwise over the batch.
+    one Householder QR of the unit columns, unrolled: no LAPACK call (unless ``lapack``), no
+    pivoting, every step elementwise over the batch.
 
     With unit columns ``U = R^T Q_1^T`` (``U^T = Q R``), the rows of ``pinv U`` are
     ``p_i = R^-1 Q_1[i]`` and, for ``m = d + 1``, ``z = Q[:, d]`` spans ``ker U``. Since
@@ -409,6 +424,12 @@ def householder_facets(x: soa.Mat, rtol: float | Array, normalize: bool = True) 
     scale-invariant; without it (the hot path of :mod:`cablecap.metrics`, ~13 % faster)
     sets outside :data:`SAFE_SCALE` are left untrusted, for the caller's general kernel
     (which normalizes) to decide.
+
+    ``lapack`` (``m > d + 1`` only, where the QR only certifies the set) factors by LAPACK's
+    batched QR and triangular solve instead: the same certificate to rounding, for robots
+    of many coordinates, whose unrolled ``m x d`` QR takes XLA seconds to compile
+    (BioBiped's 18 x 9: ~4 s of its first pose). jaxlib >= 0.11.1 runs batched LAPACK
+    calls safely from many threads (see :func:`cablecap.metrics._kappa_dense`).
     """
     d, m = len(x), len(x[0])
     factor: Array | float = 1.0
@@ -421,19 +442,24 @@ def householder_facets(x: soa.Mat, rtol: float | Array, normalize: bool = True) 
     safe = [jnp.where(n > 0, n, 1.0) for n in scaled]
     lengths = [n / factor for n in scaled] if normalize else scaled  # exact: a power of two
     # U^T (m x d): the unit columns as rows.
-    r_mat, reflectors = _householder_qr([[row[i] / safe[i] for row in x] for i in range(m)])
-    diag = [r_mat[c][c] for c in range(d)]
-    inv_diag = [1.0 / jnp.where(r != 0, r, 1.0) for r in diag]
-    det = jnp.abs(functools.reduce(jnp.multiply, diag))
-    if m <= d + 1:
-        q = _q_columns(reflectors, m, m)
-        # p_i = R^-1 Q_1[i]; the p_i carry |R^-1|_F too (Q_1 has orthonormal columns).
-        pinv = soa.barrier([_back_substitute(r_mat, inv_diag, q[i][:d]) for i in range(m)])
-        inv_fro = jnp.sqrt(soa.total([soa.dot(p, p) for p in pinv]))
+    unit_rows: soa.Mat = [[row[i] / safe[i] for row in x] for i in range(m)]
+    diag: list[Array]
+    if lapack and m > d + 1:
+        diag, inv_fro = _lapack_certificate(unit_rows, x)
     else:
-        eye = [[1.0 if i == j else 0.0 for i in range(d)] for j in range(d)]
-        columns = [_back_substitute(r_mat, inv_diag, e) for e in eye]  # of R^-1
-        inv_fro = jnp.sqrt(soa.total([soa.dot(c, c) for c in columns]))
+        r_mat, reflectors = _householder_qr(unit_rows)
+        diag = [soa.as_array(r_mat[c][c], safe[0]) for c in range(d)]
+        inv_diag = [1.0 / jnp.where(r != 0, r, 1.0) for r in diag]
+        if m <= d + 1:
+            q = _q_columns(reflectors, m, m)
+            # p_i = R^-1 Q_1[i]; the p_i carry |R^-1|_F too (Q_1 has orthonormal columns).
+            pinv = soa.barrier([_back_substitute(r_mat, inv_diag, q[i][:d]) for i in range(m)])
+            inv_fro = jnp.sqrt(soa.total([soa.dot(p, p) for p in pinv]))
+        else:
+            eye = [[1.0 if i == j else 0.0 for i in range(d)] for j in range(d)]
+            columns = [_back_substitute(r_mat, inv_diag, e) for e in eye]  # of R^-1
+            inv_fro = jnp.sqrt(soa.total([soa.dot(c, c) for c in columns]))
+    det = jnp.abs(functools.reduce(jnp.multiply, diag))
     shortest = functools.reduce(jnp.minimum, scaled)
     spread = jnp.sqrt(soa.total([n * n for n in scaled]))
     trusted = shortest > TRUST_MARGIN * rtol * inv_fro * spread  # NaN: False

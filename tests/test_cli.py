@@ -198,9 +198,11 @@ SUMMARY_KEYS = (
 )
 
 
+@pytest.mark.timeout(300)
 def test_paper_end_to_end(tmp_path: Path) -> None:
-    """Both case studies with a coarse spatial grid (~30 s, most of it the planar study's
-    1-degree grid and its MCS filters)."""
+    """Both case studies with a coarse spatial grid (~10-30 s, most of it the planar
+    study's 1-degree grid and its MCS filters). The job runs side jobs and the figures in
+    two background threads: a deadlock there fails on the timeout."""
     out = tmp_path / "paper"
     result = invoke("paper", "--out", str(out), "--spatial-step", "0.1")
     assert result.exit_code == 0, result.output

@@ -14,7 +14,7 @@ import contextvars
 import functools
 import os
 import threading
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -41,6 +41,23 @@ WORKERS = min(2, os.cpu_count() or 1)
 FIXED_BATCH: contextvars.ContextVar[int | None] = contextvars.ContextVar(
     "cablecap_fixed_batch", default=None
 )
+
+
+def compiled_size(n: int, chunk: int | None = None) -> int:
+    """Poses per compiled call of an evaluation of ``n`` poses: the chunk, or for fewer
+    poses the next power of two (so that a few compiled shapes serve every batch)."""
+    return min(chunk or DEFAULT_CHUNK, 1 << max(0, n - 1).bit_length())
+
+
+@contextlib.contextmanager
+def fixed_batch(size: int) -> Iterator[None]:
+    """Inside the block (in this thread), compile and pad every chunk at ``size`` poses: a
+    call on a few poses then reuses the program a larger call compiled at that size."""
+    token = FIXED_BATCH.set(size)
+    try:
+        yield
+    finally:
+        FIXED_BATCH.reset(token)
 
 
 def check_q(robot: Robot, q: ArrayLike, name: str = "q") -> np.ndarray:
@@ -105,7 +122,7 @@ def batched(
     n = int(np.prod(batch, dtype=np.int64))
     flat = [np.ascontiguousarray(a).reshape((n, *a.shape[nb:])) for a in arrays]
     # Small batches are padded to a power of two so that a few compiled shapes serve all.
-    size = FIXED_BATCH.get() or min(chunk or DEFAULT_CHUNK, 1 << max(0, n - 1).bit_length())
+    size = FIXED_BATCH.get() or compiled_size(n, chunk)
     kernel = _compiled(fn, robot, static)
     if n == 0:  # still return the right shapes and dtypes
         probe = kernel(*[jnp.ones((1, *a.shape[1:]), a.dtype) for a in flat])

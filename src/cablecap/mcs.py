@@ -135,19 +135,20 @@ def _iterate_ball(
     for i in range(1, steps + 1):
         if i > width:
             width = max(2 * width, i, 8)
-            flat_rho = _pad(rho0, width, periodic).reshape(-1)
-            flat_kap = _pad(kap0, width, periodic).reshape(-1)
+            # (rho, -kappa) side by side: one gather and one min serve both extremes.
+            pair = np.stack([_pad(rho0, width, periodic), -_pad(kap0, width, periodic)], -1)
+            flat = pair.reshape(-1, 2)
             padded = tuple(n + 2 * width for n in rho0.shape)
             strides = np.array([math.prod(padded[j + 1 :]) for j in range(k)])
             base = (coords + width).T @ strides
         offsets = _ring(i, k) @ strides
         at = base[active]
-        r_in, k_in = rho[active], kap[active]
+        low = np.stack([rho[active], -kap[active]], -1)
         chunk = max(1, GATHER_CHUNK // max(1, at.size))
         for c in range(0, offsets.size, chunk):
             idx = at[None, :] + offsets[c : c + chunk, None]
-            r_in = np.minimum(r_in, flat_rho[idx].min(axis=0))
-            k_in = np.maximum(k_in, flat_kap[idx].max(axis=0))
+            low = np.minimum(low, np.take(flat, idx, axis=0).min(axis=0))
+        r_in, k_in = low[:, 0], -low[:, 1]
         rho[active], kap[active] = r_in, k_in
         r = i * step
         with np.errstate(invalid="ignore", divide="ignore"):

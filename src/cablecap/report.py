@@ -7,24 +7,34 @@ the computed values and ``report.md`` with each published number beside the comp
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import xarray as xr
+from matplotlib.figure import Figure
 
 from . import plot, robots, sets
+from ._batch import compiled_size, fixed_batch
 from .dynamics import dynamics
-from .metrics import kappa as kappa_at
-from .metrics import seacm as seacm_at
+from .mcs import mcs_dataset
+from .metrics import evaluate
 from .model import Robot
 from .paths import capability_map, profile, task_scaling
 from .timeopt import time_optimal
-from .workspace import components, evaluate_grid, make_grid, volume_fraction
+from .workspace import (
+    compiled_batch,
+    components,
+    evaluate_grid,
+    make_grid,
+    volume_fraction,
+)
 
 #: The paper's published values (Section 5.2; REPRODUCTION.md).
 PUBLISHED: dict[str, Any] = {
@@ -67,22 +77,90 @@ def _argmax_deg(da: xr.DataArray) -> list[float]:
     return [round(float(np.rad2deg(da[d].values[i])), 6) for d, i in zip(da.dims, idx, strict=True)]
 
 
-def _accel_vertices(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """Vertices of A_a(q, 0) (eq. 7) for Fig. 7."""
-    d = dynamics(robot, q)
+def _accel_vertices(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
+    """Vertices of A_a(q, 0) (eq. 7) at each pose ``q (n, d)``, for Fig. 7. The dynamics
+    come from the program that :func:`cablecap.time_optimal` compiles for a path of
+    :data:`PATH_POINTS` (its batch size): one compilation for both."""
+    with fixed_batch(compiled_size(PATH_POINTS)):
+        d = dynamics(robot, q)
     m_inv = np.linalg.inv(d.M)
-    return sets.vertices(-m_inv @ d.L.T, d.f_min, d.f_max, -m_inv @ d.G)
+    gens, centre = -m_inv @ np.swapaxes(d.L, -1, -2), -np.einsum("nij,nj->ni", m_inv, d.G)
+    return [
+        sets.vertices(g, lo, hi, c)
+        for g, lo, hi, c in zip(gens, d.f_min, d.f_max, centre, strict=True)
+    ]
 
 
-def _planar(out: Path, log: Progress) -> tuple[dict[str, Any], list[Path]]:
+#: Points of each resampled path (Figs. 9 and 11; the time-optimal profile uses the same).
+PATH_POINTS = 301
+
+
+class _Background:
+    """Two worker threads beside the main one: one for the jobs that do not need the grid
+    (their XLA compilation releases the GIL, so they run on the second core while the grid
+    evaluates), one that builds and writes every figure in submission order (matplotlib is
+    then used from that thread alone)."""
+
+    def __init__(self) -> None:
+        self._jobs = ThreadPoolExecutor(1, thread_name_prefix="cablecap-report-jobs")
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="cablecap-report-figures")
+        self._figures: list[Future[tuple[Path, Path]]] = []
+
+    def __enter__(self) -> _Background:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for pool in (self._jobs, self._pool):
+            pool.shutdown(wait=True, cancel_futures=exc[0] is not None)
+
+    def submit[T](self, job: Callable[[], T]) -> Future[T]:
+        return self._jobs.submit(job)
+
+    def figure(
+        self, path: Path, draw: Callable[[Figure], object], figsize: tuple[float, float]
+    ) -> None:
+        """Build a figure of ``figsize`` with ``draw`` and save it as ``path`` .png/.pdf."""
+
+        def job() -> tuple[Path, Path]:
+            f = Figure(figsize=figsize)
+            draw(f)
+            return plot.save(f, path)
+
+        self._figures.append(self._pool.submit(job))
+
+    def written(self) -> list[Path]:
+        """Wait for the figures submitted so far; their files, in submission order."""
+        done = [p for fut in self._figures for p in fut.result()]
+        self._figures = []
+        return done
+
+
+def _planar(out: Path, log: Progress, bg: _Background) -> tuple[dict[str, Any], list[Path]]:
     robot = robots.paper_planar()
+    q1, q2 = np.deg2rad(Q1_DEG), np.deg2rad(Q2_DEG)
+    paths = {n: np.deg2rad(np.asarray(w)) for n, w in PATHS_DEG.items()}
+    # Independent of the grid: in the background while it evaluates.
+    corners = bg.submit(functools.partial(_accel_vertices, robot, np.stack([q1, q2])))
+    # The exact profile, time-optimal in W itself (no forces needed: ~30 ms a path). The
+    # paper's paths are polylines of collinear waypoints, so its curve is the one the
+    # profile resampled, parametrised by the same arc length: s / s_end is u and
+    # ||qdot|| = ||q'|| sd = sd.
+    optimal = {
+        n: bg.submit(functools.partial(time_optimal, robot, w, PATH_POINTS, with_forces=False))
+        for n, w in paths.items()
+    }
     step = np.deg2rad(1.0)
     grid = make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
     log(f"planar: {grid.size} poses (1 deg periodic grid)")
-    ds = evaluate_grid(robot, grid, ("seacm", "kappa", "sw", "pcw", "wcw", "mcs", "mcs_ball"))
-    q1, q2 = np.deg2rad(Q1_DEG), np.deg2rad(Q2_DEG)
-    s_q = seacm_at(robot, np.stack([q1, q2]))
-    k_q = kappa_at(robot, np.stack([q1, q2]))
+    ds = evaluate_grid(robot, grid, ("seacm", "kappa", "sw", "pcw", "wcw", "mcs"))
+    # The ball MCS (not a published number) in the background too: numpy, ~1.5 s.
+    ball = bg.submit(functools.partial(mcs_dataset, ds, "ball"))
+    # The Fig. 7 poses and the paths through the grid's program (its batch size, the same
+    # metrics kernel): no new compilation.
+    on_grid = compiled_batch(grid)
+    with fixed_batch(on_grid):
+        at = evaluate(robot, np.stack([q1, q2]), ("seacm", "kappa"))
+    s_q, k_q = at["seacm"], at["kappa"]
     summary = {
         "sw_fraction": volume_fraction(ds.sw),
         "sw_components": components(ds.sw),
@@ -97,37 +175,28 @@ def _planar(out: Path, log: Progress) -> tuple[dict[str, Any], list[Path]]:
         "seacm_argmax_deg": _argmax_deg(ds.seacm),
         "mcs_max": float(ds.mcs.max()),
         "mcs_argmax_deg": _argmax_deg(ds.mcs),
-        "mcs_max_ball": float(ds.mcs_ball.max()),
-        "mcs_ball_argmax_deg": _argmax_deg(ds.mcs_ball),
     }
-    ds.to_netcdf(out / "planar.nc")
-    files = [out / "planar.nc"]
-    import matplotlib.pyplot as plt
 
     def fig(name: str, draw: Callable[..., object], *args: object, **kw: object) -> None:
-        f, ax = plt.subplots(figsize=(6.4, 5.2))
-        draw(*args, ax=ax, **kw)
-        files.extend(plot.save(f, out / name))
-        plt.close(f)
+        bg.figure(out / name, lambda f: draw(*args, ax=f.subplots(), **kw), (6.4, 5.2))
 
     fig("fig6a_sw", plot.condition_map, ds.sw, title="Fig. 6a: static workspace")
     fig("fig6b_wcw", plot.condition_map, ds.wcw, title="Fig. 6b: wrench-closure workspace")
     speeds = (2.0, 4.0, 6.0)
-    for tag, q, qd, s, k in (("a", q1, Q1_DEG, s_q[0], k_q[0]), ("b", q2, Q2_DEG, s_q[1], k_q[1])):
+    for i, (tag, qd) in enumerate((("a", Q1_DEG), ("b", Q2_DEG))):
+        s, k = s_q[i], k_q[i]
         fig(
             f"fig7{tag}_accel_set",
-            plot.acceleration_set,
-            _accel_vertices(robot, q),
+            lambda *a, i=i, **kw: plot.acceleration_set(corners.result()[i], *a, **kw),
             float(s),
             kappa=float(k),
             speeds=speeds,
             title=f"Fig. 7{tag}: A_a at q = ({qd[0]:g}, {qd[1]:g}) deg, SEACM {float(s):.2f}",
         )
-    paths = {n: np.deg2rad(np.asarray(w)) for n, w in PATHS_DEG.items()}
     fig("fig8_seacm", plot.metric_map, ds.seacm, paths=paths, title="Fig. 8: SEACM")
     fig("fig10_mcs", plot.metric_map, ds.mcs, paths=paths, title="Fig. 10: MCS (box)")
-    fig("fig10b_mcs_ball", plot.metric_map, ds.mcs_ball, paths=paths, title="MCS (Euclidean ball)")
-    profiles = {n: profile(robot, w, n=301, mcs=ds.mcs) for n, w in paths.items()}
+    with fixed_batch(on_grid):
+        profiles = {n: profile(robot, w, n=PATH_POINTS, mcs=ds.mcs) for n, w in paths.items()}
     fig(
         "fig11_mcs_paths",
         plot.path_profiles,
@@ -135,17 +204,13 @@ def _planar(out: Path, log: Progress) -> tuple[dict[str, Any], list[Path]]:
         ylabel="MCS V_max (rad/s)",
         title="Fig. 11: MCS along the paths",
     )
-    f, axes = plt.subplots(1, len(profiles), figsize=(13, 4.8))
-    for ax, (name, p) in zip(np.atleast_1d(axes), profiles.items(), strict=True):
+    panels = []
+    for name, p in profiles.items():
         key = name.lower().replace(" ", "_")
         ts = task_scaling(
             p.s.values, p.seacm.values, p.kappa.values, p.curvature.values, p.mcs.values
         )
-        # The exact profile, time-optimal in W itself (no forces needed: ~30 ms a path).
-        # The paper's paths are polylines of collinear waypoints, so its curve is the one
-        # the profile resampled, parametrised by the same arc length: s / s_end is u and
-        # ||qdot|| = ||q'|| sd = sd.
-        best = time_optimal(robot, paths[name], n=p.sizes["s"], with_forces=False)
+        best = optimal[name].result()
         exact = np.linalg.norm(best.qdot, axis=1)
         summary[f"{key}_time_s"] = ts.duration
         summary[f"{key}_time_optimal_s"] = best.duration
@@ -154,24 +219,35 @@ def _planar(out: Path, log: Progress) -> tuple[dict[str, Any], list[Path]]:
         # conservative estimate (eq. 21) is non-negative, which is the point of the figure.
         top = max(8.0, float(np.ceil(1.05 * exact.max())))
         speeds_grid = np.linspace(0.0, top, 401)
-        rho = capability_map(p, speeds_grid)
-        plot.capability_map(
-            p.u.values,
-            speeds_grid,
-            rho.values,
-            ax=ax,
-            profile=(p.u.values, ts.speed),
-            title=f"Fig. 9: {name}, eq. (21) {ts.duration:.2f} s, exact {best.duration:.2f} s",
-        )
-        plot.overlay_profile(
-            ax, best.s / best.s[-1], exact, label="time-optimal (exact)", gid="exact"
-        )
-    files.extend(plot.save(f, out / "fig9_capability"))
-    plt.close(f)
-    return summary, files
+        panels.append((name, p, ts, best, exact, speeds_grid, capability_map(p, speeds_grid)))
+
+    def fig9(f: Figure) -> None:
+        axes = np.atleast_1d(f.subplots(1, len(panels)))
+        for ax, (name, p, ts, best, exact, speeds_grid, rho) in zip(axes, panels, strict=True):
+            plot.capability_map(
+                p.u.values,
+                speeds_grid,
+                rho.values,
+                ax=ax,
+                profile=(p.u.values, ts.speed),
+                title=f"Fig. 9: {name}, eq. (21) {ts.duration:.2f} s, exact {best.duration:.2f} s",
+            )
+            plot.overlay_profile(
+                ax, best.s / best.s[-1], exact, label="time-optimal (exact)", gid="exact"
+            )
+
+    bg.figure(out / "fig9_capability", fig9, (13, 4.8))
+    ds["mcs_ball"] = ball.result()
+    summary["mcs_max_ball"] = float(ds.mcs_ball.max())
+    summary["mcs_ball_argmax_deg"] = _argmax_deg(ds.mcs_ball)
+    fig("fig10b_mcs_ball", plot.metric_map, ds.mcs_ball, paths=paths, title="MCS (Euclidean ball)")
+    ds.to_netcdf(out / "planar.nc")
+    return summary, [out / "planar.nc", *bg.written()]
 
 
-def _spatial(out: Path, step: float, log: Progress) -> tuple[dict[str, Any], list[Path]]:
+def _spatial(
+    out: Path, step: float, log: Progress, bg: _Background
+) -> tuple[dict[str, Any], list[Path]]:
     robot = robots.paper_spatial()
     grid = make_grid(
         robot,
@@ -190,27 +266,31 @@ def _spatial(out: Path, step: float, log: Progress) -> tuple[dict[str, Any], lis
         "spatial_mcs_max": float(ds.mcs.max()),
     }
     ds.to_netcdf(out / "spatial.nc")
-    files = [out / "spatial.nc"]
-    import matplotlib.pyplot as plt
-
     zs = np.round(np.linspace(0.2, 0.8, 6) / step) * step
     for name, var, boolean in (
         ("fig13_spatial_seacm", ds.seacm, False),
         ("fig14_spatial_wcw", ds.wcw, True),
         ("fig15_spatial_mcs", ds.mcs, False),
     ):
-        f, axes = plt.subplots(2, 3, figsize=(13, 8))
-        plot.slices(
-            var,
-            along="z",
-            at=zs.tolist(),
-            axes=axes,
-            boolean=boolean,
-            title=f"{name.split('_')[0].replace('fig', 'Fig. ')}: x-y slices",
-        )
-        files.extend(plot.save(f, out / name))
-        plt.close(f)
-    return summary, files
+
+        def draw(
+            f: Figure, name: str = name, var: xr.DataArray = var, boolean: bool = boolean
+        ) -> None:
+            f.set_layout_engine("constrained")
+            axes = f.subplots(2, 3, sharex=True, sharey=True)
+            plot.slices(
+                var,
+                along="z",
+                at=zs.tolist(),
+                axes=axes,
+                boolean=boolean,
+                title=f"{name.split('_')[0].replace('fig', 'Fig. ')}: x-y slices",
+            )
+            for ax in axes.flat:  # shared axes: tick labels on the outer panels only
+                ax.label_outer()
+
+        bg.figure(out / name, draw, (13, 8))
+    return summary, [out / "spatial.nc", *bg.written()]
 
 
 def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
@@ -295,10 +375,11 @@ def paper(out: str | Path, spatial_step: float = 0.01, log: Progress | None = No
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    summary, files = _planar(out, say)
-    summary["planar_time_s"] = time.perf_counter() - t0
-    say(f"planar done in {summary['planar_time_s']:.1f} s")
-    spatial, more = _spatial(out, spatial_step, say)
+    with _Background() as bg:
+        summary, files = _planar(out, say, bg)
+        summary["planar_time_s"] = time.perf_counter() - t0
+        say(f"planar done in {summary['planar_time_s']:.1f} s")
+        spatial, more = _spatial(out, spatial_step, say, bg)
     summary.update(spatial)
     files.extend(more)
     summary["wall_time_s"] = time.perf_counter() - t0

@@ -29,7 +29,7 @@ import xarray as xr
 from scipy import ndimage
 
 from . import registry
-from ._batch import DEFAULT_CHUNK, FIXED_BATCH
+from ._batch import FIXED_BATCH, compiled_size
 from ._errors import InputError
 from .mcs import mcs_dataset
 from .metrics import dynamic_margin, evaluate, work_estimate, wrench_feasibility
@@ -225,7 +225,7 @@ def compiled_batch(grid: Grid, chunk: int | None = None) -> int:
     """Poses per compiled call of a one-call evaluation of the whole ``grid`` (the rule of
     ``cablecap._batch.batched``): the batch size that reduced runs and store blocks pin
     so that every pose sees the same XLA program as in that one call."""
-    return min(chunk or DEFAULT_CHUNK, 1 << max(0, grid.size - 1).bit_length())
+    return compiled_size(grid.size, chunk)
 
 
 def make_grid(

@@ -81,6 +81,26 @@ def test_acceleration_set_and_kappa_dense_equal_unrolled(
     _close(dense, unrolled)
 
 
+def test_set_metrics_dense_equal_unrolled(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The whole metrics kernel in both forms on the planar robot (m = 4 > d + 1 = 3: the
+    dense form certifies its sets by LAPACK's QR), at random poses and the two with the
+    links aligned (q2 = 0, 180 deg): the same SEACM, WCW, kappa and trusted flags (flat
+    sets: ``test_lapack_certificate_equals_unrolled``)."""
+    robot = ROBOTS["planar"]()
+    rng = np.random.default_rng(13)
+    q = np.concatenate([random_q(robot, rng, 16), np.deg2rad([[30.0, 0.0], [-60.0, 180.0]])])
+
+    def kernel(x):
+        out = metrics._metrics_kernel(robot, x, True, True)
+        return {k: out[k] for k in ("seacm", "wcw", "kappa", "trusted")}
+
+    dense, unrolled = _both(monkeypatch, kernel, q)
+    assert unrolled["trusted"][:16].all()
+    np.testing.assert_array_equal(dense.pop("trusted"), unrolled.pop("trusted"))
+    np.testing.assert_array_equal(dense.pop("wcw"), unrolled.pop("wcw"))
+    _close(dense, unrolled)
+
+
 @pytest.mark.parametrize(("d", "m"), [(3, 6), (9, 12)])
 @pytest.mark.parametrize("normalize", [True, False])
 def test_lapack_certificate_equals_unrolled(d: int, m: int, normalize: bool) -> None:

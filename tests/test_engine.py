@@ -25,7 +25,6 @@ from cablecap.caspr import load_caspr
 from cablecap.model import Robot
 from cablecap.sets import facets_kernel, signed_distance_kernel
 from poses import joint_limit_poses
-from test_dynamics import ROBOTS
 
 dynamics_module = importlib.import_module("cablecap.dynamics")
 
@@ -36,8 +35,6 @@ def _cases() -> list[object]:
     cases: list[object] = [
         pytest.param("paper-planar", id="paper-planar"),
         pytest.param("paper-spatial", id="paper-spatial"),
-        # 8 coordinates, 12 cables: the dense form, m > d + 1 (a LAPACK certificate).
-        pytest.param("long", id="long"),
     ]
     if CASPR.is_dir():
         for bodies in sorted(CASPR.rglob("*_bodies.xml")):
@@ -47,8 +44,6 @@ def _cases() -> list[object]:
 
 
 def _robot(which: str | Path) -> Robot:
-    if which == "long":
-        return ROBOTS["long"]()
     if isinstance(which, str):
         return robots.BUILTIN[which]()
     with warnings.catch_warnings():

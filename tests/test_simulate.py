@@ -141,7 +141,7 @@ def test_pose_dependent_force_bounds_are_the_ones_used() -> None:
     want = sets.vertices(
         -m_inv @ d.L[0].T, np.full(4, 20.0), np.full(4, ceiling[0]), -m_inv @ d.G[0]
     )
-    np.testing.assert_allclose(report._accel_vertices(robot, q[0]), want, atol=1e-9)
+    np.testing.assert_allclose(report._accel_vertices(robot, q[:1])[0], want, atol=1e-9)
 
 
 @pytest.mark.parametrize("record", [True, False])

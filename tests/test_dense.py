@@ -101,7 +101,7 @@ def test_set_metrics_dense_equal_unrolled(monkeypatch: pytest.MonkeyPatch) -> No
     _close(dense, unrolled)
 
 
-@pytest.mark.parametrize(("d", "m"), [(3, 6), (9, 12)])
+@pytest.mark.parametrize(("d", "m"), [(3, 6), (6, 9)])
 @pytest.mark.parametrize("normalize", [True, False])
 def test_lapack_certificate_equals_unrolled(d: int, m: int, normalize: bool) -> None:
     """For m > d + 1 the dense form certifies the set by LAPACK's QR (``lapack=True``):

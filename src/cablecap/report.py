@@ -103,14 +103,14 @@ class _Background:
 
     def __init__(self) -> None:
         self._jobs = ThreadPoolExecutor(1, thread_name_prefix="cablecap-report-jobs")
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="cablecap-report-figures")
+        self._drawing = ThreadPoolExecutor(1, thread_name_prefix="cablecap-report-figures")
         self._figures: list[Future[tuple[Path, Path]]] = []
 
     def __enter__(self) -> _Background:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        for pool in (self._jobs, self._pool):
+        for pool in (self._jobs, self._drawing):
             pool.shutdown(wait=True, cancel_futures=exc[0] is not None)
 
     def submit[T](self, job: Callable[[], T]) -> Future[T]:
@@ -126,7 +126,7 @@ class _Background:
             draw(f)
             return plot.save(f, path)
 
-        self._figures.append(self._pool.submit(job))
+        self._figures.append(self._drawing.submit(job))
 
     def written(self) -> list[Path]:
         """Wait for the figures submitted so far; their files, in submission order."""

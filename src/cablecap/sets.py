@@ -390,10 +390,9 @@ def _back_substitute(r_mat: soa.Mat, inv_diag: list[Array], b: Sequence[soa.Scal
 SAFE_SCALE = (1e-140, 1e140)
 
 
-def _lapack_certificate(unit_rows: soa.Mat, x: soa.Mat) -> tuple[list[Array], Array]:
+def _lapack_certificate(unit_rows: soa.Mat, like: Array) -> tuple[list[Array], Array]:
     """R's diagonal (d entries) and ``|R^-1|_F`` of ``U^T = Q R`` (``unit_rows``, m x d
-    nested lists over the batch ``...``) by LAPACK's QR and triangular solve."""
-    like = next(e for row in x for e in row if not isinstance(e, float))
+    nested lists over the batch ``like.shape``) by LAPACK's QR and triangular solve."""
     d = len(unit_rows[0])
     ut = jnp.moveaxis(soa.stack_mat(unit_rows, like), (0, 1), (-2, -1))  # (..., m, d)
     r_arr = jnp.linalg.qr(ut, mode="r")  # (..., d, d)
@@ -445,7 +444,8 @@ def householder_facets(
     unit_rows: soa.Mat = [[row[i] / safe[i] for row in x] for i in range(m)]
     diag: list[Array]
     if lapack and m > d + 1:
-        diag, inv_fro = _lapack_certificate(unit_rows, x)
+        like = next(e for row in x for e in row if not isinstance(e, float))
+        diag, inv_fro = _lapack_certificate(unit_rows, like)
     else:
         r_mat, reflectors = _householder_qr(unit_rows)
         diag = [soa.as_array(r_mat[c][c], safe[0]) for c in range(d)]

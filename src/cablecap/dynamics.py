@@ -181,6 +181,17 @@ def _linearized(g: Callable[[Array], Array], q: Array) -> tuple[Array, Array]:
     return values, jax.vmap(tangent)(eye)
 
 
+def _linearized_entries(
+    f: Callable[[list[Array]], Sequence[Scalar]], qs: Sequence[Array]
+) -> tuple[Array, Array]:
+    """:func:`_linearized` of a function of the coordinates' list that returns a list of
+    entries (constants among them): values ``(n, B)`` and Jacobian ``(d, n, B)``."""
+    like = qs[0]
+    return _linearized(
+        lambda x: jnp.stack([s.as_array(v, like) for v in f(list(x))]), s.stack(qs, like)
+    )
+
+
 def _partials(
     f: Callable[[Sequence[Array]], list[Scalar]], qs: Sequence[Array]
 ) -> tuple[list[Scalar], list[list[Scalar]]]:
@@ -191,9 +202,7 @@ def _partials(
     dense form only, :data:`DENSE_DOF`.)"""
     like = qs[0]
     if is_dense(len(qs)):
-        stacked, jac = _linearized(
-            lambda x: jnp.stack([s.as_array(v, like) for v in f(list(x))]), s.stack(qs, like)
-        )
+        stacked, jac = _linearized_entries(f, qs)
         return list(stacked), [list(row) for row in jac]
 
     def arrays(*xs: Array) -> list[Array]:
@@ -233,10 +242,7 @@ def mass_and_gravity_array(robot: Robot, qs: Sequence[Array]) -> tuple[Array, Ar
     bodies' Jacobian ``(d, links, 12, B)`` by einsums over links and axes."""
     d, k = len(qs), len(robot.links)
     like = qs[0]
-    values, jac = _linearized(
-        lambda x: jnp.stack([s.as_array(v, like) for v in _bodies(robot, list(x))]),
-        s.stack(qs, like),
-    )
+    values, jac = _linearized_entries(lambda x: _bodies(robot, x), qs)
     batch = values.shape[1:]
     values = values.reshape(k, 12, *batch)
     jac = jac.reshape(d, k, 12, *batch)
@@ -383,10 +389,7 @@ def cable_jacobian_array(robot: Robot, qs: Sequence[Array]) -> tuple[Array, Arra
     if not is_dense(len(qs)):
         lengths, rows = cable_jacobian(robot, qs)
         return s.stack(lengths, like), s.stack_mat(rows, like)
-    segments, jac = _linearized(
-        lambda x: jnp.stack([s.as_array(v, like) for v in _segments(robot, list(x))]),
-        s.stack(qs, like),
-    )
+    segments, jac = _linearized_entries(lambda x: _segments(robot, x), qs)
     counts = [_n_segments(c) for c in robot.cables]
     owner = np.zeros((len(counts), sum(counts)))  # owner[c, k]: segment k belongs to cable c
     for c, start in enumerate(np.cumsum([0, *counts[:-1]])):

@@ -431,9 +431,9 @@ def householder_facets(
     calls safely from many threads (see :func:`cablecap.metrics._kappa_dense`).
     """
     d, m = len(x), len(x[0])
+    like = next(e for row in x for e in row if not isinstance(e, float))
     factor: Array | float = 1.0
     if normalize:
-        like = next(e for row in x for e in row if not isinstance(e, float))
         absolute = [jnp.abs(e) for row in x for e in row]
         factor = _pow2_factor(functools.reduce(jnp.maximum, absolute, 0.0 * like))
         x = [[soa.mul(e, factor) for e in row] for row in x]  # exact: normals unchanged
@@ -444,7 +444,6 @@ def householder_facets(
     unit_rows: soa.Mat = [[row[i] / safe[i] for row in x] for i in range(m)]
     diag: list[Array]
     if lapack and m > d + 1:
-        like = next(e for row in x for e in row if not isinstance(e, float))
         diag, inv_fro = _lapack_certificate(unit_rows, like)
     else:
         r_mat, reflectors = _householder_qr(unit_rows)

@@ -68,7 +68,7 @@ import numpy as np
 import xarray as xr
 
 from . import registry
-from ._batch import FIXED_BATCH
+from ._batch import fixed_batch
 from ._errors import InputError
 from .mcs import Shape, grid_axes, mcs_dataset, mcs_region
 from .model import Robot
@@ -216,15 +216,11 @@ def _run_block(job: _Job, index: int) -> int:
     region = _block_region(job.shape, job.chunks, index)
     # XLA's rounding depends on the compiled batch size: compile every chunk at the size a
     # one-call evaluate_grid of the whole grid uses, so every pose sees the same program.
-    token = FIXED_BATCH.set(job.batch)
-    try:
-        with device_scope(job.device):
-            if job.reduce is None:
-                ds = evaluate_grid(job.robot, _subgrid(job.grid, region), job.metrics, job.batch)
-            else:
-                ds = _reduced_block(job, region)
-    finally:
-        FIXED_BATCH.reset(token)
+    with fixed_batch(job.batch), device_scope(job.device):
+        if job.reduce is None:
+            ds = evaluate_grid(job.robot, _subgrid(job.grid, region), job.metrics, job.batch)
+        else:
+            ds = _reduced_block(job, region)
     dims = [d for d in job.grid.dims if d not in job.whole]
     _write_region(ds, job.path, dict(zip(dims, region, strict=True)))
     _mark(job.path, str(index))

@@ -29,7 +29,7 @@ import xarray as xr
 from scipy import ndimage
 
 from . import registry
-from ._batch import FIXED_BATCH, compiled_size
+from ._batch import FIXED_BATCH, compiled_size, fixed_batch
 from ._errors import InputError
 from .mcs import mcs_dataset
 from .metrics import dynamic_margin, evaluate, work_estimate, wrench_feasibility
@@ -416,8 +416,7 @@ def _streamed(
     # XLA's rounding depends on the compiled batch size: compile at the size a one-call
     # evaluation of the whole grid uses (a caller's pin, a store block's, is the same).
     batch = FIXED_BATCH.get() or compiled_batch(grid, chunk)
-    token = FIXED_BATCH.set(batch)
-    try:
+    with fixed_batch(batch):
         kept = kept_grid(grid, red)
         kept_axes = [i for i, a in enumerate(grid.axes) if not a.fixed and a.name not in red.axes]
         folded_axes = [i for i, a in enumerate(grid.axes) if a.name in red.axes]
@@ -458,8 +457,6 @@ def _streamed(
                 at = local[starts]
                 acc[name][at] = fold(acc[name][at], runs)
         return {name: (acc[name], attrs[name]) for name in acc}
-    finally:
-        FIXED_BATCH.reset(token)
 
 
 def reduced_cells(

@@ -33,6 +33,11 @@ def const(x: object) -> Scalar:
     return x if isinstance(x, jax.Array) else float(x)  # type: ignore[arg-type]
 
 
+def is_zero(x: Scalar) -> bool:
+    """Whether ``x`` is the trace-time constant 0 (an entry known to vanish at every pose)."""
+    return isinstance(x, float) and x == 0.0
+
+
 def mul(a: Scalar, b: Scalar) -> Scalar:
     """``a * b``, folding the constants 0 and 1."""
     if isinstance(a, float):
@@ -186,8 +191,17 @@ def spectral_radius(a: Mat) -> jax.Array:
     :data:`BISECTION_STEPS` in a ``fori_loop``: no LAPACK call, and a pose's result does
     not depend on which poses share its call. Measured 4.6x faster than cyclic Jacobi
     sweeps on the 6x6 matrices of kappa (eq. 22), which need only the extreme eigenvalue."""
-    n = len(a)
     like = next(e for row in a for e in row if not isinstance(e, float))
+    # A coordinate whose row and column are structural zeros (kappa's P_i along a
+    # translation, on which M does not depend) adds the eigenvalue 0 only: dropped.
+    # (Only the lower triangle is read, here as below.)
+    live = [
+        i for i in range(len(a)) if any(not is_zero(a[max(i, j)][min(i, j)]) for j in range(len(a)))
+    ]
+    a = [[a[max(i, j)][min(i, j)] for j in live] for i in live]
+    n = len(a)
+    if n == 0:
+        return jnp.zeros_like(like)
     if n == 1:
         return jnp.abs(as_array(a[0][0], like))
     # Scaled to entries of at most 1 first: the squares below neither underflow nor overflow.

@@ -157,20 +157,42 @@ def _n_segments(cable: Cable) -> int:
 
 
 def _dependencies(f: Callable[..., list[Array]], like: Array, n: int) -> list[set[int]]:
-    """For each output of ``f(x_0, ..., x_{n-1})``, the inputs it depends on, read off its
-    jaxpr (an equation's outputs depend on all of its inputs: conservative, never wrong)."""
+    """For each output of ``f(x_0, ..., x_{n-1})``, the inputs along which its derivative is
+    not identically zero: read off the jaxpr of its d tangent maps, where JAX's symbolic zero
+    tangents (an output that no path from x_j reaches with a nonzero derivative, e.g. a mass
+    matrix entry along a translation) come out as broadcast literal zeros. Exact for what
+    JAX knows symbolically, never wrong: a derivative that only cancels numerically (R^T R)
+    is kept."""
     spec = jax.ShapeDtypeStruct(like.shape, like.dtype)
-    jaxpr = jax.make_jaxpr(f)(*[spec] * n).jaxpr
-    deps: dict[jcore.Var, set[int]] = {v: {i} for i, v in enumerate(jaxpr.invars)}
 
-    def of(v: object) -> set[int]:
-        return set() if isinstance(v, jcore.Literal) else deps.get(v, set())  # type: ignore[call-overload]
+    def tangents(*xs: Array) -> list[list[Array]]:
+        out = []
+        for j in range(n):
 
-    for eqn in jaxpr.eqns:
-        used = set().union(*(of(v) for v in eqn.invars))
-        for v in eqn.outvars:
-            deps[v] = used
-    return [of(v) for v in jaxpr.outvars]
+            def along(x: Array, j: int = j) -> list[Array]:
+                return f(*xs[:j], x, *xs[j + 1 :])
+
+            out.append(jax.jvp(along, (xs[j],), (jnp.ones_like(xs[j]),))[1])
+        return out
+
+    jaxpr = jax.make_jaxpr(tangents)(*[spec] * n).jaxpr
+    producer = {v: eqn for eqn in jaxpr.eqns for v in eqn.outvars}
+
+    def zero(v: object) -> bool:
+        if isinstance(v, jcore.Literal):
+            return bool(np.all(np.asarray(v.val) == 0))
+        eqn = producer.get(v)  # type: ignore[call-overload]
+        if eqn is None or eqn.primitive.name not in _PASS_ZERO:
+            return False
+        return zero(eqn.invars[0])
+
+    outs = jaxpr.outvars
+    k = len(outs) // n if n else 0
+    return [{j for j in range(n) if not zero(outs[j * k + i])} for i in range(k)]
+
+
+#: Primitives that carry a zero through unchanged (how JAX instantiates a symbolic zero).
+_PASS_ZERO = frozenset({"broadcast_in_dim", "convert_element_type", "reshape", "copy"})
 
 
 def _linearized(g: Callable[[Array], Array], q: Array) -> tuple[Array, Array]:

@@ -234,13 +234,13 @@ def kappa_kernel(
     stacked: Mat = [
         [
             0.0
-            if all(_is_zero(p[i][a][b]) for i in range(d))
+            if all(s.is_zero(p[i][a][b]) for i in range(d))
             else jnp.stack([s.as_array(p[i][a][b], like) for i in range(d)])
             for b in range(d)
         ]
         for a in range(d)
     ]
-    if all(_is_zero(e) for row in stacked for e in row):
+    if all(s.is_zero(e) for row in stacked for e in row):
         return jnp.zeros_like(like)
     sig = radius(stacked)  # (d, B): sigma_max(P_i), P_i symmetric
     return jnp.sqrt(functools.reduce(jnp.add, list(sig * sig)))
@@ -257,10 +257,6 @@ def _kappa_dense(robot: Robot, qs: list[Array], low: Mat) -> Array:
     p = jnp.einsum("ij...,jab...->...iab", m_inv, christoffel_array(robot, qs))
     sig = jnp.max(jnp.abs(jnp.linalg.eigvalsh(p)), axis=-1)  # (B, d)
     return jnp.sqrt(jnp.sum(sig * sig, axis=-1))
-
-
-def _is_zero(x: Scalar) -> bool:
-    return isinstance(x, float) and x == 0.0
 
 
 def _metrics_kernel(

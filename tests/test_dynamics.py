@@ -407,6 +407,36 @@ def test_mass_matrix_derivative_three_ways(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
+def test_structural_zero_derivatives_are_zero(name: str) -> None:
+    """Entries of M the engine treats as independent of q_j (the constant 0.0 derivative,
+    read off JAX's symbolic zero tangents) really are: central differences at random poses
+    vanish to rounding. And the analysis finds the structure there is: the spatial robot's
+    M does not depend on its translations."""
+    from cablecap import _soa
+    from cablecap.dynamics import _lower, _partials, mass_and_gravity
+
+    robot = ROBOTS[name]()
+    d = robot.dof
+    q = random_q(robot, np.random.default_rng(11), 4)
+    with jax.enable_x64(True):
+        qs = list(jnp.asarray(q.T))
+        _, dm = _partials(lambda x: _lower(mass_and_gravity(robot, x)[0]), qs)
+    flagged = np.array([[_soa.is_zero(e) for e in row] for row in dm])  # (d, d(d+1)/2)
+    lower = np.tril_indices(d)
+    h = 1e-6
+    for j in range(d):
+        step = h * np.eye(d)[j]
+        diff = (cablecap.dynamics(robot, q + step).M - cablecap.dynamics(robot, q - step).M) / (
+            2 * h
+        )
+        tri = diff[:, lower[0], lower[1]]  # (4, d(d+1)/2)
+        assert np.all(np.abs(tri[:, flagged[j]]) < 1e-8), (name, j)
+    if name == "spatial":
+        assert flagged[:3].all()  # dM/dx, dM/dy, dM/dz
+        assert not flagged[3:].all()
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
 def test_christoffel_identities(name: str) -> None:
     robot = ROBOTS[name]()
     rng = np.random.default_rng(6)

@@ -148,6 +148,35 @@ def test_spectral_radius_equals_eigvalsh(n: int, scale: float) -> None:
     np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14 * scale)
 
 
+def test_spectral_radius_drops_structurally_zero_coordinates() -> None:
+    """Rows and columns that are the constant 0.0 (kappa's P_i along a translation) only add
+    the eigenvalue 0: the radius of the rest, against eigvalsh of the whole matrix, with the
+    zero coordinates interleaved and with a negative dominant eigenvalue."""
+    from cablecap import _soa
+
+    rng = np.random.default_rng(7)
+    b, n, live = 300, 6, [1, 3, 4]
+    block = rng.normal(size=(b, 3, 3))
+    block = block + np.swapaxes(block, 1, 2)
+    block[:100] -= 8.0 * np.eye(3)  # dominant eigenvalue negative
+    full = np.zeros((b, n, n))
+    full[:, np.ix_(live, live)[0], np.ix_(live, live)[1]] = block
+    want = np.max(np.abs(np.linalg.eigvalsh(full)), axis=-1)
+    with jax.enable_x64(True):
+        arr = jnp.asarray(np.moveaxis(block, 0, -1))  # (3, 3, B)
+
+        def radius(x: jax.Array) -> jax.Array:
+            pos = {c: k for k, c in enumerate(live)}
+            mat = [
+                [x[pos[i], pos[j]] if i in pos and j in pos else 0.0 for j in range(n)]
+                for i in range(n)
+            ]
+            return _soa.spectral_radius(mat)
+
+        got = np.asarray(jax.jit(radius)(arr))
+    np.testing.assert_allclose(got, want, rtol=1e-14)
+
+
 @pytest.mark.parametrize("factor", [1e-200, 1e200])
 def test_sets_of_extreme_scale_fall_back_to_the_normalized_kernel(factor: float) -> None:
     """Without gravity, SEACM scales with the force bounds. Scaled by 1e-200 or 1e200 the

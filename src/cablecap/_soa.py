@@ -187,10 +187,11 @@ BISECTION_STEPS = 54
 
 def spectral_radius(a: Mat) -> jax.Array:
     """``max |eigenvalue|`` of a symmetric nested-list matrix (n x n, entries over the
-    batch): Householder tridiagonalization, then bisection on Sturm counts, a fixed
-    :data:`BISECTION_STEPS` in a ``fori_loop``: no LAPACK call, and a pose's result does
-    not depend on which poses share its call. Measured 4.6x faster than cyclic Jacobi
-    sweeps on the 6x6 matrices of kappa (eq. 22), which need only the extreme eigenvalue."""
+    batch): in closed form for n <= 2, else Householder tridiagonalization, then bisection
+    on Sturm counts, a fixed :data:`BISECTION_STEPS` in a ``fori_loop``: no LAPACK call,
+    and a pose's result does not depend on which poses share its call. Measured 4.6x
+    faster than cyclic Jacobi sweeps on the 6x6 matrices of kappa (eq. 22), which need only
+    the extreme eigenvalue."""
     like = next(e for row in a for e in row if not isinstance(e, float))
     # A coordinate whose row and column are structural zeros (kappa's P_i along a
     # translation, on which M does not depend) adds the eigenvalue 0 only: dropped.
@@ -210,6 +211,10 @@ def spectral_radius(a: Mat) -> jax.Array:
     )
     inverse = 1.0 / jnp.where(scale > 0, scale, 1.0)
     t = [[mul(a[max(i, j)][min(i, j)], inverse) for j in range(n)] for i in range(n)]
+    if n == 2:  # eigenvalues m +- r: the radius |m| + r, a sum of nonnegative terms
+        m, h = mul(0.5, add(t[0][0], t[1][1])), mul(0.5, sub(t[0][0], t[1][1]))
+        r = jnp.sqrt(as_array(add(mul(h, h), mul(t[1][0], t[1][0])), like))
+        return (jnp.abs(as_array(m, like)) + r) * scale
     # Householder tridiagonalization: reflect column k below its subdiagonal onto e_{k+1}.
     for k in range(n - 2):
         col = [t[r][k] for r in range(k + 1, n)]

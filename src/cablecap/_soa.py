@@ -211,10 +211,10 @@ def spectral_radius(a: Mat) -> jax.Array:
     )
     inverse = 1.0 / jnp.where(scale > 0, scale, 1.0)
     t = [[mul(a[max(i, j)][min(i, j)], inverse) for j in range(n)] for i in range(n)]
-    if n == 2:  # eigenvalues m +- r: the radius |m| + r, a sum of nonnegative terms
-        m, h = mul(0.5, add(t[0][0], t[1][1])), mul(0.5, sub(t[0][0], t[1][1]))
-        r = jnp.sqrt(as_array(add(mul(h, h), mul(t[1][0], t[1][0])), like))
-        return (jnp.abs(as_array(m, like)) + r) * scale
+    if n == 2:  # eigenvalues mean +- spread: the radius |mean| + spread, both nonnegative
+        mean, half = mul(0.5, add(t[0][0], t[1][1])), mul(0.5, sub(t[0][0], t[1][1]))
+        spread = jnp.sqrt(as_array(add(mul(half, half), mul(t[1][0], t[1][0])), like))
+        return (jnp.abs(as_array(mean, like)) + spread) * scale
     # Householder tridiagonalization: reflect column k below its subdiagonal onto e_{k+1}.
     for k in range(n - 2):
         col = [t[r][k] for r in range(k + 1, n)]

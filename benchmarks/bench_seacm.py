@@ -8,7 +8,9 @@ distance) on a sample of the same poses, measured in the same run, with the rati
     python benchmarks/bench_seacm.py [--step 0.01] [--sample 40] [--all]
 
 ``--all`` also times SEACM, WCW and kappa together, in the same run (that ratio is against
-SEACM by the hull method alone, so it understates the advantage).
+SEACM by the hull method alone, so it understates the advantage). The last lines check the
+spatial ratios against issue 14's targets (>= 10,000x SEACM, >= 5,000x all three); the
+planar figures are printed, not checked (the hull method is cheap on a 2-D set).
 """
 
 from __future__ import annotations
@@ -50,7 +52,13 @@ def hull_seacm(robot: cablecap.Robot, q: np.ndarray) -> float:
     )
 
 
-def bench(robot: cablecap.Robot, q: np.ndarray, sample: int, names: tuple[str, ...]) -> None:
+#: Issue 14's targets for the spatial robot: the ratio to the hull method, by metric set.
+TARGETS = {("seacm",): 10_000, ("seacm", "wcw", "kappa"): 5_000}
+
+
+def bench(robot: cablecap.Robot, q: np.ndarray, sample: int, names: tuple[str, ...]) -> float:
+    """Time ``names`` on the poses ``q`` and the hull method on a sample; print one row and
+    return the ratio."""
     cablecap.evaluate(robot, q[:16], names)  # compile once outside the timing
     cablecap.evaluate(robot, q[:4096], names)  # full-size chunks compiled too
     t = time.perf_counter()
@@ -71,6 +79,7 @@ def bench(robot: cablecap.Robot, q: np.ndarray, sample: int, names: tuple[str, .
         f"({1e6 / rate:6.2f} us/pose) | hull {1e3 * per_hull:7.2f} ms/pose on {pick.size} "
         f"poses | ratio {per_hull * rate:8.0f}x | max rel diff {err:.1e}"
     )
+    return per_hull * rate
 
 
 def main() -> None:
@@ -86,10 +95,17 @@ def main() -> None:
         f"jax {__import__('jax').__version__}"
     )
     planar, spatial = robots.paper_planar(), robots.paper_spatial()
+    ratios = {}
     for robot, step in ((planar, np.deg2rad(1.0)), (spatial, args.step)):
         q = grid_poses(robot, step)
         for names in runs:
-            bench(robot, q, args.sample, names)
+            ratios[robot.name, names] = bench(robot, q, args.sample, names)
+    print()
+    for names in runs:
+        got, want = ratios["paper-spatial", names], TARGETS[names]
+        verdict = "PASS" if got >= want else "FAIL"
+        label = "+".join(names)
+        print(f"acceptance (issue 14): spatial {label} {got:,.0f}x >= {want:,}x: {verdict}")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ would hide whether anything is written to or read from disk. Every test points t
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -23,6 +22,7 @@ from jax.experimental.compilation_cache import compilation_cache
 from typer.testing import CliRunner
 
 import cablecap
+import strict_json
 from cablecap import _cache
 from cablecap.cli import app
 
@@ -72,7 +72,7 @@ def test_cli_fills_the_cache_then_reuses_it(tmp_path: Path) -> None:
     assert written, "the cold run wrote no compiled kernel"
     warm = cablecap_process(POSE, cache)
     assert warm.stdout == cold.stdout
-    assert round(json.loads(warm.stdout)["seacm"], 2) == 141.91
+    assert round(strict_json.loads(warm.stdout)["seacm"], 2) == 141.91
     # Every kernel came from the cache: nothing new was compiled and written.
     assert entries(cache) == written
 
@@ -85,7 +85,7 @@ def test_cli_off_switch_writes_nothing(tmp_path: Path, switch: str) -> None:
     else:
         name, _, value = switch.partition("=")
         proc = cablecap_process(POSE, cache, **{name: value})
-    assert round(json.loads(proc.stdout)["seacm"], 2) == 141.91
+    assert round(strict_json.loads(proc.stdout)["seacm"], 2) == 141.91
     assert entries(cache) == set()
 
 

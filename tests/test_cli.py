@@ -8,7 +8,6 @@ compared with the library's.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import shutil
@@ -21,6 +20,8 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
+import strict_json
+from cablecap import Attachment, Cable, Link, Robot, save
 from cablecap.cli import app
 from cablecap.metrics import METRICS
 from cablecap.report import PATHS_DEG
@@ -58,7 +59,7 @@ def test_robots_lists_the_built_ins() -> None:
 def test_pose_json_gives_the_published_seacm() -> None:
     result = invoke("pose", "paper-planar", "--q", "0,150", "--deg", "--json")
     assert result.exit_code == 0, result.output
-    out = json.loads(result.stdout)
+    out = strict_json.loads(result.stdout)
     # Published: SEACM 141.91 rad/s^2 at q2 = (0, 150) deg (Section 5.2, Fig. 7b).
     assert round(out["seacm"], 2) == 141.91
     assert out["robot"] == "paper-planar"
@@ -152,10 +153,12 @@ def test_convert_then_pose_gives_the_same_seacm(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     assert target.is_file()
     pose = ("--q", "0,150", "--deg", "--json")
-    built_in = json.loads(invoke("pose", "paper-planar", *pose).stdout)
+    built_in = strict_json.loads(invoke("pose", "paper-planar", *pose).stdout)
     from_file = invoke("pose", str(target), *pose)
     assert from_file.exit_code == 0, from_file.output
-    assert json.loads(from_file.stdout)["seacm"] == pytest.approx(built_in["seacm"], rel=1e-12)
+    assert strict_json.loads(from_file.stdout)["seacm"] == pytest.approx(
+        built_in["seacm"], rel=1e-12
+    )
 
 
 def test_console_script_bad_input_exit_code() -> None:
@@ -206,7 +209,7 @@ def test_paper_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "paper"
     result = invoke("paper", "--out", str(out), "--spatial-step", "0.1")
     assert result.exit_code == 0, result.output
-    summary = json.loads((out / "summary.json").read_text())
+    summary = strict_json.loads((out / "summary.json").read_text())
     assert set(SUMMARY_KEYS) <= set(summary)
     for key in ("sw_fraction", "wcw_fraction", "pcw_fraction"):
         assert 0.0 <= summary[key] <= 1.0, key
@@ -246,3 +249,48 @@ def test_paper_bad_step(tmp_path: Path) -> None:
     out = tmp_path / "paper"
     assert_usage_error(invoke("paper", "--out", str(out), "--spatial-step", "0"), "--spatial-step")
     assert not out.exists()
+
+
+def _point_mass() -> Robot:
+    """A point mass on P_XZ held by three cables: M is constant, so kappa = 0 everywhere;
+    at z = -1 m the platform sits on cable 3's base point (a zero-length cable)."""
+    inertia = ((0.01, 0.0, 0.0), (0.0, 0.01, 0.0), (0.0, 0.0, 0.01))
+    link = Link("mass", "P_XZ", mass=1.0, inertia=inertia)
+    bases = ((-1.0, 0.0, 1.0), (1.0, 0.0, 1.0), (0.0, 0.0, -1.0))
+    cables = tuple(
+        Cable(f"c{i}", (Attachment(0, b), Attachment(1, (0.0, 0.0, 0.0))), 0.0, 100.0)
+        for i, b in enumerate(bases, start=1)
+    )
+    return Robot("point-mass", (link,), cables, gravity=(0.0, 0.0, -9.81))
+
+
+def test_pose_json_is_strict_where_numbers_are_not_finite(tmp_path: Path) -> None:
+    """kappa = 0 gives an infinite speed bound and a zero-length cable NaN metrics: both
+    are null in the JSON, each with a note saying why, and strict parsers accept it."""
+    path = tmp_path / "point_mass.toml"
+    save(_point_mass(), path)
+    result = invoke("pose", str(path), "--q", "0,0", "--json")
+    assert result.exit_code == 0, result.output
+    assert "Infinity" not in result.stdout and "NaN" not in result.stdout
+    out = strict_json.loads(result.stdout)
+    assert out["kappa"] == 0.0 and out["speed_bound"] is None
+    assert "kappa = 0" in out["speed_bound_note"]
+    assert out["seacm"] > 0 and "seacm_note" not in out
+    degenerate = strict_json.loads(invoke("pose", str(path), "--q", "0,-1", "--json").stdout)
+    for name in ("seacm", "speed_bound", "wcw", "sw", "pcw"):
+        assert degenerate[name] is None, name
+        assert "undefined at this pose" in degenerate[f"{name}_note"], name
+    assert degenerate["kappa"] == 0.0
+
+
+CASPR_MODELS = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
+KNTU = CASPR_MODELS / "SCDM/planar_manipulators/KNTU_planar/KNTU_planar_bodies.xml"
+
+
+@pytest.mark.skipif(not KNTU.is_file(), reason="../shared/caspr-models is not beside the repo")
+def test_pose_json_of_a_caspr_robot_with_kappa_zero() -> None:
+    """KNTU_planar (a planar platform, x, y, theta) at q = 0: kappa = 0 there."""
+    result = invoke("pose", str(KNTU), "--q", "0,0,0", "--json")
+    assert result.exit_code == 0, result.output
+    out = strict_json.loads(result.stdout)
+    assert out["kappa"] == 0.0 and out["speed_bound"] is None and out["speed_bound_note"]

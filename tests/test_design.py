@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ import scipy.optimize
 from typer.testing import CliRunner
 
 import cablecap
+import strict_json
 from cablecap import design as dsn
 from cablecap.cli import app
 
@@ -641,7 +641,7 @@ def test_cli_design_frame_scale_with_a_minimum_length(tmp_path: Path) -> None:
          "--iterations", "4", "--out", str(out)],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
-    report = json.loads((tmp_path / "scaled-report" / "report.json").read_text())
+    report = strict_json.loads((tmp_path / "scaled-report" / "report.json").read_text())
     assert report["min_cable_length"] == SHORTEST
     before, scale = report["parameters"]["frame scale"]
     assert before == 1.0 and 0.8 <= scale <= 1.2 and scale != 1.0

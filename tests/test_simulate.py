@@ -85,15 +85,14 @@ def test_bad_input() -> None:
 
 
 def test_validate_mcs_command() -> None:
-    import json
-
     from typer.testing import CliRunner
 
+    import strict_json
     from cablecap.cli import app
 
     run = CliRunner().invoke(app, ["validate-mcs", "paper-planar", "--samples", "20", "--json"])
     assert run.exit_code == 0, run.output
-    out = json.loads(run.output)
+    out = strict_json.loads(run.output)
     assert out["samples"] == 20 and out["violations"] == 0 and out["grid_poses"] == 129600
     bad = CliRunner().invoke(app, ["validate-mcs", "paper-planar", "--samples", "0"])
     assert bad.exit_code == 2

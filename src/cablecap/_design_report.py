@@ -4,7 +4,6 @@ Markdown. An edge module (matplotlib), imported by the CLI only."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -13,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _json
 from . import _soa as s
 from .design import DesignResult, RegionObjective
 from .dynamics import frames, point
@@ -186,7 +186,7 @@ def write(
         ),
     }
     path = folder / "report.json"
-    path.write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    path.write_text(_json.dumps(summary, indent=1), encoding="utf-8")
     files.append(path)
     rows = "\n".join(
         f"| {label} | {a:.6g} | {b:.6g} | {b - a:+.4g} |"

@@ -56,7 +56,7 @@ def maximal_minors(a: jax.Array, k: int) -> jax.Array:
 
     Returns
     -------
-    array, shape (..., C(n, k), C(p, k)): entry [r, c] is det(a[rows_r][:, cols_c]) with row
+    array, shape (..., C(n, k), C(p, k)): entry [r, c] is ``det(a[rows_r][:, cols_c])`` with row
     and column subsets in ``itertools.combinations`` order.
     """
     n, p = a.shape[-2:]

@@ -13,7 +13,6 @@ dask, matplotlib) are imported by the commands that need them, not here.
 from __future__ import annotations
 
 import functools
-import json
 import math
 import sys
 import time
@@ -24,7 +23,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from . import _cache, registry
+from . import _cache, _json, registry
 from ._errors import CablecapError, InputError
 from .model import Robot
 from .robots import BUILTIN
@@ -214,17 +213,16 @@ def pose(
     }
     for name, v in out.items():
         x = float(v)
-        result[name] = None if math.isnan(x) else (bool(x) if registry.METRICS[name].boolean else x)
+        result[name] = bool(x) if registry.METRICS[name].boolean and not math.isnan(x) else x
     # Too many facets to enumerate: say so, with the certified lower bound and the gap.
     result["method"] = work_estimate(robot).method
     method_line = result["method"]
     if result["method"] != EXACT:
-        lower = float(seacm_bounds(robot, values).lower)
-        result["seacm_lower"] = None if math.isnan(lower) else lower
-        if result["seacm"] is not None and not math.isnan(lower):
+        result["seacm_lower"] = lower = float(seacm_bounds(robot, values).lower)
+        if not math.isnan(result["seacm"]) and not math.isnan(lower):
             method_line = method_line[:-1] + f", gap {result['seacm'] - lower:.6g})"
     if as_json:
-        typer.echo(json.dumps(result, indent=2))
+        typer.echo(_json.dumps(result, notes=_pose_notes(result)))
         return
     typer.echo(
         f"robot {robot.name}  q = " + ", ".join(f"{k}={v:g}" for k, v in result["q"].items())
@@ -234,6 +232,15 @@ def pose(
     if "seacm_lower" in result:
         typer.echo(f"  {'seacm_lower':12s} {result['seacm_lower']}")
     typer.echo(f"  method: {method_line}")
+
+
+def _pose_notes(result: dict[str, Any]) -> dict[str, str]:
+    """Why a metric of :func:`pose` is not a finite number (the ``<name>_note`` of --json)."""
+    undefined = "undefined at this pose (degenerate: e.g. a cable of zero length)"
+    notes = dict.fromkeys(result, undefined)
+    if result.get("kappa") == 0.0 and result.get("speed_bound") == math.inf:
+        notes["speed_bound"] = "kappa = 0: no Coriolis bound, so eq. (14) limits no speed"
+    return notes
 
 
 def _parse_axis(text: str, deg: bool, units: dict[str, str]) -> tuple[str, tuple[float, ...]]:
@@ -811,7 +818,7 @@ def validate_mcs_command(
         out["controllability_worst_residual"] = check.worst_residual
     out.update(robot=robot.name, grid_poses=grid.size, wall_time_s=time.perf_counter() - t0)
     if as_json:
-        typer.echo(json.dumps(out, indent=2))
+        typer.echo(_json.dumps(out))
     else:
         typer.echo(
             f"{robot.name}: {out['violations']} violations in {samples} braking manoeuvres "

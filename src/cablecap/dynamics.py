@@ -344,8 +344,8 @@ def _lower(m: Mat) -> list[Scalar]:
 
 
 def christoffel(robot: Robot, qs: Sequence[Array]) -> list[Mat]:
-    """N (d x d x d) with C_i = qdot^T N[i] qdot: Christoffel symbols of the first kind,
-    N[i][j][k] = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2 (symmetric in j, k); from
+    """N (d x d x d) with ``C_i = qdot^T N[i] qdot``: Christoffel symbols of the first kind,
+    ``N[i][j][k] = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2`` (symmetric in j, k); from
     :data:`DENSE_DOF` coordinates on, views of :func:`christoffel_array`."""
     if is_dense(len(qs)):
         return [[list(row) for row in n_i] for n_i in christoffel_array(robot, qs)]

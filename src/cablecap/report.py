@@ -8,7 +8,6 @@ the computed values and ``report.md`` with each published number beside the comp
 from __future__ import annotations
 
 import functools
-import json
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -20,7 +19,7 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from . import plot, robots, sets
+from . import _json, plot, robots, sets
 from ._batch import compiled_size, fixed_batch
 from .dynamics import dynamics
 from .mcs import mcs_dataset
@@ -384,7 +383,7 @@ def paper(out: str | Path, spatial_step: float = 0.01, log: Progress | None = No
     files.extend(more)
     summary["wall_time_s"] = time.perf_counter() - t0
     summary["published"] = PUBLISHED
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    (out / "summary.json").write_text(_json.dumps(summary))
     files.append(out / "summary.json")
     files.append(_report_md(summary, files, out))
     return PaperResult(summary, tuple(files))

@@ -1,6 +1,6 @@
 # The documentation site: `pip install -e '.[docs]' && mkdocs build --strict` (README).
 # mkdocs-gallery executes every examples/plot_*.py at build time, so an example that
-# drifts from the API fails the build (STYLE.md, habit 8).
+# drifts from the API fails the build (docs/contributing.md).
 site_name: cablecap
 site_description: Motion capability of cable-driven robots - available acceleration set, SEACM, MCS, workspaces.
 repo_name: cablecap
@@ -23,8 +23,12 @@ nav:
   - Getting started: getting-started.md
   - Your robot in five minutes: your-robot.md
   - Concepts: concepts.md
+  - User guide: guide.md
+  - Reproducing the paper: reproduction.md
   - Gallery: gallery/index.md
   - Command line: cli.md
+  - Performance: performance.md
+  - Contributing: contributing.md
   - API reference:
       - api/index.md
       - cablecap (package, errors): api/cablecap.md
@@ -72,10 +76,12 @@ extra_css:
 
 extra_javascript:
   - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  # Served by the site itself (docs/hooks/mathjax.py), not a CDN: formulas render offline.
+  - javascripts/mathjax/tex-mml-chtml.js
 
 hooks:
   - docs/hooks/cli_reference.py
+  - docs/hooks/mathjax.py
 
 plugins:
   - search

@@ -12,7 +12,7 @@ from cablecap import _batch
 from cablecap.robots import paper_planar
 from cablecap.workspace import evaluate_grid, make_grid
 
-#: The published grid's metrics (REPRODUCTION.md: SW, WCW, SEACM and box MCS).
+#: The published grid's metrics (docs/reproduction.md: SW, WCW, SEACM and box MCS).
 GRID_METRICS = ("seacm", "kappa", "sw", "pcw", "wcw", "mcs")
 
 #: The library's own chunk size, read before any test shrinks it.

@@ -215,7 +215,7 @@ def test_paper_end_to_end(tmp_path: Path) -> None:
         assert 0.0 <= summary[key] <= 1.0, key
     for key in ("spatial_sw_fraction", "spatial_wcw_fraction"):
         assert 0.0 <= summary[key] <= 1.0, key
-    # Published (Section 5.2; REPRODUCTION.md): SW 87.1 % in 1 region, WCW 67.4 % in 2,
+    # Published (Section 5.2; docs/reproduction.md): SW 87.1 % in 1 region, WCW 67.4 % in 2,
     # SEACM(0, 150 deg) 141.91, max SEACM 187.42, max MCS 7.69.
     assert round(100 * summary["sw_fraction"], 1) == 87.1 and summary["sw_components"] == 1
     assert round(100 * summary["wcw_fraction"], 1) == 67.4 and summary["wcw_components"] == 2

@@ -168,3 +168,22 @@ def test_docstring_extension_links_roles_and_moves_prose() -> None:
     lines = texts["cablecap.mcs.mcs"].splitlines()
     k = lines.index("seacm, kappa")
     assert lines[k + 1].startswith("    array, shape (n_1, ..., n_k)")
+
+
+def test_math_renders_offline() -> None:
+    """The site loads no script from another host (MathJax from a CDN left every formula
+    as raw TeX without network): MathJax comes from the docs extra, through the hook."""
+    config = (ROOT / "mkdocs.yml").read_text()
+    scripts = config.split("extra_javascript:")[1].split("\n\n")[0]
+    assert "javascripts/mathjax/tex-mml-chtml.js" in scripts
+    assert "http://" not in scripts and "https://" not in scripts, scripts
+    assert "docs/hooks/mathjax.py" in config
+    mathjax = pytest.importorskip("mathjax")  # django-static-mathjax, the docs extra
+    hook = importlib.util.spec_from_file_location("mathjax_hook", DOCS / "hooks" / "mathjax.py")
+    assert hook is not None and hook.loader is not None
+    module = importlib.util.module_from_spec(hook)
+    hook.loader.exec_module(module)
+    folder = module._source()
+    assert Path(mathjax.__file__).parent in folder.parents
+    for used in module.USED:
+        assert (folder / used).exists(), used

@@ -1,6 +1,6 @@
 """Maximum controllable speed (Algorithm 1, cablecap.mcs) against a brute-force loop.
 
-The brute force follows REPRODUCTION.md's reading of Algorithm 1 literally: for every
+The brute force follows docs/reproduction.md's reading of Algorithm 1 literally: for every
 cell and every i = 1..cap it collects the neighbourhood of radius r_i = i * step by
 comparing index distances to every other cell (wrapped on periodic axes, the grid's edge
 clipping the others), takes rho_min = min(max(SEACM, 0)) and kappa_max = max(kappa) over

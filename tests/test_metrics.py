@@ -1,7 +1,7 @@
 """Metrics (cablecap.metrics) against the paper's published numbers and independent
 constructions.
 
-- The planar robot's 1-degree workspace reproduces Section 5.2 (REPRODUCTION.md table).
+- The planar robot's 1-degree workspace reproduces Section 5.2 (docs/reproduction.md table).
 - SEACM and ACM equal the signed distance from the 2^m-corner convex hull of A_a (eq. 7),
   built here from the dynamics terms; the capacity margin likewise for W_a (eq. 3).
 - kappa bounds ||M^-1 C|| (eq. 11, 22), checked on random q, qdot (hypothesis).
@@ -65,7 +65,7 @@ def extent(gens: np.ndarray, hi: np.ndarray) -> float:
 
 
 # --------------------------------------------------------------------------------------
-# The published planar numbers (paper Section 5.2; REPRODUCTION.md table)
+# The published planar numbers (paper Section 5.2; docs/reproduction.md table)
 # --------------------------------------------------------------------------------------
 
 
@@ -96,7 +96,7 @@ def _argmax_deg(da: xr.DataArray) -> tuple[float, float]:
 def test_published_seacm_maximum() -> None:
     ds = planar_grid()
     # Published: maximum SEACM 187.42 rad/s^2 at about (-139, -170) deg; the robot is
-    # mirror-symmetric, f(q) = f(-q), so (139, 170) is the same maximum (REPRODUCTION.md).
+    # mirror-symmetric, f(q) = f(-q), so (139, 170) is the same maximum (docs/reproduction.md).
     assert round(float(ds.seacm.max()), 2) == 187.42
     assert _argmax_deg(ds.seacm) in {(-139, -170), (139, 170)}
 
@@ -104,13 +104,13 @@ def test_published_seacm_maximum() -> None:
 def test_published_mcs_maximum() -> None:
     ds = planar_grid()
     # Published: maximum MCS 7.69 rad/s at about (0, 180) deg with the box neighbourhood
-    # (Section 5.2, Fig. 10; REPRODUCTION.md). -180 and +180 are one pose on the grid.
+    # (Section 5.2, Fig. 10; docs/reproduction.md). -180 and +180 are one pose on the grid.
     assert round(float(ds.mcs.max()), 2) == 7.69
     assert _argmax_deg(ds.mcs) in {(0, 180), (0, -180)}
 
 
 def test_grid_is_mirror_symmetric() -> None:
-    """f(q) = f(-q) (REPRODUCTION.md): grid index k holds -pi + k step, so -q is index
+    """f(q) = f(-q) (docs/reproduction.md): grid index k holds -pi + k step, so -q is index
     (-k) mod 360 on each axis."""
     ds = planar_grid()
     mirror = (-np.arange(360)) % 360

@@ -131,7 +131,7 @@ def test_conservative_profile_is_task_scaling_on_the_same_path(run, robot) -> No
 def test_forces_within_bounds_realise_the_motion(run, robot) -> None:
     ds, _ = run
     f = ds.forces.values
-    # The paper's planar robot: 0 <= f <= 250 N on every cable (REPRODUCTION.md).
+    # The paper's planar robot: 0 <= f <= 250 N on every cable (docs/reproduction.md).
     np.testing.assert_array_equal(ds.f_min.values, np.broadcast_to(robot.f_min, f.shape))
     np.testing.assert_array_equal(ds.f_max.values, np.broadcast_to(robot.f_max, f.shape))
     assert np.all(f >= robot.f_min) and np.all(f <= robot.f_max)

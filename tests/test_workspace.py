@@ -202,7 +202,7 @@ def test_random_masks_match_flood_fill(seed: int) -> None:
 def test_published_region_counts() -> None:
     ds = planar_grid()
     # Published: the SW is one connected region, the WCW two disconnected regions
-    # (Section 5.2, Fig. 6; REPRODUCTION.md), both joints wrapping.
+    # (Section 5.2, Fig. 6; docs/reproduction.md), both joints wrapping.
     assert components(ds.sw) == 1
     assert components(ds.wcw) == 2
     assert flood_fill(ds.wcw.values, (True, True))[1] == 2

@@ -2,7 +2,7 @@
 
 The exact SEACM (eq. 9) is the minimum over the facets of ``Z = c0 + sum_i [0, x_i]`` of
 ``h(n) = n.c0 + sum_i max(0, n.x_i)``, the support function along the facet normal ``n``
-(the signed distance of the origin to that facet; REPRODUCTION.md). Every facet normal is
+(the signed distance of the origin to that facet; docs/reproduction.md). Every facet normal is
 the unit normal of some (d-1)-subset of the generators, so an exact answer visits
 ``C(m, d-1)`` subsets per pose (:func:`cablecap.sets.scan_margins`): 2.3e9 for SJTUSnake
 (24 DoF, 36 cables), 1.7e19 for 8S_neck (76 cables). :func:`estimate` counts them before

@@ -6,7 +6,7 @@ For a pose q and radius r the MCS bound is eq. (24),
 
 with varrho_min the smallest SEACM (clipped at 0) and kappa_max the largest kappa over the
 neighbourhood B(q, r) (eq. 19). Algorithm 1 takes r_i = i * dq (dq the grid step) and
-keeps the largest V_i over i (REPRODUCTION.md pins this reading).
+keeps the largest V_i over i (docs/reproduction.md gives this reading).
 
 Neighbourhoods are counted in grid steps on every varying axis, so axes with different
 units (m and rad) get i cells each; r_i uses the smallest step (a box of i cells on each

@@ -35,7 +35,7 @@ from .workspace import (
     volume_fraction,
 )
 
-#: The paper's published values (Section 5.2; REPRODUCTION.md).
+#: The paper's published values (Section 5.2; docs/reproduction.md).
 PUBLISHED: dict[str, Any] = {
     "sw_fraction": 0.871,
     "sw_components": 1,
@@ -315,7 +315,8 @@ def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
         "# cablecap: the paper's case studies",
         "",
         "Eden, Lau, Tan, Oetomo, *Available Acceleration Set for the Study of Motion "
-        "Capabilities for Cable-Driven Robots*, Section 5. Conventions: REPRODUCTION.md.",
+        "Capabilities for Cable-Driven Robots*, Section 5. Conventions: cablecap's "
+        "docs/reproduction.md.",
         "",
         "## Planar 2-link, 4-cable robot (Section 5.2)",
         "",
@@ -326,7 +327,7 @@ def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
         f"Also computed: PCW fraction {pct(summary['pcw_fraction'])}; "
         f"SEACM at q1 = (-30, -15) deg {summary['seacm_q1']:.2f} rad/s^2; "
         f"MCS with the Euclidean ball of eq. (19) {summary['mcs_max_ball']:.2f} rad/s "
-        "(REPRODUCTION.md: about 8.16); "
+        "(not published: the paper gives the box MCS only); "
         "rest-to-rest traversal times of the two paths below. The paper plots its two paths "
         "without coordinates; the paths here are our own choice (see `report.PATHS_DEG`).",
         "",

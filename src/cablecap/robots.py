@@ -1,4 +1,4 @@
-"""Built-in robots, defined from the paper's numbers (see REPRODUCTION.md).
+"""Built-in robots, defined from the paper's numbers (see docs/reproduction.md).
 
 - :func:`paper_planar`: the 2-link, 4-cable planar robot of Section 5.2 (Table 1).
 - :func:`paper_spatial`: the 6-DoF, 7-cable spatial robot of Section 5.3.

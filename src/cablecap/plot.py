@@ -30,6 +30,7 @@ import numpy as np
 import xarray as xr
 
 from ._errors import InputError
+from .registry import readable
 from .workspace import components, volume_fraction
 
 if TYPE_CHECKING:
@@ -57,6 +58,12 @@ CONDITION_COLORS = ("#dcdcdc", "#3b6ea8")
 BLANK_COLOR = "#e8e8e8"
 #: Line colours of overlaid paths (drawn with a black outline, so they read on any map).
 PATH_COLORS = ("#e41a1c", "#00bfff", "#ff7f00", "#f781bf", "#ffffff", "#a65628")
+
+#: Legend text of the hatched region of :func:`capability_map` (Fig. 9).
+NEGATIVE_LABEL = r"$\hat\rho < 0$: eq. (21) certifies no margin (not infeasible)"
+#: Legend texts of the paths' markers (Figs. 8, 10).
+STARTS = "start: circle, in its path's colour"
+ENDS = "end: square, in its path's colour"
 
 _FIGSIZE = (6.4, 5.0)
 
@@ -87,9 +94,11 @@ def _units_text(units: str) -> str:
 
 
 def _label(attrs: Mapping[str, Any], fallback: str, width: int = 45) -> str:
-    """``long_name [units]`` wrapped to ``width`` characters (colour bars are short)."""
+    """``long_name [units]`` wrapped to ``width`` characters (colour bars are short); a
+    mixed unit (``"m/s^2 | rad/s^2"``) reads ``[m/s^2 and rad/s^2, mixed]``
+    (:func:`cablecap.registry.readable`)."""
     name = str(attrs.get("long_name", fallback) or fallback)
-    units = str(attrs.get("units", ""))
+    units = readable(str(attrs.get("units", "")))
     # Wrap the name only: a mathtext exponent split across lines would not render.
     if len(name) > width:
         name = "\n".join(textwrap.wrap(name, width))
@@ -339,9 +348,20 @@ def _draw_paths(ax: Axes, paths: Mapping[str, Any], cx: _Coord, cy: _Coord) -> N
             gid=f"path:{name}",
             path_effects=[patheffects.withStroke(linewidth=3.5, foreground="k")],
         )
+        # Paths often share their ends: each later path's markers are smaller and drawn on
+        # top, so every path's own colour shows (nested) where they coincide.
+        size = max(13.0 - 4.0 * k, 5.0)
         start, end = line[0], line[-1]
-        ax.plot(*start, "o", color=color, mec="k", ms=8, gid=f"path-start:{name}")
-        ax.plot(*end, "s", color=color, mec="k", ms=8, gid=f"path-end:{name}")
+        for at, marker, what in ((start, "o", "start"), (end, "s", "end")):
+            ax.plot(
+                *at,
+                marker,
+                color=color,
+                mec="k",
+                ms=size,
+                zorder=3 + k,
+                gid=f"path-{what}:{name}",
+            )
 
 
 def metric_map(
@@ -393,9 +413,22 @@ def metric_map(
         _draw_paths(ax, paths, cx, cy)
         from matplotlib.lines import Line2D
 
-        handles = [h for h in ax.get_lines() if str(h.get_gid()).startswith("path:")] + [
-            Line2D([], [], ls="none", marker="o", color="0.5", mec="k", label="start"),
-            Line2D([], [], ls="none", marker="s", color="0.5", mec="k", label="end"),
+        # Each path's entry: its line with its own start marker (circle); squares end.
+        handles = [
+            Line2D(
+                [],
+                [],
+                color=h.get_color(),
+                lw=2,
+                marker="o",
+                mec="k",
+                label=str(h.get_label()),
+            )
+            for h in ax.get_lines()
+            if str(h.get_gid()).startswith("path:")
+        ] + [
+            Line2D([], [], ls="none", marker="o", color="w", mec="k", label=STARTS),
+            Line2D([], [], ls="none", marker="s", color="w", mec="k", label=ENDS),
             *handles,
         ]
     _legend_below(ax, handles)
@@ -416,7 +449,7 @@ def _default_title(da: xr.DataArray, cx: _Coord, cy: _Coord, name: str) -> str:
     if not np.any(np.isfinite(values)):
         return f"{name}: no values"
     i, j = np.unravel_index(np.nanargmax(values), values.shape)
-    units = _units_text(str(da.attrs.get("units", "")))
+    units = _units_text(readable(str(da.attrs.get("units", ""))))
     where = f"({_number(cx.values[i])}, {_number(cy.values[j])}) {cx.units}"
     return f"{name}: max {values[i, j]:.4g} {units} at {where}"
 
@@ -557,6 +590,7 @@ def capability_map(
     ax: Axes | None = None,
     title: str | None = None,
     profile: tuple[Any, Any] | None = None,
+    profile_label: str = "speed profile",
 ) -> Axes:
     """Filled contours of the ACM estimate rho_hat(s, v) = SEACM(s) - kappa(s) v^2
     (eq. 21) along a path (Fig. 9).
@@ -569,12 +603,16 @@ def capability_map(
     ax : Axes to draw on; a new figure when None.
     title : optional title.
     profile : optional (s, v) arrays of equal length: a speed profile drawn on top.
+    profile_label : its legend text.
 
     Returns
     -------
-    The Axes. Positive values are coloured (colour bar); the negative region, where the
-    speed is not usable, is grey and hatched; the zero contour (the usable-speed
-    boundary) is bold black.
+    The Axes. Positive values are coloured (colour bar, round evenly spaced ticks); the
+    negative region is grey and hatched; the zero contour (the usable-speed boundary) is
+    bold black. rho_hat is a lower bound on the ACM (eq. 12), so the hatched region is
+    where the estimate certifies no acceleration margin, not where a motion is impossible:
+    an exact profile (one wrench checked against the available wrench set, e.g.
+    :func:`cablecap.time_optimal`'s, drawn with :func:`overlay_profile`) may run there.
     """
     s_arr = np.asarray(s, dtype=float)
     v_arr = np.asarray(speeds, dtype=float)
@@ -596,10 +634,15 @@ def capability_map(
 
         # Round-number levels from 0 (the usable-speed boundary) up to the maximum.
         ticks = np.asarray(MaxNLocator(10).tick_values(0.0, high), dtype=float)
-        levels = np.append(ticks[(ticks >= 0) & (ticks < high)], high)
+        ticks = ticks[(ticks >= 0) & (ticks <= high)]
+        levels = np.append(ticks[ticks < high], high)
         filled = ax.contourf(s_arr, v_arr, z, levels=levels, cmap="viridis", extend="neither")
+        # Ticks on the round levels only: the top level is the maximum itself.
         _figure(ax).colorbar(
-            filled, ax=ax, label=r"$\hat\rho(s, v)$ = SEACM $-\ \kappa v^2$ [rad/s$^2$]"
+            filled,
+            ax=ax,
+            ticks=ticks,
+            label=r"$\hat\rho(s, v)$ = SEACM $-\ \kappa v^2$ [rad/s$^2$]",
         )
     if low < 0:
         neg = ax.contourf(s_arr, v_arr, z, levels=[low, 0.0], colors=["0.8"], hatches=["//"])
@@ -612,7 +655,7 @@ def capability_map(
 
     handles: list[Any] = [
         Line2D([], [], color="k", lw=2.5, label=r"$\hat\rho = 0$: usable-speed boundary"),
-        Patch(facecolor="0.8", hatch="//", label=r"$\hat\rho < 0$"),
+        Patch(facecolor="0.8", hatch="//", label=NEGATIVE_LABEL),
     ]
     if profile is not None:
         ps, pv = (np.asarray(p, dtype=float) for p in profile)
@@ -620,7 +663,7 @@ def capability_map(
             raise InputError(
                 f"profile s and v must be 1-D of equal length, got {ps.shape} and {pv.shape}"
             )
-        (line,) = ax.plot(ps, pv, color="#d62728", lw=2, label="speed profile", gid="profile")
+        (line,) = ax.plot(ps, pv, color="#d62728", lw=2, label=profile_label, gid="profile")
         handles.append(line)
     _legend_below(ax, handles)
     ax.set_xlim(s_arr[0], s_arr[-1])

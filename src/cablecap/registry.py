@@ -207,6 +207,18 @@ def units(kinds_of_coordinates: Sequence[str]) -> dict[str, str]:
     }
 
 
+def readable(unit: str) -> str:
+    """A unit string of :func:`units` for people: a mixed unit ``"m/s^2 | rad/s^2"`` reads
+    ``"m/s^2 and rad/s^2, mixed"``.
+
+    A metric of a robot with translational and rotational coordinates (the spatial robot's
+    x, y, z in m and a, b, c in rad) is the Euclidean norm of one vector holding both kinds
+    of component, added as plain numbers (the paper's footnote d): its value is in neither
+    unit alone. Other units are returned as they are."""
+    parts = unit.split(" | ")
+    return unit if len(parts) == 1 else " and ".join(parts) + ", mixed"
+
+
 def unknown(requested: Sequence[str], scopes: tuple[Scope, ...]) -> str | None:
     """An error message naming the metrics of ``requested`` that are not of ``scopes``
     (unknown or not computed here), or None."""

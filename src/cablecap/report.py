@@ -19,7 +19,7 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from . import _json, plot, robots, sets
+from . import _json, plot, registry, robots, sets
 from ._batch import compiled_size, fixed_batch
 from .dynamics import dynamics
 from .mcs import mcs_dataset
@@ -89,6 +89,15 @@ def _accel_vertices(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
         for g, lo, hi, c in zip(gens, d.f_min, d.f_max, centre, strict=True)
     ]
 
+
+#: Fig. 9's caption: what the hatched region is, and why the exact profile may enter it.
+FIG9_CAPTION = (
+    "Hatched: rho_hat = SEACM - kappa v^2 < 0, where the conservative estimate of eq. (21) "
+    "certifies no acceleration margin in every direction (a lower bound, eq. 12), not "
+    "where the motion is impossible.\nThe exact time-optimal profile (TOPP-RA) checks the "
+    "one wrench its motion needs, with its actual Coriolis term, against the available "
+    "wrench set W, so it may run inside the hatched region."
+)
 
 #: Points of each resampled path (Figs. 9 and 11; the time-optimal profile uses the same).
 PATH_POINTS = 301
@@ -200,7 +209,7 @@ def _planar(out: Path, log: Progress, bg: _Background) -> tuple[dict[str, Any], 
         "fig11_mcs_paths",
         plot.path_profiles,
         {n: (p.u.values, p.mcs.values) for n, p in profiles.items()},
-        ylabel="MCS V_max (rad/s)",
+        ylabel="MCS V_max [rad/s]",
         title="Fig. 11: MCS along the paths",
     )
     panels = []
@@ -229,11 +238,13 @@ def _planar(out: Path, log: Progress, bg: _Background) -> tuple[dict[str, Any], 
                 rho.values,
                 ax=ax,
                 profile=(p.u.values, ts.speed),
+                profile_label="task scaling (eq. 21, MCS cap)",
                 title=f"Fig. 9: {name}, eq. (21) {ts.duration:.2f} s, exact {best.duration:.2f} s",
             )
             plot.overlay_profile(
-                ax, best.s / best.s[-1], exact, label="time-optimal (exact)", gid="exact"
+                ax, best.s / best.s[-1], exact, label="time-optimal (exact, in W)", gid="exact"
             )
+        f.text(0.5, -0.04, FIG9_CAPTION, ha="center", va="top", fontsize="small", wrap=True)
 
     bg.figure(out / "fig9_capability", fig9, (13, 4.8))
     ds["mcs_ball"] = ball.result()
@@ -277,14 +288,14 @@ def _spatial(
         ) -> None:
             f.set_layout_engine("constrained")
             axes = f.subplots(2, 3, sharex=True, sharey=True)
-            plot.slices(
-                var,
-                along="z",
-                at=zs.tolist(),
-                axes=axes,
-                boolean=boolean,
-                title=f"{name.split('_')[0].replace('fig', 'Fig. ')}: x-y slices",
-            )
+            head = f"{name.split('_')[0].replace('fig', 'Fig. ')}: x-y slices at a = b = c = 0"
+            if not boolean:
+                mixed = plot._units_text(registry.readable(str(var.attrs["units"])))
+                head += (
+                    f"\n{str(var.name).upper()} [{mixed}]: one Euclidean norm over "
+                    "x, y, z (m) and a, b, c (rad) components (eq. 9; the paper's footnote d)"
+                )
+            plot.slices(var, along="z", at=zs.tolist(), axes=axes, boolean=boolean, title=head)
             for ax in axes.flat:  # shared axes: tick labels on the outer panels only
                 ax.label_outer()
 
@@ -295,6 +306,12 @@ def _spatial(
 def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
     def pct(x: float) -> str:
         return f"{100 * x:.1f} %"
+
+    # The spatial robot's coordinates mix m and rad: SEACM and MCS in both (mixed).
+    units = registry.units(robots.paper_spatial().units)
+    accel, speed = (
+        registry.readable(units[k]).replace(", mixed", " (mixed)") for k in ("accel", "speed")
+    )
 
     rows = [
         ("SW volume fraction", pct(PUBLISHED["sw_fraction"]), pct(summary["sw_fraction"])),
@@ -353,8 +370,14 @@ def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
         "|---|---|",
         f"| SW volume fraction | {pct(summary['spatial_sw_fraction'])} |",
         f"| WCW volume fraction | {pct(summary['spatial_wcw_fraction'])} |",
-        f"| SEACM maximum | {summary['spatial_seacm_max']:.2f} |",
-        f"| MCS maximum | {summary['spatial_mcs_max']:.3f} |",
+        f"| SEACM maximum | {summary['spatial_seacm_max']:.2f} {accel} |",
+        f"| MCS maximum | {summary['spatial_mcs_max']:.3f} {speed} |",
+        "",
+        "Units: the coordinates mix metres (x, y, z) and radians (a, b, c), so the "
+        "SEACM, the radius of a ball in the 6-D acceleration space, is in m/s^2 and rad/s^2 "
+        "at once, and the MCS, a bound on the 6-D speed norm, in m/s and rad/s: each is "
+        "one Euclidean norm whose translational and rotational components are added as "
+        "plain numbers (the paper's footnote d), a value in neither unit alone.",
         "",
         f"Wall time: {summary['wall_time_s']:.1f} s (planar {summary['planar_time_s']:.1f} s).",
         "",

@@ -1,6 +1,7 @@
 """The before/after report of ``cablecap design``: the objective's history, the SEACM map of
-the region before and after, the attachment layout in 3-D, and the numbers as JSON and
-Markdown. An edge module (matplotlib), imported by the CLI only."""
+the region before and after, the attachment layout (in the plane of motion for a planar
+robot, else in 3-D), and the numbers as JSON and Markdown. An edge module (matplotlib),
+imported by the CLI only."""
 
 from __future__ import annotations
 
@@ -12,16 +13,29 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _json
+from . import _json, registry
 from . import _soa as s
-from .design import DesignResult, RegionObjective
+from .design import DesignResult, RegionObjective, _planar_axes
 from .dynamics import frames, point
 from .model import Robot
-from .plot import save
+from .plot import _units_text, save
 from .workspace import Grid
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+#: Objectives that are fractions of the region's poses (no unit); the others are SEACM.
+_FRACTIONS = ("seacm-fraction", "sw-fraction")
+
+
+def _seacm_unit(robot: Robot) -> str:
+    """The SEACM's unit for axis labels (mathtext exponents; mixed units spelled out)."""
+    return _units_text(registry.readable(registry.units(robot.units)["accel"]))
+
+
+def _objective_label(kind: str, robot: Robot) -> str:
+    return f"{kind} [fraction of poses]" if kind in _FRACTIONS else f"{kind} [{_seacm_unit(robot)}]"
 
 
 def world_points(robot: Robot, q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
@@ -48,7 +62,7 @@ def world_points(robot: Robot, q: np.ndarray) -> tuple[list[np.ndarray], np.ndar
     return out, rods
 
 
-def _history(ax: Axes, result: DesignResult, name: str) -> None:
+def _history(ax: Axes, result: DesignResult, name: str, label: str) -> None:
     steps = np.arange(1, len(result.history) + 1)
     hard = np.array([h.hard for h in result.history])
     soft = np.array([h.surrogate for h in result.history])
@@ -61,7 +75,7 @@ def _history(ax: Axes, result: DesignResult, name: str) -> None:
         if temps[k] != temps[k - 1]:
             ax.axvline(k + 0.5, color="k", lw=0.5, alpha=0.4)
     ax.set_xlabel("evaluation (vertical lines: temperature stages)")
-    ax.set_ylabel(name)
+    ax.set_ylabel(label)
     ax.set_title(f"objective history: {name}")
     ax.legend(fontsize=8)
 
@@ -77,20 +91,25 @@ def _map_values(grid: Grid, values: np.ndarray) -> tuple[list[str], list[np.ndar
 
 
 def _maps(
-    axes: Sequence[Axes], grid: Grid, units: dict[str, str], before: np.ndarray, after: np.ndarray
+    axes: Sequence[Axes],
+    grid: Grid,
+    units: dict[str, str],
+    before: np.ndarray,
+    after: np.ndarray,
+    seacm_unit: str,
 ) -> Any:
     dims, coords, first = _map_values(grid, before)
     _, _, second = _map_values(grid, after)
     lo = float(np.nanmin([first.min(), second.min()]))
     hi = float(np.nanmax([first.max(), second.max()]))
     shown = [np.rad2deg(c) if units[n] == "rad" else c for n, c in zip(dims, coords, strict=False)]
-    labels = [f"{n} ({'deg' if units[n] == 'rad' else units[n]})" for n in dims]
+    labels = [f"{n} [{'deg' if units[n] == 'rad' else units[n]}]" for n in dims]
     mesh = None
     for ax, values, title in zip(axes, (first, second), ("before", "after"), strict=True):
         if len(dims) == 1:
             ax.plot(shown[0], values)
             ax.set_xlabel(labels[0])
-            ax.set_ylabel("SEACM")
+            ax.set_ylabel(f"SEACM [{seacm_unit}]")
         else:
             mesh = ax.pcolormesh(shown[0], shown[1], values.T, vmin=lo, vmax=hi, shading="nearest")
             if values.min() < 0 < values.max():
@@ -103,22 +122,76 @@ def _maps(
     return mesh
 
 
-def _layout(ax: Any, before: Robot, after: Robot, q: np.ndarray) -> None:
+def pose_text(robot: Robot, q: np.ndarray, deg: bool) -> str:
+    """``q1 = 0 deg, q2 = 150 deg``: a pose with its units, angles in degrees when the user
+    gave degrees (``q`` holds radians for angles)."""
+    parts = []
+    for name, unit, v in zip(robot.coordinates, robot.units, np.asarray(q).tolist(), strict=True):
+        if deg and unit == "rad":
+            v, unit = float(np.rad2deg(v)), "deg"
+        parts.append(f"{name} = {float(np.round(v, 4)) + 0.0:g} {unit}")
+    return ", ".join(parts)
+
+
+def _layout(ax: Any, before: Robot, after: Robot, q: np.ndarray, plane: str, deg: bool) -> None:
+    """The links (rods) and cables before and after at pose ``q``: on the plane's two axes
+    (``"xz"``: a planar robot, whose points off the plane are attachment offsets only) or,
+    for ``"xyz"``, on a 3-D Axes."""
+    picks = ["xyz".index(a) for a in plane]
     for rod in world_points(before, q)[1]:  # the links, drawn as rods
-        ax.plot(*rod.T, color="k", lw=3, alpha=0.5)
+        ax.plot(*rod[:, picks].T, color="k", lw=3, alpha=0.5)
     for robot, color, label in ((before, "0.6", "before"), (after, "C3", "after")):
         paths = world_points(robot, q)[0]
         for k, pts in enumerate(paths):
-            ax.plot(*pts.T, color=color, lw=1, ls="-" if label == "after" else "--")
-            ax.scatter(*pts.T, color=color, s=12, label=label if k == 0 else None)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
-    points = np.concatenate(world_points(before, q)[0] + world_points(after, q)[0])
-    span = np.ptp(points, axis=0)
-    ax.set_box_aspect(tuple(np.maximum(span, 0.3 * span.max())))
-    ax.set_title(f"attachments and cables at q = {np.round(q, 3).tolist()}")
+            ax.plot(*pts[:, picks].T, color=color, lw=1, ls="-" if label == "after" else "--")
+            ax.scatter(*pts[:, picks].T, color=color, s=12, label=label if k == 0 else None)
+    ax.set_xlabel(f"{plane[0]} [m]")
+    ax.set_ylabel(f"{plane[1]} [m]")
+    if len(plane) == 3:
+        ax.set_zlabel(f"{plane[2]} [m]")
+        points = np.concatenate(world_points(before, q)[0] + world_points(after, q)[0])
+        span = np.ptp(points, axis=0)
+        ax.set_box_aspect(tuple(np.maximum(span, 0.3 * span.max())))
+    else:
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+    where = "" if len(plane) == 3 else f", {plane[0]}-{plane[1]} plane of motion"
+    ax.set_title(f"attachments and cables{where}\nat {pose_text(before, q, deg)}")
     ax.legend(fontsize=8)
+
+
+def figures(
+    obj: RegionObjective, grid: Grid, result: DesignResult, deg: bool = False
+) -> dict[str, Figure]:
+    """The report's figures by file stem: ``history``, ``seacm_before_after``, ``layout``.
+    ``deg``: the user gave angles in degrees (titles echo poses in degrees)."""
+    from matplotlib.figure import Figure
+
+    d = obj.design
+    units = dict(zip(d.robot.coordinates, d.robot.units, strict=True))
+    before = obj.seacm(d.x0)
+    after = obj.seacm(result.x)
+    unit = _seacm_unit(d.robot)
+    out: dict[str, Figure] = {}
+
+    fig = Figure(figsize=(7, 4), layout="constrained")
+    _history(fig.subplots(), result, obj.kind, _objective_label(obj.kind, d.robot))
+    out["history"] = fig
+
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    pair = fig.subplots(1, 2, sharey=True)
+    mesh = _maps(pair, grid, units, before, after, unit)
+    if mesh is not None:
+        fig.colorbar(mesh, ax=list(pair), label=f"SEACM [{unit}]")
+    out["seacm_before_after"] = fig
+
+    centre = obj.poses[np.argmin(np.linalg.norm(obj.poses - obj.poses.mean(axis=0), axis=1))]
+    plane = _planar_axes(d.robot)
+    fig = Figure(figsize=(6, 5.5), layout="constrained")
+    ax = fig.add_subplot(projection="3d") if len(plane) == 3 else fig.add_subplot()
+    _layout(ax, d.robot, result.robot, centre, plane, deg)
+    out["layout"] = fig
+    return out
 
 
 def write(
@@ -127,38 +200,15 @@ def write(
     grid: Grid,
     result: DesignResult,
     model_file: Path,
+    deg: bool = False,
 ) -> list[Path]:
-    """Figures (PNG and PDF), ``report.json`` and ``report.md`` in ``folder``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """Figures (PNG and PDF, :func:`figures`), ``report.json`` and ``report.md`` in
+    ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
     d = obj.design
-    units = dict(zip(d.robot.coordinates, d.robot.units, strict=True))
-    before = obj.seacm(d.x0)
-    after = obj.seacm(result.x)
     files: list[Path] = []
-
-    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
-    _history(ax, result, obj.kind)
-    files += save(fig, folder / "history")
-    plt.close(fig)
-
-    fig, pair = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained", sharey=True)
-    mesh = _maps(pair, grid, units, before, after)
-    if mesh is not None:
-        fig.colorbar(mesh, ax=list(pair), label="SEACM")
-    files += save(fig, folder / "seacm_before_after")
-    plt.close(fig)
-
-    centre = obj.poses[np.argmin(np.linalg.norm(obj.poses - obj.poses.mean(axis=0), axis=1))]
-    fig = plt.figure(figsize=(6, 5.5), layout="constrained")
-    ax3 = fig.add_subplot(projection="3d")
-    _layout(ax3, d.robot, result.robot, centre)
-    files += save(fig, folder / "layout")
-    plt.close(fig)
+    for stem, fig in figures(obj, grid, result, deg).items():
+        files += save(fig, folder / stem)
 
     summary = {
         "robot": d.robot.name,

@@ -17,6 +17,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -28,7 +29,32 @@ from ._errors import CablecapError, InputError
 from .model import Robot
 from .robots import BUILTIN
 
+
+def _without_flag_types[P](params: list[P]) -> list[P]:
+    """Flags take no value, yet typer's help writes a type after them (``--deg <bool>``,
+    ``--help <bool>``): an empty metavar there, which both help formatters print as is."""
+    for p in params:
+        if getattr(p, "is_flag", False) and getattr(p, "metavar", "") is None:
+            p.metavar = ""  # type: ignore[attr-defined]
+    return params
+
+
+class _Command(typer.core.TyperCommand):
+    """A command whose --help shows no type after its flags."""
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        return _without_flag_types(super().get_params(ctx))
+
+
+class _Group(typer.core.TyperGroup):
+    """The ``cablecap`` group, whose --help shows no type after its flags."""
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        return _without_flag_types(super().get_params(ctx))
+
+
 app = typer.Typer(
+    cls=_Group,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -169,7 +195,7 @@ TauMaxOpt = Annotated[
 ]
 
 
-@app.command()
+@app.command(cls=_Command)
 @_guard
 def robots() -> None:
     """List the built-in robots."""
@@ -179,7 +205,7 @@ def robots() -> None:
         typer.echo(f"{name:15s} d={r.dof} m={r.n_cables}  {doc}")
 
 
-@app.command()
+@app.command(cls=_Command)
 @_guard
 def pose(
     model: ModelArg,
@@ -192,7 +218,10 @@ def pose(
     cable_set: CableSetOpt = None,
     tau_max: TauMaxOpt = None,
 ) -> None:
-    """Every metric at one pose, and the SEACM's method: exact (facets) or bounds."""
+    """Every metric at one pose, with its unit.
+
+    Also the SEACM's method: exact (facets) or bounds.
+    """
     from .bounds import EXACT
     from .metrics import METRICS, evaluate, seacm_bounds, work_estimate
 
@@ -224,14 +253,36 @@ def pose(
     if as_json:
         typer.echo(_json.dumps(result, notes=_pose_notes(result)))
         return
-    typer.echo(
-        f"robot {robot.name}  q = " + ", ".join(f"{k}={v:g}" for k, v in result["q"].items())
-    )
+    typer.echo(_pose_header(robot, values, deg))
+    units = registry.units(robot.units)
     for name in METRICS:
-        typer.echo(f"  {name:12s} {result[name]}")
+        typer.echo(_pose_line(name, result[name], units[registry.METRICS[name].unit]))
     if "seacm_lower" in result:
-        typer.echo(f"  {'seacm_lower':12s} {result['seacm_lower']}")
+        typer.echo(_pose_line("seacm_lower", result["seacm_lower"], units["accel"]))
     typer.echo(f"  method: {method_line}")
+
+
+def _pose_header(robot: Robot, q: np.ndarray, deg: bool) -> str:
+    """``robot NAME  q = q1=0 deg, q2=150 deg``: each coordinate with its unit, angles in
+    degrees when the user gave degrees (``q`` is in radians for angles)."""
+    parts = []
+    for name, unit, v in zip(robot.coordinates, robot.units, q.tolist(), strict=True):
+        if deg and unit == "rad":
+            v, unit = math.degrees(v), "deg"
+        parts.append(f"{name}={v:.6g} {unit}")
+    return f"robot {robot.name}  q = " + ", ".join(parts)
+
+
+def _pose_line(name: str, value: Any, unit: str) -> str:
+    """One metric of ``cablecap pose``'s text: 6 significant digits and its unit
+    (:func:`cablecap.registry.readable`; conditions and dimensionless values have none);
+    ``--json`` keeps full precision."""
+    if isinstance(value, bool):
+        return f"  {name:12s} {value}"
+    text = f"{value:.6g}"
+    if unit != "1" and math.isfinite(value):
+        text += f" {registry.readable(unit)}"
+    return f"  {name:12s} {text}"
 
 
 def _pose_notes(result: dict[str, Any]) -> dict[str, str]:
@@ -312,7 +363,7 @@ def _reduce(specs: list[str] | None) -> dict[str, str] | None:
     return out
 
 
-@app.command()
+@app.command(cls=_Command)
 @_guard
 def workspace(
     model: ModelArg,
@@ -363,7 +414,9 @@ def workspace(
     ] = None,
     speed: Annotated[float, typer.Option(help="dw: joint speed bound ||qdot||")] = 0.0,
 ) -> None:
-    """Evaluate metrics over a grid of poses and save an xarray Dataset (NetCDF or Zarr).
+    """Evaluate metrics over a grid of poses.
+
+    The result is an xarray Dataset, saved as NetCDF (.nc) or Zarr (.zarr).
 
     A .zarr output is written block by block and is resumable: the same command after an
     interruption skips the finished blocks; other settings into the same store are refused.
@@ -620,7 +673,7 @@ def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str
     )
 
 
-@app.command()
+@app.command(cls=_Command)
 @_guard
 def trajectory(
     model: ModelArg,
@@ -650,7 +703,9 @@ def trajectory(
     cable_set: CableSetOpt = None,
     tau_max: TauMaxOpt = None,
 ) -> None:
-    """The time-optimal motion along a path and its cable forces, saved as NetCDF.
+    """The time-optimal motion along a path.
+
+    It is saved as NetCDF with its cable forces.
 
     The waypoints are joined by a cubic spline (the polyline itself when collinear). The
     Dataset holds the exact profile (TOPP-RA in the available wrench set) and, beside it,
@@ -707,7 +762,7 @@ def _trajectory_figures(ds: Any, folder: Path) -> list[Path]:
     return written
 
 
-@app.command()
+@app.command(cls=_Command)
 @_guard
 def paper(
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("paper-out"),
@@ -715,7 +770,10 @@ def paper(
         float, typer.Option(help="grid step of the spatial study, m (paper: 0.01)")
     ] = 0.01,
 ) -> None:
-    """Both case studies of the paper end to end: figures, summary.json, report.md."""
+    """Run both case studies of the paper.
+
+    It writes the figures, summary.json and report.md.
+    """
     from .report import paper as run
 
     if not (spatial_step > 0 and math.isfinite(spatial_step)):
@@ -740,7 +798,7 @@ def paper(
     )
 
 
-@app.command()
+@app.command(cls=_Command)
 @_guard
 def convert(
     source: Annotated[str, typer.Argument(help="model file or built-in name")],
@@ -751,7 +809,10 @@ def convert(
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
 ) -> None:
-    """Convert a model (e.g. a CASPR file) to cablecap's TOML format."""
+    """Convert a model to cablecap's TOML format.
+
+    The model: a CASPR file, another TOML file or a built-in robot.
+    """
     from .modelfile import save
 
     robot = load_model(source, f_min, f_max, gravity, cable_set, tau_max)
@@ -773,7 +834,7 @@ _VALIDATION_GRIDS = {
 }
 
 
-@app.command("validate-mcs")
+@app.command("validate-mcs", cls=_Command)
 @_guard
 def validate_mcs_command(
     model: ModelArg,
@@ -794,7 +855,10 @@ def validate_mcs_command(
     cable_set: CableSetOpt = None,
     tau_max: TauMaxOpt = None,
 ) -> None:
-    """Check the MCS by simulation: brake from V_max(q) and count failures."""
+    """Check the MCS by braking simulations.
+
+    Each brakes from V_max(q); the failures are counted.
+    """
     from dataclasses import asdict
 
     from .validate import positive_controllability, validate_mcs
@@ -840,7 +904,17 @@ def main() -> None:  # pragma: no cover - console entry point
         sys.exit(130)
 
 
-@app.command()
+#: What ``cablecap design`` appends to the name of the robot it optimised.
+OPTIMISED = " (optimised)"
+
+
+def optimised_name(name: str) -> str:
+    """The name of an optimised robot in the TOML ``cablecap design`` writes: ``"<name>
+    (optimised)"``, once (a model optimised again keeps a single suffix)."""
+    return name if name.endswith(OPTIMISED) else name + OPTIMISED
+
+
+@app.command(cls=_Command)
 @_guard
 def design(
     model: ModelArg,
@@ -886,9 +960,12 @@ def design(
     cable_set: CableSetOpt = None,
     tau_max: TauMaxOpt = None,
 ) -> None:
-    """Optimise attachments, force bounds, masses, inertias or the frame's size for an
+    """Optimise a robot's design over a region.
+
+    Attachments, force bounds, masses, inertias or the frame's size are optimised for an
     objective over a task region (gradients by JAX, SciPy's L-BFGS-B; SLSQP with
-    constraints) and write the model and a before/after report."""
+    constraints); the optimised model and a before/after report are written.
+    """
     from . import design as dsn
     from ._design_report import write
     from .metrics import seacm
@@ -916,12 +993,12 @@ def design(
     stages = _numbers(temperatures, "--temperatures") if temperatures is not None else None
     t0 = time.perf_counter()
     result = dsn.optimize(obj, None, stages, iterations, force_budget, min_cable_length)
-    save(result.robot, out)
+    save(replace(result.robot, name=optimised_name(robot.name)), out)
     # The saved file is the product: its objective is recomputed from it by the engine's
     # own SEACM kernel, not the design's differentiable one.
     check = dsn.reduce_objective(objective, seacm(load(out), grid.points()), obj.threshold)
     folder = report if report is not None else out.with_name(out.stem + "-report")
-    files = write(folder, obj, grid, result, out)
+    files = write(folder, obj, grid, result, out, deg)
     typer.echo(
         f"{robot.name}: {objective} {result.before:.6g} -> {check:.6g} (recomputed from {out}) "
         f"over {grid.size} poses; {len(result.history)} evaluations, "

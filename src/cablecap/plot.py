@@ -60,7 +60,7 @@ BLANK_COLOR = "#e8e8e8"
 PATH_COLORS = ("#e41a1c", "#00bfff", "#ff7f00", "#f781bf", "#ffffff", "#a65628")
 
 #: Legend text of the hatched region of :func:`capability_map` (Fig. 9).
-NEGATIVE_LABEL = r"$\hat\rho < 0$: eq. (21) certifies no margin (not infeasible)"
+NEGATIVE_LABEL = r"$\hat\rho < 0$: not certified by eq. (21)"
 #: Legend texts of the paths' markers (Figs. 8, 10).
 STARTS = "start: circle, in its path's colour"
 ENDS = "end: square, in its path's colour"
@@ -244,13 +244,13 @@ def _figure(ax: Axes) -> Figure:
 # --------------------------------------------------------------------------- Fig. 6
 
 
-def _legend_below(ax: Axes, handles: list[Any]) -> None:
+def _legend_below(ax: Axes, handles: list[Any], ncol: int = 3) -> None:
     """A compact legend under the axes, out of the way of the map or contours."""
     ax.legend(
         handles=handles,
         loc="upper left",
         bbox_to_anchor=(0.0, -0.12),
-        ncol=3,
+        ncol=ncol,
         fontsize="small",
         frameon=False,
     )
@@ -665,7 +665,7 @@ def capability_map(
             )
         (line,) = ax.plot(ps, pv, color="#d62728", lw=2, label=profile_label, gid="profile")
         handles.append(line)
-    _legend_below(ax, handles)
+    _legend_below(ax, handles, ncol=2)
     ax.set_xlim(s_arr[0], s_arr[-1])
     ax.set_ylim(v_arr[0], v_arr[-1])
     ax.set_xlabel("path parameter s [-]")
@@ -757,7 +757,7 @@ def overlay_profile(
             if handle is not None:
                 handle.set_label(text.get_text())
                 handles.append(handle)
-    _legend_below(ax, [*handles, line])
+    _legend_below(ax, [*handles, line], ncol=2)
     return ax
 
 

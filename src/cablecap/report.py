@@ -92,11 +92,12 @@ def _accel_vertices(robot: Robot, q: np.ndarray) -> list[np.ndarray]:
 
 #: Fig. 9's caption: what the hatched region is, and why the exact profile may enter it.
 FIG9_CAPTION = (
-    "Hatched: rho_hat = SEACM - kappa v^2 < 0, where the conservative estimate of eq. (21) "
-    "certifies no acceleration margin in every direction (a lower bound, eq. 12), not "
-    "where the motion is impossible.\nThe exact time-optimal profile (TOPP-RA) checks the "
-    "one wrench its motion needs, with its actual Coriolis term, against the available "
-    "wrench set W, so it may run inside the hatched region."
+    r"Hatched: $\hat\rho$ = SEACM $-\ \kappa v^2 < 0$, where the conservative estimate "
+    "of eq. (21), a lower bound on the acceleration available in every direction (eq. 12), "
+    "certifies nothing; it does not mark speeds that are impossible.\nThe exact "
+    "time-optimal profile (TOPP-RA) checks the one wrench its motion needs, with its actual "
+    "Coriolis term, against the available wrench set W, so it may run inside the hatched "
+    "region."
 )
 
 #: Points of each resampled path (Figs. 9 and 11; the time-optimal profile uses the same).
@@ -230,6 +231,7 @@ def _planar(out: Path, log: Progress, bg: _Background) -> tuple[dict[str, Any], 
         panels.append((name, p, ts, best, exact, speeds_grid, capability_map(p, speeds_grid)))
 
     def fig9(f: Figure) -> None:
+        f.set_layout_engine("constrained")
         axes = np.atleast_1d(f.subplots(1, len(panels)))
         for ax, (name, p, ts, best, exact, speeds_grid, rho) in zip(axes, panels, strict=True):
             plot.capability_map(
@@ -244,7 +246,7 @@ def _planar(out: Path, log: Progress, bg: _Background) -> tuple[dict[str, Any], 
             plot.overlay_profile(
                 ax, best.s / best.s[-1], exact, label="time-optimal (exact, in W)", gid="exact"
             )
-        f.text(0.5, -0.04, FIG9_CAPTION, ha="center", va="top", fontsize="small", wrap=True)
+        f.supxlabel(FIG9_CAPTION, fontsize="small")
 
     bg.figure(out / "fig9_capability", fig9, (13, 4.8))
     ds["mcs_ball"] = ball.result()

@@ -167,8 +167,20 @@ def test_metric_map_draws_each_path_with_start_and_end():
     (end,) = lines_with(ax, "path-end:Path 1")
     assert (start.get_xdata()[0], start.get_ydata()[0]) == pytest.approx((-60, 120))
     assert (end.get_xdata()[0], end.get_ydata()[0]) == pytest.approx((60, -120))
-    legend = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert legend[:4] == ["Path 1", "Path 2", "start", "end"]
+    legend = ax.get_legend()
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert texts[:4] == ["Path 1", "Path 2", plot.STARTS, plot.ENDS]
+    # Each path's markers are in its own colour, and its legend entry shows that colour
+    # with a marker; the paths share their start, so the later marker is smaller (nested).
+    for k, name in enumerate(("Path 1", "Path 2")):
+        (line,) = lines_with(ax, f"path:{name}")
+        for what in ("start", "end"):
+            (marker,) = lines_with(ax, f"path-{what}:{name}")
+            assert marker.get_color() == line.get_color() == plot.PATH_COLORS[k]
+        handle = legend.legend_handles[k]
+        assert handle.get_color() == plot.PATH_COLORS[k] and handle.get_marker() == "o"
+    sizes = [lines_with(ax, f"path-start:{n}")[0].get_markersize() for n in ("Path 1", "Path 2")]
+    assert sizes[0] > sizes[1]
 
 
 def test_metric_map_breaks_paths_at_the_seam():
@@ -280,6 +292,34 @@ def test_capability_map_zero_contour_negative_region_and_profile():
     assert ax.get_title() == "Path 1"
 
 
+def test_capability_map_round_even_colorbar_ticks_and_legend() -> None:
+    """The colour bar's ticks are round and evenly spaced (not the maximum, 15.0 here);
+    the legend says what the hatched region is and names the profile."""
+    fig, ax = plt.subplots()
+    s, v, rho = _rho()
+    plot.capability_map(s, v, rho, ax=ax, profile=(s, 2 + 0 * s), profile_label="eq. (21)")
+    (cbar,) = colorbars(fig)
+    ticks = np.asarray(cbar.get_ticks(), dtype=float)
+    assert ticks[0] == 0.0 and len(ticks) >= 3
+    steps = np.diff(ticks)
+    np.testing.assert_allclose(steps, steps[0])
+    assert steps[0] in (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0)  # MaxNLocator's round steps
+    np.testing.assert_allclose(ticks / steps[0], np.round(ticks / steps[0]))
+    # An unround maximum gets no tick of its own (Fig. 9 had 118.1 above 105.0, ...).
+    fig2, ax2 = plt.subplots()
+    plot.capability_map(s, v, rho * (118.1 / 15.0), ax=ax2)
+    (cbar2,) = colorbars(fig2)
+    ticks2 = np.asarray(cbar2.get_ticks(), dtype=float)
+    assert 118.1 not in ticks2 and np.ptp(np.diff(ticks2)) < 1e-9 and ticks2.max() <= 118.1
+    assert "[rad/s$^2$]" in cbar.ax.get_ylabel()
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert plot.NEGATIVE_LABEL in texts and "not certified by eq. (21)" in plot.NEGATIVE_LABEL
+    assert "eq. (21)" in texts
+    plot.overlay_profile(ax, s, 3 + 0 * s, label="exact")
+    assert [t.get_text() for t in ax.get_legend().get_texts()][-1] == "exact"
+    assert ax.get_xlabel() == "path parameter s [-]" and "[rad/s]" in ax.get_ylabel()
+
+
 def test_capability_map_all_positive_has_no_zero_contour():
     s, v, rho = _rho()
     ax = plot.capability_map(s, v, rho - rho.min() + 1.0)
@@ -338,6 +378,18 @@ def test_slices_on_given_axes_at_nearest_values_boolean():
     assert [ax.get_visible() for ax in given] == [True, True, False, False]
     (cbar,) = colorbars(fig)
     assert [t.get_text() for t in cbar.ax.get_yticklabels()] == ["outside", "in WCW"]
+
+
+def test_slices_spell_out_mixed_units() -> None:
+    """A metric of a robot with m and rad coordinates (units "m/s^2 | rad/s^2", the
+    spatial robot's SEACM of Fig. 13) reads "m/s^2 and rad/s^2, mixed" on its colour bar."""
+    da = spatial()
+    da.attrs.update(long_name="SEACM", units="m/s^2 | rad/s^2")
+    axes = plot.slices(da, at=[0.1, 0.2])
+    (cbar,) = colorbars(axes.flat[0].get_figure())
+    assert cbar.ax.get_ylabel() == "SEACM [m/s$^{2}$ and rad/s$^{2}$, mixed]"
+    ax = plot.metric_map(da.isel(z=5))
+    assert "m/s$^{2}$ and rad/s$^{2}$, mixed" in ax.get_title()
 
 
 def test_slices_hides_spare_panels_and_checks_inputs():

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 from . import robots
 from ._cache import enable_compilation_cache
 from ._errors import CablecapError, InputError, LoadError, ModelError, SolverError
+from ._version import __version__
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 if TYPE_CHECKING:
@@ -59,8 +60,6 @@ if TYPE_CHECKING:
         make_grid,
         volume_fraction,
     )
-
-__version__ = "0.1.0"
 
 #: Public name -> the submodule defining it, imported when the name is first looked up.
 _LAZY: dict[str, str] = {

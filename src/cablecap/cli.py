@@ -25,6 +25,7 @@ import typer
 
 from . import _cache, _json, registry
 from ._errors import CablecapError, InputError
+from ._version import __version__
 from .model import Robot
 from .robots import BUILTIN
 
@@ -38,8 +39,6 @@ app = typer.Typer(
 
 def _print_version(value: bool) -> None:
     if value:
-        from . import __version__
-
         typer.echo(f"cablecap {__version__}")
         raise typer.Exit()
 

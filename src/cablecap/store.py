@@ -70,6 +70,7 @@ import xarray as xr
 from . import registry
 from ._batch import fixed_batch
 from ._errors import InputError
+from ._version import __version__
 from .mcs import Shape, grid_axes, mcs_dataset, mcs_region
 from .model import Robot
 from .workspace import (
@@ -258,7 +259,6 @@ def _settings(
 ) -> dict[str, Any]:
     import jax
 
-    from . import __version__
     from .modelfile import dumps
 
     return {

@@ -31,6 +31,7 @@ from scipy import ndimage
 from . import registry
 from ._batch import FIXED_BATCH, compiled_size, fixed_batch
 from ._errors import InputError
+from ._version import __version__
 from .mcs import mcs_dataset
 from .metrics import dynamic_margin, evaluate, work_estimate, wrench_feasibility
 from .model import Robot
@@ -307,8 +308,6 @@ def evaluate_grid(
     equal the min (or max) of the unreduced Dataset over them bit for bit; NaN, conditions,
     ``valid`` and other axes as :class:`Reduction` says.
     """
-    from . import __version__
-
     problem = registry.unknown(metrics, ("pose", "grid", "desired"))
     if problem:
         raise InputError(problem)

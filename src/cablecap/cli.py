@@ -242,25 +242,34 @@ def _pose_notes(result: dict[str, Any]) -> dict[str, str]:
     return notes
 
 
-def _parse_axis(text: str, deg: bool, units: dict[str, str]) -> tuple[str, tuple[float, ...]]:
+def _parse_axis(
+    text: str, deg: bool, units: dict[str, str], option: str
+) -> tuple[str, tuple[float, ...]]:
     name, sep, spec = text.partition("=")
     if not sep:
-        raise InputError(f"--axis {text!r}: expected NAME=START:STOP:STEP")
+        raise InputError(f"{option} {text!r}: expected NAME=START:STOP:STEP")
     parts = spec.split(":")
     if len(parts) != 3:
-        raise InputError(f"--axis {text!r}: expected NAME=START:STOP:STEP")
-    nums = tuple(_numbers(p, f"--axis {name}")[0] if p.strip() else math.nan for p in parts)
+        raise InputError(f"{option} {text!r}: expected NAME=START:STOP:STEP")
+    nums = tuple(_numbers(p, f"{option} {name}")[0] if p.strip() else math.nan for p in parts)
     if name in units and deg and units[name] == "rad":
         nums = tuple(math.radians(v) for v in nums)
     return name.strip(), nums
 
 
-def _grid(robot: Robot, axis: list[str] | None, fix: list[str] | None, deg: bool) -> Any:
-    """The grid of ``--axis NAME=START:STOP:STEP`` and ``--fix NAME=VALUE`` options."""
+def _grid(
+    robot: Robot,
+    axis: list[str] | None,
+    fix: list[str] | None,
+    deg: bool,
+    option: str = "--axis",
+) -> Any:
+    """The grid of ``--axis NAME=START:STOP:STEP`` and ``--fix NAME=VALUE`` options; errors
+    name the ranges' option as ``option`` (the design command's is ``--region``)."""
     from .workspace import make_grid
 
     units = dict(zip(robot.coordinates, robot.units, strict=True))
-    ranges = dict(_parse_axis(a, deg, units) for a in axis or [])
+    ranges = dict(_parse_axis(a, deg, units, option) for a in axis or [])
     fixed = {}
     for f in fix or []:
         name, sep, value = f.partition("=")
@@ -906,10 +915,7 @@ def design(
         if not sep:
             raise InputError(f"--vary {v!r}: expected GROUP=HALF_WIDTH")
         pairs.append((group.strip(), _numbers(half, f"--vary {group}")[0]))
-    try:
-        grid = _grid(robot, region, fix, deg)
-    except InputError as exc:
-        raise InputError(str(exc).replace("--axis", "--region")) from None
+    grid = _grid(robot, region, fix, deg, option="--region")
     spec = dsn.design(robot, pairs, axes)
     obj = dsn.objective(spec, grid, objective, threshold)
     stages = _numbers(temperatures, "--temperatures") if temperatures is not None else None

@@ -45,7 +45,7 @@ fig.tight_layout()
 # must stay inside (where $\hat\rho \ge 0$ the robot can still accelerate in every
 # direction).
 ts = cablecap.task_scaling(
-    prof.s.values, prof.seacm.values, prof.kappa.values, prof.curvature.values, prof.mcs.values
+    prof.s.values, prof.seacm.values, prof.kappa.values, prof.curvature.values, mcs=prof.mcs.values
 )
 print(f"fastest traversal: {ts.duration:.2f} s")
 speeds = np.linspace(0.0, 8.0, 161)

@@ -121,7 +121,10 @@ def test_lapack_certificate_equals_unrolled(d: int, m: int, normalize: bool) -> 
 
             def cert(a, lapack=lapack):
                 rows = sets.householder_facets(
-                    [[a[i, j] for j in range(m)] for i in range(d)], 1e-10, normalize, lapack
+                    [[a[i, j] for j in range(m)] for i in range(d)],
+                    1e-10,
+                    normalize=normalize,
+                    lapack=lapack,
                 )
                 return rows.trusted, jnp.stack(rows.lengths)
 

@@ -86,10 +86,10 @@ def _value_and_grad(d: dsn.Design, name: str) -> Callable[..., Any]:
     much again)."""
 
     def total(x: jax.Array, q: jax.Array) -> tuple[jax.Array, tuple[jax.Array, ...]]:
-        values = dsn.metric(d, x, q, name, **_extra(name))
+        values = dsn.metric(d, x, q, name=name, **_extra(name))
         if name == "kappa":
             return values.sum(), (values,)
-        return values.sum(), (values, *dsn.facets(d, x, q, name, **_extra(name)))
+        return values.sum(), (values, *dsn.facets(d, x, q, name=name, **_extra(name)))
 
     with jax.enable_x64(True):
         return jax.jit(jax.value_and_grad(total, has_aux=True))

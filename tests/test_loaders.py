@@ -123,7 +123,7 @@ def test_caspr_robot_toml_round_trip(bodies: Path, cable_set: str, tmp_path: Pat
 def test_caspr_default_set_and_dispatch_from_either_file() -> None:
     robot = load(PLANAR_XZ)
     assert robot == load(_cables_of(PLANAR_XZ))
-    assert robot == load_caspr(PLANAR_XZ, _cables_of(PLANAR_XZ), "basic_4_cables")
+    assert robot == load_caspr(PLANAR_XZ, _cables_of(PLANAR_XZ), cable_set="basic_4_cables")
     assert robot.name == "2R_planar_xz"
     # The paper's file starts with a UTF-8 byte-order mark, and has <links> as its root.
     assert PLANAR_XZ.read_bytes().startswith(codecs.BOM_UTF8)

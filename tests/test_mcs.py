@@ -81,7 +81,7 @@ def test_mcs_equals_brute_force(case: str, shape: str, low: float) -> None:
     seacm = rng.uniform(low, 5.0, size=grid_shape)
     kappa = rng.uniform(0.1, 2.0, size=grid_shape)
     step = float(rng.uniform(0.01, 0.5))
-    got = mcs(seacm, kappa, step, periodic, shape, max_steps=CAP)
+    got = mcs(seacm, kappa, step, periodic, shape=shape, max_steps=CAP)
     want = brute_force_mcs(seacm, kappa, step, periodic, shape)
     assert got.shape == grid_shape
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
@@ -98,7 +98,7 @@ def test_ball_of_radius_one_contains_the_pose_and_its_face_neighbours() -> None:
     seacm[3, 3] = -1.0
     kappa = np.full((7, 7), 0.5)
     for shape in ("box", "ball"):
-        got = mcs(seacm, kappa, 0.1, (False, False), shape, max_steps=10)
+        got = mcs(seacm, kappa, 0.1, (False, False), shape=shape, max_steps=10)
         for i, j in ((3, 3), (2, 3), (4, 3), (3, 2), (3, 4)):
             assert got[i, j] == 0.0, (shape, i, j)
 
@@ -128,7 +128,7 @@ def test_nan_seacm_is_no_capability_and_nan_kappa_is_infinite() -> None:
     seacm_nan, kappa_nan = seacm.copy(), kappa.copy()
     seacm_nan[2, 3] = np.nan
     kappa_nan[6, 8] = np.nan
-    got = mcs(seacm_nan, kappa_nan, 0.1, periodic, "box", max_steps=CAP)
+    got = mcs(seacm_nan, kappa_nan, 0.1, periodic, shape="box", max_steps=CAP)
     zeroed, infinite = seacm.copy(), kappa.copy()
     zeroed[2, 3] = 0.0
     infinite[6, 8] = np.inf
@@ -140,7 +140,7 @@ def test_nan_seacm_is_no_capability_and_nan_kappa_is_infinite() -> None:
     assert got[2, 3] == 0.0  # its own neighbourhood always holds a zero SEACM
     assert np.all(np.isfinite(got))
     # And the NaN cells lower their neighbours compared with the clean grid.
-    clean = mcs(seacm, kappa, 0.1, periodic, "box", max_steps=CAP)
+    clean = mcs(seacm, kappa, 0.1, periodic, shape="box", max_steps=CAP)
     assert np.all(got <= clean)
     assert got[2, 4] < clean[2, 4]
 
@@ -155,7 +155,7 @@ def test_bad_input_raises_input_error() -> None:
         with pytest.raises(InputError, match="step"):
             mcs(a, a, step, (False, False))
     with pytest.raises(InputError, match="shape"):
-        mcs(a, a, 0.1, (False, False), "diamond")  # type: ignore[arg-type]
+        mcs(a, a, 0.1, (False, False), shape="diamond")  # type: ignore[arg-type]
 
 
 @functools.cache
@@ -185,7 +185,7 @@ def test_mcs_dataset_labels_and_values(shape: str) -> None:
     assert da.attrs["units"] == "rad/s"
     assert "Algorithm 1" in da.attrs["long_name"]
     seacm, kappa = ds.seacm.values, ds.kappa.values
-    np.testing.assert_array_equal(da.values, mcs(seacm, kappa, step, (True, True), shape))
+    np.testing.assert_array_equal(da.values, mcs(seacm, kappa, step, (True, True), shape=shape))
     if shape == "box":  # evaluate_grid's own "mcs" variable is this one
         xr.testing.assert_identical(ds.mcs, da)
 
@@ -195,7 +195,7 @@ def test_mcs_on_planar_torus_equals_brute_force(shape: str) -> None:
     """Real SEACM and kappa, both axes wrapping: small enough for the brute force."""
     ds = coarse_planar_grid()
     seacm, kappa, step = ds.seacm.values, ds.kappa.values, math.radians(30)
-    got = mcs(seacm, kappa, step, (True, True), shape, max_steps=CAP)
+    got = mcs(seacm, kappa, step, (True, True), shape=shape, max_steps=CAP)
     want = brute_force_mcs(seacm, kappa, step, (True, True), shape, cap=CAP)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
 

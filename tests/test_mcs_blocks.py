@@ -64,7 +64,9 @@ def _tiled(seacm, kappa, step, periodic, shape, block, max_steps, depth):
         return seacm[np.ix_(*index)], kappa[np.ix_(*index)]
 
     for region in _regions(seacm.shape, block):
-        v, i, d = mcs_region(read, seacm.shape, region, step, periodic, shape, max_steps, depth)
+        v, i, d = mcs_region(
+            read, seacm.shape, region, step, periodic, shape=shape, max_steps=max_steps, depth=depth
+        )
         best[region], best_i[region] = v, i
         depths.append(d)
         last.append(reads[-1])
@@ -77,7 +79,7 @@ def test_blocks_with_halo_equal_the_whole_grid(case: str, shape: str) -> None:
     grid_shape, periodic, block, max_steps, low = CASES[case]
     seacm, kappa = _fields(grid_shape, low, list(CASES).index(case))
     step = 0.07
-    want, want_i = mcs_steps(seacm, kappa, step, periodic, shape, max_steps)
+    want, want_i = mcs_steps(seacm, kappa, step, periodic, shape=shape, max_steps=max_steps)
     got, got_i, depths, cells = _tiled(
         seacm, kappa, step, periodic, shape, block, max_steps, depth=1
     )
@@ -91,7 +93,9 @@ def test_blocks_with_halo_equal_the_whole_grid(case: str, shape: str) -> None:
     alone = np.zeros_like(want)
     for region in _regions(grid_shape, block):
         flags = [per and b >= n for per, b, n in zip(periodic, block, grid_shape, strict=True)]
-        alone[region] = mcs(seacm[region], kappa[region], step, flags, shape, min(max_steps, 10))
+        alone[region] = mcs(
+            seacm[region], kappa[region], step, flags, shape=shape, max_steps=min(max_steps, 10)
+        )
     assert not np.array_equal(alone, want)
 
 
@@ -102,7 +106,7 @@ def test_a_converged_pose_stays_converged() -> None:
     pose is frozen do the two agree."""
     seacm = np.r_[np.full(40, 2.4049690203765905), np.ones(40)]
     kappa = np.r_[np.full(40, 1.08308224753939e17), np.zeros(40)]
-    want, want_i = mcs_steps(seacm, kappa, 0.07, (False,), "box")
+    want, want_i = mcs_steps(seacm, kappa, 0.07, (False,), shape="box")
     got, got_i, depths, _ = _tiled(seacm, kappa, 0.07, (False,), "box", (8,), 1000, 1)
     assert np.array_equal(got, want) and np.array_equal(got_i, want_i)
     assert np.all(want_i[:32] == 1) and max(depths) == 64
@@ -110,7 +114,7 @@ def test_a_converged_pose_stays_converged() -> None:
 
 def test_a_wide_first_halo_is_kept_and_bad_input_raises() -> None:
     seacm, kappa = _fields((23, 17), -0.3, 0)
-    want = mcs(seacm, kappa, 0.07, (True, False), "box")
+    want = mcs(seacm, kappa, 0.07, (True, False), shape="box")
     got, _, depths, _ = _tiled(seacm, kappa, 0.07, (True, False), "box", (5, 4), 1000, 8)
     assert np.array_equal(got, want) and min(depths) == 8
 

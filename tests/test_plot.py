@@ -368,7 +368,7 @@ def test_helpers_leave_rcparams_alone_and_print_nothing(capsys):
     s, v, rho = _rho()
     plot.condition_map(planar("bool"))
     plot.metric_map(planar(), paths={"p": np.zeros((2, 2))})
-    plot.acceleration_set(SQUARE, 1.0, 0.1, (1.0,))
+    plot.acceleration_set(SQUARE, 1.0, kappa=0.1, speeds=(1.0,))
     plot.capability_map(s, v, rho)
     plot.path_profiles({"p": (s, s)})
     plot.slices(spatial())

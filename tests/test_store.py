@@ -117,10 +117,17 @@ def test_chunk_sizes_and_cluster_match_serial(tmp_path: Path) -> None:
         LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster,
         Client(cluster) as client,
     ):
-        ds = store.run_grid(robot, grid, METRICS, tmp_path / "c.zarr", 500, scheduler=client)
+        ds = store.run_grid(
+            robot, grid, METRICS, tmp_path / "c.zarr", chunk_poses=500, scheduler=client
+        )
         _assert_same(ref, ds.load(), attrs=False)
         ds = store.run_grid(
-            robot, grid, METRICS, tmp_path / "d.zarr", 500, scheduler=cluster.scheduler_address
+            robot,
+            grid,
+            METRICS,
+            tmp_path / "d.zarr",
+            chunk_poses=500,
+            scheduler=cluster.scheduler_address,
         )
         _assert_same(ref, ds.load(), attrs=False)
 

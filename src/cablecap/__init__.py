@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 from . import robots
 from ._cache import enable_compilation_cache
 from ._errors import CablecapError, InputError, LoadError, ModelError, SolverError
-from ._version import __version__
+from ._version import __version__ as __version__
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 if TYPE_CHECKING:

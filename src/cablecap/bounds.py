@@ -309,7 +309,7 @@ def _one(
 
 
 def zonotope_bounds(
-    gens: ArrayLike, lo: ArrayLike, hi: ArrayLike, centre: ArrayLike, seed: int = 0
+    gens: ArrayLike, lo: ArrayLike, hi: ArrayLike, centre: ArrayLike, *, seed: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper bounds on the SEACM of ``{c + G f : lo <= f <= hi}`` (the minimum
     over its facets of the signed distance of the origin), batch-first.

@@ -778,6 +778,7 @@ def initial_pose(bodies_path: PathLike) -> np.ndarray:
 def load_caspr(
     bodies_path: PathLike,
     cables_path: PathLike | None = None,
+    *,
     cable_set: str | None = None,
     tau_max: float | Sequence[float] | None = None,
 ) -> Robot:

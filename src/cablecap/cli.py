@@ -113,6 +113,7 @@ def _numbers(text: str, what: str) -> list[float]:
 
 def load_model(
     model: str,
+    *,
     f_min: str | None = None,
     f_max: str | None = None,
     gravity: str | None = None,
@@ -195,7 +196,9 @@ def pose(
     from .bounds import EXACT
     from .metrics import METRICS, evaluate, seacm_bounds, work_estimate
 
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     values = np.asarray(_numbers(q, "--q"))
     if values.shape != (robot.dof,):
         raise InputError(
@@ -389,7 +392,9 @@ def workspace(
     suffix = out.suffix.lower()
     if suffix not in (".nc", ".zarr"):
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc or .zarr")
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     reduced = _reduce(reduce)
     if metrics is not None:
         names = [m.strip() for m in metrics.split(",") if m.strip()]
@@ -402,7 +407,17 @@ def workspace(
         if {"wfw", "dw"} & set(names):
             raise InputError("metrics wfw and dw are not supported for .zarr stores yet; use .nc")
         if quiet:
-            run_grid(robot, grid, names, out, chunk_poses, scheduler, None, chunk, device, reduced)
+            run_grid(
+                robot,
+                grid,
+                names,
+                out,
+                chunk_poses=chunk_poses,
+                scheduler=scheduler,
+                chunk=chunk,
+                device=device,
+                reduce=reduced,
+            )
         else:
             from rich.progress import (
                 BarColumn,
@@ -429,7 +444,16 @@ def workspace(
                     bar.update(task, completed=done, total=total)
 
                 run_grid(
-                    robot, grid, names, out, chunk_poses, scheduler, show, chunk, device, reduced
+                    robot,
+                    grid,
+                    names,
+                    out,
+                    chunk_poses=chunk_poses,
+                    scheduler=scheduler,
+                    progress=show,
+                    chunk=chunk,
+                    device=device,
+                    reduce=reduced,
                 )
             typer.echo(
                 f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True
@@ -666,7 +690,9 @@ def trajectory(
     """
     if out.suffix.lower() != ".nc":
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc")
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     ds = _trajectory_dataset(robot, _waypoints(robot, waypoints, path, deg), n, method)
     ds.to_netcdf(out)
     typer.echo(
@@ -762,7 +788,9 @@ def convert(
     """Convert a model (e.g. a CASPR file) to cablecap's TOML format."""
     from .modelfile import save
 
-    robot = load_model(source, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        source, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     save(robot, target)
     typer.echo(f"wrote {target}", err=True)
 
@@ -808,7 +836,9 @@ def validate_mcs_command(
     from .validate import positive_controllability, validate_mcs
     from .workspace import evaluate_grid, make_grid
 
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     if samples < 1:
         raise InputError(f"--samples must be at least 1, got {samples}")
     if axis:
@@ -908,7 +938,9 @@ def design(
         raise InputError(f"--iterations must be at least 1, got {iterations}")
     if min_cable_length is not None and not (0 < min_cable_length < math.inf):
         raise InputError(f"--min-cable-length must be > 0 (m), got {min_cable_length}")
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     pairs = []
     for v in vary:
         group, sep, half = v.partition("=")
@@ -917,10 +949,16 @@ def design(
         pairs.append((group.strip(), _numbers(half, f"--vary {group}")[0]))
     grid = _grid(robot, region, fix, deg, option="--region")
     spec = dsn.design(robot, pairs, axes)
-    obj = dsn.objective(spec, grid, objective, threshold)
+    obj = dsn.objective(spec, grid, objective, threshold=threshold)
     stages = _numbers(temperatures, "--temperatures") if temperatures is not None else None
     t0 = time.perf_counter()
-    result = dsn.optimize(obj, None, stages, iterations, force_budget, min_cable_length)
+    result = dsn.optimize(
+        obj,
+        temperatures=stages,
+        max_iter=iterations,
+        force_budget=force_budget,
+        min_cable_length=min_cable_length,
+    )
     save(result.robot, out)
     # The saved file is the product: its objective is recomputed from it by the engine's
     # own SEACM kernel, not the design's differentiable one.

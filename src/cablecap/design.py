@@ -607,7 +607,8 @@ def _seacm_facets(robot: Robot, q: Array) -> tuple[Array, Array]:
     (eq. 9): ``(B, 2C)`` and which facets are valid. The facets are the cross-product normals
     of every (d-1)-subset (the construction of :func:`cablecap.sets.facets_kernel`, without
     its SVD: a flat set, which has none of these, is outside what a design can optimise)."""
-    gens, lo, hi, centre, _, _ = accel_set(robot, q)
+    accel = accel_set(robot, q)
+    gens, lo, hi, centre = accel.generators, accel.lower, accel.upper, accel.centre
     like = q[0]
     g = _first(s.stack_mat(gens, like))  # (B, d, m)
     low, high = _first(jnp.stack(lo)), _first(jnp.stack(hi))
@@ -636,7 +637,7 @@ def _wcw_facets(robot: Robot, q: Array) -> tuple[Array, Array]:
     """The wrench-closure margins sum_i max(0, +-n.g_i) of {G f : 0 <= f <= 1} over the
     facets ``+-n`` of A_a(q, 0) (as :func:`cablecap.metrics.wrench_closure` decides):
     ``(B, 2C)``; > 0 at every facet iff the cables positively span R^d."""
-    gens, _, _, _, _, _ = accel_set(robot, q)
+    gens = accel_set(robot, q).generators
     like = q[0]
     g = _first(s.stack_mat(gens, like))
     normals, valid = sets.cross_normals(g, sets.DEFAULT_RTOL)
@@ -711,6 +712,7 @@ def metric(
     d: Design,
     x: Any,
     q: Any,
+    *,
     name: str = "seacm",
     temperature: Any = None,
     desired_wrenches: Any = None,
@@ -767,7 +769,7 @@ def _wrenches(d: Design, name: str, desired_wrenches: Any) -> Array | None:
 
 @float64
 def facets(
-    d: Design, x: Any, q: Any, name: str = "seacm", desired_wrenches: Any = None
+    d: Design, x: Any, q: Any, *, name: str = "seacm", desired_wrenches: Any = None
 ) -> tuple[Array, Array]:
     """Every facet's value of a minimum-over-facets metric (``"seacm"``: the slack of the
     origin to every facet ``+-n`` of A_a(q, 0); ``"capacity_margin"``: of every desired
@@ -922,7 +924,7 @@ def reduce_objective(kind: str, seacm_values: np.ndarray, threshold: float = 0.0
 
 
 def objective(
-    d: Design, region: object, kind: str = "worst-seacm", threshold: float = 0.0
+    d: Design, region: object, kind: str = "worst-seacm", *, threshold: float = 0.0
 ) -> RegionObjective:
     """An objective over ``region`` (poses ``(..., d)``, or a :class:`cablecap.Grid`).
 
@@ -1028,6 +1030,7 @@ def _triangle_rows(d: Design, lower: np.ndarray, upper: np.ndarray) -> np.ndarra
 def optimize(
     obj: RegionObjective,
     x0: object = None,
+    *,
     temperatures: Sequence[float] | None = None,
     max_iter: int = 40,
     force_budget: float | None = None,

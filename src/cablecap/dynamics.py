@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -450,24 +451,42 @@ def force_bounds(robot: Robot, qs: Sequence[Array]) -> tuple[list[Array], list[A
     )
 
 
-def joint_actuation(robot: Robot) -> tuple[tuple[int, float, float, float], ...]:
+class ActuatorGenerator(NamedTuple):
+    """A joint actuator's generator of the wrench set (:func:`joint_actuation`): the wrench
+    ``sign e_j`` (e_j the unit vector of coordinate j) scaled by a force in
+    ``[lower, upper]``, ``0 <= lower <= upper``.
+
+    Attributes
+    ----------
+    index : the coordinate j.
+    sign : +1.0 or -1.0.
+    lower, upper : the force's bounds, N m or N.
+    """
+
+    index: int
+    sign: float
+    lower: float
+    upper: float
+
+
+def joint_actuation(robot: Robot) -> tuple[ActuatorGenerator, ...]:
     """The joint actuators of a hybrid robot as generators of its wrench set, beside the
-    cables': per generator ``(j, sign, lo, hi)``, the wrench ``sign e_j`` (e_j the unit
-    vector of coordinate j) scaled by a force in ``[lo, hi]``, ``0 <= lo <= hi``.
+    cables': per generator an :class:`ActuatorGenerator` ``(j, sign, lo, hi)``, the wrench
+    ``sign e_j`` scaled by a force in ``[lo, hi]``, ``0 <= lo <= hi``.
 
     An actuator whose range [tau_min, tau_max] straddles 0 gives two generators, +e_j on
     [0, tau_max] and -e_j on [0, -tau_min]: their Minkowski sum is the segment
     [tau_min, tau_max] e_j, so every set built from them is the same, and the wrench
     closure test, which asks whether the generators *positively* span R^d, sees that the
     actuator pushes both ways (a cable only pulls)."""
-    out: list[tuple[int, float, float, float]] = []
+    out: list[ActuatorGenerator] = []
     for j, lo, hi in robot.joint_actuators:
         if lo >= 0.0:
-            out.append((j, 1.0, lo, hi))
+            out.append(ActuatorGenerator(j, 1.0, lo, hi))
         elif hi <= 0.0:
-            out.append((j, -1.0, -hi, -lo))
+            out.append(ActuatorGenerator(j, -1.0, -hi, -lo))
         else:
-            out += [(j, 1.0, 0.0, hi), (j, -1.0, 0.0, -lo)]
+            out += [ActuatorGenerator(j, 1.0, 0.0, hi), ActuatorGenerator(j, -1.0, 0.0, -lo)]
     return tuple(out)
 
 

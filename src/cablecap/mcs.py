@@ -47,7 +47,9 @@ from ._errors import InputError
 Shape = Literal["box", "ball"]
 
 
-def box_extreme(a: np.ndarray, cells: int, periodic: Sequence[bool], op: str = "min") -> np.ndarray:
+def box_extreme(
+    a: np.ndarray, cells: int, periodic: Sequence[bool], *, op: str = "min"
+) -> np.ndarray:
     """Min (or max) of ``a`` over the box of ``cells`` cells around every cell (periodic
     axes wrap, the others are clipped)."""
     modes = ["wrap" if p else "nearest" for p in periodic]
@@ -218,7 +220,7 @@ def _iterate(
     rho, kap = rho0, kap0
     for i in range(1, steps + 1):
         # One more cell of box: a 3-wide min/max along every axis (separable, O(N)).
-        rho, kap = box_extreme(rho, 1, periodic, "min"), box_extreme(kap, 1, periodic, "max")
+        rho, kap = box_extreme(rho, 1, periodic, op="min"), box_extreme(kap, 1, periodic, op="max")
         rho_in, kap_in = rho[inner], kap[inner]
         r = i * step
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -238,6 +240,7 @@ def mcs(
     kappa: np.ndarray,
     step: float,
     periodic: Sequence[bool],
+    *,
     shape: Shape = "box",
     max_steps: int = 1000,
 ) -> np.ndarray:
@@ -256,7 +259,7 @@ def mcs(
     -------
     array, same shape: the largest V_i over i (0 outside the PCW).
     """
-    return mcs_steps(seacm, kappa, step, periodic, shape, max_steps).v_max
+    return mcs_steps(seacm, kappa, step, periodic, shape=shape, max_steps=max_steps).v_max
 
 
 class MCSSteps(NamedTuple):
@@ -273,6 +276,7 @@ def mcs_steps(
     kappa: np.ndarray,
     step: float,
     periodic: Sequence[bool],
+    *,
     shape: Shape = "box",
     max_steps: int = 1000,
 ) -> MCSSteps:
@@ -348,6 +352,7 @@ def mcs_region(
     region: Sequence[slice],
     step: float,
     periodic: Sequence[bool],
+    *,
     shape: Shape = "box",
     max_steps: int = 1000,
     depth: int = HALO,
@@ -422,7 +427,9 @@ def mcs_dataset(ds: xr.Dataset, shape: Shape = "box", max_steps: int = 1000) -> 
         if need not in ds:
             raise InputError(f"mcs needs the {need!r} variable in the dataset")
     dims, periodic, step = grid_axes(ds["seacm"])
-    v = mcs(ds["seacm"].values, ds["kappa"].values, step, periodic, shape, max_steps)
+    v = mcs(
+        ds["seacm"].values, ds["kappa"].values, step, periodic, shape=shape, max_steps=max_steps
+    )
     units = ds["seacm"].attrs.get("units", "").replace("/s^2", "/s")
     spec = registry.by_neighbourhood(shape)
     return xr.DataArray(

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -58,9 +58,25 @@ METRICS = registry.names("pose")
 # ---------------------------------------------------------------------------------------------
 
 
-#: A_a(q, qdot) as :func:`accel_set` gives it: generators, f_min, f_max, centre, the
-#: Cholesky factor of M and G.
-type AccelSet = tuple[Mat, list[Array], list[Array], Vec, Mat, Vec]
+class AccelSet(NamedTuple):
+    """A_a(q, qdot) as :func:`accel_set` gives it, batch last (entries ``(B,)`` arrays).
+
+    Attributes
+    ----------
+    generators : d x m entries, the columns of -M^-1 L^T (and M^-1 sign e_j per joint
+        actuator generator of a hybrid robot).
+    lower, upper : m entries, the generators' force bounds.
+    centre : d entries, -M^-1 (C + G).
+    cholesky : d x d entries, the lower Cholesky factor of M.
+    gravity : d entries, the gravity term G.
+    """
+
+    generators: Mat
+    lower: list[Array]
+    upper: list[Array]
+    centre: Vec
+    cholesky: Mat
+    gravity: Vec
 
 
 def accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
@@ -94,11 +110,11 @@ def _with_actuators(
     robot, the joint actuators' generators beside the cables'."""
     lo, hi = force_bounds(robot, qs)
     # A hybrid robot's joint actuators: the generators M^-1 (sign e_j) beside the cables'.
-    for j, sign, t_lo, t_hi in joint_actuation(robot):
-        unit: Vec = [sign if i == j else 0.0 for i in range(robot.dof)]
+    for gen in joint_actuation(robot):
+        unit: Vec = [gen.sign if i == gen.index else 0.0 for i in range(robot.dof)]
         cols.append(s.cho_solve(low, unit))
-        lo, hi = [*lo, s.as_array(t_lo, qs[0])], [*hi, s.as_array(t_hi, qs[0])]
-    return s.barrier((s.transpose(cols), lo, hi, centre, low, grav))
+        lo, hi = [*lo, s.as_array(gen.lower, qs[0])], [*hi, s.as_array(gen.upper, qs[0])]
+    return AccelSet(*s.barrier((s.transpose(cols), lo, hi, centre, low, grav)))
 
 
 def _accel_set_dense(robot: Robot, q: Array, qdot: Array | None) -> AccelSet:
@@ -150,13 +166,12 @@ def _closed_form_margins(rows: sets.FacetRows, c0: Vec, sizes: list[Array]) -> t
 
 def _set_arrays(q: Array, accel: AccelSet) -> dict[str, Array]:
     """A_a(q, 0) as arrays, batch last: gens (d, m, B), lo and hi (m, B), centre (d, B)."""
-    gens, lo, hi, centre, _, _ = accel
     like = q[0]
     return {
-        "gens": s.stack_mat(gens, like),
-        "lo": jnp.stack(lo),
-        "hi": jnp.stack(hi),
-        "centre": jnp.stack([s.as_array(c, like) for c in centre]),
+        "gens": s.stack_mat(accel.generators, like),
+        "lo": jnp.stack(accel.lower),
+        "hi": jnp.stack(accel.upper),
+        "centre": jnp.stack([s.as_array(c, like) for c in accel.centre]),
     }
 
 
@@ -164,10 +179,10 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     """SEACM (eq. 9) and wrench closure of A_a(q, 0) at poses ``q (d, B)``, from the facet
     normals of the Householder kernel (``trusted`` says where they hold; the caller
     recomputes the rest with the general kernel from the set it also returns)."""
-    gens, lo, hi, centre_v, _, _ = accel
+    gens, lo, hi = accel.generators, accel.lower, accel.upper
     like = q[0]
     d, m = len(gens), len(gens[0])
-    centre = [s.as_array(c, like) for c in centre_v]
+    centre = [s.as_array(c, like) for c in accel.centre]
     out = _set_arrays(q, accel)
     undefined = functools.reduce(
         jnp.logical_or, [jnp.isnan(s.as_array(g, like)) for row in gens for g in row]
@@ -209,6 +224,7 @@ def kappa_kernel(
     robot: Robot,
     q: Array,
     low: Mat,
+    *,
     radius: Callable[[Mat], Array] = s.spectral_radius,
 ) -> Array:
     """kappa (eq. 22) = sqrt(sum_i sigma_max(P_i)^2), P_i = sum_j (M^-1)_ij N_j, at poses
@@ -269,7 +285,7 @@ def _metrics_kernel(
     if sets_wanted:
         out = _set_metrics(robot, q, accel) if enumerate_facets else _set_arrays(q, accel)
     if kappa_wanted:
-        out["kappa"] = kappa_kernel(robot, q, accel[4])
+        out["kappa"] = kappa_kernel(robot, q, accel.cholesky)
     return out
 
 
@@ -349,7 +365,14 @@ def _acm_kernel(robot: Robot, q: Array, *rest: Any) -> Array:
         qdot, desired, w_ext = None, jnp.zeros((1, robot.dof, q.shape[-1]), q.dtype), rest[1]
     else:
         qdot, desired, w_ext = rest
-    gens, lo, hi, centre, low, _ = accel_set(robot, q, qdot)
+    accel = accel_set(robot, q, qdot)
+    gens, lo, hi, centre, low = (
+        accel.generators,
+        accel.lower,
+        accel.upper,
+        accel.centre,
+        accel.cholesky,
+    )
     like = q[0]
     shrink = None
     if w_ext:
@@ -375,9 +398,9 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
     actuators = joint_actuation(robot)
     if actuators:  # a hybrid robot: W = {-L^T f + S tau}
         units = np.zeros((robot.dof, len(actuators)))
-        for k, (j, sign, t_lo, t_hi) in enumerate(actuators):
-            units[j, k] = sign
-            lo, hi = [*lo, s.as_array(t_lo, like)], [*hi, s.as_array(t_hi, like)]
+        for k, gen in enumerate(actuators):
+            units[gen.index, k] = gen.sign
+            lo, hi = [*lo, s.as_array(gen.lower, like)], [*hi, s.as_array(gen.upper, like)]
         gens = jnp.concatenate(
             [gens, jnp.broadcast_to(units[..., None], (*units.shape, like.shape[-1]))], axis=1
         )
@@ -471,6 +494,7 @@ def evaluate(
     robot: Robot,
     q: ArrayLike,
     names: tuple[str, ...] = METRICS,
+    *,
     chunk: int | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> dict[str, np.ndarray]:
@@ -514,6 +538,7 @@ def seacm(robot: Robot, q: ArrayLike, w_ext: float = 0.0) -> np.ndarray:
 def seacm_bounds(
     robot: Robot,
     q: ArrayLike,
+    *,
     chunk: int | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> bounds.SeacmBounds:
@@ -544,6 +569,7 @@ def acm(
     q: ArrayLike,
     qdot: ArrayLike,
     desired: ArrayLike | None = None,
+    *,
     w_ext: float = 0.0,
 ) -> np.ndarray:
     """ACM rho(q, qdot) (eq. 8) for a desired acceleration set given by its vertices.
@@ -589,7 +615,11 @@ def wrench_feasibility(robot: Robot, q: ArrayLike, desired_wrenches: ArrayLike) 
 
 @float64
 def dynamic_margin(
-    robot: Robot, q: ArrayLike, desired_accelerations: ArrayLike | None = None, speed: float = 0.0
+    robot: Robot,
+    q: ArrayLike,
+    desired_accelerations: ArrayLike | None = None,
+    *,
+    speed: float = 0.0,
 ) -> np.ndarray:
     """Dynamic-workspace margin: a lower bound on the ACM over every qdot with
     ||qdot|| <= ``speed`` and every desired acceleration vertex, by eq. (12):

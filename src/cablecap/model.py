@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -284,6 +284,20 @@ class Spring:
 ForceBoundsFn = Callable[..., tuple[object, object]]
 
 
+class JointActuator(NamedTuple):
+    """One actuated coordinate of a hybrid robot (:attr:`Robot.joint_actuators`).
+
+    Attributes
+    ----------
+    index : the coordinate's index j in q.
+    tau_min, tau_max : the bounds of its generalised force, N m or N.
+    """
+
+    index: int
+    tau_min: float
+    tau_max: float
+
+
 @dataclass(frozen=True)
 class Robot:
     """A cable-driven robot: a kinematic tree of links driven by cables.
@@ -401,15 +415,15 @@ class Robot:
         return sum(lk.joint_type.dof for lk in self.links)
 
     @property
-    def joint_actuators(self) -> tuple[tuple[int, float, float], ...]:
+    def joint_actuators(self) -> tuple[JointActuator, ...]:
         """The joint actuators of a hybrid robot: per actuated coordinate, its index in q
-        and the bounds of its generalised force, ``(j, tau_min, tau_max)``."""
-        out: list[tuple[int, float, float]] = []
+        and the bounds of its generalised force (:class:`JointActuator`)."""
+        out: list[JointActuator] = []
         j = 0
         for lk in self.links:
             dof = lk.joint_type.dof
             if lk.tau_min is not None and lk.tau_max is not None:
-                out += [(j + k, lk.tau_min[k], lk.tau_max[k]) for k in range(dof)]
+                out += [JointActuator(j + k, lk.tau_min[k], lk.tau_max[k]) for k in range(dof)]
             j += dof
         return tuple(out)
 

@@ -115,6 +115,7 @@ _HEADER = (
 
 def load(
     path: PathLike,
+    *,
     cable_set: str | None = None,
     f_min: float | Sequence[float] | None = None,
     f_max: float | Sequence[float] | None = None,

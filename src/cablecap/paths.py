@@ -74,7 +74,7 @@ def _nearest(grid_values: xr.DataArray, q: np.ndarray, robot: Robot) -> np.ndarr
 
 
 def profile(
-    robot: Robot, waypoints: ArrayLike, n: int = 201, mcs: xr.DataArray | None = None
+    robot: Robot, waypoints: ArrayLike, n: int = 201, *, mcs: xr.DataArray | None = None
 ) -> xr.Dataset:
     """Metric profiles along a path (Fig. 11).
 
@@ -146,6 +146,7 @@ def task_scaling(
     seacm: ArrayLike,
     kappa: ArrayLike,
     curvature: ArrayLike | None = None,
+    *,
     mcs: ArrayLike | None = None,
     v_start: float = 0.0,
     v_end: float = 0.0,

@@ -346,6 +346,7 @@ def _draw_paths(ax: Axes, paths: Mapping[str, Any], cx: _Coord, cy: _Coord) -> N
 
 def metric_map(
     da: xr.DataArray,
+    *,
     ax: Axes | None = None,
     paths: Mapping[str, Any] | None = None,
     title: str | None = None,
@@ -444,6 +445,7 @@ def _legend_proxy(artist: Any) -> Any:
 def acceleration_set(
     vertices: Any,
     seacm: float,
+    *,
     kappa: float | None = None,
     speeds: Sequence[float] = (),
     ax: Axes | None = None,
@@ -554,6 +556,7 @@ def capability_map(
     s: Any,
     speeds: Any,
     rho_hat: Any,
+    *,
     ax: Axes | None = None,
     title: str | None = None,
     profile: tuple[Any, Any] | None = None,
@@ -637,6 +640,7 @@ def capability_map(
 
 def path_profiles(
     profiles: Mapping[str, tuple[Any, Any]],
+    *,
     ax: Axes | None = None,
     ylabel: str = "",
     title: str | None = None,
@@ -687,6 +691,7 @@ def overlay_profile(
     s: Any,
     v: Any,
     label: str,
+    *,
     color: str = "#ff7f0e",
     linestyle: str = "-",
     gid: str = "overlay",
@@ -735,6 +740,7 @@ def phase_plane(
     s: Any,
     sd: Any,
     sd_max: Any,
+    *,
     conservative: Any | None = None,
     ax: Axes | None = None,
     s_units: str = "rad",
@@ -821,6 +827,7 @@ def tension_profiles(
     forces: Any,
     f_min: Any,
     f_max: Any,
+    *,
     ax: Axes | None = None,
     cables: Sequence[str] | None = None,
     title: str | None = None,
@@ -904,6 +911,7 @@ def _default_levels(da: xr.DataArray, along: str, boolean: bool, count: int = 6)
 
 def slices(
     da: xr.DataArray,
+    *,
     along: str = "z",
     at: Sequence[float] | None = None,
     axes: Any = None,

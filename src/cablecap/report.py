@@ -207,7 +207,7 @@ def _planar(out: Path, log: Progress, bg: _Background) -> tuple[dict[str, Any], 
     for name, p in profiles.items():
         key = name.lower().replace(" ", "_")
         ts = task_scaling(
-            p.s.values, p.seacm.values, p.kappa.values, p.curvature.values, p.mcs.values
+            p.s.values, p.seacm.values, p.kappa.values, p.curvature.values, mcs=p.mcs.values
         )
         best = optimal[name].result()
         exact = np.linalg.norm(best.qdot, axis=1)

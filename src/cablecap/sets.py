@@ -403,7 +403,7 @@ def _lapack_certificate(unit_rows: soa.Mat, like: Array) -> tuple[list[Array], A
 
 
 def householder_facets(
-    x: soa.Mat, rtol: float | Array, normalize: bool = True, lapack: bool = False
+    x: soa.Mat, rtol: float | Array, *, normalize: bool = True, lapack: bool = False
 ) -> FacetRows:
     """Facet normals of zonotopes with extents ``x`` (d x m entries, ``m >= d >= 2``) from
     one Householder QR of the unit columns, unrolled: no LAPACK call (unless ``lapack``), no
@@ -653,6 +653,7 @@ def facets_kernel(
     lower: Array,
     upper: Array,
     center: Array,
+    *,
     rtol: float | Array = DEFAULT_RTOL,
     directions: Directions | None = None,
 ) -> FacetArrays:

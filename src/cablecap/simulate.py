@@ -19,13 +19,23 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import lsq_linear
 
 from ._errors import InputError
 from .dynamics import Dynamics, dynamics
 from .model import Robot
 from .sets import distance_to_zonotope
-from .tensions import actuator_names, joint_columns
+
+# The forces come from cablecap.tensions, the one force allocation; actuation_for and
+# forces_for, defined here first, are re-exported.
+from .tensions import (
+    JointColumns,
+    bounded_least_squares,
+    joint_columns,
+    needed_wrench,
+    wrench_generators,
+)
+from .tensions import actuation_for as actuation_for
+from .tensions import forces_for as forces_for
 
 #: A needed wrench within this fraction of its size outside W_a still counts as produced.
 FEASIBLE_RTOL = 1e-9
@@ -57,49 +67,13 @@ class Trajectory:
     tau: np.ndarray
 
 
-#: A hybrid robot's joint actuator columns: S (d, k), tau_min (k,), tau_max (k,).
-_Joints = tuple[np.ndarray, np.ndarray, np.ndarray]
-
-
-def _joints(robot: Robot) -> _Joints:
-    cols, lo, hi, _ = joint_columns(robot)
-    return cols, lo, hi
-
-
-def _bounded_forces(
-    dyn: Dynamics, need: np.ndarray, joints: _Joints
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bounded least-squares forces ``(n, m)`` and joint actuator forces ``(n, k)`` for the
-    wrenches ``need (n, d)``, and the residual ``(n,)``, at poses whose dynamics are ``dyn``
-    (batch ``(n,)``), with the joint actuators' columns ``joints``."""
-    cols, t_lo, t_hi = joints
-    m = dyn.f_min.shape[-1]
-    x = np.empty((need.shape[0], m + cols.shape[1]))
-    residual = np.empty(need.shape[0])
-    for k in range(need.shape[0]):
-        a = np.hstack([-dyn.L[k].T, cols])
-        # cable bounds pose-dependent where the robot says so
-        lo, hi = np.concatenate([dyn.f_min[k], t_lo]), np.concatenate([dyn.f_max[k], t_hi])
-        if np.all(hi == lo):  # nothing to choose (e.g. cables switched off)
-            x[k] = lo
-        else:
-            x[k] = np.clip(lsq_linear(a, need[k], bounds=(lo, hi)).x, lo, hi)
-        residual[k] = np.linalg.norm(a @ x[k] - need[k])
-    return x[:, :m], x[:, m:], residual
-
-
-def _needed(dyn: Dynamics, qdot: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-    """The wrench ``-L^T f`` that produces ``qdd``: M qdd + C + G (eq. 1), ``(n, d)``."""
-    return np.einsum("nij,nj->ni", dyn.M, qdd) + dyn.coriolis(qdot) + dyn.G
-
-
 def _stage(
     robot: Robot,
     q: np.ndarray,
     qdot: np.ndarray,
     qdd: np.ndarray,
     record: bool,
-    joints: _Joints,
+    joints: JointColumns,
 ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """One evaluation of the controlled dynamics, from one dynamics call: the acceleration
     the cables (and joint actuators) produce when asked for ``qdd`` ``(n, d)``, the wrench
@@ -110,15 +84,10 @@ def _stage(
     (and tau) within bounds produces ``qdd`` exactly; only the other poses need the forces
     to know what they get."""
     dyn = dynamics(robot, q)
-    need = _needed(dyn, qdot, qdd)
-    cols, t_lo, t_hi = joints
-    n, g = q.shape[0], cols.shape[1]
+    need = needed_wrench(dyn, qdot, qdd)
+    n, m = q.shape[0], robot.n_cables
     # W_a = {-L^T f + S tau} (eq. 3, with a hybrid robot's joint actuators)
-    gens = np.concatenate(
-        [-np.swapaxes(dyn.L, -1, -2), np.broadcast_to(cols, (n, *cols.shape))], -1
-    )
-    lo = np.concatenate([dyn.f_min, np.broadcast_to(t_lo, (n, g))], -1)
-    hi = np.concatenate([dyn.f_max, np.broadcast_to(t_hi, (n, g))], -1)
+    gens, lo, hi = wrench_generators(dyn, joints)
     margin = np.full(n, np.nan)  # NaN (a zero-length cable) counts as short
     ok = np.isfinite(gens).all(axis=(-2, -1))
     if ok.any():
@@ -127,59 +96,22 @@ def _stage(
     short = ~(margin >= -FEASIBLE_RTOL * (1.0 + np.linalg.norm(need, axis=1)))
     recorded = None
     if record:
-        forces, tau, lsq_residual = _bounded_forces(dyn, need, joints)
-        recorded = forces, tau
+        x, lsq_residual = bounded_least_squares(gens, need, lo, hi)
+        recorded = x[:, :m], x[:, m:]
         residual[short] = lsq_residual[short]
     if short.any():
         part = Dynamics(**{f.name: getattr(dyn, f.name)[short] for f in fields(dyn)})
         if recorded is None:
-            f, t, residual[short] = _bounded_forces(part, need[short], joints)
+            x, residual[short] = bounded_least_squares(
+                gens[short], need[short], lo[short], hi[short]
+            )
+            f, t = x[:, :m], x[:, m:]
         else:
             f, t = recorded[0][short], recorded[1][short]
-        made = -np.einsum("nmd,nm->nd", part.L, f) + t @ cols.T
+        made = -np.einsum("nmd,nm->nd", part.L, f) + t @ joints.columns.T
         rhs = made - part.coriolis(qdot[short]) - part.G
         out[short] = np.linalg.solve(part.M, rhs[..., None])[..., 0]
     return out, residual, recorded
-
-
-def actuation_for(
-    robot: Robot,
-    q: np.ndarray,
-    qdot: np.ndarray,
-    qdd: np.ndarray,
-    w_ext: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bounded least-squares cable forces ``(n, m)`` and joint actuator forces ``(n, k)``
-    (a hybrid robot's, in the order of :attr:`cablecap.Robot.joint_actuators`; k = 0 for
-    a cable-only robot) for desired accelerations ``(n, d)``, and the wrench residual
-    ``(n,)`` of ``-L^T f + S tau`` against ``M qdd + C + G + w_ext`` (``w_ext (d,)`` or
-    ``(n, d)``, an external wrench, default 0)."""
-    dyn = dynamics(robot, q)
-    need = _needed(dyn, qdot, qdd)
-    if w_ext is not None:
-        need = need + np.asarray(w_ext, dtype=float)
-    return _bounded_forces(dyn, need, _joints(robot))
-
-
-def forces_for(
-    robot: Robot, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Bounded least-squares cable forces ``(n, m)`` for desired accelerations ``(n, d)``,
-    and the wrench residual ``(n,)``, of a cable-only robot.
-
-    Raises
-    ------
-    InputError : on a hybrid robot, whose joint actuators share the wrench: use
-        :func:`actuation_for`, which returns their forces too.
-    """
-    if robot.joint_actuators:
-        raise InputError(
-            f"forces_for: {robot.name!r} is a hybrid robot with joint actuators on "
-            f"{actuator_names(robot)}, which share the wrench: use actuation_for(), which "
-            "returns their forces too"
-        )
-    forces, _, residual = actuation_for(robot, q, qdot, qdd)
-    return forces, residual
 
 
 def simulate(
@@ -189,6 +121,7 @@ def simulate(
     dt: ArrayLike,
     steps: int,
     desired: DesiredAcceleration | None = None,
+    *,
     stop: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     record_forces: bool = True,
 ) -> Trajectory:
@@ -215,9 +148,9 @@ def simulate(
     t = np.zeros(q.shape[0])
     ts, qs, vs, fs, rs = [t.copy()], [q.copy()], [v.copy()], [], []
     active = np.ones(q.shape[0], dtype=bool)
-    joints = _joints(robot)
+    joints = joint_columns(robot)
     taus: list[np.ndarray] = []
-    k_act = joints[0].shape[1]
+    k_act = joints.columns.shape[1]
     for _ in range(steps):
 
         def rate(tt: np.ndarray, qq: np.ndarray, vv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -219,7 +219,7 @@ def _run_block(job: _Job, index: int) -> int:
     # one-call evaluate_grid of the whole grid uses, so every pose sees the same program.
     with fixed_batch(job.batch), device_scope(job.device):
         if job.reduce is None:
-            ds = evaluate_grid(job.robot, _subgrid(job.grid, region), job.metrics, job.batch)
+            ds = evaluate_grid(job.robot, _subgrid(job.grid, region), job.metrics, chunk=job.batch)
         else:
             ds = _reduced_block(job, region)
     dims = [d for d in job.grid.dims if d not in job.whole]
@@ -235,7 +235,7 @@ def _reduced_block(job: _Job, region: Sequence[slice]) -> xr.Dataset:
     sizes = [s.stop - s.start for s in region]
     first = int(np.ravel_multi_index([s.start for s in region], job.shape)) if region else 0
     cells = range(first, first + int(np.prod(sizes, dtype=np.int64)))
-    out = reduced_cells(job.robot, job.grid, job.reduce, job.metrics, cells, job.batch)
+    out = reduced_cells(job.robot, job.grid, job.reduce, job.metrics, cells, chunk=job.batch)
     dims = [d for d in job.grid.dims if d not in job.whole]
     return xr.Dataset({name: (dims, v.reshape(sizes)) for name, v in out.items()})
 
@@ -408,6 +408,7 @@ def run_grid(
     grid: Grid,
     metrics: Sequence[str],
     store: str | os.PathLike[str],
+    *,
     chunk_poses: int | None = None,
     scheduler: str | Client | None = None,
     progress: Progress | None = None,
@@ -508,7 +509,7 @@ def _store_mcs(path: str, grid: Grid, names: Sequence[str], chunks: tuple[int, .
         region = _block_region(grid.shape, tiles, t)
         cache.clear()
         out = {
-            n: (dims, mcs_region(read, grid.shape, region, step, periodic, _shape(n))[0])
+            n: (dims, mcs_region(read, grid.shape, region, step, periodic, shape=_shape(n))[0])
             for n in names
         }
         _write_region(xr.Dataset(out), path, dict(zip(dims, region, strict=True)))

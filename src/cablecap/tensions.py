@@ -46,6 +46,13 @@ and tau- = max(-tau, 0), the generators +e_j and -e_j of
 weigh a newton of cable force and a newton metre (or newton) of joint force alike. The
 closed forms are defined for cables only: they refuse a hybrid robot.
 
+Where the wrench lies outside W(q), :func:`actuation_for` gives the nearest the robot can
+make instead: the bounded least-squares forces (SciPy's ``lsq_linear``, pose by pose) of
+``min ||-L^T f + S tau - w||`` within the bounds, with their residual. The simulator
+(:mod:`cablecap.simulate`) and the time-optimal motions (:mod:`cablecap.timeopt`) take
+their forces, their wrench sets' generators (:func:`wrench_generators`) and a hybrid
+robot's actuator columns (:func:`joint_columns`) from here: one force allocation.
+
 Enumeration suits the small redundancy of most cable robots (the paper's planar robot: 33
 QP candidates per pose, the spatial one: 15); measured against per-pose solvers in
 ``benchmarks/bench_tensions.py``. Robots with more candidates than :data:`MAX_CANDIDATES`
@@ -60,13 +67,14 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ._batch import check_q
 from ._errors import InputError
-from .dynamics import dynamics, joint_actuation
+from .dynamics import Dynamics, dynamics, joint_actuation
 from .model import Robot
 
 #: The methods, by name.
@@ -141,33 +149,140 @@ def actuator_names(robot: Robot) -> str:
     return ", ".join(names)
 
 
-def joint_columns(robot: Robot, split: bool = False) -> tuple[np.ndarray, ...]:
-    """A hybrid robot's joint actuators as columns beside the cables' ``-L^T``:
-    ``(S (d, g), lo (g,), hi (g,), to_tau (k, g))``, with ``tau = to_tau @ x`` for the g
-    column magnitudes x. Unsplit (g = k): S selects the actuated coordinates, bounds
-    ``[tau_min, tau_max]``, ``to_tau`` the identity. ``split``: the generators of
+class JointColumns(NamedTuple):
+    """A hybrid robot's joint actuators as g columns beside the cables' ``-L^T``
+    (:func:`joint_columns`); g = k = 0 for a cable-only robot.
+
+    Attributes
+    ----------
+    columns : array, shape (d, g) — the columns S.
+    lower, upper : array, shape (g,) — the bounds of the column magnitudes x.
+    to_tau : array, shape (k, g) — the actuator forces ``tau = to_tau @ x``, one per
+        actuated coordinate in the order of :attr:`cablecap.Robot.joint_actuators`.
+    """
+
+    columns: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    to_tau: np.ndarray
+
+
+def joint_columns(robot: Robot, split: bool = False) -> JointColumns:
+    """A hybrid robot's joint actuators as columns beside the cables' ``-L^T``.
+
+    Unsplit (g = k): S selects the actuated coordinates, bounds ``[tau_min, tau_max]``,
+    ``to_tau`` the identity. ``split``: the generators of
     :func:`cablecap.dynamics.joint_actuation` (sign e_j on [lo, hi], lo >= 0; an actuator
     whose range holds 0 gives +e_j and -e_j), so that ``sum x = sum |tau|`` at an optimum.
     A cable-only robot gets g = k = 0."""
     d = robot.dof
     acts = robot.joint_actuators
-    index = {j: a for a, (j, _, _) in enumerate(acts)}
     if split:
+        index = {act.index: a for a, act in enumerate(acts)}
         gens = joint_actuation(robot)
         cols = np.zeros((d, len(gens)))
         to_tau = np.zeros((len(acts), len(gens)))
-        for g, (j, sign, _, _) in enumerate(gens):
-            cols[j, g] = sign
-            to_tau[index[j], g] = sign
-        lo = np.array([g[2] for g in gens], dtype=float)
-        hi = np.array([g[3] for g in gens], dtype=float)
-        return cols, lo, hi, to_tau
+        for g, gen in enumerate(gens):
+            cols[gen.index, g] = gen.sign
+            to_tau[index[gen.index], g] = gen.sign
+        lo = np.array([gen.lower for gen in gens], dtype=float)
+        hi = np.array([gen.upper for gen in gens], dtype=float)
+        return JointColumns(cols, lo, hi, to_tau)
     cols = np.zeros((d, len(acts)))
-    for a, (j, _, _) in enumerate(acts):
-        cols[j, a] = 1.0
-    lo = np.array([t[1] for t in acts], dtype=float)
-    hi = np.array([t[2] for t in acts], dtype=float)
-    return cols, lo, hi, np.eye(len(acts))
+    for a, act in enumerate(acts):
+        cols[act.index, a] = 1.0
+    lo = np.array([act.tau_min for act in acts], dtype=float)
+    hi = np.array([act.tau_max for act in acts], dtype=float)
+    return JointColumns(cols, lo, hi, np.eye(len(acts)))
+
+
+def wrench_generators(
+    dyn: Dynamics, joints: JointColumns
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The generators of the available wrench set W = {-L^T f + S x} (eq. 3, with a hybrid
+    robot's joint actuator columns ``joints``) at the poses of ``dyn`` (batch ``(...,)``):
+    ``(gens (..., d, m + g), lower (..., m + g), upper (..., m + g))``, the cables' first."""
+    lead = dyn.f_min.shape[:-1]
+    cols = joints.columns
+    gens = np.concatenate(
+        [-np.swapaxes(dyn.L, -1, -2), np.broadcast_to(cols, (*lead, *cols.shape))], axis=-1
+    )
+    g = cols.shape[1]
+    lo = np.concatenate([dyn.f_min, np.broadcast_to(joints.lower, (*lead, g))], axis=-1)
+    hi = np.concatenate([dyn.f_max, np.broadcast_to(joints.upper, (*lead, g))], axis=-1)
+    return gens, lo, hi
+
+
+def needed_wrench(
+    dyn: Dynamics, qdot: np.ndarray, qddot: np.ndarray, w_ext: ArrayLike | None = None
+) -> np.ndarray:
+    """The wrench ``-L^T f + S tau`` that produces ``qddot (..., d)`` at speeds
+    ``qdot (..., d)``: ``M qddot + C + G + w_ext`` (eq. 1), ``(..., d)``."""
+    need = np.einsum("...ij,...j->...i", dyn.M, qddot) + dyn.coriolis(qdot) + dyn.G
+    return need if w_ext is None else need + np.asarray(w_ext, dtype=float)
+
+
+def bounded_least_squares(
+    gens: np.ndarray, need: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per pose, the magnitudes ``x (n, m + g)`` within ``[lower, upper]`` (each
+    ``(n, m + g)``) whose wrench ``gens @ x`` (``gens (n, d, m + g)``) is nearest
+    ``need (n, d)``, and the residual ``||gens @ x - need|| (n,)``: SciPy's ``lsq_linear``,
+    pose by pose, its answer clipped onto the bounds (it may step a rounding outside)."""
+    from scipy.optimize import lsq_linear  # lazily: the exact methods do not need it
+
+    x = np.empty(lower.shape)
+    residual = np.empty(need.shape[0])
+    for k in range(need.shape[0]):
+        lo, hi = lower[k], upper[k]
+        if np.all(hi == lo):  # nothing to choose (e.g. cables switched off)
+            x[k] = lo
+        else:
+            x[k] = np.clip(lsq_linear(gens[k], need[k], bounds=(lo, hi)).x, lo, hi)
+        residual[k] = np.linalg.norm(gens[k] @ x[k] - need[k])
+    return x, residual
+
+
+def actuation_for(
+    robot: Robot,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    qdd: np.ndarray,
+    *,
+    w_ext: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bounded least-squares cable forces ``(n, m)`` and joint actuator forces ``(n, k)``
+    (a hybrid robot's, in the order of :attr:`cablecap.Robot.joint_actuators`; k = 0 for
+    a cable-only robot) for desired accelerations ``(n, d)``, and the wrench residual
+    ``(n,)`` of ``-L^T f + S tau`` against ``M qdd + C + G + w_ext`` (``w_ext (d,)`` or
+    ``(n, d)``, an external wrench, default 0)."""
+    dyn = dynamics(robot, q)
+    need = needed_wrench(dyn, qdot, qdd, w_ext)
+    gens, lo, hi = wrench_generators(dyn, joint_columns(robot))
+    x, residual = bounded_least_squares(gens, need, lo, hi)
+    m = robot.n_cables
+    return x[:, :m], x[:, m:], residual
+
+
+def forces_for(
+    robot: Robot, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bounded least-squares cable forces ``(n, m)`` for desired accelerations ``(n, d)``,
+    and the wrench residual ``(n,)``, of a cable-only robot.
+
+    Raises
+    ------
+    InputError : on a hybrid robot, whose joint actuators share the wrench: use
+        :func:`actuation_for`, which returns their forces too.
+    """
+    if robot.joint_actuators:
+        raise InputError(
+            f"forces_for: {robot.name!r} is a hybrid robot with joint actuators on "
+            f"{actuator_names(robot)}, which share the wrench: use actuation_for(), which "
+            "returns their forces too"
+        )
+    forces, _, residual = actuation_for(robot, q, qdot, qdd)
+    return forces, residual
 
 
 def _broadcast(robot: Robot, value: ArrayLike, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -183,6 +298,7 @@ def tensions(
     q: ArrayLike,
     qdot: ArrayLike,
     qddot: ArrayLike,
+    *,
     method: str = "min_norm",
     w_ext: ArrayLike | None = None,
 ) -> Tensions:
@@ -226,20 +342,17 @@ def tensions(
     qdd = _broadcast(robot, qddot, shape, "qddot")
     ext = np.zeros(shape) if w_ext is None else _broadcast(robot, w_ext, shape, "w_ext")
     dyn = dynamics(robot, qa)
-    wrench = np.einsum("...ij,...j->...i", dyn.M, qdd) + dyn.coriolis(qd) + dyn.G + ext
+    wrench = needed_wrench(dyn, qd, qdd, ext)
     d, m = robot.dof, robot.n_cables
-    a = -np.swapaxes(dyn.L, -1, -2).reshape(-1, d, m)
-    w = wrench.reshape(-1, d)
-    lo, hi = dyn.f_min.reshape(-1, m), dyn.f_max.reshape(-1, m)
-    n = w.shape[0]
     # A hybrid robot's actuators: more unknowns, columns S beside -L^T (split for the LP,
     # whose objective is then sum f + sum |tau|).
-    cols, t_lo, t_hi, to_tau = joint_columns(robot, split=method == "min_sum")
-    g = cols.shape[1]
-    if g:
-        a = np.concatenate([a, np.broadcast_to(cols, (n, d, g))], axis=-1)
-        lo = np.concatenate([lo, np.broadcast_to(t_lo, (n, g))], axis=-1)
-        hi = np.concatenate([hi, np.broadcast_to(t_hi, (n, g))], axis=-1)
+    joints = joint_columns(robot, split=method == "min_sum")
+    g = joints.columns.shape[1]
+    gens, lower, upper = wrench_generators(dyn, joints)
+    a = gens.reshape(-1, d, m + g)
+    w = wrench.reshape(-1, d)
+    lo, hi = lower.reshape(-1, m + g), upper.reshape(-1, m + g)
+    n = w.shape[0]
     x = np.full((n, m + g), np.nan)
     # A zero-length cable has no direction (NaN row of L): its pose has no forces.
     ok = np.isfinite(a).all(axis=(1, 2)) & np.isfinite(lo).all(-1) & np.isfinite(hi).all(-1)
@@ -253,7 +366,7 @@ def tensions(
         residual.reshape(lead),
         wrench,
         method,
-        (x[:, m:] @ to_tau.T).reshape((*lead, to_tau.shape[0])),
+        (x[:, m:] @ joints.to_tau.T).reshape((*lead, joints.to_tau.shape[0])),
     )
 
 

@@ -43,8 +43,7 @@ from ._errors import InputError, SolverError
 from .dynamics import dynamics
 from .model import Robot
 from .sets import Facets, facets
-from .simulate import actuation_for
-from .tensions import joint_columns, tensions
+from .tensions import actuation_for, joint_columns, tensions, wrench_generators
 
 __all__ = ["ACTIVE_RTOL", "State", "TimeOptimal", "time_optimal"]
 
@@ -332,7 +331,7 @@ def _forces(
     miss = ~got.feasible
     if miss.any():
         forces[miss], tau[miss], residual[miss] = actuation_for(
-            robot, q[miss], qdot[miss], qddot[miss], w_ext
+            robot, q[miss], qdot[miss], qddot[miss], w_ext=w_ext
         )
     return forces, tau, residual
 
@@ -403,16 +402,11 @@ def time_optimal(
     wa = np.einsum("nij,nj->ni", dyn.M, dq)
     wb = np.einsum("nij,nj->ni", dyn.M, ddq) + dyn.coriolis(dq)
     wc = dyn.G + ext
-    gens = -np.swapaxes(dyn.L, -1, -2)
-    if not np.all(np.isfinite(gens)):
+    # A hybrid robot's joint actuators: their columns S and bounds beside the cables'.
+    gens, lo, hi = wrench_generators(dyn, joint_columns(robot))
+    if not np.all(np.isfinite(gens)):  # the joints' columns are finite: a cable's is not
         k = int(np.flatnonzero(~np.isfinite(gens).all(axis=(1, 2)))[0])
         raise InputError(f"time_optimal: a cable has no direction at s = {grid[k]:.6g}")
-    # A hybrid robot's joint actuators: their columns S and bounds beside the cables'.
-    cols, t_lo, t_hi, _ = joint_columns(robot)
-    g = cols.shape[1]
-    gens = np.concatenate([gens, np.broadcast_to(cols, (npts, *cols.shape))], axis=-1)
-    lo = np.concatenate([dyn.f_min, np.broadcast_to(t_lo, (npts, g))], axis=-1)
-    hi = np.concatenate([dyn.f_max, np.broadcast_to(t_hi, (npts, g))], axis=-1)
     hrep = _wrench_facets(gens, lo, hi)
     point = _point_rows(hrep, wa, wb, wc)
     point_lo, point_hi = _limit_curve(point)

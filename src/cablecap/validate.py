@@ -86,6 +86,7 @@ def _grid_poses(
 def validate_mcs(
     robot: Robot,
     ds: xr.Dataset,
+    *,
     samples: int = 1000,
     steps: int = 100,
     seed: int = 0,
@@ -104,7 +105,7 @@ def validate_mcs(
     dims, periodic, step = grid_axes(ds["seacm"])
     seacm = ds["seacm"].values
     kappa = ds["kappa"].values
-    v_max, best_i = mcs_steps(seacm, kappa, step, periodic, "box")
+    v_max, best_i = mcs_steps(seacm, kappa, step, periodic, shape="box")
     rho = np.where(np.isnan(seacm), 0.0, np.maximum(seacm, 0.0))
     kap = np.where(np.isnan(kappa), np.inf, kappa)
     candidates = np.argwhere(v_max > 0)
@@ -180,6 +181,7 @@ class ControllabilityCheck:
 def positive_controllability(
     robot: Robot,
     ds: xr.Dataset,
+    *,
     samples: int = 200,
     offset_cells: float = 2.0,
     share: float = 0.5,

@@ -233,6 +233,7 @@ def make_grid(
     robot: Robot,
     ranges: Mapping[str, tuple[float, float, float]],
     fixed: Mapping[str, float] | None = None,
+    *,
     periodic: Mapping[str, bool] | None = None,
 ) -> Grid:
     """A grid from ``ranges[name] = (start, stop, step)`` and ``fixed[name] = value``.
@@ -280,6 +281,7 @@ def evaluate_grid(
     robot: Robot,
     grid: Grid,
     metrics: Sequence[str] = ("seacm", "kappa", "sw", "pcw", "wcw"),
+    *,
     chunk: int | None = None,
     progress: Callable[[int], None] | None = None,
     desired_wrenches: object = None,
@@ -378,7 +380,7 @@ def _pose_variables(
         margins["wfw"] = wrench_feasibility(robot, q, sets["desired_wrenches"])
     if "dw" in metrics:
         margins["dw"] = dynamic_margin(
-            robot, q, sets["desired_accelerations"], sets["desired_speed"]
+            robot, q, sets["desired_accelerations"], speed=sets["desired_speed"]
         )
     for name, margin in margins.items():
         valid &= ~np.isnan(margin)
@@ -464,6 +466,7 @@ def reduced_cells(
     red: Reduction,
     metrics: Sequence[str],
     cells: range,
+    *,
     chunk: int | None = None,
 ) -> dict[str, np.ndarray]:
     """The variables of ``evaluate_grid(robot, grid, metrics, chunk, reduce=red)`` at the

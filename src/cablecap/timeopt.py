@@ -457,7 +457,7 @@ def time_optimal(
         forces, tau, residual = _forces(robot, q_u, qdot, qddot, ext)
     else:
         forces, residual = np.full((npts, robot.n_cables), np.nan), np.full(npts, np.nan)
-        tau = np.full((npts, g), np.nan)
+        tau = np.full((npts, len(robot.joint_actuators)), np.nan)
     return TimeOptimal(
         s=grid,
         sd=sd,

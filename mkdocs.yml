@@ -45,6 +45,7 @@ nav:
       - simulate: api/simulate.md
       - tensions: api/tensions.md
       - timeopt: api/timeopt.md
+      - motion: api/motion.md
       - design: api/design.md
       - validate: api/validate.md
       - plot: api/plot.md

@@ -42,6 +42,7 @@ if TYPE_CHECKING:
         wrench_feasibility,
     )
     from .modelfile import load, save
+    from .motion import trajectory
     from .paths import capability_map, profile, resample, task_scaling
     from .simulate import Trajectory, simulate
     from .tensions import Tensions, tensions
@@ -88,6 +89,7 @@ _LAZY: dict[str, str] = {
     ),
     "load": "modelfile",
     "save": "modelfile",
+    "trajectory": "motion",
     **dict.fromkeys(("capability_map", "profile", "resample", "task_scaling"), "paths"),
     "Trajectory": "simulate",
     "simulate": "simulate",
@@ -202,6 +204,7 @@ __all__ = [
     "task_scaling",
     "tensions",
     "time_optimal",
+    "trajectory",
     "validate_mcs",
     "volume_fraction",
     "wrench_closure",

@@ -530,128 +530,6 @@ def _waypoints(robot: Robot, text: str | None, path: Path | None, deg: bool) -> 
     return w
 
 
-#: ||q'|| below this fraction of its maximum along the path is a cusp (see below).
-_CUSP_RTOL = 1e-9
-
-
-def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str) -> Any:
-    """The time-optimal motion along the waypoints' path and the conservative profile beside
-    it, as an xarray Dataset over dims ``s``, ``coordinate`` and ``cable``.
-
-    The exact profile is :func:`cablecap.timeopt.time_optimal`'s (the waypoints joined by
-    its spline, n grid points, rest to rest). The conservative one is the task scaling of
-    eq. (21) (:func:`cablecap.paths.task_scaling`) on the same curve: SEACM and kappa at the
-    same poses, re-parametrised by joint-space arc length (the trapezoid rule on ||q'||,
-    exact for the polyline of collinear waypoints, where it is
-    :func:`cablecap.paths.profile`'s path) with the curve's exact curvature; it has no MCS
-    cap, which would need a workspace grid around the path. Cable forces come from
-    ``method`` (:data:`cablecap.tensions.METHODS`); with ``"min_norm"`` they are
-    ``time_optimal``'s own (bounded least squares where the wrench is outside W by more than
-    rounding); the other methods give NaN forces where they find none.
-    """
-    import xarray as xr
-
-    from .dynamics import dynamics
-    from .metrics import evaluate
-    from .paths import task_scaling
-    from .tensions import METHODS, tensions
-    from .timeopt import time_optimal
-
-    if method not in METHODS:
-        raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
-    if n < 2:
-        raise InputError(f"--n must be at least 2, got {n}")
-    best = time_optimal(robot, waypoints, n, with_forces=method == "min_norm")
-    if method == "min_norm":
-        forces, tau, residual = best.forces, best.tau, best.residual
-    else:
-        got = tensions(robot, best.q, best.qdot, best.qddot, method=method)
-        forces, tau, residual = got.forces, got.tau, got.residual
-    bounds = dynamics(robot, best.q)
-
-    # qdot = q' sd, so the joint speed per unit path speed is ||q'||; arc length sigma
-    # has dsigma/ds = ||q'|| and d2q/dsigma2 = (q'' - (q'.q''/||q'||^2) q') / ||q'||^2.
-    gain = np.linalg.norm(best.dq, axis=1)
-    if np.any(gain <= _CUSP_RTOL * gain.max()):
-        # Where q' vanishes the path turns back (waypoints A, B, A): its curvature in arc
-        # length is infinite there and eq. (21)'s profile is 0 / 0.
-        k = int(np.argmin(gain))
-        raise InputError(
-            f"trajectory: the path turns back at s = {best.s[k]:.6g} (q = "
-            f"{np.array2string(best.q[k], precision=4)}, q' = 0): split it there"
-        )
-    arc = np.concatenate([[0.0], np.cumsum(0.5 * (gain[1:] + gain[:-1]) * np.diff(best.s))])
-    along = np.einsum("nd,nd->n", best.dq, best.ddq) / gain**2
-    bend = np.linalg.norm(best.ddq - along[:, None] * best.dq, axis=1) / gain**2
-    metrics = evaluate(robot, best.q, ("seacm", "kappa"))
-    cons = task_scaling(arc, metrics["seacm"], metrics["kappa"], bend)
-
-    units = set(robot.units)
-    joint = robot.units[0] if len(units) == 1 else "m or rad (see coordinate_units)"
-    cables = [c.name for c in robot.cables]
-
-    def var(dims: tuple[str, ...], values: Any, unit: str, name: str) -> Any:
-        return (dims, np.asarray(values, dtype=float), {"units": unit, "long_name": name})
-
-    S, SQ, SC = ("s",), ("s", "coordinate"), ("s", "cable")
-    # A hybrid robot's joint actuators (dim "actuator", their coordinates' names).
-    acts = robot.joint_actuators
-    actuated = [robot.coordinates[j] for j, _, _ in acts]
-    joint_vars = (
-        {
-            "tau": var(("s", "actuator"), tau, "N m or N", f"joint actuator forces ({method})"),
-            "tau_min": var(("actuator",), [t[1] for t in acts], "N m or N", "lower tau bound"),
-            "tau_max": var(("actuator",), [t[2] for t in acts], "N m or N", "upper tau bound"),
-        }
-        if acts
-        else {}
-    )
-    return xr.Dataset(
-        {
-            "t": var(S, best.t, "s", "time, exact profile"),
-            "q": var(SQ, best.q, joint, "pose"),
-            "qdot": var(SQ, best.qdot, f"{joint}/s", "joint speed, exact profile"),
-            "qddot": var(SQ, best.qddot, f"{joint}/s^2", "joint acceleration, exact profile"),
-            "sd": var(S, best.sd, f"{joint}/s", "path speed ds/dt, exact profile"),
-            "sdd": var(S, best.sdd, f"{joint}/s^2", "path acceleration, exact profile"),
-            "sd_max": var(S, best.sd_max, f"{joint}/s", "exact speed limit (wrench set W)"),
-            "speed": var(S, gain * best.sd, f"{joint}/s", "||qdot||, exact profile"),
-            "forces": var(SC, forces, "N", f"cable forces ({method})"),
-            "residual": var(S, residual, "N, N m", "wrench residual ||-L^T f + S tau - w||"),
-            "f_min": var(SC, bounds.f_min, "N", "lower cable force bound"),
-            "f_max": var(SC, bounds.f_max, "N", "upper cable force bound"),
-            **joint_vars,
-            "seacm": var(S, metrics["seacm"], f"{joint}/s^2", "SEACM (eq. 9)"),
-            "kappa": var(S, metrics["kappa"], "1/" + joint, "kappa (eq. 22)"),
-            "conservative_sd": var(
-                S, cons.speed / gain, f"{joint}/s", "path speed, conservative (eq. 21)"
-            ),
-            "conservative_speed": var(
-                S, cons.speed, f"{joint}/s", "||qdot||, conservative (eq. 21)"
-            ),
-            "conservative_t": var(S, cons.time, "s", "time, conservative (eq. 21)"),
-        },
-        coords={
-            "s": ("s", best.s, {"units": joint, "long_name": "path parameter"}),
-            "coordinate": list(robot.coordinates),
-            "coordinate_units": ("coordinate", list(robot.units)),
-            "cable": cables,
-            **({"actuator": actuated} if acts else {}),
-        },
-        attrs={
-            "robot": robot.name,
-            "duration_s": best.duration,
-            "conservative_duration_s": cons.duration,
-            "tension_method": method,
-            "time_units": "s",
-            "force_units": "N",
-            "profile": "exact: time-optimal in the available wrench set (TOPP-RA, "
-            "interpolation scheme), rest to rest",
-            "conservative_profile": "task scaling of eq. (21) on the same path, no MCS cap",
-        },
-    )
-
-
 @app.command()
 @_guard
 def trajectory(
@@ -693,7 +571,15 @@ def trajectory(
     robot = load_model(
         model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
     )
-    ds = _trajectory_dataset(robot, _waypoints(robot, waypoints, path, deg), n, method)
+    from .motion import trajectory as motion
+    from .tensions import METHODS
+
+    # Checked here too, so that the message names the options as typed.
+    if method not in METHODS:
+        raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
+    if n < 2:
+        raise InputError(f"--n must be at least 2, got {n}")
+    ds = motion(robot, _waypoints(robot, waypoints, path, deg), n=n, method=method)
     ds.to_netcdf(out)
     typer.echo(
         f"{robot.name}: time-optimal {ds.attrs['duration_s']:.4g} s, conservative (eq. 21) "
@@ -706,7 +592,7 @@ def trajectory(
 
 
 def _trajectory_figures(ds: Any, folder: Path) -> list[Path]:
-    """The phase plane and the tensions of a :func:`_trajectory_dataset`, PNG and PDF."""
+    """The phase plane and the tensions of a :func:`cablecap.motion.trajectory`, PNG and PDF."""
     import matplotlib.pyplot as plt
 
     from . import plot

@@ -458,12 +458,12 @@ class ActuatorGenerator(NamedTuple):
 
     Attributes
     ----------
-    index : the coordinate j.
+    coordinate : the index j of its coordinate in q.
     sign : +1.0 or -1.0.
     lower, upper : the force's bounds, N m or N.
     """
 
-    index: int
+    coordinate: int
     sign: float
     lower: float
     upper: float

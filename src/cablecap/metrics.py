@@ -111,7 +111,7 @@ def _with_actuators(
     lo, hi = force_bounds(robot, qs)
     # A hybrid robot's joint actuators: the generators M^-1 (sign e_j) beside the cables'.
     for gen in joint_actuation(robot):
-        unit: Vec = [gen.sign if i == gen.index else 0.0 for i in range(robot.dof)]
+        unit: Vec = [gen.sign if i == gen.coordinate else 0.0 for i in range(robot.dof)]
         cols.append(s.cho_solve(low, unit))
         lo, hi = [*lo, s.as_array(gen.lower, qs[0])], [*hi, s.as_array(gen.upper, qs[0])]
     return AccelSet(*s.barrier((s.transpose(cols), lo, hi, centre, low, grav)))
@@ -399,7 +399,7 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
     if actuators:  # a hybrid robot: W = {-L^T f + S tau}
         units = np.zeros((robot.dof, len(actuators)))
         for k, gen in enumerate(actuators):
-            units[gen.index, k] = gen.sign
+            units[gen.coordinate, k] = gen.sign
             lo, hi = [*lo, s.as_array(gen.lower, like)], [*hi, s.as_array(gen.upper, like)]
         gens = jnp.concatenate(
             [gens, jnp.broadcast_to(units[..., None], (*units.shape, like.shape[-1]))], axis=1

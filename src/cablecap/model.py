@@ -289,11 +289,11 @@ class JointActuator(NamedTuple):
 
     Attributes
     ----------
-    index : the coordinate's index j in q.
+    coordinate : the coordinate's index j in q.
     tau_min, tau_max : the bounds of its generalised force, N m or N.
     """
 
-    index: int
+    coordinate: int
     tau_min: float
     tau_max: float
 

@@ -178,19 +178,19 @@ def joint_columns(robot: Robot, split: bool = False) -> JointColumns:
     d = robot.dof
     acts = robot.joint_actuators
     if split:
-        index = {act.index: a for a, act in enumerate(acts)}
+        index = {act.coordinate: a for a, act in enumerate(acts)}
         gens = joint_actuation(robot)
         cols = np.zeros((d, len(gens)))
         to_tau = np.zeros((len(acts), len(gens)))
         for g, gen in enumerate(gens):
-            cols[gen.index, g] = gen.sign
-            to_tau[index[gen.index], g] = gen.sign
+            cols[gen.coordinate, g] = gen.sign
+            to_tau[index[gen.coordinate], g] = gen.sign
         lo = np.array([gen.lower for gen in gens], dtype=float)
         hi = np.array([gen.upper for gen in gens], dtype=float)
         return JointColumns(cols, lo, hi, to_tau)
     cols = np.zeros((d, len(acts)))
     for a, act in enumerate(acts):
-        cols[act.index, a] = 1.0
+        cols[act.coordinate, a] = 1.0
     lo = np.array([act.tau_min for act in acts], dtype=float)
     hi = np.array([act.tau_max for act in acts], dtype=float)
     return JointColumns(cols, lo, hi, np.eye(len(acts)))

@@ -1,0 +1,166 @@
+"""A motion along a path, whole: the time-optimal profile, its forces and the conservative
+profile beside it, as one xarray Dataset (what ``cablecap trajectory`` writes).
+
+:func:`trajectory` puts together :func:`cablecap.timeopt.time_optimal` (the exact profile in
+the available wrench set), :mod:`cablecap.tensions` (the forces by another method) and
+:func:`cablecap.paths.task_scaling` (eq. 21) on the same curve, re-parametrised by its
+joint-space arc length.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import ArrayLike
+
+from ._errors import InputError
+from .dynamics import dynamics
+from .metrics import evaluate
+from .model import Robot
+from .paths import task_scaling
+from .tensions import METHODS, tensions
+from .timeopt import time_optimal
+
+__all__ = ["trajectory"]
+
+#: ||q'|| below this fraction of its maximum along the path is a cusp (see below).
+_CUSP_RTOL = 1e-9
+
+
+def trajectory(
+    robot: Robot, waypoints: ArrayLike, *, n: int = 301, method: str = "min_norm"
+) -> xr.Dataset:
+    """The time-optimal motion along the waypoints' path and the conservative profile beside
+    it, as an xarray Dataset over dims ``s``, ``coordinate`` and ``cable``.
+
+    The exact profile is :func:`cablecap.timeopt.time_optimal`'s (the waypoints joined by
+    its spline, n grid points, rest to rest). The conservative one is the task scaling of
+    eq. (21) (:func:`cablecap.paths.task_scaling`) on the same curve: SEACM and kappa at the
+    same poses, re-parametrised by joint-space arc length (the trapezoid rule on ||q'||,
+    exact for the polyline of collinear waypoints, where it is
+    :func:`cablecap.paths.profile`'s path) with the curve's exact curvature; it has no MCS
+    cap, which would need a workspace grid around the path. Cable forces come from
+    ``method`` (:data:`cablecap.tensions.METHODS`); with ``"min_norm"`` they are
+    ``time_optimal``'s own (bounded least squares where the wrench is outside W by more than
+    rounding); the other methods give NaN forces where they find none.
+
+    Parameters
+    ----------
+    robot : the robot.
+    waypoints : array, shape (k, d) — the path's waypoints in the robot's coordinates
+        (radians for angles), k >= 2.
+    n : grid points along the path, at least 2.
+    method : the tension method, one of :data:`cablecap.tensions.METHODS`.
+
+    Returns
+    -------
+    xarray.Dataset
+        Over ``s`` (n), ``coordinate`` (d), ``cable`` (m) and, for a hybrid robot,
+        ``actuator`` (k): the exact profile (``t``, ``q``, ``qdot``, ``qddot``, ``sd``,
+        ``sdd``, ``sd_max``, ``speed``), the forces (``forces``, ``residual``, ``f_min``,
+        ``f_max``; ``tau``, ``tau_min``, ``tau_max``), ``seacm`` and ``kappa``, the
+        conservative profile (``conservative_sd``, ``conservative_speed``,
+        ``conservative_t``) and the attributes ``duration_s`` and
+        ``conservative_duration_s``.
+
+    Raises
+    ------
+    InputError
+        On a bad method or n, a path that turns back (q' = 0 inside it: split it there),
+        or one that :func:`cablecap.timeopt.time_optimal` refuses.
+    """
+    if method not in METHODS:
+        raise InputError(f"trajectory: method must be one of {', '.join(METHODS)}, got {method!r}")
+    if n < 2:
+        raise InputError(f"trajectory: n must be at least 2, got {n}")
+    best = time_optimal(robot, waypoints, n, with_forces=method == "min_norm")
+    if method == "min_norm":
+        forces, tau, residual = best.forces, best.tau, best.residual
+    else:
+        got = tensions(robot, best.q, best.qdot, best.qddot, method=method)
+        forces, tau, residual = got.forces, got.tau, got.residual
+    bounds = dynamics(robot, best.q)
+
+    # qdot = q' sd, so the joint speed per unit path speed is ||q'||; arc length sigma
+    # has dsigma/ds = ||q'|| and d2q/dsigma2 = (q'' - (q'.q''/||q'||^2) q') / ||q'||^2.
+    gain = np.linalg.norm(best.dq, axis=1)
+    if np.any(gain <= _CUSP_RTOL * gain.max()):
+        # Where q' vanishes the path turns back (waypoints A, B, A): its curvature in arc
+        # length is infinite there and eq. (21)'s profile is 0 / 0.
+        k = int(np.argmin(gain))
+        raise InputError(
+            f"trajectory: the path turns back at s = {best.s[k]:.6g} (q = "
+            f"{np.array2string(best.q[k], precision=4)}, q' = 0): split it there"
+        )
+    arc = np.concatenate([[0.0], np.cumsum(0.5 * (gain[1:] + gain[:-1]) * np.diff(best.s))])
+    along = np.einsum("nd,nd->n", best.dq, best.ddq) / gain**2
+    bend = np.linalg.norm(best.ddq - along[:, None] * best.dq, axis=1) / gain**2
+    metrics = evaluate(robot, best.q, ("seacm", "kappa"))
+    cons = task_scaling(arc, metrics["seacm"], metrics["kappa"], bend)
+
+    units = set(robot.units)
+    joint = robot.units[0] if len(units) == 1 else "m or rad (see coordinate_units)"
+    cables = [c.name for c in robot.cables]
+
+    def var(dims: tuple[str, ...], values: Any, unit: str, name: str) -> Any:
+        return (dims, np.asarray(values, dtype=float), {"units": unit, "long_name": name})
+
+    S, SQ, SC = ("s",), ("s", "coordinate"), ("s", "cable")
+    # A hybrid robot's joint actuators (dim "actuator", their coordinates' names).
+    acts = robot.joint_actuators
+    actuated = [robot.coordinates[a.coordinate] for a in acts]
+    joint_vars = (
+        {
+            "tau": var(("s", "actuator"), tau, "N m or N", f"joint actuator forces ({method})"),
+            "tau_min": var(("actuator",), [a.tau_min for a in acts], "N m or N", "lower tau bound"),
+            "tau_max": var(("actuator",), [a.tau_max for a in acts], "N m or N", "upper tau bound"),
+        }
+        if acts
+        else {}
+    )
+    return xr.Dataset(
+        {
+            "t": var(S, best.t, "s", "time, exact profile"),
+            "q": var(SQ, best.q, joint, "pose"),
+            "qdot": var(SQ, best.qdot, f"{joint}/s", "joint speed, exact profile"),
+            "qddot": var(SQ, best.qddot, f"{joint}/s^2", "joint acceleration, exact profile"),
+            "sd": var(S, best.sd, f"{joint}/s", "path speed ds/dt, exact profile"),
+            "sdd": var(S, best.sdd, f"{joint}/s^2", "path acceleration, exact profile"),
+            "sd_max": var(S, best.sd_max, f"{joint}/s", "exact speed limit (wrench set W)"),
+            "speed": var(S, gain * best.sd, f"{joint}/s", "||qdot||, exact profile"),
+            "forces": var(SC, forces, "N", f"cable forces ({method})"),
+            "residual": var(S, residual, "N, N m", "wrench residual ||-L^T f + S tau - w||"),
+            "f_min": var(SC, bounds.f_min, "N", "lower cable force bound"),
+            "f_max": var(SC, bounds.f_max, "N", "upper cable force bound"),
+            **joint_vars,
+            "seacm": var(S, metrics["seacm"], f"{joint}/s^2", "SEACM (eq. 9)"),
+            "kappa": var(S, metrics["kappa"], "1/" + joint, "kappa (eq. 22)"),
+            "conservative_sd": var(
+                S, cons.speed / gain, f"{joint}/s", "path speed, conservative (eq. 21)"
+            ),
+            "conservative_speed": var(
+                S, cons.speed, f"{joint}/s", "||qdot||, conservative (eq. 21)"
+            ),
+            "conservative_t": var(S, cons.time, "s", "time, conservative (eq. 21)"),
+        },
+        coords={
+            "s": ("s", best.s, {"units": joint, "long_name": "path parameter"}),
+            "coordinate": list(robot.coordinates),
+            "coordinate_units": ("coordinate", list(robot.units)),
+            "cable": cables,
+            **({"actuator": actuated} if acts else {}),
+        },
+        attrs={
+            "robot": robot.name,
+            "duration_s": best.duration,
+            "conservative_duration_s": cons.duration,
+            "tension_method": method,
+            "time_units": "s",
+            "force_units": "N",
+            "profile": "exact: time-optimal in the available wrench set (TOPP-RA, "
+            "interpolation scheme), rest to rest",
+            "conservative_profile": "task scaling of eq. (21) on the same path, no MCS cap",
+        },
+    )

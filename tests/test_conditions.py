@@ -121,3 +121,29 @@ def test_cli_wrench_and_acceleration_boxes(tmp_path) -> None:
     np.testing.assert_allclose(got.dw_margin.values, ref.dw_margin.values, rtol=1e-12)
     bad = CliRunner().invoke(app, [*args[:-3], "--wrench-box", "1", "--out", str(out)])
     assert bad.exit_code == 2
+
+
+def test_zarr_store_takes_wfw_and_dw_as_netcdf_does(tmp_path) -> None:
+    """``.zarr`` and ``.nc`` outputs hold the same wfw and dw; the desired sets key the
+    store, so a resumed run with another speed is refused instead of mixing results."""
+    import xarray as xr
+    from typer.testing import CliRunner
+
+    from cablecap.cli import app
+
+    args = ["workspace", "paper-planar", "--axis", "q1=-180:180:20", "--axis", "q2=-180:180:20",
+            "--deg", "--metrics", "seacm,wfw,dw", "--wrench-box", "4,3", "--accel-box", "1,2",
+            "--speed", "1.5", "--quiet"]  # fmt: skip
+    for name in ("w.nc", "w.zarr"):
+        run = CliRunner().invoke(app, [*args, "--out", str(tmp_path / name)])
+        assert run.exit_code == 0, run.output
+    nc = xr.open_dataset(tmp_path / "w.nc")
+    zarr = xr.open_zarr(tmp_path / "w.zarr", consolidated=False)
+    for name in ("wfw", "wfw_margin", "dw", "dw_margin", "seacm", "valid"):
+        np.testing.assert_array_equal(zarr[name].values, nc[name].values, err_msg=name)
+    assert zarr.wfw.dtype == bool and 0 < zarr.wfw.values.mean() < 1
+    assert 0 < zarr.dw.values.mean() < 1
+    again = CliRunner().invoke(app, [*args[:-3], "--speed", "1", "--quiet",
+                                     "--out", str(tmp_path / "w.zarr")])  # fmt: skip
+    assert again.exit_code == 2
+    assert "desired sets" in again.stderr

@@ -292,3 +292,15 @@ def test_overlay_profile_joins_the_capability_maps_legend() -> None:
     assert [t.get_text() for t in ax.get_legend().get_texts()] == [*before, "exact"]
     assert "overlay" in _gids(ax)
     plt.close("all")
+
+
+def test_library_function_gives_the_dataset_the_command_writes(run, robot) -> None:
+    """``cablecap.trajectory`` is the command's Dataset, without the file."""
+    ds, _ = run
+    got = cablecap.trajectory(robot, np.deg2rad(PATHS_DEG["Path 1"]), n=N)
+    assert set(got.data_vars) == set(ds.data_vars) and got.attrs == ds.attrs
+    for name in ds.variables:
+        np.testing.assert_array_equal(got[name].values, ds[name].values, err_msg=name)
+        assert got[name].attrs == ds[name].attrs, name
+    with pytest.raises(cablecap.InputError, match="method"):
+        cablecap.trajectory(robot, np.deg2rad(PATHS_DEG["Path 1"]), method="fastest")

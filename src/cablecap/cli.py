@@ -403,21 +403,23 @@ def workspace(
         names = [m for m in _WORKSPACE_METRICS if m not in grid_scope]
     grid = _grid(robot, axis, fix, deg)
     t0 = time.perf_counter()
+    sets = _desired_sets(robot, wrench_box, accel_box, speed)
     if suffix == ".zarr":
-        if {"wfw", "dw"} & set(names):
-            raise InputError("metrics wfw and dw are not supported for .zarr stores yet; use .nc")
+        write = functools.partial(
+            run_grid,
+            robot,
+            grid,
+            names,
+            out,
+            chunk_poses=chunk_poses,
+            scheduler=scheduler,
+            chunk=chunk,
+            device=device,
+            reduce=reduced,
+            **sets,
+        )
         if quiet:
-            run_grid(
-                robot,
-                grid,
-                names,
-                out,
-                chunk_poses=chunk_poses,
-                scheduler=scheduler,
-                chunk=chunk,
-                device=device,
-                reduce=reduced,
-            )
+            write()
         else:
             from rich.progress import (
                 BarColumn,
@@ -443,25 +445,13 @@ def workspace(
                 def show(done: int, total: int) -> None:
                     bar.update(task, completed=done, total=total)
 
-                run_grid(
-                    robot,
-                    grid,
-                    names,
-                    out,
-                    chunk_poses=chunk_poses,
-                    scheduler=scheduler,
-                    progress=show,
-                    chunk=chunk,
-                    device=device,
-                    reduce=reduced,
-                )
+                write(progress=show)
             typer.echo(
                 f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True
             )
         return
     if scheduler is not None or chunk_poses is not None:
         raise InputError("--scheduler and --chunk-poses need a .zarr output")
-    sets = _desired_sets(robot, wrench_box, accel_box, speed)
     if quiet:
         with device_scope(device):
             ds = evaluate_grid(robot, grid, names, chunk=chunk, reduce=reduced, **sets)

@@ -732,7 +732,7 @@ def _checked_facets(
 ) -> FacetArrays:
     """:func:`facets_kernel` of validated arrays, with the fast :func:`facet_directions`."""
     directions = facet_directions(jnp.asarray(gens * (high - low)[..., None, :]), rtol)
-    return _facets_jit(gens, low, high, mid, rtol, directions)
+    return _facets_jit(gens, low, high, mid, rtol=rtol, directions=directions)
 
 
 _signed_distance_jit = jax.jit(signed_distance_kernel)

@@ -26,9 +26,11 @@ the blocks with a marker and recomputes the others (a half-written chunk is over
 ``.cablecap`` is a Zarr group, so Zarr and xarray ignore its contents.
 
 Settings. The attribute ``cablecap_settings`` (JSON) records the robot (its TOML text from
-:func:`cablecap.modelfile.dumps`), the grid axes, the metrics, the block layout, the
-kernel chunk, the JAX platform and cablecap's version. Running into an existing store with
-other settings raises :class:`InputError` naming what differs, instead of mixing results.
+:func:`cablecap.modelfile.dumps`), the grid axes, the metrics, the desired sets of ``wfw``
+and ``dw`` (the wrench vertices; the acceleration vertices and the speed), the block
+layout, the kernel chunk, the JAX platform and cablecap's version. Running into an
+existing store with other settings raises :class:`InputError` naming what differs, instead
+of mixing results.
 
 Reductions. With ``reduce`` (see :class:`cablecap.workspace.Reduction`) the store holds the
 reduced grid: blocks are cut over the kept axes only (``chunk_poses`` counts kept cells),
@@ -183,9 +185,11 @@ class _Job:
         chunk: int | None,
         device: str | None,
         reduce: Reduction | None,
+        sets: dict[str, Any],
     ) -> None:
         self.path, self.robot, self.grid, self.metrics = path, robot, grid, metrics
         self.chunks, self.chunk, self.device, self.reduce = chunks, chunk, device, reduce
+        self.sets = sets  # evaluate_grid's desired sets (wfw, dw)
         # The batch size evaluate_grid compiles for the whole grid, reduced axes included.
         self.batch = compiled_batch(grid, chunk)
         self.shape = grid.shape if reduce is None else kept_grid(grid, reduce).shape
@@ -219,7 +223,9 @@ def _run_block(job: _Job, index: int) -> int:
     # one-call evaluate_grid of the whole grid uses, so every pose sees the same program.
     with fixed_batch(job.batch), device_scope(job.device):
         if job.reduce is None:
-            ds = evaluate_grid(job.robot, _subgrid(job.grid, region), job.metrics, chunk=job.batch)
+            ds = evaluate_grid(
+                job.robot, _subgrid(job.grid, region), job.metrics, chunk=job.batch, **job.sets
+            )
         else:
             ds = _reduced_block(job, region)
     dims = [d for d in job.grid.dims if d not in job.whole]
@@ -235,7 +241,9 @@ def _reduced_block(job: _Job, region: Sequence[slice]) -> xr.Dataset:
     sizes = [s.stop - s.start for s in region]
     first = int(np.ravel_multi_index([s.start for s in region], job.shape)) if region else 0
     cells = range(first, first + int(np.prod(sizes, dtype=np.int64)))
-    out = reduced_cells(job.robot, job.grid, job.reduce, job.metrics, cells, chunk=job.batch)
+    out = reduced_cells(
+        job.robot, job.grid, job.reduce, job.metrics, cells, chunk=job.batch, **job.sets
+    )
     dims = [d for d in job.grid.dims if d not in job.whole]
     return xr.Dataset({name: (dims, v.reshape(sizes)) for name, v in out.items()})
 
@@ -256,6 +264,7 @@ def _settings(
     chunk: int | None,
     device: str | None,
     reduce: Reduction | None,
+    sets: Mapping[str, Any],
 ) -> dict[str, Any]:
     import jax
 
@@ -268,6 +277,18 @@ def _settings(
             for a in grid.axes
         ],
         "metrics": list(metrics),
+        # Vertices and speed as numbers (nested lists): equal settings give equal JSON.
+        # Absent without wfw and dw, as in the stores made before they were supported.
+        **(
+            {
+                "desired": {
+                    key: None if value is None else np.asarray(value, dtype=float).tolist()
+                    for key, value in sets.items()
+                }
+            }
+            if sets
+            else {}
+        ),
         "chunks": list(chunks),
         "chunk": chunk,
         "device": device or jax.default_backend(),
@@ -276,19 +297,27 @@ def _settings(
     }
 
 
+def _inputs(metrics: Sequence[str]) -> tuple[str, ...]:
+    """What a block evaluates for ``metrics``: the pose metrics (those the grid metrics are
+    computed from among them) and the conditions on desired sets (``wfw``, ``dw``)."""
+    desired = (n for n in metrics if registry.METRICS[n].scope == "desired")
+    return (*registry.pose_inputs(metrics), *desired)
+
+
 def _template(
     robot: Robot,
     grid: Grid,
     metrics: Sequence[str],
     chunks: tuple[int, ...],
-    reduce: Reduction | None = None,
+    reduce: Reduction | None,
+    sets: Mapping[str, Any],
 ) -> xr.Dataset:
     """Empty (dask) arrays with the names, dtypes, attributes and coordinates of the
     result, from a one-pose evaluation (one pose of the reduced axes too)."""
     import dask.array as da
 
     one = _subgrid(grid, [slice(0, 1)] * len(grid.shape))
-    probe = evaluate_grid(robot, one, registry.pose_inputs(metrics), reduce=reduce)
+    probe = evaluate_grid(robot, one, _inputs(metrics), reduce=reduce, **sets)
     dims, shape = grid.dims, grid.shape
     if reduce is not None:  # the probe's reduce_<axis> values are its one pose's
         probe.attrs.update(reduction_attrs(robot, grid, reduce))
@@ -316,6 +345,7 @@ def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
         "robot": "robot (model, force bounds or gravity)",
         "grid": "grid",
         "metrics": f"metrics ({','.join(old.get('metrics', []))} vs {','.join(new['metrics'])})",
+        "desired": "desired sets of wfw or dw (--wrench-box, --accel-box or --speed)",
         "chunks": f"block layout ({old.get('chunks')} vs {new['chunks']}; --chunk-poses)",
         "chunk": f"kernel chunk ({old.get('chunk')} vs {new['chunk']})",
         "device": f"device ({old.get('device')} vs {new['device']})",
@@ -415,6 +445,9 @@ def run_grid(
     chunk: int | None = None,
     device: str | None = None,
     reduce: Reduction | Mapping[str, str] | None = None,
+    desired_wrenches: object = None,
+    desired_accelerations: object = None,
+    desired_speed: float = 0.0,
 ) -> xr.Dataset:
     """Evaluate ``metrics`` over ``grid`` into the Zarr store ``store``, resumably.
 
@@ -430,6 +463,9 @@ def run_grid(
     reduce : axes folded away as they stream, ``{axis: op}`` or a
         :class:`cablecap.workspace.Reduction` (see :func:`cablecap.workspace.evaluate_grid`);
         blocks are then cut over the kept axes, ``chunk_poses`` kept cells each.
+    desired_wrenches, desired_accelerations, desired_speed : the desired sets of the
+        conditions ``wfw`` and ``dw``, as :func:`cablecap.workspace.evaluate_grid` takes
+        them; recorded in the store's settings.
 
     Returns
     -------
@@ -438,9 +474,18 @@ def run_grid(
     """
     path = Path(store)
     metrics = tuple(metrics)
-    problem = registry.unknown(metrics, ("pose", "grid"))
+    problem = registry.unknown(metrics, ("pose", "grid", "desired"))
     if problem or not metrics:
         raise InputError(problem or f"no metrics; known: {', '.join(registry.names('pose'))}")
+    if "wfw" in metrics and desired_wrenches is None:
+        raise InputError("metric 'wfw' needs desired_wrenches (vertices or a box)")
+    # Only the sets that the metrics use: they key the store (another speed changes no
+    # store without dw).
+    sets: dict[str, Any] = {}
+    if "wfw" in metrics:
+        sets["desired_wrenches"] = desired_wrenches
+    if "dw" in metrics:
+        sets.update(desired_accelerations=desired_accelerations, desired_speed=desired_speed)
     if chunk is not None and chunk < 1:
         raise InputError(f"chunk must be at least 1, got {chunk}")
     with device_scope(device):  # refuse an unavailable device before anything is written
@@ -449,9 +494,9 @@ def run_grid(
     kept = grid if red is None else kept_grid(grid, red)
     shape = kept.shape
     chunks = block_chunks(shape, chunk_poses or auto_chunk_poses(kept.size))
-    settings = _settings(robot, grid, metrics, chunks, chunk, device, red)
+    settings = _settings(robot, grid, metrics, chunks, chunk, device, red, sets)
     with device_scope(device):
-        _open_or_create(path, lambda: _template(robot, grid, metrics, chunks, red), settings)
+        _open_or_create(path, lambda: _template(robot, grid, metrics, chunks, red, sets), settings)
     total = _n_blocks(shape, chunks)
     todo = [i for i in range(total) if not _marker(str(path), str(i)).exists()]
     done = total - len(todo)
@@ -464,9 +509,7 @@ def run_grid(
         if progress is not None:
             progress(done, total)
 
-    job = _Job(
-        str(path.resolve()), robot, grid, registry.pose_inputs(metrics), chunks, chunk, device, red
-    )
+    job = _Job(str(path.resolve()), robot, grid, _inputs(metrics), chunks, chunk, device, red, sets)
     _execute(job, todo, scheduler, tick)
     grid_metrics = [m for m in metrics if registry.METRICS[m].scope == "grid"]
     if grid_metrics and not _marker(str(path), "mcs").exists():

@@ -468,11 +468,20 @@ def reduced_cells(
     cells: range,
     *,
     chunk: int | None = None,
+    desired_wrenches: object = None,
+    desired_accelerations: object = None,
+    desired_speed: float = 0.0,
 ) -> dict[str, np.ndarray]:
-    """The variables of ``evaluate_grid(robot, grid, metrics, chunk, reduce=red)`` at the
-    kept ``cells`` only (flat C-order indices of the kept grid), as ``(len(cells),)``
-    arrays: one store block's, with the same bits as the whole-grid run."""
-    out = _streamed(robot, grid, red, metrics, cells, chunk, None, {})
+    """The variables of ``evaluate_grid(robot, grid, metrics, chunk=chunk, reduce=red,
+    ...)`` at the kept ``cells`` only (flat C-order indices of the kept grid), as
+    ``(len(cells),)`` arrays: one store block's, with the same bits as the whole-grid run
+    (the desired sets as :func:`evaluate_grid` takes them)."""
+    sets = {
+        "desired_wrenches": desired_wrenches,
+        "desired_accelerations": desired_accelerations,
+        "desired_speed": desired_speed,
+    }
+    out = _streamed(robot, grid, red, metrics, cells, chunk, None, sets)
     return {name: v for name, (v, _) in out.items()}
 
 

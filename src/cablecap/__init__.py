@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 from . import robots
 from ._cache import enable_compilation_cache
 from ._errors import CablecapError, InputError, LoadError, ModelError, SolverError
+from ._version import __version__ as __version__
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 if TYPE_CHECKING:
@@ -41,6 +42,7 @@ if TYPE_CHECKING:
         wrench_feasibility,
     )
     from .modelfile import load, save
+    from .motion import trajectory
     from .paths import capability_map, profile, resample, task_scaling
     from .simulate import Trajectory, simulate
     from .tensions import Tensions, tensions
@@ -59,8 +61,6 @@ if TYPE_CHECKING:
         make_grid,
         volume_fraction,
     )
-
-__version__ = "0.1.0"
 
 #: Public name -> the submodule defining it, imported when the name is first looked up.
 _LAZY: dict[str, str] = {
@@ -89,6 +89,7 @@ _LAZY: dict[str, str] = {
     ),
     "load": "modelfile",
     "save": "modelfile",
+    "trajectory": "motion",
     **dict.fromkeys(("capability_map", "profile", "resample", "task_scaling"), "paths"),
     "Trajectory": "simulate",
     "simulate": "simulate",
@@ -203,6 +204,7 @@ __all__ = [
     "task_scaling",
     "tensions",
     "time_optimal",
+    "trajectory",
     "validate_mcs",
     "volume_fraction",
     "wrench_closure",

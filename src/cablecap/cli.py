@@ -26,6 +26,7 @@ import typer
 
 from . import _cache, _json, registry
 from ._errors import CablecapError, InputError
+from ._version import __version__
 from .model import Robot
 from .robots import BUILTIN
 
@@ -64,8 +65,6 @@ app = typer.Typer(
 
 def _print_version(value: bool) -> None:
     if value:
-        from . import __version__
-
         typer.echo(f"cablecap {__version__}")
         raise typer.Exit()
 
@@ -140,6 +139,7 @@ def _numbers(text: str, what: str) -> list[float]:
 
 def load_model(
     model: str,
+    *,
     f_min: str | None = None,
     f_max: str | None = None,
     gravity: str | None = None,
@@ -225,7 +225,9 @@ def pose(
     from .bounds import EXACT
     from .metrics import METRICS, evaluate, seacm_bounds, work_estimate
 
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     values = np.asarray(_numbers(q, "--q"))
     if values.shape != (robot.dof,):
         raise InputError(
@@ -294,25 +296,34 @@ def _pose_notes(result: dict[str, Any]) -> dict[str, str]:
     return notes
 
 
-def _parse_axis(text: str, deg: bool, units: dict[str, str]) -> tuple[str, tuple[float, ...]]:
+def _parse_axis(
+    text: str, deg: bool, units: dict[str, str], option: str
+) -> tuple[str, tuple[float, ...]]:
     name, sep, spec = text.partition("=")
     if not sep:
-        raise InputError(f"--axis {text!r}: expected NAME=START:STOP:STEP")
+        raise InputError(f"{option} {text!r}: expected NAME=START:STOP:STEP")
     parts = spec.split(":")
     if len(parts) != 3:
-        raise InputError(f"--axis {text!r}: expected NAME=START:STOP:STEP")
-    nums = tuple(_numbers(p, f"--axis {name}")[0] if p.strip() else math.nan for p in parts)
+        raise InputError(f"{option} {text!r}: expected NAME=START:STOP:STEP")
+    nums = tuple(_numbers(p, f"{option} {name}")[0] if p.strip() else math.nan for p in parts)
     if name in units and deg and units[name] == "rad":
         nums = tuple(math.radians(v) for v in nums)
     return name.strip(), nums
 
 
-def _grid(robot: Robot, axis: list[str] | None, fix: list[str] | None, deg: bool) -> Any:
-    """The grid of ``--axis NAME=START:STOP:STEP`` and ``--fix NAME=VALUE`` options."""
+def _grid(
+    robot: Robot,
+    axis: list[str] | None,
+    fix: list[str] | None,
+    deg: bool,
+    option: str = "--axis",
+) -> Any:
+    """The grid of ``--axis NAME=START:STOP:STEP`` and ``--fix NAME=VALUE`` options; errors
+    name the ranges' option as ``option`` (the design command's is ``--region``)."""
     from .workspace import make_grid
 
     units = dict(zip(robot.coordinates, robot.units, strict=True))
-    ranges = dict(_parse_axis(a, deg, units) for a in axis or [])
+    ranges = dict(_parse_axis(a, deg, units, option) for a in axis or [])
     fixed = {}
     for f in fix or []:
         name, sep, value = f.partition("=")
@@ -434,7 +445,9 @@ def workspace(
     suffix = out.suffix.lower()
     if suffix not in (".nc", ".zarr"):
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc or .zarr")
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     reduced = _reduce(reduce)
     if metrics is not None:
         names = [m.strip() for m in metrics.split(",") if m.strip()]
@@ -443,11 +456,23 @@ def workspace(
         names = [m for m in _WORKSPACE_METRICS if m not in grid_scope]
     grid = _grid(robot, axis, fix, deg)
     t0 = time.perf_counter()
+    sets = _desired_sets(robot, wrench_box, accel_box, speed)
     if suffix == ".zarr":
-        if {"wfw", "dw"} & set(names):
-            raise InputError("metrics wfw and dw are not supported for .zarr stores yet; use .nc")
+        write = functools.partial(
+            run_grid,
+            robot,
+            grid,
+            names,
+            out,
+            chunk_poses=chunk_poses,
+            scheduler=scheduler,
+            chunk=chunk,
+            device=device,
+            reduce=reduced,
+            **sets,
+        )
         if quiet:
-            run_grid(robot, grid, names, out, chunk_poses, scheduler, None, chunk, device, reduced)
+            write()
         else:
             from rich.progress import (
                 BarColumn,
@@ -473,16 +498,13 @@ def workspace(
                 def show(done: int, total: int) -> None:
                     bar.update(task, completed=done, total=total)
 
-                run_grid(
-                    robot, grid, names, out, chunk_poses, scheduler, show, chunk, device, reduced
-                )
+                write(progress=show)
             typer.echo(
                 f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True
             )
         return
     if scheduler is not None or chunk_poses is not None:
         raise InputError("--scheduler and --chunk-poses need a .zarr output")
-    sets = _desired_sets(robot, wrench_box, accel_box, speed)
     if quiet:
         with device_scope(device):
             ds = evaluate_grid(robot, grid, names, chunk=chunk, reduce=reduced, **sets)
@@ -551,128 +573,6 @@ def _waypoints(robot: Robot, text: str | None, path: Path | None, deg: bool) -> 
     return w
 
 
-#: ||q'|| below this fraction of its maximum along the path is a cusp (see below).
-_CUSP_RTOL = 1e-9
-
-
-def _trajectory_dataset(robot: Robot, waypoints: np.ndarray, n: int, method: str) -> Any:
-    """The time-optimal motion along the waypoints' path and the conservative profile beside
-    it, as an xarray Dataset over dims ``s``, ``coordinate`` and ``cable``.
-
-    The exact profile is :func:`cablecap.timeopt.time_optimal`'s (the waypoints joined by
-    its spline, n grid points, rest to rest). The conservative one is the task scaling of
-    eq. (21) (:func:`cablecap.paths.task_scaling`) on the same curve: SEACM and kappa at the
-    same poses, re-parametrised by joint-space arc length (the trapezoid rule on ||q'||,
-    exact for the polyline of collinear waypoints, where it is
-    :func:`cablecap.paths.profile`'s path) with the curve's exact curvature; it has no MCS
-    cap, which would need a workspace grid around the path. Cable forces come from
-    ``method`` (:data:`cablecap.tensions.METHODS`); with ``"min_norm"`` they are
-    ``time_optimal``'s own (bounded least squares where the wrench is outside W by more than
-    rounding); the other methods give NaN forces where they find none.
-    """
-    import xarray as xr
-
-    from .dynamics import dynamics
-    from .metrics import evaluate
-    from .paths import task_scaling
-    from .tensions import METHODS, tensions
-    from .timeopt import time_optimal
-
-    if method not in METHODS:
-        raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
-    if n < 2:
-        raise InputError(f"--n must be at least 2, got {n}")
-    best = time_optimal(robot, waypoints, n, with_forces=method == "min_norm")
-    if method == "min_norm":
-        forces, tau, residual = best.forces, best.tau, best.residual
-    else:
-        got = tensions(robot, best.q, best.qdot, best.qddot, method=method)
-        forces, tau, residual = got.forces, got.tau, got.residual
-    bounds = dynamics(robot, best.q)
-
-    # qdot = q' sd, so the joint speed per unit path speed is ||q'||; arc length sigma
-    # has dsigma/ds = ||q'|| and d2q/dsigma2 = (q'' - (q'.q''/||q'||^2) q') / ||q'||^2.
-    gain = np.linalg.norm(best.dq, axis=1)
-    if np.any(gain <= _CUSP_RTOL * gain.max()):
-        # Where q' vanishes the path turns back (waypoints A, B, A): its curvature in arc
-        # length is infinite there and eq. (21)'s profile is 0 / 0.
-        k = int(np.argmin(gain))
-        raise InputError(
-            f"trajectory: the path turns back at s = {best.s[k]:.6g} (q = "
-            f"{np.array2string(best.q[k], precision=4)}, q' = 0): split it there"
-        )
-    arc = np.concatenate([[0.0], np.cumsum(0.5 * (gain[1:] + gain[:-1]) * np.diff(best.s))])
-    along = np.einsum("nd,nd->n", best.dq, best.ddq) / gain**2
-    bend = np.linalg.norm(best.ddq - along[:, None] * best.dq, axis=1) / gain**2
-    metrics = evaluate(robot, best.q, ("seacm", "kappa"))
-    cons = task_scaling(arc, metrics["seacm"], metrics["kappa"], bend)
-
-    units = set(robot.units)
-    joint = robot.units[0] if len(units) == 1 else "m or rad (see coordinate_units)"
-    cables = [c.name for c in robot.cables]
-
-    def var(dims: tuple[str, ...], values: Any, unit: str, name: str) -> Any:
-        return (dims, np.asarray(values, dtype=float), {"units": unit, "long_name": name})
-
-    S, SQ, SC = ("s",), ("s", "coordinate"), ("s", "cable")
-    # A hybrid robot's joint actuators (dim "actuator", their coordinates' names).
-    acts = robot.joint_actuators
-    actuated = [robot.coordinates[j] for j, _, _ in acts]
-    joint_vars = (
-        {
-            "tau": var(("s", "actuator"), tau, "N m or N", f"joint actuator forces ({method})"),
-            "tau_min": var(("actuator",), [t[1] for t in acts], "N m or N", "lower tau bound"),
-            "tau_max": var(("actuator",), [t[2] for t in acts], "N m or N", "upper tau bound"),
-        }
-        if acts
-        else {}
-    )
-    return xr.Dataset(
-        {
-            "t": var(S, best.t, "s", "time, exact profile"),
-            "q": var(SQ, best.q, joint, "pose"),
-            "qdot": var(SQ, best.qdot, f"{joint}/s", "joint speed, exact profile"),
-            "qddot": var(SQ, best.qddot, f"{joint}/s^2", "joint acceleration, exact profile"),
-            "sd": var(S, best.sd, f"{joint}/s", "path speed ds/dt, exact profile"),
-            "sdd": var(S, best.sdd, f"{joint}/s^2", "path acceleration, exact profile"),
-            "sd_max": var(S, best.sd_max, f"{joint}/s", "exact speed limit (wrench set W)"),
-            "speed": var(S, gain * best.sd, f"{joint}/s", "||qdot||, exact profile"),
-            "forces": var(SC, forces, "N", f"cable forces ({method})"),
-            "residual": var(S, residual, "N, N m", "wrench residual ||-L^T f + S tau - w||"),
-            "f_min": var(SC, bounds.f_min, "N", "lower cable force bound"),
-            "f_max": var(SC, bounds.f_max, "N", "upper cable force bound"),
-            **joint_vars,
-            "seacm": var(S, metrics["seacm"], f"{joint}/s^2", "SEACM (eq. 9)"),
-            "kappa": var(S, metrics["kappa"], "1/" + joint, "kappa (eq. 22)"),
-            "conservative_sd": var(
-                S, cons.speed / gain, f"{joint}/s", "path speed, conservative (eq. 21)"
-            ),
-            "conservative_speed": var(
-                S, cons.speed, f"{joint}/s", "||qdot||, conservative (eq. 21)"
-            ),
-            "conservative_t": var(S, cons.time, "s", "time, conservative (eq. 21)"),
-        },
-        coords={
-            "s": ("s", best.s, {"units": joint, "long_name": "path parameter"}),
-            "coordinate": list(robot.coordinates),
-            "coordinate_units": ("coordinate", list(robot.units)),
-            "cable": cables,
-            **({"actuator": actuated} if acts else {}),
-        },
-        attrs={
-            "robot": robot.name,
-            "duration_s": best.duration,
-            "conservative_duration_s": cons.duration,
-            "tension_method": method,
-            "time_units": "s",
-            "force_units": "N",
-            "profile": "exact: time-optimal in the available wrench set (TOPP-RA, "
-            "interpolation scheme), rest to rest",
-            "conservative_profile": "task scaling of eq. (21) on the same path, no MCS cap",
-        },
-    )
-
-
 @app.command(cls=_Command)
 @_guard
 def trajectory(
@@ -713,8 +613,18 @@ def trajectory(
     """
     if out.suffix.lower() != ".nc":
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc")
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
-    ds = _trajectory_dataset(robot, _waypoints(robot, waypoints, path, deg), n, method)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
+    from .motion import trajectory as motion
+    from .tensions import METHODS
+
+    # Checked here too, so that the message names the options as typed.
+    if method not in METHODS:
+        raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
+    if n < 2:
+        raise InputError(f"--n must be at least 2, got {n}")
+    ds = motion(robot, _waypoints(robot, waypoints, path, deg), n=n, method=method)
     ds.to_netcdf(out)
     typer.echo(
         f"{robot.name}: time-optimal {ds.attrs['duration_s']:.4g} s, conservative (eq. 21) "
@@ -727,7 +637,7 @@ def trajectory(
 
 
 def _trajectory_figures(ds: Any, folder: Path) -> list[Path]:
-    """The phase plane and the tensions of a :func:`_trajectory_dataset`, PNG and PDF."""
+    """The phase plane and the tensions of a :func:`cablecap.motion.trajectory`, PNG and PDF."""
     import matplotlib.pyplot as plt
 
     from . import plot
@@ -815,7 +725,9 @@ def convert(
     """
     from .modelfile import save
 
-    robot = load_model(source, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        source, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     save(robot, target)
     typer.echo(f"wrote {target}", err=True)
 
@@ -864,7 +776,9 @@ def validate_mcs_command(
     from .validate import positive_controllability, validate_mcs
     from .workspace import evaluate_grid, make_grid
 
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     if samples < 1:
         raise InputError(f"--samples must be at least 1, got {samples}")
     if axis:
@@ -977,22 +891,27 @@ def design(
         raise InputError(f"--iterations must be at least 1, got {iterations}")
     if min_cable_length is not None and not (0 < min_cable_length < math.inf):
         raise InputError(f"--min-cable-length must be > 0 (m), got {min_cable_length}")
-    robot = load_model(model, f_min, f_max, gravity, cable_set, tau_max)
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
     pairs = []
     for v in vary:
         group, sep, half = v.partition("=")
         if not sep:
             raise InputError(f"--vary {v!r}: expected GROUP=HALF_WIDTH")
         pairs.append((group.strip(), _numbers(half, f"--vary {group}")[0]))
-    try:
-        grid = _grid(robot, region, fix, deg)
-    except InputError as exc:
-        raise InputError(str(exc).replace("--axis", "--region")) from None
+    grid = _grid(robot, region, fix, deg, option="--region")
     spec = dsn.design(robot, pairs, axes)
-    obj = dsn.objective(spec, grid, objective, threshold)
+    obj = dsn.objective(spec, grid, objective, threshold=threshold)
     stages = _numbers(temperatures, "--temperatures") if temperatures is not None else None
     t0 = time.perf_counter()
-    result = dsn.optimize(obj, None, stages, iterations, force_budget, min_cable_length)
+    result = dsn.optimize(
+        obj,
+        temperatures=stages,
+        max_iter=iterations,
+        force_budget=force_budget,
+        min_cable_length=min_cable_length,
+    )
     save(replace(result.robot, name=optimised_name(robot.name)), out)
     # The saved file is the product: its objective is recomputed from it by the engine's
     # own SEACM kernel, not the design's differentiable one.

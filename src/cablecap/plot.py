@@ -366,6 +366,7 @@ def _draw_paths(ax: Axes, paths: Mapping[str, Any], cx: _Coord, cy: _Coord) -> N
 
 def metric_map(
     da: xr.DataArray,
+    *,
     ax: Axes | None = None,
     paths: Mapping[str, Any] | None = None,
     title: str | None = None,
@@ -477,6 +478,7 @@ def _legend_proxy(artist: Any) -> Any:
 def acceleration_set(
     vertices: Any,
     seacm: float,
+    *,
     kappa: float | None = None,
     speeds: Sequence[float] = (),
     ax: Axes | None = None,
@@ -587,6 +589,7 @@ def capability_map(
     s: Any,
     speeds: Any,
     rho_hat: Any,
+    *,
     ax: Axes | None = None,
     title: str | None = None,
     profile: tuple[Any, Any] | None = None,
@@ -680,6 +683,7 @@ def capability_map(
 
 def path_profiles(
     profiles: Mapping[str, tuple[Any, Any]],
+    *,
     ax: Axes | None = None,
     ylabel: str = "",
     title: str | None = None,
@@ -730,6 +734,7 @@ def overlay_profile(
     s: Any,
     v: Any,
     label: str,
+    *,
     color: str = "#ff7f0e",
     linestyle: str = "-",
     gid: str = "overlay",
@@ -778,6 +783,7 @@ def phase_plane(
     s: Any,
     sd: Any,
     sd_max: Any,
+    *,
     conservative: Any | None = None,
     ax: Axes | None = None,
     s_units: str = "rad",
@@ -864,6 +870,7 @@ def tension_profiles(
     forces: Any,
     f_min: Any,
     f_max: Any,
+    *,
     ax: Axes | None = None,
     cables: Sequence[str] | None = None,
     title: str | None = None,
@@ -947,6 +954,7 @@ def _default_levels(da: xr.DataArray, along: str, boolean: bool, count: int = 6)
 
 def slices(
     da: xr.DataArray,
+    *,
     along: str = "z",
     at: Sequence[float] | None = None,
     axes: Any = None,

@@ -31,6 +31,7 @@ from scipy import ndimage
 from . import registry
 from ._batch import FIXED_BATCH, compiled_size, fixed_batch
 from ._errors import InputError
+from ._version import __version__
 from .mcs import mcs_dataset
 from .metrics import dynamic_margin, evaluate, work_estimate, wrench_feasibility
 from .model import Robot
@@ -232,6 +233,7 @@ def make_grid(
     robot: Robot,
     ranges: Mapping[str, tuple[float, float, float]],
     fixed: Mapping[str, float] | None = None,
+    *,
     periodic: Mapping[str, bool] | None = None,
 ) -> Grid:
     """A grid from ``ranges[name] = (start, stop, step)`` and ``fixed[name] = value``.
@@ -279,6 +281,7 @@ def evaluate_grid(
     robot: Robot,
     grid: Grid,
     metrics: Sequence[str] = ("seacm", "kappa", "sw", "pcw", "wcw"),
+    *,
     chunk: int | None = None,
     progress: Callable[[int], None] | None = None,
     desired_wrenches: object = None,
@@ -307,8 +310,6 @@ def evaluate_grid(
     equal the min (or max) of the unreduced Dataset over them bit for bit; NaN, conditions,
     ``valid`` and other axes as :class:`Reduction` says.
     """
-    from . import __version__
-
     problem = registry.unknown(metrics, ("pose", "grid", "desired"))
     if problem:
         raise InputError(problem)
@@ -379,7 +380,7 @@ def _pose_variables(
         margins["wfw"] = wrench_feasibility(robot, q, sets["desired_wrenches"])
     if "dw" in metrics:
         margins["dw"] = dynamic_margin(
-            robot, q, sets["desired_accelerations"], sets["desired_speed"]
+            robot, q, sets["desired_accelerations"], speed=sets["desired_speed"]
         )
     for name, margin in margins.items():
         valid &= ~np.isnan(margin)
@@ -465,12 +466,22 @@ def reduced_cells(
     red: Reduction,
     metrics: Sequence[str],
     cells: range,
+    *,
     chunk: int | None = None,
+    desired_wrenches: object = None,
+    desired_accelerations: object = None,
+    desired_speed: float = 0.0,
 ) -> dict[str, np.ndarray]:
-    """The variables of ``evaluate_grid(robot, grid, metrics, chunk, reduce=red)`` at the
-    kept ``cells`` only (flat C-order indices of the kept grid), as ``(len(cells),)``
-    arrays: one store block's, with the same bits as the whole-grid run."""
-    out = _streamed(robot, grid, red, metrics, cells, chunk, None, {})
+    """The variables of ``evaluate_grid(robot, grid, metrics, chunk=chunk, reduce=red,
+    ...)`` at the kept ``cells`` only (flat C-order indices of the kept grid), as
+    ``(len(cells),)`` arrays: one store block's, with the same bits as the whole-grid run
+    (the desired sets as :func:`evaluate_grid` takes them)."""
+    sets = {
+        "desired_wrenches": desired_wrenches,
+        "desired_accelerations": desired_accelerations,
+        "desired_speed": desired_speed,
+    }
+    out = _streamed(robot, grid, red, metrics, cells, chunk, None, sets)
     return {name: v for name, (v, _) in out.items()}
 
 

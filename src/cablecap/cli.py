@@ -1,8 +1,8 @@
 """The ``cablecap`` command line: the paper's case studies, workspaces, single poses, models.
 
 Every command takes MODEL as a built-in robot name (``cablecap robots`` lists them) or a
-model file (TOML or CASPR ``*_bodies.xml``). Bad usage or bad input exits with code 2 and
-one line on standard error, never a traceback.
+model file (TOML, CASPR ``*_bodies.xml`` or WireX ``*.wcrfx``). Bad usage or bad input
+exits with code 2 and one line on standard error, never a traceback.
 
 Compiled kernels are kept in JAX's persistent compilation cache (``$CABLECAP_CACHE_DIR``,
 else the user's cache directory), so only the first run of a command compiles; the global
@@ -121,29 +121,31 @@ def load_model(
     tau_max: str | None = None,
 ) -> Robot:
     """A built-in robot by name or a model file, with optional overrides."""
+    lo = _numbers(f_min, "--f-min") if f_min is not None else None
+    hi = _numbers(f_max, "--f-max") if f_max is not None else None
+    lo_arg = lo[0] if lo is not None and len(lo) == 1 else lo
+    hi_arg = hi[0] if hi is not None and len(hi) == 1 else hi
     if model in BUILTIN:
         if tau_max is not None:
             raise InputError(f"--tau-max: the built-in robot {model!r} has no actuated joint")
         robot = BUILTIN[model]()
+        if lo is not None or hi is not None:
+            robot = robot.with_force_bounds(lo_arg, hi_arg)
     elif Path(model).exists():
         from .modelfile import load
 
         taus = _numbers(tau_max, "--tau-max") if tau_max is not None else None
+        # The bounds go to load(): a WireX file without a usable f_max needs them there.
         robot = load(
             model,
             cable_set=cable_set,
+            f_min=lo_arg,
+            f_max=hi_arg,
             tau_max=taus[0] if taus is not None and len(taus) == 1 else taus,
         )
     else:
         raise InputError(
             f"MODEL {model!r} is neither a built-in robot ({', '.join(BUILTIN)}) nor a file"
-        )
-    if f_min is not None or f_max is not None:
-        lo = _numbers(f_min, "--f-min") if f_min is not None else None
-        hi = _numbers(f_max, "--f-max") if f_max is not None else None
-        robot = robot.with_force_bounds(
-            lo[0] if lo is not None and len(lo) == 1 else lo,
-            hi[0] if hi is not None and len(hi) == 1 else hi,
         )
     if gravity is not None:
         robot = robot.with_gravity(_numbers(gravity, "--gravity"))

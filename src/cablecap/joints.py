@@ -165,8 +165,9 @@ def _j(name: str, coords: str, trans: str, rots: str, fixed: bool = False) -> Jo
     return JointType(name, tuple(coords.split()), tuple(trans), tuple(rots), fixed)
 
 
-#: Every joint type by CASPR name; ``R_AXIS`` / ``P_AXIS`` without their axis, which each
-#: link gives (:func:`joint_type` with ``axis``).
+#: Every joint type by CASPR name (and ``SPATIAL_EULER_XY``, three translations and the
+#: rotations ``Rx(a) Ry(b)``, for WireX's ``2R3T``); ``R_AXIS`` / ``P_AXIS`` without their
+#: axis, which each link gives (:func:`joint_type` with ``axis``).
 
 JOINT_TYPES: dict[str, JointType] = {
     j.name: j
@@ -192,6 +193,9 @@ JOINT_TYPES: dict[str, JointType] = {
         _j("S_FIXED_XYZ", "a b c", "", "xyz", fixed=True),
         _j("T_XYZ", "x y z", "xyz", ""),
         _j("SPATIAL_EULER_XYZ", "x y z a b c", "xyz", "xyz"),
+        # Not CASPR's: WireX's 2R3T pattern (a platform free to turn about x and y only,
+        # e.g. one whose anchors lie on its z axis), cablecap.wirex.
+        _j("SPATIAL_EULER_XY", "x y z a b", "xyz", "xy"),
     )
 }
 

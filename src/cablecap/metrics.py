@@ -288,7 +288,10 @@ def _wrench_closure(gens: Array, normals: Array, valid: Array) -> Array:
     only on the generators' directions) are reused: only the offsets change.
     """
     zeros = jnp.zeros(gens.shape[-1], dtype=gens.dtype)
-    offsets = sets.support_kernel(gens, zeros, zeros + 1.0, zeros[: gens.shape[0]], normals)
+    # The centre has d entries, the bounds m: with fewer cables than coordinates (m < d)
+    # a slice of the m zeros would be too short.
+    centre = jnp.zeros(gens.shape[-2], dtype=gens.dtype)
+    offsets = sets.support_kernel(gens, zeros, zeros + 1.0, centre, normals)
     margin = jnp.min(jnp.where(valid, offsets, jnp.inf))
     scale = jnp.max(jnp.linalg.norm(gens, axis=0))
     return (margin > WCW_RTOL * scale).astype(gens.dtype)

@@ -1,8 +1,8 @@
 """Robot model files: cablecap's own TOML format, and one :func:`load` for every format.
 
-- :func:`load` reads a ``.toml`` model file, or a CASPR pair given by either of its files
-  (``NAME_bodies.xml`` or ``NAME_cables.xml``, see :mod:`cablecap.caspr`), and can
-  override the force bounds and gravity.
+- :func:`load` reads a ``.toml`` model file, a CASPR pair given by either of its files
+  (``NAME_bodies.xml`` or ``NAME_cables.xml``, see :mod:`cablecap.caspr`) or a WireX
+  ``.wcrfx`` file (:mod:`cablecap.wirex`), and can override the force bounds and gravity.
 - :func:`save` writes a robot as TOML; ``load(save(robot, path)) == robot`` exactly.
 
 The TOML layout (units: m, kg, kg m^2, N, rad, m/s^2; ``examples/two_link_planar.toml``
@@ -73,6 +73,7 @@ import tomli_w
 from ._errors import InputError, LoadError, ModelError
 from .caspr import load_caspr
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
+from .wirex import load_wirex
 
 __all__ = ["dumps", "load", "load_toml", "save"]
 
@@ -125,10 +126,12 @@ def load(
 
     Parameters
     ----------
-    path : a ``.toml`` model file (:func:`save`'s format), or a CASPR ``NAME_bodies.xml``
-        or ``NAME_cables.xml`` (the other file of the pair is found next to it).
+    path : a ``.toml`` model file (:func:`save`'s format), a CASPR ``NAME_bodies.xml``
+        or ``NAME_cables.xml`` (the other file of the pair is found next to it), or a
+        WireX ``.wcrfx`` file (:func:`cablecap.wirex.load_wirex`, point cables).
     cable_set : CASPR only: the id of the cable set (default: the file's default set).
-    f_min, f_max : new force bounds, N: a number for all cables or one per cable.
+    f_min, f_max : new force bounds, N: a number for all cables or one per cable (a WireX
+        file without a usable maximum cable force needs ``f_max``).
     gravity : a new gravity vector, m/s^2.
     tau_max : joint actuator bounds of a hybrid robot, each actuated coordinate's force in
         ``[-tau_max, tau_max]`` (N m or N): a number for all or one per actuated
@@ -154,14 +157,32 @@ def load(
         if not bodies.exists():
             raise LoadError(f"{p}: its bodies file {bodies} does not exist")
         robot = load_caspr(bodies, p, cable_set=cable_set, tau_max=tau_max)
+    elif lname.endswith(".wcrfx"):
+        for name, value in (("cable_set", cable_set), ("tau_max", tau_max)):
+            if value is not None:
+                raise LoadError(f"{p}: {name}={value!r} does not apply to WireX files")
+        # The bounds go to the loader: a file without a usable f_max needs them there.
+        return _overridden(p, load_wirex(p, f_min=f_min, f_max=f_max), None, None, gravity)
     elif lname.endswith(".xml"):
         raise LoadError(
             f"{p}: an XML model must be a CASPR pair, NAME_bodies.xml + NAME_cables.xml"
         )
     else:
         raise LoadError(
-            f"{p}: unknown model file type (expected .toml, NAME_bodies.xml or NAME_cables.xml)"
+            f"{p}: unknown model file type (expected .toml, NAME_bodies.xml, NAME_cables.xml "
+            f"or .wcrfx)"
         )
+    return _overridden(p, robot, f_min, f_max, gravity)
+
+
+def _overridden(
+    p: Path,
+    robot: Robot,
+    f_min: float | Sequence[float] | None,
+    f_max: float | Sequence[float] | None,
+    gravity: Sequence[float] | None,
+) -> Robot:
+    """``robot`` with the overrides of :func:`load` applied."""
     try:
         if f_min is not None or f_max is not None:
             robot = robot.with_force_bounds(f_min, f_max)

@@ -32,6 +32,7 @@ nav:
       - robots: api/robots.md
       - modelfile: api/modelfile.md
       - caspr: api/caspr.md
+      - wirex: api/wirex.md
       - joints: api/joints.md
       - dynamics: api/dynamics.md
       - sets: api/sets.md

@@ -19,7 +19,14 @@ loaded as ideal cables, duplicate names made unique, a completed inertia) are li
 the table, one line each, and the summary counts every outcome.
 
     python benchmarks/bench_caspr.py ../shared/caspr-models ../shared/caspr-more
-        [--timeout 60] [--markdown] [--tau-max 50]
+        [--timeout 60] [--markdown] [--tau-max 50] [--wirex ../shared/wirex-models]
+
+``--wirex FOLDER`` (repeatable) adds a second table: every ``*.wcrfx`` WireX file of the
+folder, each in a process of its own as well, loaded with ``cablecap.load(FILE)``
+(:mod:`cablecap.wirex`; ``--f-max`` for files that give no maximum cable force) and
+evaluated at its home pose (:func:`cablecap.wirex.home_pose`: the centroid of the base
+points, angles 0), its "load + first SEACM" column the time from the start of loading to
+the end of the first SEACM call.
 
 Hybrid robots (joints with ``actuated="true"``) need ``--tau-max``: CASPR files give no
 bounds for joint actuators, and without them the loader refuses the pair, naming the
@@ -58,9 +65,12 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def work(bodies: str, cable_set: str, tau_max: float | None = None) -> None:
-    """Load one pair, compute its SEACM at the initial pose and print the RESULT line.
-    Everything that can go wrong becomes a field of the result, never a traceback."""
+def work(
+    bodies: str, cable_set: str, tau_max: float | None = None, f_max: float | None = None
+) -> None:
+    """Load one pair (or one WireX file, its ``cable_set`` ignored), compute its SEACM at
+    the initial pose (a WireX file's home pose) and print the RESULT line. Everything that
+    can go wrong becomes a field of the result, never a traceback."""
     import warnings
 
     import numpy as np
@@ -68,14 +78,19 @@ def work(bodies: str, cable_set: str, tau_max: float | None = None) -> None:
     import cablecap
     from cablecap.caspr import initial_pose
     from cablecap.dynamics import joint_actuation
+    from cablecap.wirex import home_pose
 
     out: dict[str, object] = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             t = time.perf_counter()
-            robot = cablecap.load(bodies, cable_set=cable_set, tau_max=tau_max)
-            q = initial_pose(bodies)
+            if bodies.lower().endswith(".wcrfx"):
+                robot = cablecap.load(bodies, f_max=f_max)
+                q = home_pose(robot)
+            else:
+                robot = cablecap.load(bodies, cable_set=cable_set, tau_max=tau_max)
+                q = initial_pose(bodies)
             out["load_s"] = time.perf_counter() - t
             out["d"], out["m"] = robot.dof, robot.n_cables
             out["k"] = len(joint_actuation(robot))
@@ -113,6 +128,7 @@ class Row:
     seacm: float | None = None
     lower: float | None = None
     seacm_s: float | None = None
+    load_s: float | None = None
     wall_s: float = 0.0
     reason: str = ""
     warnings: list[str] = field(default_factory=list)
@@ -181,6 +197,11 @@ def _first_error(stderr: str) -> str:
     return ""
 
 
+def wirex_files(folder: Path) -> list[tuple[str, Path, str]]:
+    """(name, file, "") of every WireX ``*.wcrfx`` file under ``folder``, sorted."""
+    return [(f"{folder.name}/{f.stem}", f, "") for f in sorted(folder.rglob("*.wcrfx"))]
+
+
 def run_pair(
     name: str,
     bodies: Path,
@@ -188,10 +209,13 @@ def run_pair(
     timeout: float,
     memory_gib: float,
     tau_max: float | None = None,
+    f_max: float | None = None,
 ) -> Row:
     args = [sys.executable, __file__, "--one", str(bodies), cable_set]
     if tau_max is not None:
         args += ["--tau-max", str(tau_max)]
+    if f_max is not None:
+        args += ["--f-max", str(f_max)]
     limit = int(memory_gib * 2**30)
 
     def cap_memory() -> None:
@@ -242,6 +266,7 @@ def run_pair(
         seacm=res.get("seacm"),
         lower=res.get("lower"),
         seacm_s=res.get("seacm_s"),
+        load_s=res.get("load_s"),
         wall_s=wall,
         warnings=res.get("warnings", []),
     )
@@ -294,31 +319,69 @@ def main() -> None:
         default=None,
         help="joint actuator bounds (+-, N m or N) for hybrid robots, whose files give none",
     )
+    parser.add_argument(
+        "--wirex", action="append", type=Path, default=[], help="a folder of WireX .wcrfx files"
+    )
+    parser.add_argument(
+        "--f-max",
+        type=float,
+        default=None,
+        help="maximum cable force, N, for WireX files that give none",
+    )
     parser.add_argument("--one", nargs=2, metavar=("BODIES", "SET"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
-        work(*args.one, tau_max=args.tau_max)
+        work(*args.one, tau_max=args.tau_max, f_max=args.f_max)
         return
-    if not args.folders:
-        parser.error("give one or more CASPR model folders")
-    todo = [(folder, *p) for folder in args.folders for p in pairs(folder)]
+    if not args.folders and not args.wirex:
+        parser.error("give one or more CASPR model folders (or --wirex FOLDER)")
+    if args.folders:
+        table(args, [(folder, *p) for folder in args.folders for p in pairs(folder)], HEADER)
+    if args.wirex:
+        if args.folders:
+            print()
+        todo = [(folder, *p) for folder in args.wirex for p in wirex_files(folder)]
+        table(args, todo, WIREX_HEADER)
+
+
+WIREX_HEADER = [
+    "file",
+    "d",
+    "m",
+    "method",
+    "SEACM at home pose",
+    "load + first SEACM",
+    "wall",
+]
+
+
+def table(
+    args: argparse.Namespace, todo: list[tuple[Path, str, Path, str]], header: list[str]
+) -> None:
+    """Run every entry of ``todo`` in its own process and print its table and summary."""
+    wirex = header is WIREX_HEADER
     print(
-        f"{len(todo)} pairs; {platform.machine()}, {os.cpu_count()} CPUs, Python "
+        f"{len(todo)} {'WireX files' if wirex else 'pairs'}; {platform.machine()}, "
+        f"{os.cpu_count()} CPUs, Python "
         f"{platform.python_version()}; one process per pair, {args.timeout:.0f} s and "
         f"{args.memory_gib:g} GiB limits each",
         flush=True,
     )
     if args.markdown:
-        print("| " + " | ".join(HEADER) + " |\n|" + "---|" * len(HEADER), flush=True)
+        print("| " + " | ".join(header) + " |\n|" + "---|" * len(header), flush=True)
     else:
-        print("\t".join(HEADER), flush=True)
+        print("\t".join(header), flush=True)
     rows = []
     for folder, name, bodies, sid in todo:
-        row = run_pair(name, bodies.resolve(), sid, args.timeout, args.memory_gib, args.tau_max)
+        row = run_pair(
+            name, bodies.resolve(), sid, args.timeout, args.memory_gib, args.tau_max, args.f_max
+        )
         row.reason = _short(row.reason, folder)
         row.warnings = [_short(w, folder) for w in row.warnings]
         rows.append(row)
         cells = _cells(row)
+        if wirex and row.seacm_s is not None and row.load_s is not None:
+            cells[5] = f"{row.load_s + row.seacm_s:.1f} s"
         print("| " + " | ".join(cells) + " |" if args.markdown else "\t".join(cells), flush=True)
     noted = [r for r in rows if r.warnings]
     if noted:

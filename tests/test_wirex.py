@@ -127,8 +127,10 @@ def test_planar_lengths_and_structure_matrix_match_a_hand_computation() -> None:
     z): l_i from the 3-D anchors, rows [u_x, u_y, (R b x u)_z] as WireX's 1R2T structure
     matrix keeps them; and, as declared (3R3T), a warning that the geometry is flat."""
     path = WIREX / "2DIPAnema2.wcrfx"
-    with pytest.warns(WirexWarning, match="lies in the plane z = 0"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         load_wirex(path)
+    assert any("lies in the plane z = 0" in str(w.message) for w in caught)
     robot = _quiet_load(path, motion_pattern="1R2T")
     assert robot.links[0].joint == "PLANAR_XY"
     a, b, _, _ = _chains(path)
@@ -222,23 +224,26 @@ def test_force_limits_come_from_the_application_else_the_winch(tmp_path: Path) -
     assert set(seg.f_min) == {40.0} and set(seg.f_max) == {1000.0}
     ipa = _quiet_load(WIREX / "IPAnema.wcrfx")
     assert set(ipa.f_min) == {0.0} and set(ipa.f_max) == {720.0}
-    lo = cablecap.load(WIREX / "IPAnema.wcrfx", f_min=5.0, f_max=300.0)
-    assert set(lo.f_min) == {5.0} and set(lo.f_max) == {300.0}
     none = _variant(tmp_path, 'f_max="720.000000"', 'f_max="0.000000"')
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", WirexWarning)
+        lo = cablecap.load(WIREX / "IPAnema.wcrfx", f_min=5.0, f_max=300.0)
         assert set(cablecap.load(none, f_max=500.0).f_max) == {500.0}
+    assert set(lo.f_min) == {5.0} and set(lo.f_max) == {300.0}
 
 
 @needs_files
 def test_inertia_completion_and_warnings(tmp_path: Path) -> None:
     """``Ixx="14"`` alone (missing entries 0) is not physical: replaced by 14 I with a
     warning; HRPCables' full tensor diag(2, 3, 4) is taken as given."""
-    with pytest.warns(WirexWarning, match="not a physical inertia") as record:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         ipa = load_wirex(WIREX / "IPAnema.wcrfx")
-    assert any("centre of gravity" in str(w.message) for w in record)
+        hrp = load_wirex(WIREX / "HRPCables.wcrfx")
+    said = [str(w.message) for w in caught if issubclass(w.category, WirexWarning)]
+    assert len(said) == 2, said  # IPAnema's inertia and centre of gravity; HRPCables none
+    assert "not a physical inertia" in said[0] and "centre of gravity" in said[1]
     np.testing.assert_array_equal(ipa.links[0].inertia, 14.0 * np.eye(3))
-    hrp = load_wirex(WIREX / "HRPCables.wcrfx")
     np.testing.assert_array_equal(hrp.links[0].inertia, np.diag([2.0, 3.0, 4.0]))
     assert hrp.links[0].mass == 5.0 and hrp.links[0].com == (0.0, 0.0, 0.2)
     assert hrp.gravity == (0.0, 0.0, -9.81)

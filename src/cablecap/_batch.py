@@ -1,10 +1,14 @@
-"""Batching: one batch-last kernel, jitted once per robot, run in fixed chunks.
+"""Batching: one batch-last kernel, compiled once per robot structure, run in fixed chunks.
 
 Kernels take every per-pose input with the batch on its *last* axis (q as ``(d, B)``) and
-return arrays whose last axis is the batch (see :mod:`cablecap._soa` for why). Poses are
-flattened, cut into chunks of a fixed size (the last one padded, small batches to a power
-of two) so that a robot compiles a few times at most, whatever the grid, and peak memory is
-set by the chunk size, not by the number of poses. Callers see batch-first numpy arrays.
+return arrays whose last axis is the batch (see :mod:`cablecap._soa` for why). The robot's
+numbers are a runtime input (:mod:`cablecap._structure`), so robots of one structure share
+programs (:mod:`cablecap._programs`, which also keeps them on disk). Poses are flattened
+and cut into chunks of a fixed size; a call or a last chunk with fewer poses is padded to
+the next size of a short ladder (:data:`LADDER`, then the chunk), so that a kernel compiles
+at three sizes at most, whatever the batch, without running 2,048 poses' worth of work for
+one pose. Peak memory is set by the chunk size, not by the number of poses. Callers see
+batch-first numpy arrays.
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._errors import InputError
+from ._programs import Program
+from ._structure import Structure, split
 from .model import Robot
 
 #: Poses per compiled call; bounds peak memory independently of the grid size. Small
@@ -43,10 +49,16 @@ FIXED_BATCH: contextvars.ContextVar[int | None] = contextvars.ContextVar(
 )
 
 
+#: Compiled sizes below the chunk: a call of n poses runs at the first of these (or of the
+#: chunk) that holds n. Padding 1 pose to 16 costs microseconds; each size costs a compile.
+LADDER = (16, 256)
+
+
 def compiled_size(n: int, chunk: int | None = None) -> int:
-    """Poses per compiled call of an evaluation of ``n`` poses: the chunk, or for fewer
-    poses the next power of two (so that a few compiled shapes serve every batch)."""
-    return min(chunk or DEFAULT_CHUNK, 1 << max(0, n - 1).bit_length())
+    """Poses per compiled call for ``n`` poses (a call, or a call's last chunk): the first
+    size of :data:`LADDER` that holds them, else the chunk."""
+    full = chunk or DEFAULT_CHUNK
+    return next((size for size in LADDER if n <= size < full), full)
 
 
 @contextlib.contextmanager
@@ -79,12 +91,18 @@ def check_q(robot: Robot, q: ArrayLike, name: str = "q") -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
-def _compiled(fn: Callable[..., Any], robot: Robot, static: tuple[Hashable, ...]) -> Any:
-    def last(*arrays: jax.Array) -> Any:
+def _compiled(
+    fn: Callable[..., Any], structure: Structure, static: tuple[Hashable, ...]
+) -> Program:
+    """One program per (kernel, robot structure, static arguments): the robot's numbers are
+    its first argument, ``values (P,)``, so robots of one structure share it."""
+
+    def last(values: jax.Array, *arrays: jax.Array) -> Any:
+        robot = structure.robot(values)
         out = fn(robot, *[jnp.moveaxis(a, 0, -1) for a in arrays], *static)
         return jax.tree.map(lambda x: jnp.moveaxis(x, -1, 0), out)
 
-    return jax.jit(last)
+    return Program(fn, last, structure, static)
 
 
 def batched(
@@ -121,11 +139,12 @@ def batched(
     batch = arrays[0].shape[:nb]
     n = int(np.prod(batch, dtype=np.int64))
     flat = [np.ascontiguousarray(a).reshape((n, *a.shape[nb:])) for a in arrays]
-    # Small batches are padded to a power of two so that a few compiled shapes serve all.
-    size = FIXED_BATCH.get() or compiled_size(n, chunk)
-    kernel = _compiled(fn, robot, static)
+    fixed = FIXED_BATCH.get()
+    size = fixed or compiled_size(n, chunk)
+    structure, numbers = split(robot)
+    kernel = functools.partial(_compiled(fn, structure, static), numbers)
     if n == 0:  # still return the right shapes and dtypes
-        probe = kernel(*[jnp.ones((1, *a.shape[1:]), a.dtype) for a in flat])
+        probe = kernel(*[jnp.ones((size, *a.shape[1:]), a.dtype) for a in flat])
         for stage in post:
             probe = stage(probe)
         return jax.tree.map(lambda x: np.zeros((*batch, *x.shape[1:]), x.dtype), probe)
@@ -136,8 +155,11 @@ def batched(
         with jax.enable_x64(x64), jax.default_device(device):
             part = [a[start : start + size] for a in flat]
             got = part[0].shape[0]
-            if got < size:  # pad with copies of a valid pose so the compiled shape is reused
-                part = [np.concatenate([p, np.repeat(p[:1], size - got, axis=0)]) for p in part]
+            # The last chunk runs at the ladder's size that holds it (the fixed size if set),
+            # padded with copies of a valid pose so that a compiled shape is reused.
+            pad = fixed or compiled_size(got, chunk)
+            if got < pad:
+                part = [np.concatenate([p, np.repeat(p[:1], pad - got, axis=0)]) for p in part]
             out = kernel(*[jnp.asarray(p) for p in part])
             for stage in post:
                 out = stage(out)

@@ -1,16 +1,24 @@
-"""JAX's persistent compilation cache: compiled kernels kept on disk between processes.
+"""Compiled kernels kept on disk between processes: cablecap's own programs, and JAX's
+persistent compilation cache.
 
-Nearly all of a cold ``cablecap pose`` is XLA compiling the kernels; with the cache a later
-process loads them from disk instead. The command line turns it on by default (its
-``--no-cache`` option or ``CABLECAP_NO_CACHE=1`` turn it off); the library never flips
-JAX's global options on import, so library users opt in with
-:func:`enable_compilation_cache`.
+Nearly all of a cold first call is XLA compiling the kernels. Two caches keep that work:
 
-The directory is ``CABLECAP_CACHE_DIR`` when that is set, else ``jax`` in the user's cache
-directory (``platformdirs.user_cache_dir("cablecap")``, e.g. ``~/.cache/cablecap/jax`` on
-Linux). JAX treats the cache as trusted code: keep it in a folder only you can write to.
-Entries are keyed by the program, JAX/XLA versions and flags, so an upgrade simply misses;
-the folder is never pruned (``rm -r`` it at will).
+- **cablecap's programs** (:mod:`cablecap._programs`): every batched kernel of a robot
+  structure, serialized, in ``programs`` beside JAX's folder. On by default for the library
+  and the command line; off with ``CABLECAP_NO_CACHE=1``, the command line's
+  ``--no-cache`` or :func:`disable_program_cache`. It changes no JAX option.
+- **JAX's persistent cache**, for the other jitted functions (design gradients, facet
+  queries). Its options are process-global, so the command line turns it on for the
+  duration of a command (``--no-cache`` or ``CABLECAP_NO_CACHE=1`` turn it off) and the
+  library never flips them on import: library users opt in with
+  :func:`enable_compilation_cache`.
+
+JAX's directory is ``CABLECAP_CACHE_DIR`` when that is set, else ``jax`` in the user's
+cache directory (``platformdirs.user_cache_dir("cablecap")``, e.g. ``~/.cache/cablecap/jax``
+on Linux); the programs go in ``programs`` inside ``CABLECAP_CACHE_DIR``, else beside
+``jax``. Both hold machine code that is run: keep them in folders only you can write to.
+Entries are keyed by the program, cablecap's sources and the JAX/XLA versions, so an edit
+or an upgrade simply misses; the folders are never pruned (``rm -r`` them at will).
 """
 
 from __future__ import annotations
@@ -26,6 +34,11 @@ CACHE_DIR_ENV = "CABLECAP_CACHE_DIR"
 NO_CACHE_ENV = "CABLECAP_NO_CACHE"
 
 
+#: The program cache's folder when set by :func:`enable_program_cache` (False: turned off
+#: by :func:`disable_program_cache`; None: the default, from the environment).
+_programs_folder: Path | bool | None = None
+
+
 def default_cache_dir() -> Path:
     """``$CABLECAP_CACHE_DIR``, else ``<user cache dir>/cablecap/jax``."""
     explicit = os.environ.get(CACHE_DIR_ENV, "").strip()
@@ -34,6 +47,47 @@ def default_cache_dir() -> Path:
     import platformdirs
 
     return Path(platformdirs.user_cache_dir("cablecap", appauthor=False)) / "jax"
+
+
+def _switched_off() -> bool:
+    return os.environ.get(NO_CACHE_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+
+
+def program_cache_dir() -> Path | None:
+    """Where compiled programs are kept: the folder given to :func:`enable_program_cache`,
+    else ``$CABLECAP_CACHE_DIR/programs``, else ``<user cache dir>/cablecap/programs``;
+    None when the cache is off (:func:`disable_program_cache`, or ``CABLECAP_NO_CACHE``
+    set to 1, true, yes or on)."""
+    if isinstance(_programs_folder, Path):
+        return _programs_folder
+    if _programs_folder is False or _switched_off():
+        return None
+    explicit = os.environ.get(CACHE_DIR_ENV, "").strip()
+    if explicit:
+        return Path(explicit).expanduser() / "programs"
+    return default_cache_dir().parent / "programs"
+
+
+def enable_program_cache(path: str | os.PathLike[str] | None = None) -> Path | None:
+    """Keep cablecap's compiled programs on disk (the default), in ``path`` if given, else
+    where :func:`program_cache_dir` says. Returns the folder in use."""
+    global _programs_folder
+    _programs_folder = Path(path).expanduser() if path is not None else None
+    return program_cache_dir()
+
+
+def disable_program_cache() -> Callable[[], None]:
+    """Compile cablecap's programs in this process only: nothing read from or written to
+    disk (until :func:`enable_program_cache`). Returns a function that puts the previous
+    setting back (the command line's ``--no-cache`` calls it when a command ends)."""
+    global _programs_folder
+    previous, _programs_folder = _programs_folder, False
+
+    def restore() -> None:
+        global _programs_folder
+        _programs_folder = previous
+
+    return restore
 
 
 def _options(path: Path) -> dict[str, Any]:

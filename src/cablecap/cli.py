@@ -77,7 +77,7 @@ def _options(
         typer.Option(
             "--no-cache",
             envvar=_cache.NO_CACHE_ENV,
-            help="do not keep compiled kernels in JAX's persistent compilation cache",
+            help="do not read or keep compiled kernels on disk (cablecap's and JAX's caches)",
         ),
     ] = False,
     cache_dir: Annotated[
@@ -93,6 +93,7 @@ def _options(
     ] = False,
 ) -> None:
     if no_cache:
+        ctx.call_on_close(_cache.disable_program_cache())
         return
     folder = cache_dir.expanduser() if cache_dir is not None else _cache.default_cache_dir()
     try:

@@ -104,7 +104,7 @@ def _pulley_length(pulley: Pulley, b: Vec) -> Scalar:
     geometry is defined: atan2's cut (x < 0, y = 0) lies inside the circle."""
     norm = float(np.linalg.norm(pulley.axis))
     axis = [float(v) / norm for v in pulley.axis]
-    r = float(pulley.radius)
+    r = s.const(pulley.radius)
     d = [s.sub(bi, float(fi)) for bi, fi in zip(b, pulley.location, strict=True)]
     along = s.dot(d, axis)
     perp = [s.sub(di, s.mul(along, ai)) for di, ai in zip(d, axis, strict=True)]
@@ -333,7 +333,7 @@ def _spring_wrench(robot: Robot, qs: Sequence[Array]) -> Vec:
         start = own.stop
         short = functools.reduce(jnp.logical_or, [segments[k] < ZERO_LENGTH for k in own])
         length = s.total([segments[k] for k in own])
-        tension = s.mul(float(spring.stiffness), s.sub(length, float(spring.rest_length)))
+        tension = s.mul(s.const(spring.stiffness), s.sub(length, s.const(spring.rest_length)))
         tension = jnp.where(short, jnp.nan, tension)
         for j, p in enumerate(partials):
             out[j] = s.add(out[j], s.mul(tension, s.total([p[k] for k in own])))

@@ -161,6 +161,8 @@ _CHILD = textwrap.dedent(
     import numpy as np
     import cablecap
     from cablecap import _programs, robots
+    if len(sys.argv) > 1:  # JAX's persistent cache on, in this folder
+        cablecap.enable_compilation_cache(sys.argv[1])
     robot = robots.BUILTIN["paper-planar"]()
     q = np.array([[0.1, 0.2], [-0.1, 0.3]])
     value = cablecap.seacm(robot, q)
@@ -169,10 +171,10 @@ _CHILD = textwrap.dedent(
 )
 
 
-def _child(env: dict[str, str]) -> dict[str, Any]:
+def _child(env: dict[str, str], *args: str) -> dict[str, Any]:
     base = {k: v for k, v in os.environ.items() if k != _cache.NO_CACHE_ENV}
     done = subprocess.run(
-        [sys.executable, "-c", _CHILD],
+        [sys.executable, "-c", _CHILD, *args],
         env={**base, **env},
         capture_output=True,
         text=True,
@@ -196,6 +198,20 @@ def test_programs_are_kept_on_disk_for_the_next_process(tmp_path: Path) -> None:
         path.write_bytes(b"not an executable")
     third = _child(env)
     assert third["counts"]["compiled"] >= 1 and third["seacm"] == first["seacm"]
+
+
+def test_an_executable_from_jax_cache_is_used_not_stored(tmp_path: Path) -> None:
+    """JAX's persistent cache hands back executables that serialize without their
+    functions: one it served is not written to the program folder, whose next reader would
+    fail ("Function ... not found")."""
+    jax_cache = str(tmp_path / "jax")
+    first = _child({_cache.CACHE_DIR_ENV: str(tmp_path / "a")}, jax_cache)
+    assert first["counts"]["stored"] >= 1
+    other = {_cache.CACHE_DIR_ENV: str(tmp_path / "b")}
+    served = _child(other, jax_cache)  # JAX's cache has it: compiled, not stored
+    assert served["counts"]["stored"] == 0 and served["seacm"] == first["seacm"]
+    again = _child(other, jax_cache)
+    assert again["seacm"] == first["seacm"]
 
 
 def test_the_program_cache_can_be_turned_off(tmp_path: Path) -> None:

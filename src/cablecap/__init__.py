@@ -17,7 +17,7 @@ import types
 from typing import TYPE_CHECKING, Any
 
 from . import robots
-from ._cache import enable_compilation_cache
+from ._cache import disable_program_cache, enable_compilation_cache, enable_program_cache
 from ._errors import CablecapError, InputError, LoadError, ModelError, SolverError
 from ._version import __version__ as __version__
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
@@ -183,6 +183,8 @@ __all__ = [
     "dynamic_margin",
     "dynamics",
     "enable_compilation_cache",
+    "enable_program_cache",
+    "disable_program_cache",
     "evaluate",
     "evaluate_grid",
     "kappa",

@@ -123,9 +123,14 @@ class Program:
             if executable is not None:
                 _count("loaded")
                 return executable
+        _watch_jax_cache()
+        _served.hit = False
         executable = self._jitted.lower(values, *arrays).compile()
         _count("compiled")
-        if path is not None and _store(path, executable):
+        # An executable JAX's persistent cache served (a library user's opt-in, or the
+        # command line's) serializes without its functions (jax 0.12: the loaded copy fails
+        # with "Function ... not found"): it is used, not stored.
+        if path is not None and not _served.hit and _store(path, executable):
             _count("stored")
         return executable
 
@@ -141,6 +146,21 @@ class Program:
             key[:2],
         )
         return hashlib.sha256(repr(parts).encode()).hexdigest()
+
+
+#: Per thread: whether JAX's persistent cache served the compilation in progress.
+_served = threading.local()
+
+
+@functools.cache
+def _watch_jax_cache() -> None:
+    """Listen for JAX's cache hits (reported in the thread that compiles)."""
+
+    def listen(event: str, **_: Any) -> None:
+        if event == "/jax/compilation_cache/cache_hits":
+            _served.hit = True
+
+    jax.monitoring.register_event_listener(listen)
 
 
 def _device() -> Any:

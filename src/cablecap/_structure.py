@@ -8,8 +8,8 @@ for the spatial SEACM). :func:`split` separates the two: the structure is everyt
 shapes the program (joint types and axes, the tree, which link each attachment is on and
 in which frame, pulleys' locations and axes, which cables and springs exist, pose-dependent
 bound functions) and the numbers are the rest (attachment locations, masses, centres of
-mass, inertias, joint offsets, force bounds, joint actuators' bounds, gravity, pulley radii,
-springs' stiffnesses and rest lengths). Names do not enter a kernel and are in neither.
+mass, inertias, joint offsets, cable force bounds, gravity, pulley radii, springs'
+stiffnesses and rest lengths). Names do not enter a kernel and are in neither.
 
 Exact zeros of a link's offset, centre of mass and inertia stay structure: they are
 structural sparsity (a rod's inertia, a joint at its parent's origin) that
@@ -17,7 +17,9 @@ structural sparsity (a rod's inertia, a joint at its parent's origin) that
 edit rarely changes which entries vanish. Every other number, zero or not, is a value, so
 that moving an anchor off a plane or changing a zero lower force bound reuses the program.
 Pulleys' locations and axes are structure because the wrapping geometry reads them as
-Python floats (:func:`cablecap.dynamics.frames`).
+Python floats (:func:`cablecap.dynamics.frames`), and joint actuators' bounds because their
+signs decide which generators the wrench set has
+(:func:`cablecap.dynamics.joint_actuation`).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 #: structure, but for the names of :data:`_UNNAMED`, which enter neither).
 _VALUES: dict[type, frozenset[str]] = {
     Robot: frozenset({"gravity"}),
-    Link: frozenset({"location", "mass", "com", "inertia", "tau_min", "tau_max"}),
+    Link: frozenset({"location", "mass", "com", "inertia"}),
     Cable: frozenset({"f_min", "f_max"}),
     Attachment: frozenset({"location"}),
     Pulley: frozenset({"radius"}),

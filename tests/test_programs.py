@@ -126,10 +126,19 @@ def test_batches_of_one_to_three_chunks_give_identical_results(
     """With a chunk of 32 the ladder is (16, 32): 70 poses run as 32 + 32 + 6 (padded to
     16). Each slice evaluated alone runs at the same compiled sizes: equal bit for bit. A
     pose run at another size agrees to rounding."""
+    from cablecap import metrics
+
     monkeypatch.setattr(_batch, "DEFAULT_CHUNK", 32)
-    robot = robots.BUILTIN["paper-spatial"]()
+    spatial = robots.BUILTIN["paper-spatial"]()
+    # a structure no other test compiles (a centre of mass off the origin), so that the
+    # program's sizes are this test's
+    links = (dataclasses.replace(spatial.links[0], com=(1e-9, 0.0, 0.0)),)
+    robot = dataclasses.replace(spatial, links=links)
     q = _spatial_poses(70)
     names = ("seacm", "kappa")
+    structure = _structure.split(robot)[0]
+    program = _batch._compiled(metrics._metrics_kernel, structure, (True, True, True))
+    assert program.sizes() == set()
     whole = cablecap.evaluate(robot, q, names)
     for stop in (32, 64):
         part = cablecap.evaluate(robot, q[:stop], names)
@@ -140,11 +149,6 @@ def test_batches_of_one_to_three_chunks_give_identical_results(
     for name in names:
         np.testing.assert_array_equal(tail[name], whole[name][64:])
         np.testing.assert_allclose(single[name], whole[name][:1], rtol=1e-12)
-    from cablecap import metrics
-
-    program = _batch._compiled(
-        metrics._metrics_kernel, _structure.split(robot)[0], (True, True, True)
-    )
     assert program.sizes() == {16, 32}
 
 

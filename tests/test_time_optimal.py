@@ -166,10 +166,10 @@ def test_every_step_is_on_the_boundary_of_W(scheme: str, optimal: dict[str, Time
         assert joins.size <= 1  # one accelerate-brake switch on these paths
 
 
-def test_readme_example_and_its_forces() -> None:
-    """The README's example runs as written and gives what its comment says; the cable
+def test_guide_example_and_its_forces() -> None:
+    """The user guide's example runs as written and gives what its comment says; the cable
     forces along its profile lie within their bounds and produce the needed wrench."""
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[1] / "docs" / "guide.md").read_text()
     (block,) = [b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "time_opt" in b]
     namespace: dict = {}
     exec(compile(block, "README.md", "exec"), namespace)

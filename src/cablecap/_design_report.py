@@ -15,10 +15,10 @@ import numpy as np
 
 from . import _json, registry
 from . import _soa as s
-from .design import DesignResult, RegionObjective, _planar_axes
+from .design import DesignResult, RegionObjective, planar_axes
 from .dynamics import frames, point
 from .model import Robot
-from .plot import _units_text, save
+from .plot import save, units_text
 from .workspace import Grid
 
 if TYPE_CHECKING:
@@ -31,7 +31,7 @@ _FRACTIONS = ("seacm-fraction", "sw-fraction")
 
 def _seacm_unit(robot: Robot) -> str:
     """The SEACM's unit for axis labels (mathtext exponents; mixed units spelled out)."""
-    return _units_text(registry.readable(registry.units(robot.units)["accel"]))
+    return units_text(registry.readable(registry.units(robot.units)["accel"]))
 
 
 def _objective_label(kind: str, robot: Robot) -> str:
@@ -186,7 +186,7 @@ def figures(
     out["seacm_before_after"] = fig
 
     centre = obj.poses[np.argmin(np.linalg.norm(obj.poses - obj.poses.mean(axis=0), axis=1))]
-    plane = _planar_axes(d.robot)
+    plane = planar_axes(d.robot)
     fig = Figure(figsize=(6, 5.5), layout="constrained")
     ax = fig.add_subplot(projection="3d") if len(plane) == 3 else fig.add_subplot()
     _layout(ax, d.robot, result.robot, centre, plane, deg)

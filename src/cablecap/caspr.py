@@ -195,7 +195,7 @@ class _LineRecordingParser(_defused_et.DefusedXMLParser):
         )
 
 
-class _Doc:
+class XmlFile:
     """A parsed XML file: its root, the start line of each element, and error helpers."""
 
     def __init__(self, path: Path) -> None:
@@ -287,7 +287,7 @@ def _describe(el: Element) -> str:
     return f"<{el.tag}{' ' + attrs if attrs else ''}>"
 
 
-def _links_element(doc: _Doc) -> Element:
+def _links_element(doc: XmlFile) -> Element:
     root = doc.root
     if root.tag == "bodies_system":
         return doc.child(root, "links", "<bodies_system>")
@@ -305,7 +305,7 @@ class _Torques:
         self.values = None if tau_max is None else np.atleast_1d(np.asarray(tau_max, float))
         self.used = 0
 
-    def take(self, doc: _Doc, joint: Element, what: str, dof: int) -> tuple[float, ...]:
+    def take(self, doc: XmlFile, joint: Element, what: str, dof: int) -> tuple[float, ...]:
         jname = joint.get("type")
         if self.values is None:
             raise doc.error(
@@ -322,7 +322,7 @@ class _Torques:
             raise doc.error(joint, f"{what}: tau_max has too few values for joint {jname}")
         return tuple(float(v) for v in part)
 
-    def check_all_used(self, doc: _Doc) -> None:
+    def check_all_used(self, doc: XmlFile) -> None:
         if self.values is not None and self.values.size > 1 and self.used != self.values.size:
             raise doc.error(
                 doc.root,
@@ -330,7 +330,7 @@ class _Torques:
             )
 
 
-def _read_links(doc: _Doc, torques: _Torques) -> tuple[Link, ...]:
+def _read_links(doc: XmlFile, torques: _Torques) -> tuple[Link, ...]:
     links_el = _links_element(doc)
     links: list[Link] = []
     for k, el in enumerate(links_el, start=1):
@@ -344,7 +344,7 @@ def _read_links(doc: _Doc, torques: _Torques) -> tuple[Link, ...]:
     return tuple(links)
 
 
-def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link], torques: _Torques) -> Link:
+def _read_link(doc: XmlFile, el: Element, k: int, earlier: list[Link], torques: _Torques) -> Link:
     what = _describe(el)
     num = el.get("num")
     if num is None or num.strip() != str(k):
@@ -448,7 +448,7 @@ def _read_link(doc: _Doc, el: Element, k: int, earlier: list[Link], torques: _To
         return link
 
 
-def _read_axis(doc: _Doc, joint: Element, jname: str, what: str) -> Vec3 | None:
+def _read_axis(doc: XmlFile, joint: Element, jname: str, what: str) -> Vec3 | None:
     """The ``axis`` attribute of an ``R_AXIS`` / ``P_AXIS`` joint (``None`` for the other
     types, which have no use for one; CASPR ignores it there too)."""
     if not JOINT_TYPES[jname].needs_axis:
@@ -506,14 +506,14 @@ def _lamina(inertia: Mat3, axes: set[int]) -> Mat3:
     )
 
 
-def _cable_sets(doc: _Doc) -> list[Element]:
+def _cable_sets(doc: XmlFile) -> list[Element]:
     root = doc.root
     if root.tag != "cables":
         raise doc.error(root, f"root element <{root.tag}> is not a CASPR cables file's <cables>")
     return root.findall("cable_set")
 
 
-def _select_set(doc: _Doc, cable_set: str | None) -> Element:
+def _select_set(doc: XmlFile, cable_set: str | None) -> Element:
     sets = _cable_sets(doc)
     ids = [s.get("id", "") for s in sets]
     if not sets:
@@ -543,7 +543,7 @@ def _select_set(doc: _Doc, cable_set: str | None) -> Element:
 
 
 def _read_cables(
-    doc: _Doc, set_el: Element, n_links: int
+    doc: XmlFile, set_el: Element, n_links: int
 ) -> tuple[tuple[Cable, ...], tuple[Spring, ...]]:
     """The cable set's cables and its passive springs, in file order."""
     set_id = set_el.get("id")
@@ -607,7 +607,7 @@ def _read_cables(
     return _unique_names(doc, set_el, tuple(cables)), tuple(springs)
 
 
-def _unique_names(doc: _Doc, set_el: Element, cables: tuple[Cable, ...]) -> tuple[Cable, ...]:
+def _unique_names(doc: XmlFile, set_el: Element, cables: tuple[Cable, ...]) -> tuple[Cable, ...]:
     """The cables with duplicate names made unique as CASPR does it: the first keeps its
     name, the next ones become ``name#2``, ``name#3``, ... (skipping names already taken)."""
     taken = {c.name for c in cables}
@@ -637,7 +637,7 @@ def _unique_names(doc: _Doc, set_el: Element, cables: tuple[Cable, ...]) -> tupl
     return tuple(out)
 
 
-def _read_spring(doc: _Doc, el: Element, k: int, n_links: int) -> Spring:
+def _read_spring(doc: XmlFile, el: Element, k: int, n_links: int) -> Spring:
     """A ``<cable_passive_linear_spring>``: stiffness ``<K>`` (N/m) and rest length
     ``<l0>`` (m) with its attachments (pulleys are not read for springs)."""
     what = _describe(el)
@@ -652,7 +652,7 @@ def _read_spring(doc: _Doc, el: Element, k: int, n_links: int) -> Spring:
     return spring
 
 
-def _read_cable(doc: _Doc, el: Element, k: int, n_links: int) -> Cable:
+def _read_cable(doc: XmlFile, el: Element, k: int, n_links: int) -> Cable:
     what = _describe(el)
     name = el.get("name") or f"cable {k}"
     props = doc.child(el, "properties", what)
@@ -664,7 +664,7 @@ def _read_cable(doc: _Doc, el: Element, k: int, n_links: int) -> Cable:
 
 
 def _read_path(
-    doc: _Doc, el: Element, what: str, n_links: int
+    doc: XmlFile, el: Element, what: str, n_links: int
 ) -> tuple[list[Attachment], Pulley | None]:
     """The ``<attachments>`` of a cable or spring element, and its pulley if it has one."""
     ref = el.get("attachment_reference")
@@ -703,7 +703,7 @@ def _read_path(
     return atts, pulley
 
 
-def _read_pulley(doc: _Doc, el: Element, what: str) -> Pulley:
+def _read_pulley(doc: XmlFile, el: Element, what: str) -> Pulley:
     """A ``<base_rotating_pulley>`` (entry point ``fixed_location``, swivel axis
     ``cable_entry_vector``, ``pulley_radius``), or a ``<screw_base_rotating_pulley>`` read
     as one with its outlet fixed at ``constant_winch_point`` (with a warning)."""
@@ -740,7 +740,7 @@ def _paths(bodies_path: PathLike, cables_path: PathLike | None) -> tuple[Path, P
 
 def cable_set_ids(cables_path: PathLike) -> tuple[tuple[str, ...], str | None]:
     """The cable set ids of a CASPR cables file, in file order, and its default id."""
-    doc = _Doc(Path(cables_path))
+    doc = XmlFile(Path(cables_path))
     ids = tuple(s.get("id", "") for s in _cable_sets(doc))
     return ids, doc.root.get("default_cable_set")
 
@@ -758,7 +758,7 @@ def initial_pose(bodies_path: PathLike) -> np.ndarray:
     LoadError : the bodies file cannot be read, a joint type is unknown, or a joint has no
         ``q_initial`` (CASPR requires one) or the wrong number of values.
     """
-    doc = _Doc(Path(bodies_path))
+    doc = XmlFile(Path(bodies_path))
     values: list[float] = []
     # Only the joints are read (their types give each q_initial's length): the links'
     # validation, and its warnings, belong to load_caspr.
@@ -805,13 +805,13 @@ def load_caspr(
         line and the element (an unknown cable set lists the available ids).
     """
     bodies, cables_file, name = _paths(bodies_path, cables_path)
-    bdoc = _Doc(bodies)
+    bdoc = XmlFile(bodies)
     torques = _Torques(tau_max)
     links = _read_links(bdoc, torques)
     torques.check_all_used(bdoc)
     if cables_path is None and not cables_file.exists():
         raise LoadError(f"{bodies}: its cables file {cables_file} does not exist")
-    cdoc = _Doc(cables_file)
+    cdoc = XmlFile(cables_file)
     set_el = _select_set(cdoc, cable_set)
     cables, springs = _read_cables(cdoc, set_el, len(links))
     try:

@@ -140,7 +140,7 @@ MIN_SCALE = 1e-3
 _AXES = "xyz"
 
 
-def _planar_axes(robot: Robot) -> str:
+def planar_axes(robot: Robot) -> str:
     """The plane of motion of a robot whose joints are all revolutes about one axis, else
     all three axes."""
     rotations = {lk.joint_type.rotations for lk in robot.links}
@@ -281,7 +281,7 @@ class Design:
             raise InputError(f"parameter groups given twice: {groups}")
         if not vary:
             raise InputError(f"a design needs at least one parameter group ({', '.join(GROUPS)})")
-        axes = self.axes if self.axes is not None else _planar_axes(self.robot)
+        axes = self.axes if self.axes is not None else planar_axes(self.robot)
         if not axes or any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
             raise InputError(f"axes must be distinct letters of 'xyz', got {axes!r}")
         if "frame-scale" in groups:

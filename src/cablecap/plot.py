@@ -80,7 +80,7 @@ def _new_ax(ax: Axes | None, figsize: tuple[float, float] = _FIGSIZE) -> Axes:
     return new
 
 
-def _units_text(units: str) -> str:
+def units_text(units: str) -> str:
     """Units as mathtext exponents: ``rad/s^2`` -> ``rad/s$^{2}$``."""
     out: list[str] = []
     for part in units.split("^"):
@@ -102,7 +102,7 @@ def _label(attrs: Mapping[str, Any], fallback: str, width: int = 45) -> str:
     # Wrap the name only: a mathtext exponent split across lines would not render.
     if len(name) > width:
         name = "\n".join(textwrap.wrap(name, width))
-    return f"{name} [{_units_text(units)}]" if units not in ("", "1") else name
+    return f"{name} [{units_text(units)}]" if units not in ("", "1") else name
 
 
 class _Coord:
@@ -450,7 +450,7 @@ def _default_title(da: xr.DataArray, cx: _Coord, cy: _Coord, name: str) -> str:
     if not np.any(np.isfinite(values)):
         return f"{name}: no values"
     i, j = np.unravel_index(np.nanargmax(values), values.shape)
-    units = _units_text(readable(str(da.attrs.get("units", ""))))
+    units = units_text(readable(str(da.attrs.get("units", ""))))
     where = f"({_number(cx.values[i])}, {_number(cy.values[j])}) {cx.units}"
     return f"{name}: max {values[i, j]:.4g} {units} at {where}"
 
@@ -856,7 +856,7 @@ def phase_plane(
         )
     ax.set_xlim(s_arr[0], s_arr[-1])
     ax.set_ylim(0.0, top)
-    ax.set_xlabel(f"path parameter s [{_units_text(s_units)}]" if s_units else "path parameter s")
+    ax.set_xlabel(f"path parameter s [{units_text(s_units)}]" if s_units else "path parameter s")
     ax.set_ylabel(r"path speed $\dot s$" + (f" [{s_units}/s]" if s_units else ""))
     ax.grid(True, alpha=0.3)
     _legend_below(ax, list(ax.get_legend_handles_labels()[0]))

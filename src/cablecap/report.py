@@ -292,7 +292,7 @@ def _spatial(
             axes = f.subplots(2, 3, sharex=True, sharey=True)
             head = f"{name.split('_')[0].replace('fig', 'Fig. ')}: x-y slices at a = b = c = 0"
             if not boolean:
-                mixed = plot._units_text(registry.readable(str(var.attrs["units"])))
+                mixed = plot.units_text(registry.readable(str(var.attrs["units"])))
                 head += (
                     f"\n{str(var.name).upper()} [{mixed}]: one Euclidean norm over "
                     "x, y, z (m) and a, b, c (rad) components (eq. 9; the paper's footnote d)"

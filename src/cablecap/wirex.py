@@ -86,7 +86,7 @@ from xml.etree.ElementTree import Element
 import numpy as np
 
 from ._errors import LoadError, ModelError
-from .caspr import _Doc
+from .caspr import XmlFile
 from .model import Attachment, Cable, Link, Mat3, Pulley, Robot, Vec3
 
 __all__ = [
@@ -156,7 +156,7 @@ class WirexCable:
     minimum_load: float
 
 
-def _attr(doc: _Doc, el: Element, name: str, what: str, default: float | None = None) -> float:
+def _attr(doc: XmlFile, el: Element, name: str, what: str, default: float | None = None) -> float:
     """Attribute ``name`` of ``el`` as a finite number; ``default`` where it is absent
     (``None``: required)."""
     text = el.get(name)
@@ -173,11 +173,11 @@ def _attr(doc: _Doc, el: Element, name: str, what: str, default: float | None = 
     return value
 
 
-def _point(doc: _Doc, el: Element, what: str) -> Vec3:
+def _point(doc: XmlFile, el: Element, what: str) -> Vec3:
     return (_attr(doc, el, "x", what), _attr(doc, el, "y", what), _attr(doc, el, "z", what))
 
 
-def _orientation(doc: _Doc, el: Element, what: str) -> np.ndarray:
+def _orientation(doc: XmlFile, el: Element, what: str) -> np.ndarray:
     """The frame orientation ``a11 .. a33`` of ``el``: all nine or none (the identity)."""
     given = [name for name, _, _ in _ORIENTATION if el.get(name) is not None]
     if not given:
@@ -191,7 +191,7 @@ def _orientation(doc: _Doc, el: Element, what: str) -> np.ndarray:
     return rot
 
 
-def _robot_element(doc: _Doc) -> Element:
+def _robot_element(doc: XmlFile) -> Element:
     root = doc.root
     if root.tag != "models":
         raise doc.error(root, f"root element <{root.tag}> is not a WireX file's <models>")
@@ -201,7 +201,7 @@ def _robot_element(doc: _Doc) -> Element:
     return robot
 
 
-def _pattern(doc: _Doc, robot: Element, override: str | None) -> str:
+def _pattern(doc: XmlFile, robot: Element, override: str | None) -> str:
     pattern = override if override is not None else robot.get("motionpattern", "3R3T")
     if pattern not in MOTION_PATTERNS:
         where = "motion_pattern" if override is not None else "<robot motionpattern>"
@@ -223,7 +223,7 @@ class _Chain:
     element: Element
 
 
-def _chains(doc: _Doc, robot: Element, pulleys: bool) -> list[_Chain]:
+def _chains(doc: XmlFile, robot: Element, pulleys: bool) -> list[_Chain]:
     geometry = doc.child(robot, "geometry", "<robot>")
     chains: list[_Chain] = []
     seen: set[str] = set()
@@ -266,7 +266,7 @@ def _chains(doc: _Doc, robot: Element, pulleys: bool) -> list[_Chain]:
     return chains
 
 
-def _inertia(doc: _Doc, el: Element) -> Mat3:
+def _inertia(doc: XmlFile, el: Element) -> Mat3:
     """The platform's inertia tensor from ``<inertiatensor>`` (see the module docstring)."""
     what = "<platform> <inertiatensor>"
     inertia = np.zeros((3, 3))
@@ -306,7 +306,7 @@ def _inertia(doc: _Doc, el: Element) -> Mat3:
     return (rows[0], rows[1], rows[2])
 
 
-def _platform(doc: _Doc, robot: Element, chains: list[_Chain]) -> tuple[float, Vec3, Mat3]:
+def _platform(doc: XmlFile, robot: Element, chains: list[_Chain]) -> tuple[float, Vec3, Mat3]:
     """Mass, centre of gravity and inertia of the robot's ``<platform>``."""
     el = doc.child(robot, "platform", "<robot>")
     mass = _attr(doc, el, "mass", "<robot> <platform>")
@@ -329,12 +329,12 @@ def _platform(doc: _Doc, robot: Element, chains: list[_Chain]) -> tuple[float, V
     return mass, cog, inertia
 
 
-def _winches(doc: _Doc) -> dict[str, Element]:
+def _winches(doc: XmlFile) -> dict[str, Element]:
     return {w.get("name", ""): w for w in doc.root.findall("winch")}
 
 
 def _force_limits(
-    doc: _Doc,
+    doc: XmlFile,
     robot: Element,
     chains: list[_Chain],
     f_min: float | Sequence[float] | None,
@@ -382,14 +382,14 @@ def _force_limits(
     return lo, hi
 
 
-def _expand(doc: _Doc, value: float | Sequence[float], m: int, what: str) -> list[float]:
+def _expand(doc: XmlFile, value: float | Sequence[float], m: int, what: str) -> list[float]:
     arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.size not in (1, m):
         raise LoadError(f"{doc.path}: {what} needs 1 or {m} values (one per cable), got {arr.size}")
     return [float(v) for v in np.broadcast_to(arr, (m,))]
 
 
-def _warn_if_flat(doc: _Doc, robot: Element, pattern: str, chains: list[_Chain]) -> None:
+def _warn_if_flat(doc: XmlFile, robot: Element, pattern: str, chains: list[_Chain]) -> None:
     """A spatial pattern whose anchors all lie in one plane z = c cannot span R^d."""
     if pattern not in _SPATIAL:
         return
@@ -447,7 +447,7 @@ def load_wirex(
         ``f_max``.
     """
     p = Path(path)
-    doc = _Doc(p)
+    doc = XmlFile(p)
     robot_el = _robot_element(doc)
     pattern = _pattern(doc, robot_el, motion_pattern)
     chains = _chains(doc, robot_el, pulleys)
@@ -475,7 +475,7 @@ def cable_properties(path: PathLike) -> tuple[WirexCable, ...]:
     ------
     LoadError : the file cannot be read, or an attribute is not a number.
     """
-    doc = _Doc(Path(path))
+    doc = XmlFile(Path(path))
     _robot_element(doc)
     out = []
     for el in doc.root.findall("cable"):

@@ -44,6 +44,7 @@ nav:
       - metrics: api/metrics.md
       - registry: api/registry.md
       - mcs: api/mcs.md
+      - grid: api/grid.md
       - workspace: api/workspace.md
       - store: api/store.md
       - paths: api/paths.md

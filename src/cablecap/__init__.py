@@ -25,6 +25,7 @@ from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 if TYPE_CHECKING:
     from .bounds import SeacmBounds
     from .dynamics import Dynamics, dynamics
+    from .grid import Grid, make_grid
     from .mcs import mcs, mcs_dataset
     from .metrics import (
         acm,
@@ -54,11 +55,9 @@ if TYPE_CHECKING:
         validate_mcs,
     )
     from .workspace import (
-        Grid,
         components,
         evaluate_grid,
         label_components,
-        make_grid,
         volume_fraction,
     )
 
@@ -101,16 +100,9 @@ _LAZY: dict[str, str] = {
         ("ControllabilityCheck", "MCSValidation", "positive_controllability", "validate_mcs"),
         "validate",
     ),
+    **dict.fromkeys(("Grid", "make_grid"), "grid"),
     **dict.fromkeys(
-        (
-            "Grid",
-            "components",
-            "evaluate_grid",
-            "label_components",
-            "make_grid",
-            "volume_fraction",
-        ),
-        "workspace",
+        ("components", "evaluate_grid", "label_components", "volume_fraction"), "workspace"
     ),
 }
 

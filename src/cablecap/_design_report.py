@@ -15,7 +15,8 @@ import numpy as np
 
 from . import _json, registry
 from . import _soa as s
-from .design import DesignResult, RegionObjective, _planar_axes
+from ._design_space import planar_axes
+from .design import DesignResult, RegionObjective
 from .dynamics import frames, point
 from .model import Robot
 from .plot import _units_text, save
@@ -186,7 +187,7 @@ def figures(
     out["seacm_before_after"] = fig
 
     centre = obj.poses[np.argmin(np.linalg.norm(obj.poses - obj.poses.mean(axis=0), axis=1))]
-    plane = _planar_axes(d.robot)
+    plane = planar_axes(d.robot)
     fig = Figure(figsize=(6, 5.5), layout="constrained")
     ax = fig.add_subplot(projection="3d") if len(plane) == 3 else fig.add_subplot()
     _layout(ax, d.robot, result.robot, centre, plane, deg)

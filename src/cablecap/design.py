@@ -89,7 +89,7 @@ import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -97,6 +97,11 @@ import numpy as np
 
 from . import _soa as s
 from . import sets
+from ._design_space import AXES as _AXES
+from ._design_space import GROUPS as GROUPS
+from ._design_space import OBJECTIVES as OBJECTIVES
+from ._design_space import ObjectiveName as ObjectiveName
+from ._design_space import check_objective, check_vary
 from ._errors import InputError, SolverError
 from ._jax import float64
 from ._soa import Mat
@@ -106,23 +111,8 @@ from .model import Attachment, ForceBoundsFn, Mat3, Robot, Vec3
 
 Array = jax.Array
 
-#: The parameter groups, in the order their entries appear in the vector.
-GROUPS = (
-    "platform-attachments",
-    "base-attachments",
-    "force-max",
-    "masses",
-    "inertias",
-    "frame-scale",
-)
-
 #: The differentiable per-pose metrics of :func:`metric`.
 METRICS = ("seacm", "capacity_margin", "wcw_margin", "kappa")
-
-#: The objectives of :func:`objective` (all maximised).
-OBJECTIVES = ("worst-seacm", "mean-seacm", "seacm-fraction", "sw-fraction")
-
-ObjectiveName = Literal["worst-seacm", "mean-seacm", "seacm-fraction", "sw-fraction"]
 
 #: Poses per step of the objective's loop over a region: bounds the memory of the
 #: reverse pass (its residuals are kept per step), whatever the region's size.
@@ -136,20 +126,6 @@ INERTIA_RTOL = 1e-9
 #: pose-dependent bounds) a box reaches, whatever its half-width: a frame shrunk to a point
 #: or a cable scaled to no force is not a design.
 MIN_SCALE = 1e-3
-
-_AXES = "xyz"
-
-
-def _planar_axes(robot: Robot) -> str:
-    """The plane of motion of a robot whose joints are all revolutes about one axis, else
-    all three axes."""
-    rotations = {lk.joint_type.rotations for lk in robot.links}
-    translations = {lk.joint_type.translations for lk in robot.links}
-    if translations == {()} and len(rotations) == 1:
-        (axes,) = rotations
-        if len(axes) == 1:
-            return "".join(a for a in _AXES if a != axes[0])
-    return _AXES
 
 
 def _vec(values: Any) -> tuple[float, float, float]:
@@ -270,24 +246,9 @@ class Design:
     principal: tuple[tuple[Mat3, Vec3, bool], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        vary = tuple((str(g), float(h)) for g, h in self.vary)
+        vary, axes = check_vary(self.robot, self.vary, self.axes)
         groups = [g for g, _ in vary]
-        for g, h in vary:
-            if g not in GROUPS:
-                raise InputError(f"unknown parameter group {g!r} (known: {', '.join(GROUPS)})")
-            if not (math.isfinite(h) and h > 0):
-                raise InputError(f"parameter group {g!r}: half-width must be > 0, got {h}")
-        if len(set(groups)) != len(groups):
-            raise InputError(f"parameter groups given twice: {groups}")
-        if not vary:
-            raise InputError(f"a design needs at least one parameter group ({', '.join(GROUPS)})")
-        axes = self.axes if self.axes is not None else _planar_axes(self.robot)
-        if not axes or any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
-            raise InputError(f"axes must be distinct letters of 'xyz', got {axes!r}")
-        if "frame-scale" in groups:
-            self._check_frame_scale()
         object.__setattr__(self, "vary", vary)
-        axes = "".join(a for a in _AXES if a in axes)
         object.__setattr__(self, "axes", axes)
         object.__setattr__(
             self, "principal", tuple(_principal(lk.inertia) for lk in self.robot.links)
@@ -313,19 +274,6 @@ class Design:
             else:
                 entries.append((group, -1, -1, -1))
         object.__setattr__(self, "entries", tuple(entries))
-
-    def _check_frame_scale(self) -> None:
-        r = self.robot
-        for c in r.cables:
-            if c.pulley is not None:
-                # The engine reads a pulley's location as Python floats
-                # (cablecap.dynamics), so a traced, scaled one has no gradient.
-                raise InputError(
-                    f"'frame-scale': cable {c.name!r} has a pulley, whose location cannot be "
-                    "scaled differentiably; vary 'base-attachments' instead"
-                )
-        if not any(a.link == 0 for c in r.cables for a in c.attachments):
-            raise InputError(f"'frame-scale': robot {r.name!r} has no base attachment to scale")
 
     @property
     def pose_dependent_bounds(self) -> bool:
@@ -934,8 +882,7 @@ def objective(
     temperature T is the smooth version (soft-min over facets and poses; a logistic step of
     width T for the fractions), its :meth:`~RegionObjective.hard` the exact value.
     """
-    if kind not in OBJECTIVES:
-        raise InputError(f"unknown objective {kind!r} (known: {', '.join(OBJECTIVES)})")
+    check_objective(kind)
     points = region.points() if hasattr(region, "points") else region
     poses = np.asarray(points, dtype=float)
     if poses.ndim == 0 or poses.shape[-1] != d.robot.dof:

@@ -18,14 +18,15 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-
-import jax
-import jax.numpy as jnp
+from typing import TYPE_CHECKING
 
 from ._errors import ModelError
-from ._soa import Mat, Scalar, Vec, add, identity, matmul, mul
 
-Array = jax.Array
+if TYPE_CHECKING:
+    from ._soa import Mat, Scalar, Vec
+
+# JAX is imported by the functions that trace (transform and its helpers), not here: a
+# model, its loaders and the command line's checks of its input need no JAX (0.3 s).
 
 #: An axis of a joint, 3 floats.
 Axis = tuple[float, float, float]
@@ -36,6 +37,8 @@ OWN_AXIS = "n"
 
 def _rot(axis: str, t: Scalar) -> Mat:
     """Rotation by ``t`` about a coordinate axis, its structural zeros and ones as constants."""
+    import jax.numpy as jnp
+
     c, s = jnp.cos(t), jnp.sin(t)
     if axis == "x":
         return [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
@@ -49,6 +52,8 @@ def _rodrigues(n: Axis, c: Scalar, s: Scalar) -> Mat:
     written entry by entry so that the axis components stay trace-time constants: the
     diagonal as ``n_i^2 + (1 - n_i^2) c`` and the rest as ``n_i n_j (1 - c) -+ n_k s``,
     which fold to R_X's exact 0s and 1s when ``n`` is a coordinate axis."""
+    from ._soa import add, mul
+
     one_minus_c = 1.0 - c
     # [n]x, the cross-product matrix: [n]x v = n x v.
     cross = ((0.0, -n[2], n[1]), (n[2], 0.0, -n[0]), (-n[1], n[0], 0.0))
@@ -137,6 +142,10 @@ class JointType:
         """Rotation ``R`` (3 x 3 nested list) and translation ``p`` (3 entries) for the
         joint's coordinates ``qj`` (``dof`` entries, each an array over the batch; see
         :mod:`cablecap._soa`)."""
+        import jax.numpy as jnp
+
+        from ._soa import add, identity, matmul, mul
+
         nt = len(self.translations)
         own = self.axis
         if self.needs_axis and own is None:

@@ -18,13 +18,14 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import pytest
+import typer
 from jax.experimental.compilation_cache import compilation_cache
 from typer.testing import CliRunner
 
 import cablecap
 import strict_json
 from cablecap import _cache
-from cablecap.cli import app
+from cablecap.cli import _kernels, app
 
 POSE = ["pose", "paper-planar", "--q", "0,150", "--deg", "--json"]
 OPTIONS = (
@@ -92,14 +93,16 @@ def test_cli_off_switch_writes_nothing(tmp_path: Path, switch: str) -> None:
 def test_cli_cache_dir_option_and_restored_options(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """--cache-dir (in this process, through CliRunner): JAX's options are set while the
-    command runs and put back when it ends."""
+    """--cache-dir (in this process, through CliRunner): JAX's options are set once the
+    command has checked its input (``_kernels``) and put back when it ends."""
     monkeypatch.delenv(_cache.NO_CACHE_ENV, raising=False)
     before = {name: getattr(jax.config, name) for name in OPTIONS}
     seen: dict[str, object] = {}
 
     @app.command("_probe", hidden=True)
-    def probe() -> None:
+    def probe(ctx: typer.Context) -> None:
+        assert {name: getattr(jax.config, name) for name in OPTIONS} == before
+        _kernels(ctx)
         seen.update({name: getattr(jax.config, name) for name in OPTIONS})
 
     try:

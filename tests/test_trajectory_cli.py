@@ -235,7 +235,12 @@ def test_path_through_a_pose_the_cables_cannot_hold(tmp_path: Path, robot) -> No
     result = invoke(
         "trajectory", "paper-planar", "--waypoints", "40,-140;50,-130", "--deg", "--out", str(out)
     )
-    assert_usage_error(result, "sd_start")
+    # Found by the computation, after the progress of its first stage: the error is the
+    # last line.
+    assert result.exit_code == 2, result.output
+    *progress, last = result.stderr.strip().splitlines()
+    assert progress == ["paper-planar: trajectory: time-optimal profile"], result.stderr
+    assert last.startswith("cablecap: error: ") and "sd_start" in last, last
     assert not out.exists()
 
 

@@ -82,3 +82,32 @@ def check_objective(kind: str) -> None:
     """:class:`InputError` unless ``kind`` is one of :data:`OBJECTIVES`."""
     if kind not in OBJECTIVES:
         raise InputError(f"unknown objective {kind!r} (known: {', '.join(OBJECTIVES)})")
+
+
+def check_constraints(
+    robot: Robot,
+    groups: Sequence[str],
+    force_budget: float | None,
+    min_cable_length: float | None,
+    start_forces: Sequence[float] | None = None,
+) -> None:
+    """:class:`InputError` unless the constraints of :func:`cablecap.design.optimize` fit
+    a design of ``robot`` varying ``groups``: a force budget needs the ``force-max`` group of
+    a robot with constant force bounds and at least the start's total f_max
+    (``start_forces`` (m,), N; default the robot's own); a minimum cable length is > 0."""
+    if min_cable_length is not None and not (
+        math.isfinite(min_cable_length) and min_cable_length > 0
+    ):
+        raise InputError(f"min_cable_length must be > 0 (m), got {min_cable_length}")
+    if force_budget is None:
+        return
+    if "force-max" not in groups:
+        raise InputError("force_budget needs the 'force-max' parameter group")
+    if robot.force_bounds is not None:
+        raise InputError(
+            f"force_budget: robot {robot.name!r} has pose-dependent force bounds, whose "
+            "'force-max' entries are scale factors, not newtons"
+        )
+    total = float(sum(start_forces if start_forces is not None else robot.f_max))
+    if total > force_budget:
+        raise InputError(f"force budget {force_budget} N is below the start's total {total} N")

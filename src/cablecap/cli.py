@@ -2,7 +2,15 @@
 
 Every command takes MODEL as a built-in robot name (``cablecap robots`` lists them) or a
 model file (TOML, CASPR ``*_bodies.xml`` or WireX ``*.wcrfx``). Bad usage or bad input
-exits with code 2 and one line on standard error, never a traceback.
+exits with code 2 and one line on standard error, never a traceback, and is found before
+JAX loads: the arguments, the model file, metric names, grids and paths are checked by the
+library's JAX-free modules (:mod:`cablecap.registry`, :mod:`cablecap.grid`, the model and
+its loaders) before a command calls :func:`_kernels`.
+
+Commands that take more than a second show their progress on standard error (a bar on a
+terminal, a line per stage and per tenth of it otherwise; ``--quiet`` turns it off), from
+the library's ``progress`` callbacks (:mod:`cablecap._progress`); standard output holds the
+result alone.
 
 Compiled kernels are kept in JAX's persistent compilation cache (``$CABLECAP_CACHE_DIR``,
 else the user's cache directory), so only the first run of a command compiles; the global
@@ -19,14 +27,19 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Annotated, Any
+from types import TracebackType
+from typing import Annotated, Any, NoReturn
 
 import numpy as np
 import typer
 
-from . import _cache, _json, registry
+from . import _cache, _choices, _json, registry
+from ._curve import check_waypoint_path
+from ._design_space import check_constraints, check_objective, check_vary
 from ._errors import CablecapError, InputError
+from ._progress import counter
 from ._version import __version__
+from .grid import Grid, make_grid, reduction
 from .model import Robot
 from .robots import BUILTIN
 
@@ -47,11 +60,40 @@ class _Command(typer.core.TyperCommand):
         return _without_flag_types(super().get_params(ctx))
 
 
+#: click's usage errors (a missing or unknown option, a value of the wrong type, an unknown
+#: command) and the one that asks for the help, from the module defining typer.BadParameter:
+#: click itself, or the copy of it a newer typer vendors (typer exports neither).
+_CLICK_ERRORS = sys.modules[typer.BadParameter.__module__]
+_UsageError: type[Exception] = _CLICK_ERRORS.UsageError
+_NoArgsIsHelp: type[Exception] | tuple[()] = getattr(_CLICK_ERRORS, "NoArgsIsHelpError", ())
+
+
+def _one_line_usage[T](call: Callable[[], T]) -> T:
+    """``call()``, a click usage error turned into this module's one line and exit code 2
+    (click writes the usage, a hint and a box)."""
+    try:
+        return call()
+    except _NoArgsIsHelp:
+        raise
+    except _UsageError as exc:
+        ctx = getattr(exc, "ctx", None)
+        path = ctx.command_path if ctx is not None else "cablecap"
+        _fail(f"{exc.format_message()} (see '{path} --help')")  # type: ignore[attr-defined]
+
+
 class _Group(typer.core.TyperGroup):
-    """The ``cablecap`` group, whose --help shows no type after its flags."""
+    """The ``cablecap`` group: its --help shows no type after its flags, and a usage error
+    (of the group's options, the command's name or the command's options) is one line."""
 
     def get_params(self, ctx: Any) -> list[Any]:
         return _without_flag_types(super().get_params(ctx))
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        return _one_line_usage(lambda: super(_Group, self).parse_args(ctx, args))
+
+    def invoke(self, ctx: Any) -> Any:
+        # Resolves the command and parses its arguments, then runs it.
+        return _one_line_usage(lambda: super(_Group, self).invoke(ctx))
 
 
 app = typer.Typer(
@@ -102,13 +144,103 @@ def _options(
         reason = exc.strerror or str(exc)
         typer.echo(f"cablecap: warning: no compilation cache ({folder}: {reason})", err=True)
         return
-    # Restored when the command ends: the app run inside a Python process (tests,
-    # notebooks) leaves that process's JAX options as they were.
-    ctx.call_on_close(_cache.scoped_compilation_cache(folder))
+    # Turned on by the command once its input is checked (_kernels): JAX loads only then.
+    ctx.meta[_CACHE_FOLDER] = folder
 
 
-def _fail(message: str) -> None:
-    typer.echo(f"cablecap: error: {message}", err=True)
+#: ``click.Context.meta`` key of the compilation cache folder the global options chose.
+_CACHE_FOLDER = "cablecap.cache_folder"
+
+
+def _kernels(ctx: typer.Context) -> None:
+    """The input is checked: from here on the command computes. Turns JAX's compilation
+    cache on in the folder the global options chose (which imports JAX), restored when the
+    command ends, so that the app run inside a Python process (tests, notebooks) leaves
+    that process's JAX options as they were."""
+    folder = ctx.meta.pop(_CACHE_FOLDER, None)
+    if folder is not None:
+        ctx.find_root().call_on_close(_cache.scoped_compilation_cache(folder))
+
+
+class _Bar:
+    """A command's progress on standard error, fed by the library's ``progress(stage,
+    done, total)`` callbacks (:mod:`cablecap._progress`): a rich bar on a terminal; else
+    a line ``TITLE: STAGE DONE/TOTAL`` as each stage starts and at each tenth of it (each
+    10 units where the total is unknown), so that logs stay short and standard output
+    holds the result alone. ``quiet``: nothing."""
+
+    def __init__(self, title: str, *, quiet: bool = False) -> None:
+        self.title = title
+        self.quiet = quiet
+        self._live: Any = None
+        self._task: Any = None
+        self._stage: str | None = None
+        self._shown = -1  # the last tenth (or ten units) written of the current stage
+
+    def __enter__(self) -> _Bar:
+        if not self.quiet and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self._live = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+                console=Console(stderr=True),
+                transient=True,
+            )
+            self._live.start()
+            self._task = self._live.add_task(self.title, total=None)
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if self._live is not None:
+            self._live.stop()
+            self._live = None
+
+    def __call__(self, stage: str, done: int, total: int | None) -> None:
+        if self.quiet:
+            return
+        if self._live is not None:
+            self._live.update(
+                self._task, description=f"{self.title}: {stage}", completed=done, total=total
+            )
+            return
+        new = stage != self._stage
+        if new:
+            self._stage, self._shown = stage, -1
+        if total is None:
+            mark = done // 10
+        else:
+            mark = 10 * done // total if total > 0 else 10
+        if mark > self._shown and (new or total != 1):
+            self._shown = mark
+            count = "" if total == 1 else f" {done}" if total is None else f" {done}/{total}"
+            typer.echo(f"{self.title}: {stage}{count}", err=True)
+
+    def note(self, message: str) -> None:
+        """A line of the command's own on standard error, above a live bar."""
+        if self._live is not None:
+            self._live.console.print(message, markup=False, highlight=False)
+        else:
+            typer.echo(message, err=True)
+
+
+def _fail(message: str) -> NoReturn:
+    """``cablecap: error: MESSAGE`` on standard error, on one line, and exit code 2."""
+    typer.echo(f"cablecap: error: {' '.join(message.split())}", err=True)
     raise typer.Exit(2)
 
 
@@ -195,6 +327,7 @@ TauMaxOpt = Annotated[
         "one per actuated coordinate",
     ),
 ]
+QuietOpt = Annotated[bool, typer.Option("--quiet", help="no progress on standard error")]
 
 
 @app.command(cls=_Command)
@@ -210,23 +343,28 @@ def robots() -> None:
 @app.command(cls=_Command)
 @_guard
 def pose(
+    ctx: typer.Context,
     model: ModelArg,
     q: Annotated[str, typer.Option("--q", help="pose, comma-separated, in the robot's order")],
     deg: Annotated[bool, typer.Option("--deg", help="angles given in degrees")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+    metrics: Annotated[
+        str | None,
+        typer.Option(
+            help="comma-separated: " + ",".join(registry.names("pose")) + " (default all)"
+        ),
+    ] = None,
     f_min: FMinOpt = None,
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
     cable_set: CableSetOpt = None,
     tau_max: TauMaxOpt = None,
 ) -> None:
-    """Every metric at one pose, with its unit.
+    """Every metric at one pose (or those of --metrics), with its unit.
 
     Also the SEACM's method: exact (facets) or bounds.
     """
-    from .bounds import EXACT
-    from .metrics import METRICS, evaluate, seacm_bounds, work_estimate
-
+    names = _metric_names(metrics, ("pose",)) if metrics is not None else registry.names("pose")
     robot = load_model(
         model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
     )
@@ -239,7 +377,11 @@ def pose(
     if deg:
         rad = np.array([u == "rad" for u in robot.units])
         values = np.where(rad, np.deg2rad(values), values)
-    out = evaluate(robot, values, METRICS)
+    _kernels(ctx)
+    from .bounds import EXACT
+    from .metrics import evaluate, seacm_bounds, work_estimate
+
+    out = evaluate(robot, values, names)
     result: dict[str, Any] = {
         "robot": robot.name,
         "q": dict(zip(robot.coordinates, values.tolist(), strict=True)),
@@ -250,7 +392,7 @@ def pose(
     # Too many facets to enumerate: say so, with the certified lower bound and the gap.
     result["method"] = work_estimate(robot).method
     method_line = result["method"]
-    if result["method"] != EXACT:
+    if result["method"] != EXACT and "seacm" in result:
         result["seacm_lower"] = lower = float(seacm_bounds(robot, values).lower)
         if not math.isnan(result["seacm"]) and not math.isnan(lower):
             method_line = method_line[:-1] + f", gap {result['seacm'] - lower:.6g})"
@@ -259,11 +401,20 @@ def pose(
         return
     typer.echo(_pose_header(robot, values, deg))
     units = registry.units(robot.units)
-    for name in METRICS:
+    for name in names:
         typer.echo(_pose_line(name, result[name], units[registry.METRICS[name].unit]))
     if "seacm_lower" in result:
         typer.echo(_pose_line("seacm_lower", result["seacm_lower"], units["accel"]))
     typer.echo(f"  method: {method_line}")
+
+
+def _metric_names(text: str, scopes: tuple[registry.Scope, ...]) -> tuple[str, ...]:
+    """The metrics of a ``--metrics`` option, checked against the registry's ``scopes``."""
+    names = tuple(dict.fromkeys(m.strip() for m in text.split(",") if m.strip()))
+    problem = registry.unknown(names, scopes) if names else "no metric given"
+    if problem:
+        raise InputError(f"--metrics {text!r}: {problem}")
+    return names
 
 
 def _pose_header(robot: Robot, q: np.ndarray, deg: bool) -> str:
@@ -319,11 +470,9 @@ def _grid(
     fix: list[str] | None,
     deg: bool,
     option: str = "--axis",
-) -> Any:
+) -> Grid:
     """The grid of ``--axis NAME=START:STOP:STEP`` and ``--fix NAME=VALUE`` options; errors
     name the ranges' option as ``option`` (the design command's is ``--region``)."""
-    from .workspace import make_grid
-
     units = dict(zip(robot.coordinates, robot.units, strict=True))
     ranges = dict(_parse_axis(a, deg, units, option) for a in axis or [])
     fixed = {}
@@ -336,13 +485,11 @@ def _grid(
     return make_grid(robot, ranges, fixed)  # type: ignore[arg-type]
 
 
-def _desired_sets(
-    robot: Robot, wrench_box: str | None, accel_box: str | None, speed: float
-) -> dict[str, Any]:
-    """evaluate_grid's desired sets from --wrench-box, --accel-box and --speed."""
-    from .metrics import box
-
-    out: dict[str, Any] = {"desired_speed": speed}
+def _desired_boxes(
+    robot: Robot, wrench_box: str | None, accel_box: str | None
+) -> dict[str, list[float]]:
+    """The half-widths of --wrench-box and --accel-box, by evaluate_grid's keyword."""
+    out: dict[str, list[float]] = {}
     for key, text, flag in (
         ("desired_wrenches", wrench_box, "--wrench-box"),
         ("desired_accelerations", accel_box, "--accel-box"),
@@ -351,7 +498,7 @@ def _desired_sets(
             half = _numbers(text, flag)
             if len(half) != robot.dof:
                 raise InputError(f"{flag}: needs {robot.dof} half-widths, got {len(half)}")
-            out[key] = box(half)
+            out[key] = half
     return out
 
 
@@ -379,6 +526,7 @@ def _reduce(specs: list[str] | None) -> dict[str, str] | None:
 @app.command(cls=_Command)
 @_guard
 def workspace(
+    ctx: typer.Context,
     model: ModelArg,
     out: Annotated[Path, typer.Option("--out", help="output file, .nc or .zarr")],
     axis: Annotated[
@@ -402,7 +550,7 @@ def workspace(
     ] = None,
     deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
     chunk: Annotated[int | None, typer.Option(help="poses per compiled call")] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", help="no progress bar")] = False,
+    quiet: QuietOpt = False,
     f_min: FMinOpt = None,
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
@@ -436,97 +584,67 @@ def workspace(
     With --reduce a,b,c=min the output keeps the min over those axes (every orientation of
     the box: the total-orientation workspace), with =max the max (the best orientation).
     """
-    from .store import DEVICES, device_scope, run_grid
-    from .workspace import evaluate_grid
-
-    if device is not None and device not in DEVICES:
-        raise InputError(f"--device must be one of {', '.join(DEVICES)}, got {device!r}")
+    if device is not None and device not in _choices.DEVICES:
+        raise InputError(f"--device must be one of {', '.join(_choices.DEVICES)}, got {device!r}")
     if chunk_poses is not None and chunk_poses < 1:
         raise InputError(f"--chunk-poses must be at least 1, got {chunk_poses}")
-
     suffix = out.suffix.lower()
     if suffix not in (".nc", ".zarr"):
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc or .zarr")
+    if suffix != ".zarr" and (scheduler is not None or chunk_poses is not None):
+        raise InputError("--scheduler and --chunk-poses need a .zarr output")
     robot = load_model(
         model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
     )
     reduced = _reduce(reduce)
     if metrics is not None:
-        names = [m.strip() for m in metrics.split(",") if m.strip()]
+        names = list(_metric_names(metrics, ("pose", "grid", "desired")))
     else:  # the grid metrics (MCS) have no reduction
         grid_scope = registry.names("grid") if reduced else ()
         names = [m for m in _WORKSPACE_METRICS if m not in grid_scope]
     grid = _grid(robot, axis, fix, deg)
+    if reduced is not None:
+        reduction(grid, reduced, names)
+    boxes = _desired_boxes(robot, wrench_box, accel_box)
+    if "wfw" in names and "desired_wrenches" not in boxes:
+        raise InputError("--metrics wfw needs --wrench-box")
     t0 = time.perf_counter()
-    sets = _desired_sets(robot, wrench_box, accel_box, speed)
-    if suffix == ".zarr":
-        write = functools.partial(
-            run_grid,
-            robot,
-            grid,
-            names,
-            out,
-            chunk_poses=chunk_poses,
-            scheduler=scheduler,
-            chunk=chunk,
-            device=device,
-            reduce=reduced,
-            **sets,
-        )
-        if quiet:
-            write()
+    _kernels(ctx)
+    from .metrics import box
+    from .store import device_scope, run_grid
+    from .workspace import evaluate_grid
+
+    sets: dict[str, Any] = {k: box(v) for k, v in boxes.items()}
+    sets["desired_speed"] = speed
+    with _Bar(f"{robot.name}: workspace", quiet=quiet) as bar:
+        if suffix == ".zarr":
+            run_grid(
+                robot,
+                grid,
+                names,
+                out,
+                chunk_poses=chunk_poses,
+                scheduler=scheduler,
+                chunk=chunk,
+                device=device,
+                reduce=reduced,
+                progress=lambda done, total: bar("blocks", done, total),
+                **sets,
+            )
         else:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            columns = (
-                TextColumn("{task.description}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("chunks"),
-                TimeElapsedColumn(),
-                TextColumn("ETA"),
-                TimeRemainingColumn(),
-            )
-            with Progress(*columns, transient=True) as bar:
-                task = bar.add_task(f"{robot.name}: {grid.size} poses", total=None)
-
-                def show(done: int, total: int) -> None:
-                    bar.update(task, completed=done, total=total)
-
-                write(progress=show)
-            typer.echo(
-                f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True
-            )
-        return
-    if scheduler is not None or chunk_poses is not None:
-        raise InputError("--scheduler and --chunk-poses need a .zarr output")
-    if quiet:
-        with device_scope(device):
-            ds = evaluate_grid(robot, grid, names, chunk=chunk, reduce=reduced, **sets)
-    else:
-        from rich.progress import Progress
-
-        with Progress(transient=True) as bar:
-            # evaluate_grid reports each pose once (one fused kernel for every pose metric).
-            task = bar.add_task(f"{robot.name}: {grid.size} poses", total=grid.size)
             with device_scope(device):
+                # evaluate_grid reports each pose once (one fused kernel for every metric).
                 ds = evaluate_grid(
                     robot,
                     grid,
                     names,
                     chunk=chunk,
-                    progress=lambda n: bar.advance(task, n),
+                    progress=counter(bar, "poses", grid.size),
                     reduce=reduced,
                     **sets,
                 )
-    ds.to_netcdf(out)
+            bar("writing", 0, 1)
+            ds.to_netcdf(out)
     if not quiet:
         typer.echo(f"wrote {out} ({grid.size} poses, {time.perf_counter() - t0:.1f} s)", err=True)
 
@@ -578,6 +696,7 @@ def _waypoints(robot: Robot, text: str | None, path: Path | None, deg: bool) -> 
 @app.command(cls=_Command)
 @_guard
 def trajectory(
+    ctx: typer.Context,
     model: ModelArg,
     out: Annotated[Path, typer.Option("--out", help="output NetCDF file (.nc)")],
     waypoints: Annotated[
@@ -599,6 +718,7 @@ def trajectory(
         Path | None,
         typer.Option(help="folder for the figures (phase plane, tensions; PNG and PDF)"),
     ] = None,
+    quiet: QuietOpt = False,
     f_min: FMinOpt = None,
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
@@ -618,24 +738,29 @@ def trajectory(
     robot = load_model(
         model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
     )
-    from .motion import trajectory as motion
-    from .tensions import METHODS
-
     # Checked here too, so that the message names the options as typed.
-    if method not in METHODS:
-        raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
+    methods = _choices.TENSION_METHODS
+    if method not in methods:
+        raise InputError(f"--method must be one of {', '.join(methods)}, got {method!r}")
     if n < 2:
         raise InputError(f"--n must be at least 2, got {n}")
-    ds = motion(robot, _waypoints(robot, waypoints, path, deg), n=n, method=method)
-    ds.to_netcdf(out)
-    typer.echo(
-        f"{robot.name}: time-optimal {ds.attrs['duration_s']:.4g} s, conservative (eq. 21) "
-        f"{ds.attrs['conservative_duration_s']:.4g} s; wrote {out}",
-        err=True,
-    )
-    if figures is not None:
-        for written in _trajectory_figures(ds, figures):
-            typer.echo(f"wrote {written}", err=True)
+    w = _waypoints(robot, waypoints, path, deg)
+    check_waypoint_path(robot, w, n)
+    _kernels(ctx)
+    from .motion import trajectory as motion
+
+    with _Bar(f"{robot.name}: trajectory", quiet=quiet) as bar:
+        ds = motion(robot, w, n=n, method=method, progress=bar)
+        bar("writing", 0, 1)
+        ds.to_netcdf(out)
+        bar.note(
+            f"{robot.name}: time-optimal {ds.attrs['duration_s']:.4g} s, conservative "
+            f"(eq. 21) {ds.attrs['conservative_duration_s']:.4g} s; wrote {out}"
+        )
+        if figures is not None:
+            bar("figures", 0, 1)
+            for written in _trajectory_figures(ds, figures):
+                bar.note(f"wrote {written}")
 
 
 def _trajectory_figures(ds: Any, folder: Path) -> list[Path]:
@@ -677,21 +802,27 @@ def _trajectory_figures(ds: Any, folder: Path) -> list[Path]:
 @app.command(cls=_Command)
 @_guard
 def paper(
+    ctx: typer.Context,
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("paper-out"),
     spatial_step: Annotated[
         float, typer.Option(help="grid step of the spatial study, m (paper: 0.01)")
     ] = 0.01,
+    quiet: QuietOpt = False,
 ) -> None:
     """Run both case studies of the paper.
 
     It writes the figures, summary.json and report.md.
     """
-    from .report import paper as run
-
     if not (spatial_step > 0 and math.isfinite(spatial_step)):
         raise InputError(f"--spatial-step must be positive, got {spatial_step}")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {str(out)!r} is a file, not a folder")
     t0 = time.perf_counter()
-    result = run(out, spatial_step=spatial_step, log=lambda m: typer.echo(m, err=True))
+    _kernels(ctx)
+    from .report import paper as run
+
+    with _Bar("paper", quiet=quiet) as bar:
+        result = run(out, spatial_step=spatial_step, progress=bar)
     s = result.summary
     typer.echo(
         f"planar: SW {100 * s['sw_fraction']:.1f} % ({s['sw_components']} region), "
@@ -751,6 +882,7 @@ _VALIDATION_GRIDS = {
 @app.command("validate-mcs", cls=_Command)
 @_guard
 def validate_mcs_command(
+    ctx: typer.Context,
     model: ModelArg,
     samples: Annotated[int, typer.Option(help="number of simulated states")] = 1000,
     axis: Annotated[
@@ -763,6 +895,7 @@ def validate_mcs_command(
     controllability: Annotated[
         bool, typer.Option(help="also reach random nearby poses from rest (Theorem 2)")
     ] = False,
+    quiet: QuietOpt = False,
     f_min: FMinOpt = None,
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
@@ -773,11 +906,6 @@ def validate_mcs_command(
 
     Each brakes from V_max(q); the failures are counted.
     """
-    from dataclasses import asdict
-
-    from .validate import positive_controllability, validate_mcs
-    from .workspace import evaluate_grid, make_grid
-
     robot = load_model(
         model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
     )
@@ -790,12 +918,21 @@ def validate_mcs_command(
     else:
         raise InputError(f"MODEL {model!r}: give the grid with --axis (and --fix)")
     t0 = time.perf_counter()
-    ds = evaluate_grid(robot, grid, ("seacm", "kappa"))
-    out = asdict(validate_mcs(robot, ds, samples=samples, seed=seed))
-    if controllability:
-        check = positive_controllability(robot, ds, samples=samples, seed=seed)
-        out["controllability_success_rate"] = check.success_rate
-        out["controllability_worst_residual"] = check.worst_residual
+    _kernels(ctx)
+    from dataclasses import asdict
+
+    from .validate import positive_controllability, validate_mcs
+    from .workspace import evaluate_grid
+
+    with _Bar(f"{robot.name}: validate-mcs", quiet=quiet) as bar:
+        ds = evaluate_grid(
+            robot, grid, ("seacm", "kappa"), progress=counter(bar, "grid", grid.size)
+        )
+        out = asdict(validate_mcs(robot, ds, samples=samples, seed=seed, progress=bar))
+        if controllability:
+            check = positive_controllability(robot, ds, samples=samples, seed=seed, progress=bar)
+            out["controllability_success_rate"] = check.success_rate
+            out["controllability_worst_residual"] = check.worst_residual
     out.update(robot=robot.name, grid_poses=grid.size, wall_time_s=time.perf_counter() - t0)
     if as_json:
         typer.echo(_json.dumps(out))
@@ -833,6 +970,7 @@ def optimised_name(name: str) -> str:
 @app.command(cls=_Command)
 @_guard
 def design(
+    ctx: typer.Context,
     model: ModelArg,
     out: Annotated[Path, typer.Option("--out", help="the optimised model, .toml")],
     vary: Annotated[
@@ -870,6 +1008,7 @@ def design(
     report: Annotated[
         Path | None, typer.Option(help="report folder (default: OUT without .toml + '-report')")
     ] = None,
+    quiet: QuietOpt = False,
     f_min: FMinOpt = None,
     f_max: FMaxOpt = None,
     gravity: GravityOpt = None,
@@ -882,11 +1021,6 @@ def design(
     objective over a task region (gradients by JAX, SciPy's L-BFGS-B; SLSQP with
     constraints); the optimised model and a before/after report are written.
     """
-    from . import design as dsn
-    from ._design_report import write
-    from .metrics import seacm
-    from .modelfile import load, save
-
     if out.suffix.lower() != ".toml":
         raise InputError(f"--out {str(out)!r}: the model file name must end in .toml")
     if iterations < 1:
@@ -903,23 +1037,40 @@ def design(
             raise InputError(f"--vary {v!r}: expected GROUP=HALF_WIDTH")
         pairs.append((group.strip(), _numbers(half, f"--vary {group}")[0]))
     grid = _grid(robot, region, fix, deg, option="--region")
+    groups, _ = check_vary(robot, pairs, axes)
+    check_objective(objective)
+    if not math.isfinite(threshold):
+        raise InputError(f"--threshold must be finite, got {threshold}")
+    check_constraints(robot, [g for g, _ in groups], force_budget, min_cable_length)
+    stages = _numbers(temperatures, "--temperatures") if temperatures is not None else None
+    folder = report if report is not None else out.with_name(out.stem + "-report")
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"--report {str(folder)!r} is a file, not a folder")
+    t0 = time.perf_counter()
+    _kernels(ctx)
+    from . import design as dsn
+    from ._design_report import write
+    from .metrics import seacm
+    from .modelfile import load, save
+
     spec = dsn.design(robot, pairs, axes)
     obj = dsn.objective(spec, grid, objective, threshold=threshold)
-    stages = _numbers(temperatures, "--temperatures") if temperatures is not None else None
-    t0 = time.perf_counter()
-    result = dsn.optimize(
-        obj,
-        temperatures=stages,
-        max_iter=iterations,
-        force_budget=force_budget,
-        min_cable_length=min_cable_length,
-    )
-    save(replace(result.robot, name=optimised_name(robot.name)), out)
-    # The saved file is the product: its objective is recomputed from it by the engine's
-    # own SEACM kernel, not the design's differentiable one.
-    check = dsn.reduce_objective(objective, seacm(load(out), grid.points()), obj.threshold)
-    folder = report if report is not None else out.with_name(out.stem + "-report")
-    files = write(folder, obj, grid, result, out, deg)
+    with _Bar(f"{robot.name}: design", quiet=quiet) as bar:
+        result = dsn.optimize(
+            obj,
+            temperatures=stages,
+            max_iter=iterations,
+            force_budget=force_budget,
+            min_cable_length=min_cable_length,
+            progress=bar,
+        )
+        bar("saving and checking the optimised model", 0, 1)
+        save(replace(result.robot, name=optimised_name(robot.name)), out)
+        # The saved file is the product: its objective is recomputed from it by the
+        # engine's own SEACM kernel, not the design's differentiable one.
+        check = dsn.reduce_objective(objective, seacm(load(out), grid.points()), obj.threshold)
+        bar("report", 0, 1)
+        files = write(folder, obj, grid, result, out, deg)
     typer.echo(
         f"{robot.name}: {objective} {result.before:.6g} -> {check:.6g} (recomputed from {out}) "
         f"over {grid.size} poses; {len(result.history)} evaluations, "

@@ -101,9 +101,10 @@ from ._design_space import AXES as _AXES
 from ._design_space import GROUPS as GROUPS
 from ._design_space import OBJECTIVES as OBJECTIVES
 from ._design_space import ObjectiveName as ObjectiveName
-from ._design_space import check_objective, check_vary
+from ._design_space import check_constraints, check_objective, check_vary
 from ._errors import InputError, SolverError
 from ._jax import float64
+from ._progress import Progress, tell
 from ._soa import Mat
 from .dynamics import cable_jacobian, force_bounds, mass_and_gravity
 from .metrics import accel_set, kappa_kernel
@@ -982,6 +983,7 @@ def optimize(
     max_iter: int = 40,
     force_budget: float | None = None,
     min_cable_length: float | None = None,
+    progress: Progress | None = None,
 ) -> DesignResult:
     """Maximise ``obj`` over the design's box by SciPy's L-BFGS-B on the surrogate, one
     run per temperature (warm-started), gradients by JAX; SciPy's SLSQP instead (L-BFGS-B
@@ -1002,6 +1004,9 @@ def optimize(
         inequality per cable, its shortest length over the region minus the minimum; its
         Jacobian by JAX (the shortest pose's gradient). It holds at the region's poses,
         not between them; the start need not meet it.
+    progress : called as ``progress(stage, done, total)`` (:mod:`cablecap._progress`): the
+        start's objective, then each stage's evaluations as they happen (their number is
+        not known in advance: ``total`` is None).
 
     Returns
     -------
@@ -1015,29 +1020,18 @@ def optimize(
     lower, upper = d.bounds
     start = d.x0 if x0 is None else d._check(x0)
     start = np.clip(start, lower, upper)
-    if min_cable_length is not None and not (
-        math.isfinite(min_cable_length) and min_cable_length > 0
-    ):
-        raise InputError(f"min_cable_length must be > 0 (m), got {min_cable_length}")
+    forces = np.array([g == "force-max" for g, *_ in d.entries])
+    check_constraints(
+        d.robot, [g for g, _ in d.vary], force_budget, min_cable_length, start[forces]
+    )
+    tell(progress, "start objective")
     stages = tuple(float(t) for t in (temperatures or default_temperatures(obj, start)))
     if not stages or not all(math.isfinite(t) and t > 0 for t in stages):
         raise InputError(f"temperatures must be positive, got {stages}")
-    forces = np.array([g == "force-max" for g, *_ in d.entries])
     constraints: list[dict[str, Any]] = []
     # Whether an evaluated design meets every constraint: only those are kept.
     checks: list[Callable[[np.ndarray], bool]] = []
     if force_budget is not None:
-        if not forces.any():
-            raise InputError("force_budget needs the 'force-max' parameter group")
-        if d.pose_dependent_bounds:
-            raise InputError(
-                f"force_budget: robot {d.robot.name!r} has pose-dependent force bounds, whose "
-                "'force-max' entries are scale factors, not newtons"
-            )
-        if start[forces].sum() > force_budget:
-            raise InputError(
-                f"force budget {force_budget} N is below the start's total {start[forces].sum()} N"
-            )
         budget = float(force_budget)
         constraints.append(
             {
@@ -1079,12 +1073,19 @@ def optimize(
     before = obj.hard(start)
     message = ""
     x = start
-    for temperature in stages:
+    for k, temperature in enumerate(stages):
+        stage = f"stage {k + 1}/{len(stages)} (T = {temperature:.3g}), evaluations"
+        tell(progress, stage, 0, None)
+        evaluations = 0
 
-        def fun(v: np.ndarray, t: float = temperature) -> tuple[float, np.ndarray]:
-            nonlocal best
+        def fun(
+            v: np.ndarray, t: float = temperature, stage: str = stage
+        ) -> tuple[float, np.ndarray]:
+            nonlocal best, evaluations
             soft, grad, hard = obj.surrogate(v, t)
             history.append(Step(hard, soft, t))
+            evaluations += 1
+            tell(progress, stage, evaluations, None)
             if math.isfinite(hard) and hard > best[0] and all(ok(v) for ok in checks):
                 best = (hard, np.array(v))
             if not math.isfinite(soft):  # a pose without a valid facet: step back

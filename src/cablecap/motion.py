@@ -15,7 +15,9 @@ import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike
 
+from ._curve import check_waypoint_path
 from ._errors import InputError
+from ._progress import Progress, tell
 from .dynamics import dynamics
 from .metrics import evaluate
 from .model import Robot
@@ -25,12 +27,14 @@ from .timeopt import time_optimal
 
 __all__ = ["trajectory"]
 
-#: ||q'|| below this fraction of its maximum along the path is a cusp (see below).
-_CUSP_RTOL = 1e-9
-
 
 def trajectory(
-    robot: Robot, waypoints: ArrayLike, *, n: int = 301, method: str = "min_norm"
+    robot: Robot,
+    waypoints: ArrayLike,
+    *,
+    n: int = 301,
+    method: str = "min_norm",
+    progress: Progress | None = None,
 ) -> xr.Dataset:
     """The time-optimal motion along the waypoints' path and the conservative profile beside
     it, as an xarray Dataset over dims ``s``, ``coordinate`` and ``cable``.
@@ -53,6 +57,9 @@ def trajectory(
         (radians for angles), k >= 2.
     n : grid points along the path, at least 2.
     method : the tension method, one of :data:`cablecap.tensions.METHODS`.
+    progress : called as ``progress(stage, done, total)`` as each stage starts: the
+        time-optimal profile, the forces (other methods than ``"min_norm"``) and the
+        conservative profile (see :mod:`cablecap._progress`).
 
     Returns
     -------
@@ -73,12 +80,13 @@ def trajectory(
     """
     if method not in METHODS:
         raise InputError(f"trajectory: method must be one of {', '.join(METHODS)}, got {method!r}")
-    if n < 2:
-        raise InputError(f"trajectory: n must be at least 2, got {n}")
+    check_waypoint_path(robot, np.asarray(waypoints, dtype=float), n)
+    tell(progress, "time-optimal profile")
     best = time_optimal(robot, waypoints, n, with_forces=method == "min_norm")
     if method == "min_norm":
         forces, tau, residual = best.forces, best.tau, best.residual
     else:
+        tell(progress, f"forces ({method})")
         got = tensions(robot, best.q, best.qdot, best.qddot, method=method)
         forces, tau, residual = got.forces, got.tau, got.residual
     bounds = dynamics(robot, best.q)
@@ -86,14 +94,7 @@ def trajectory(
     # qdot = q' sd, so the joint speed per unit path speed is ||q'||; arc length sigma
     # has dsigma/ds = ||q'|| and d2q/dsigma2 = (q'' - (q'.q''/||q'||^2) q') / ||q'||^2.
     gain = np.linalg.norm(best.dq, axis=1)
-    if np.any(gain <= _CUSP_RTOL * gain.max()):
-        # Where q' vanishes the path turns back (waypoints A, B, A): its curvature in arc
-        # length is infinite there and eq. (21)'s profile is 0 / 0.
-        k = int(np.argmin(gain))
-        raise InputError(
-            f"trajectory: the path turns back at s = {best.s[k]:.6g} (q = "
-            f"{np.array2string(best.q[k], precision=4)}, q' = 0): split it there"
-        )
+    tell(progress, "conservative profile")
     arc = np.concatenate([[0.0], np.cumsum(0.5 * (gain[1:] + gain[:-1]) * np.diff(best.s))])
     along = np.einsum("nd,nd->n", best.dq, best.ddq) / gain**2
     bend = np.linalg.norm(best.ddq - along[:, None] * best.dq, axis=1) / gain**2

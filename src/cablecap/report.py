@@ -21,6 +21,8 @@ from matplotlib.figure import Figure
 
 from . import _json, plot, registry, robots, sets
 from ._batch import compiled_size, fixed_batch
+from ._progress import Progress as Stages
+from ._progress import counter, tell
 from .dynamics import dynamics
 from .mcs import mcs_dataset
 from .metrics import evaluate
@@ -144,7 +146,9 @@ class _Background:
         return done
 
 
-def _planar(out: Path, log: Progress, bg: _Background) -> tuple[dict[str, Any], list[Path]]:
+def _planar(
+    out: Path, log: Progress, bg: _Background, progress: Stages | None
+) -> tuple[dict[str, Any], list[Path]]:
     robot = robots.paper_planar()
     q1, q2 = np.deg2rad(Q1_DEG), np.deg2rad(Q2_DEG)
     paths = {n: np.deg2rad(np.asarray(w)) for n, w in PATHS_DEG.items()}
@@ -161,7 +165,13 @@ def _planar(out: Path, log: Progress, bg: _Background) -> tuple[dict[str, Any], 
     step = np.deg2rad(1.0)
     grid = make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
     log(f"planar: {grid.size} poses (1 deg periodic grid)")
-    ds = evaluate_grid(robot, grid, ("seacm", "kappa", "sw", "pcw", "wcw", "mcs"))
+    ds = evaluate_grid(
+        robot,
+        grid,
+        ("seacm", "kappa", "sw", "pcw", "wcw", "mcs"),
+        progress=counter(progress, "planar grid", grid.size),
+    )
+    tell(progress, "planar paths and figures")
     # The ball MCS (not a published number) in the background too: numpy, ~1.5 s.
     ball = bg.submit(functools.partial(mcs_dataset, ds, "ball"))
     # The Fig. 7 poses and the paths through the grid's program (its batch size, the same
@@ -258,7 +268,7 @@ def _planar(out: Path, log: Progress, bg: _Background) -> tuple[dict[str, Any], 
 
 
 def _spatial(
-    out: Path, step: float, log: Progress, bg: _Background
+    out: Path, step: float, log: Progress, bg: _Background, progress: Stages | None
 ) -> tuple[dict[str, Any], list[Path]]:
     robot = robots.paper_spatial()
     grid = make_grid(
@@ -267,7 +277,13 @@ def _spatial(
         fixed={"a": 0.0, "b": 0.0, "c": 0.0},
     )
     log(f"spatial: {grid.size} poses ({step} m grid, zero rotation)")
-    ds = evaluate_grid(robot, grid, ("seacm", "kappa", "sw", "wcw", "mcs"))
+    ds = evaluate_grid(
+        robot,
+        grid,
+        ("seacm", "kappa", "sw", "wcw", "mcs"),
+        progress=counter(progress, "spatial grid", grid.size),
+    )
+    tell(progress, "spatial figures")
     summary = {
         "spatial_step_m": step,
         "spatial_poses": grid.size,
@@ -394,21 +410,34 @@ def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
     return path
 
 
-def paper(out: str | Path, spatial_step: float = 0.01, log: Progress | None = None) -> PaperResult:
-    """Run both case studies and write figures, ``summary.json`` and ``report.md`` to ``out``."""
+def paper(
+    out: str | Path,
+    spatial_step: float = 0.01,
+    log: Progress | None = None,
+    *,
+    progress: Stages | None = None,
+) -> PaperResult:
+    """Run both case studies and write figures, ``summary.json`` and ``report.md`` to ``out``.
+
+    ``log(message)`` gets a line as each study starts and ends; ``progress(stage, done,
+    total)`` the stages (:mod:`cablecap._progress`): each grid pose by pose, the paths and
+    figures, the summary.
+    """
     say = log or (lambda _msg: None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     with _Background() as bg:
-        summary, files = _planar(out, say, bg)
+        summary, files = _planar(out, say, bg, progress)
         summary["planar_time_s"] = time.perf_counter() - t0
         say(f"planar done in {summary['planar_time_s']:.1f} s")
-        spatial, more = _spatial(out, spatial_step, say, bg)
+        spatial, more = _spatial(out, spatial_step, say, bg, progress)
+        tell(progress, "figures")
     summary.update(spatial)
     files.extend(more)
     summary["wall_time_s"] = time.perf_counter() - t0
     summary["published"] = PUBLISHED
+    tell(progress, "summary and report")
     (out / "summary.json").write_text(_json.dumps(summary))
     files.append(out / "summary.json")
     files.append(_report_md(summary, files, out))

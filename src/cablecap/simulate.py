@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._errors import InputError
+from ._progress import Progress, tell
 from .dynamics import Dynamics, dynamics
 from .model import Robot
 from .sets import distance_to_zonotope
@@ -124,6 +125,7 @@ def simulate(
     *,
     stop: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     record_forces: bool = True,
+    progress: Progress | None = None,
 ) -> Trajectory:
     """Integrate eq. (1) from ``(q0, qdot0)`` (each ``(n, d)`` or ``(d,)``) for ``steps``
     steps of ``dt`` (a number, or one per robot ``(n,)``), tracking
@@ -134,6 +136,9 @@ def simulate(
 
     A hybrid robot's joint actuators act beside the cables, within their bounds (the
     bounded least squares has both); their forces are in :attr:`Trajectory.tau`.
+
+    ``progress`` is called as ``progress("steps", done, steps)`` before the first step and
+    after each (:mod:`cablecap._progress`); a motion whose robots all stop ends early.
     """
     q = np.atleast_2d(np.asarray(q0, dtype=float)).copy()
     v = np.atleast_2d(np.asarray(qdot0, dtype=float)).copy()
@@ -151,7 +156,8 @@ def simulate(
     joints = joint_columns(robot)
     taus: list[np.ndarray] = []
     k_act = joints.columns.shape[1]
-    for _ in range(steps):
+    tell(progress, "steps", 0, steps)
+    for step in range(steps):
 
         def rate(tt: np.ndarray, qq: np.ndarray, vv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             # The controller acts continuously: the acceleration is re-chosen at every RK
@@ -187,6 +193,7 @@ def simulate(
         fs.append(f)
         taus.append(tau)
         rs.append(res)
+        tell(progress, "steps", step + 1, steps)
         if not active.any():
             break
     m = robot.n_cables

@@ -69,7 +69,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import xarray as xr
 
-from . import registry
+from . import _choices, registry
 from ._batch import fixed_batch
 from ._errors import InputError
 from ._version import __version__
@@ -99,7 +99,7 @@ MIN_BLOCK, MAX_BLOCK, TARGET_BLOCKS = 4096, 262_144, 32
 #: to hundreds of cells on fine grids) is filtered again for every tile.
 MCS_TILE_POSES = 1 << 20
 #: Devices :func:`run_grid` accepts (JAX platforms).
-DEVICES = ("cpu", "gpu")
+DEVICES = _choices.DEVICES
 
 _META = ".cablecap"
 Progress = Callable[[int, int], None]

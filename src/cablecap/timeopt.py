@@ -31,14 +31,14 @@ gives one in x alone), so no LP solver and no tolerance enters the passes.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import CubicSpline
 
+from ._curve import Curve as Curve
+from ._curve import fold, waypoint_curve
 from ._errors import InputError, SolverError
 from .dynamics import dynamics
 from .model import Robot
@@ -67,10 +67,6 @@ SCHEMES = ("interpolation", "collocation")
 
 #: Poses per call of the facet kernel (see :func:`_wrench_facets`).
 _FACET_BLOCK = 256
-
-#: A geometric path: ``curve(s, nu)`` is the nu-th derivative of q at parameters s, shape
-#: ``(n, d)`` for ``s (n,)`` (scipy's CubicSpline, PPoly, BSpline and Akima splines are).
-Curve = Callable[[np.ndarray, int], np.ndarray]
 
 
 class State(NamedTuple):
@@ -166,38 +162,10 @@ class TimeOptimal:
         shape = (*s.shape, q.shape[-1])
         sd1, sdd1 = sd.reshape(-1, 1), self.sdd[i].reshape(-1, 1)
         return State(
-            _fold(q, self.periodic).reshape(shape),
+            fold(q, self.periodic).reshape(shape),
             (dq * sd1).reshape(shape),
             (dq * sdd1 + ddq * sd1**2).reshape(shape),
         )
-
-
-def _fold(q: np.ndarray, periodic: tuple[bool, ...]) -> np.ndarray:
-    """Periodic coordinates into [-pi, pi), as :func:`cablecap.paths.resample` has them."""
-    return np.where(np.asarray(periodic), (q + np.pi) % (2 * np.pi) - np.pi, q)
-
-
-def _waypoint_curve(robot: Robot, waypoints: np.ndarray) -> tuple[Curve, float]:
-    """The not-a-knot cubic spline through the waypoints at their cumulative joint-space
-    chord lengths (periodic coordinates the short way across a seam), and its length.
-
-    A spline reproduces cubics, so collinear waypoints (the paper's paths) give the
-    polyline itself, parametrised by arc length like :func:`cablecap.paths.resample`: the
-    same path, q'' = 0, as the conservative profile sees it."""
-    if waypoints.ndim != 2 or waypoints.shape[0] < 2 or waypoints.shape[1] != robot.dof:
-        raise InputError(
-            f"time_optimal: waypoints must have shape (k >= 2, {robot.dof}), got {waypoints.shape}"
-        )
-    if not np.all(np.isfinite(waypoints)):
-        raise InputError("time_optimal: waypoints are not finite")
-    periodic = np.asarray(robot.periodic)
-    unwrapped = np.where(periodic, np.unwrap(waypoints, axis=0), waypoints)
-    chords = np.linalg.norm(np.diff(unwrapped, axis=0), axis=1)
-    if np.any(chords <= 0):
-        k = int(np.flatnonzero(chords <= 0)[0])
-        raise InputError(f"time_optimal: waypoints {k} and {k + 1} coincide")
-    knots = np.concatenate([[0.0], np.cumsum(chords)])
-    return CubicSpline(knots, unwrapped, axis=0), float(knots[-1])
 
 
 def _grid(robot: Robot, path: Any, n: int, s: ArrayLike | None) -> tuple[Curve, np.ndarray]:
@@ -210,7 +178,7 @@ def _grid(robot: Robot, path: Any, n: int, s: ArrayLike | None) -> tuple[Curve, 
                 raise InputError("time_optimal: a callable path needs the grid s (n,)")
             s = np.linspace(float(np.min(breaks)), float(np.max(breaks)), n)
     else:
-        curve, length = _waypoint_curve(robot, np.asarray(path, dtype=float))
+        curve, length = waypoint_curve(robot, np.asarray(path, dtype=float))
         if s is None:
             if n < 2:
                 raise InputError(f"time_optimal: need at least 2 grid points, got {n}")
@@ -415,7 +383,7 @@ def time_optimal(
         k = int(np.flatnonzero(empty)[0])
         raise InputError(
             f"time_optimal: no speed along the path is feasible at s = {grid[k]:.6g} "
-            f"(q = {np.array2string(_fold(q_u[k], robot.periodic), precision=4)}): the "
+            f"(q = {np.array2string(fold(q_u[k], robot.periodic), precision=4)}): the "
             "available wrench set cannot provide what the pose needs (gravity, the external "
             "wrench, the path's bend) at any speed and acceleration"
         )
@@ -463,7 +431,7 @@ def time_optimal(
         sd=sd,
         sdd=u,
         t=t,
-        q=_fold(q_u, robot.periodic),
+        q=fold(q_u, robot.periodic),
         qdot=qdot,
         qddot=qddot,
         dq=dq,

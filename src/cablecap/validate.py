@@ -20,6 +20,7 @@ import numpy as np
 import xarray as xr
 
 from ._errors import InputError
+from ._progress import Progress, within
 from .mcs import box_extreme, grid_axes, mcs_steps
 from .model import Robot
 from .simulate import simulate
@@ -90,12 +91,15 @@ def validate_mcs(
     samples: int = 1000,
     steps: int = 100,
     seed: int = 0,
+    progress: Progress | None = None,
 ) -> MCSValidation:
     """Simulate ``samples`` braking manoeuvres from V_max (see the module docstring).
 
     ``ds`` is a workspace Dataset with ``seacm`` and ``kappa`` over a grid
     (:func:`cablecap.workspace.evaluate_grid`); the MCS is recomputed from it with the box
     neighbourhood (the paper's setting) so that the radius of each pose is known.
+    ``progress`` gets the simulation's steps as stage ``"braking: steps"``
+    (:mod:`cablecap._progress`).
     """
     if samples < 1 or steps < 2:
         raise InputError(f"validate_mcs: need samples >= 1 and steps >= 2, got {samples}, {steps}")
@@ -138,7 +142,17 @@ def validate_mcs(
         # most one step): constant deceleration along -qdot keeps the direction fixed.
         return np.einsum("nd,nd->n", qdot, direction) <= 1e-12 * np.linalg.norm(v0, axis=1)
 
-    traj = simulate(robot, q0, v0, dt, steps + 2, desired=brake, stop=at_rest, record_forces=False)
+    traj = simulate(
+        robot,
+        q0,
+        v0,
+        dt,
+        steps + 2,
+        desired=brake,
+        stop=at_rest,
+        record_forces=False,
+        progress=within(progress, "braking"),
+    )
     # Residuals are wrenches; relative to the braking wrench scale (decel ~ M^-1 w).
     rel_res = traj.residual / (np.abs(decel) + 1.0)[None, :]
     worst_res = rel_res.max(axis=0)
@@ -188,6 +202,7 @@ def positive_controllability(
     steps: int = 300,
     tol: float = 1e-2,
     seed: int = 0,
+    progress: Progress | None = None,
 ) -> ControllabilityCheck:
     """Theorem 2 in simulation: from rest at PCW grid poses, reach random nearby poses.
 
@@ -199,6 +214,8 @@ def positive_controllability(
     small, so the Coriolis terms of eq. (12) take little of the rest). A pair counts as
     reached when the robot ends within ``tol`` of the offset from the target, nearly at
     rest, and every command was produced (non-negative forces within their bounds).
+    ``progress`` gets the simulation's steps as stage ``"controllability: steps"``
+    (:mod:`cablecap._progress`).
     """
     if samples < 1 or not 0 < share < 1 or offset_cells <= 0:
         raise InputError("positive_controllability: need samples >= 1, 0 < share < 1, offset > 0")
@@ -226,7 +243,16 @@ def positive_controllability(
         return omega[:, None] ** 2 * (target - q) - 2.0 * omega[:, None] * qdot
 
     dt = 12.0 / omega / steps  # 12 time constants: the error decays to ~1e-4
-    traj = simulate(robot, q0, np.zeros_like(q0), dt, steps, desired=pd, record_forces=False)
+    traj = simulate(
+        robot,
+        q0,
+        np.zeros_like(q0),
+        dt,
+        steps,
+        desired=pd,
+        record_forces=False,
+        progress=within(progress, "controllability"),
+    )
     rel_res = (traj.residual / (cap + 1.0)[None, :]).max(axis=0)
     error = np.linalg.norm(traj.q[-1] - target, axis=1) / size
     speed = np.linalg.norm(traj.qdot[-1], axis=1) / (omega * size)

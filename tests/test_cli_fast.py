@@ -354,3 +354,13 @@ def test_quiet_writes_no_progress(tmp_path: Path) -> None:
         tmp_path,
     )
     assert lines == []
+
+
+def test_choices_match_the_library() -> None:
+    """The names the CLI checks before JAX loads are the library's."""
+    from cablecap import _choices
+    from cablecap.store import DEVICES
+    from cablecap.tensions import METHODS
+
+    assert _choices.TENSION_METHODS == METHODS
+    assert _choices.DEVICES == DEVICES

@@ -14,10 +14,18 @@ Every number is the wall time of a fresh process (what a user waits for), median
   ``--caspr PATH`` to a bodies file; skipped when absent or with ``--no-caspr``).
 
 Then the acceptance check of issue 14: a warm pose takes less than ``import cablecap`` plus
-one second.
+one second. Then issue 22's (item 4), each warm (its compilation cache and stored kernels
+filled by a first run), each a fresh process in a scratch folder:
+
+- ``cablecap pose paper-spatial --q 0.5,0.5,0.5,0,0,0`` against ``import cablecap``;
+- a misspelled metric name (``--metrics seacn``) reported, exit code 2: < 1 s;
+- the README's ``cablecap trajectory`` (planar, 301 points): < 5 s;
+- ``cablecap design paper-planar --vary base-attachments=0.2`` on the 15-degree grid of
+  both joints (576 poses), ``--objective sw-fraction --iterations 5`` (about 20
+  evaluations, their count printed), with its report: < 10 s.
 
     python benchmarks/bench_latency.py [--repeat 5] [--caspr BioBiped | --no-caspr]
-        [--shared ../shared]
+        [--shared ../shared] [--no-issue-22]
 """
 
 from __future__ import annotations
@@ -48,20 +56,28 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def run(args: list[str], env: dict[str, str]) -> float:
-    """Wall time of one fresh process (it must succeed); its CPU time goes to ``CPU``."""
+def run(args: list[str], env: dict[str, str], cwd: Path | None = None, code: int = 0) -> float:
+    """Wall time of one fresh process (it must exit with ``code``); its CPU time goes to
+    ``CPU``, its output to ``LAST``."""
     cpu = _children_cpu()
     t = time.perf_counter()
-    proc = subprocess.run(args, env=env, capture_output=True, text=True)
+    proc = subprocess.run(args, env=env, capture_output=True, text=True, cwd=cwd)
     dt = time.perf_counter() - t
     CPU.append(_children_cpu() - cpu)
-    if proc.returncode != 0:
-        raise SystemExit(f"{' '.join(args)} failed ({proc.returncode}):\n{proc.stderr}")
+    if proc.returncode != code:
+        raise SystemExit(f"{' '.join(args)} exited {proc.returncode}, not {code}:\n{proc.stderr}")
+    LAST[:] = [proc.stdout, proc.stderr]
     return dt
 
 
-def median(args: list[str], env: dict[str, str], repeat: int) -> tuple[float, list[float]]:
-    times = [run(args, env) for _ in range(repeat)]
+#: Standard output and standard error of the last :func:`run`.
+LAST: list[str] = ["", ""]
+
+
+def median(
+    args: list[str], env: dict[str, str], repeat: int, cwd: Path | None = None, code: int = 0
+) -> tuple[float, list[float]]:
+    times = [run(args, env, cwd, code) for _ in range(repeat)]
     return statistics.median(times), times
 
 
@@ -83,6 +99,54 @@ def show(label: str, t: float, times: list[float] | None = None) -> None:
     print(f"  {label:40s} {t:6.2f} s wall {statistics.median(CPU[-n:]):6.2f} s CPU{spread}")
 
 
+SPATIAL_POSE = ["pose", "paper-spatial", "--q", "0.5,0.5,0.5,0,0,0"]
+BAD_METRIC = ["pose", "paper-planar", "--q", "0,150", "--deg", "--metrics", "seacn"]
+#: The README's planar trajectory (301 grid points by default).
+TRAJECTORY = [
+    *("trajectory", "paper-planar", "--waypoints", "-150,120;0,0;150,-120", "--deg"),
+    *("--out", "traj.nc"),
+]
+DESIGN = [
+    *("design", "paper-planar", "--vary", "base-attachments=0.2"),
+    *("--region", "q1=-180:180:15", "--region", "q2=-180:180:15", "--deg"),
+    *("--objective", "sw-fraction", "--iterations", "5", "--out", "planar.toml"),
+]
+
+
+def verdict(label: str, t: float, limit: float) -> None:
+    ok = t < limit
+    print(f"  {label}: {t:.2f} s {'<' if ok else '>='} {limit:g} s: {'PASS' if ok else 'FAIL'}")
+
+
+def issue_22(base: dict[str, str], scratch: Path, t_import: float, repeat: int) -> None:
+    """Issue 22 item 4: warm commands against their targets (see the module docstring)."""
+    env = {**base, "CABLECAP_CACHE_DIR": str(scratch / "issue22")}
+    folder = scratch / "work"
+    folder.mkdir()
+    print("\nissue 22 (warm: a first run fills the caches; fresh processes):")
+    first = run(cli(*SPATIAL_POSE), env, folder)
+    show("pose paper-spatial, first run", first)
+    t_pose, r_pose = median(cli(*SPATIAL_POSE), env, repeat, folder)
+    show("pose paper-spatial, warm", t_pose, r_pose)
+    t_bad, r_bad = median(cli(*BAD_METRIC), env, repeat, folder, code=2)
+    show("pose --metrics seacn (exit code 2)", t_bad, r_bad)
+    print(f"    {LAST[1].strip()}")
+    show("trajectory (README), first run", run(cli(*TRAJECTORY), env, folder))
+    t_traj, r_traj = median(cli(*TRAJECTORY), env, repeat, folder)
+    show("trajectory (README, 301 points), warm", t_traj, r_traj)
+    show("design (15-degree region), first run", run(cli(*DESIGN), env, folder))
+    t_design, r_design = median(cli(*DESIGN), env, max(1, min(repeat, 3)), folder)
+    show("design (15-degree region), warm", t_design, r_design)
+    print(f"    {LAST[1].strip().splitlines()[-1]}")
+    print(
+        f"  warm pose paper-spatial - import cablecap = {t_pose - t_import:.2f} s "
+        f"({t_pose / t_import:.1f}x import cablecap)"
+    )
+    verdict("bad metric name reported", t_bad, 1.0)
+    verdict("trajectory warm", t_traj, 5.0)
+    verdict("design warm", t_design, 10.0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="runs per median")
@@ -91,6 +155,7 @@ def main() -> None:
     parser.add_argument(
         "--shared", type=Path, default=ROOT.parent / "shared", help="folder of CASPR models"
     )
+    parser.add_argument("--no-issue-22", action="store_true", help="skip issue 22's commands")
     opts = parser.parse_args()
     repeat = max(1, opts.repeat)
 
@@ -134,6 +199,9 @@ def main() -> None:
             f"warm pose - pose's imports = {t_warm - t_floor:.2f} s; "
             f"cold / warm = {statistics.median(cold) / t_warm:.1f}x"
         )
+
+        if not opts.no_issue_22:
+            issue_22(base, scratch, t_import, repeat)
 
         if not opts.no_caspr:
             model = find_caspr(opts.caspr, opts.shared)

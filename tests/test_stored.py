@@ -12,6 +12,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+import cablecap
 from cablecap import _cache, _stored, robots
 from cablecap._batch import batched
 from cablecap.metrics import _metrics_kernel, _stored_metrics_kernel
@@ -57,6 +58,7 @@ def test_stored_kernel_matches_the_traced_one(tmp_path: Path) -> None:
 SCRIPT = """
 import sys
 import numpy as np
+import cablecap
 from cablecap import _cache, _stored, robots
 from cablecap.metrics import evaluate
 _cache.enable_compilation_cache(sys.argv[1])
@@ -82,3 +84,25 @@ def test_a_later_process_loads_the_program(tmp_path: Path) -> None:
         runs.append(proc.stdout.split())
     assert runs[0] == runs[1]
     assert float(runs[0][0]) > 0  # the centre pose: in the static workspace
+
+
+def test_stored_design_objective_matches_the_jitted_one(tmp_path: Path) -> None:
+    """The design's objective and gradient (cablecap._stored.stored_jit): the stored
+    program's numbers, bit for bit those of the jitted one (the cache on, then off)."""
+    from cablecap import design
+
+    grid = cablecap.make_grid(
+        PLANAR, {"q1": (-np.pi, np.pi, np.pi / 4), "q2": (0, np.pi, np.pi / 4)}
+    )
+    obj = design.objective(design.design(PLANAR, {"base-attachments": 0.2}), grid)
+    x = obj.design.x0 + 0.01
+    restore = _cache.scoped_compilation_cache(tmp_path)
+    try:
+        stored_value = obj.surrogate(x, 0.5)
+    finally:
+        restore()
+    names = {p.name.split("-")[0] for p in (tmp_path / _stored.FOLDER).iterdir()}
+    assert names == {"region"}
+    soft, grad, hard = obj.surrogate(x, 0.5)
+    assert (stored_value[0], stored_value[2]) == (soft, hard)
+    np.testing.assert_array_equal(stored_value[1], grad)

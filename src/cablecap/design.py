@@ -106,7 +106,6 @@ from ._errors import InputError, SolverError
 from ._jax import float64
 from ._progress import Progress, tell
 from ._soa import Mat
-from ._stored import description, stored_jit
 from .dynamics import cable_jacobian, force_bounds, mass_and_gravity
 from .metrics import accel_set, kappa_kernel
 from .model import Attachment, ForceBoundsFn, Mat3, Robot, Vec3
@@ -775,14 +774,13 @@ def _compiled_region(d: Design, kind: str, threshold: float) -> Callable[..., An
     shapes (the region's chunks) and the temperature traced, so regions of one size and
     every temperature stage share a compilation."""
     kernel = functools.partial(_region_kernel, d, kind, threshold)
-    closure = description(d, kind, threshold)
-    return stored_jit(jax.value_and_grad(kernel, has_aux=True), "design.region", closure)
+    return jax.jit(jax.value_and_grad(kernel, has_aux=True))
 
 
 @functools.cache
 def _compiled_poses(d: Design) -> Callable[..., Any]:
     """The jitted exact SEACM over a region's chunks, one per design."""
-    return stored_jit(functools.partial(_per_pose_kernel, d), "design.poses", description(d))
+    return jax.jit(functools.partial(_per_pose_kernel, d))
 
 
 def _lengths_kernel(d: Design, x: Array, qs: Array, weight: Array) -> Array:
@@ -804,11 +802,7 @@ def _compiled_lengths(d: Design) -> Callable[..., Any]:
     """The jitted shortest length per cable over a region and its Jacobian ``(m, n)`` in
     the design (the active pose's gradient: a minimum over poses), one per design."""
     kernel = functools.partial(_lengths_kernel, d)
-    return stored_jit(
-        lambda x, qs, w: (kernel(x, qs, w), jax.jacrev(kernel)(x, qs, w)),
-        "design.lengths",
-        description(d),
-    )
+    return jax.jit(lambda x, qs, w: (kernel(x, qs, w), jax.jacrev(kernel)(x, qs, w)))
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,6 @@ from ._batch import batched, check_q
 from ._errors import InputError
 from ._jax import float64
 from ._soa import Mat, Scalar, Vec
-from ._stored import stored
 from .dynamics import (
     cable_jacobian,
     cable_jacobian_array,
@@ -290,11 +289,6 @@ def _metrics_kernel(
     return out
 
 
-#: :func:`_metrics_kernel` kept on disk as an exported program while the compilation cache
-#: is on (:mod:`cablecap._stored`): a warm process neither traces nor compiles it.
-_stored_metrics_kernel = stored(_metrics_kernel)
-
-
 # ---------------------------------------------------------------------------------------------
 # The general kernel, for the sets the Householder kernel does not trust (flat, nearly flat)
 # ---------------------------------------------------------------------------------------------
@@ -489,7 +483,7 @@ def _evaluate_sets(
     exact = work_estimate(robot).method == bounds.EXACT or "sets" not in parts
     return batched(
         robot,
-        _stored_metrics_kernel,
+        _metrics_kernel,
         qa,
         static=("sets" in parts, "kappa" in parts, exact),
         chunk=chunk if exact else min(chunk or BOUNDS_CHUNK, BOUNDS_CHUNK),

@@ -137,7 +137,7 @@ def issue_22(base: dict[str, str], scratch: Path, t_import: float, repeat: int) 
     show("design (15-degree region), first run", run(cli(*DESIGN), env, folder))
     t_design, r_design = median(cli(*DESIGN), env, max(1, min(repeat, 3)), folder)
     show("design (15-degree region), warm", t_design, r_design)
-    print(f"    {LAST[1].strip().splitlines()[-1]}")
+    print(f"    {LAST[0].strip().splitlines()[-1]}")
     print(
         f"  warm pose paper-spatial - import cablecap = {t_pose - t_import:.2f} s "
         f"({t_pose / t_import:.1f}x import cablecap)"

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from cablecap import robots, save
+from robots_hybrid import hybrid
 
 BAD = Path(__file__).parent / "data" / "bad"
 
@@ -119,6 +120,12 @@ CASES: list[tuple[str, list[str], list[str]]] = [
         "tension method",
         ["trajectory", "paper-planar", *WAYPOINTS, "--method", "fastest"],
         ["--method"],
+    ),
+    (
+        "closed form on a hybrid robot",
+        ["trajectory", "hybrid.toml", "--waypoints", "0,0,0;0.1,0.1,0.1", "--out", "t.nc"]
+        + ["--method", "closed_form"],
+        ["closed_form", "joint actuators"],
     ),
     ("trajectory points", ["trajectory", "paper-planar", *WAYPOINTS, "--n", "1"], ["--n"]),
     (
@@ -249,6 +256,7 @@ def results(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list]:
     (folder / "folder.toml").mkdir()
     (folder / "words.csv").write_text("zero,one\n")
     save(robots.paper_planar(), folder / "planar.toml")
+    save(hybrid(), folder / "hybrid.toml")
     args = json.dumps([a for _, a, _ in CASES])
     proc = subprocess.run(
         [sys.executable, "-c", SCRIPT, args],
@@ -357,10 +365,28 @@ def test_quiet_writes_no_progress(tmp_path: Path) -> None:
 
 
 def test_choices_match_the_library() -> None:
-    """The names the CLI checks before JAX loads are the library's."""
-    from cablecap import _choices
+    """The names the CLI checks before JAX loads are the library's, and so is its refusal
+    of a closed form on a hybrid robot, word for word."""
+    from cablecap import InputError, _choices
     from cablecap.store import DEVICES
-    from cablecap.tensions import METHODS
+    from cablecap.tensions import METHODS, tensions
 
     assert _choices.TENSION_METHODS == METHODS
     assert _choices.DEVICES == DEVICES
+    robot = hybrid()
+    zero = [0.0] * robot.dof
+    for method in METHODS:
+        try:
+            tensions(robot, zero, zero, zero, method=method)
+        except InputError as exc:
+            library = str(exc)
+        else:
+            library = None
+        try:
+            _choices.check_actuated_method(robot, method)
+        except InputError as exc:
+            early = str(exc)
+        else:
+            early = None
+        assert early == library, method
+    assert _choices.ACTUATED_METHODS == ("min_norm", "min_sum")

@@ -92,7 +92,7 @@ def test_validate_mcs_command() -> None:
 
     run = CliRunner().invoke(app, ["validate-mcs", "paper-planar", "--samples", "20", "--json"])
     assert run.exit_code == 0, run.output
-    out = strict_json.loads(run.output)
+    out = strict_json.loads(run.stdout)  # the progress is on standard error
     assert out["samples"] == 20 and out["violations"] == 0 and out["grid_poses"] == 129600
     bad = CliRunner().invoke(app, ["validate-mcs", "paper-planar", "--samples", "0"])
     assert bad.exit_code == 2

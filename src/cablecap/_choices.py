@@ -2,14 +2,40 @@
 
 The command line checks ``--method`` and ``--device`` against these before the kernels
 load. :data:`cablecap.store.DEVICES` is :data:`DEVICES`; :data:`cablecap.tensions.METHODS`
-must equal :data:`TENSION_METHODS` (a test holds them together until ``tensions`` reads it
-from here).
+must equal :data:`TENSION_METHODS` and :func:`check_actuated_method` must refuse what
+:func:`cablecap.tensions.tensions` refuses, in its words (a test holds them together until
+``tensions`` reads them from here).
 """
 
 from __future__ import annotations
+
+from ._errors import InputError
+from .model import Robot
 
 #: Devices :func:`cablecap.store.run_grid` accepts (JAX platforms).
 DEVICES = ("cpu", "gpu")
 
 #: The tension methods of :func:`cablecap.tensions.tensions`.
 TENSION_METHODS = ("min_norm", "min_sum", "closed_form", "improved_closed_form")
+
+#: The tension methods that allot a hybrid robot's joint actuators beside its cables (the
+#: closed forms distribute cable forces only).
+ACTUATED_METHODS = ("min_norm", "min_sum")
+
+
+def check_actuated_method(robot: Robot, method: str) -> None:
+    """:class:`InputError` where ``method`` cannot serve ``robot``: a closed form on a
+    hybrid robot, whose joint actuators it would leave out."""
+    if not robot.joint_actuators or method in ACTUATED_METHODS:
+        return
+    names, j = [], 0
+    for lk in robot.links:
+        dof = lk.joint_type.dof
+        if lk.actuated:
+            names.append(f"{lk.name} ({', '.join(robot.coordinates[j : j + dof])})")
+        j += dof
+    raise InputError(
+        f"method {method!r} distributes cable forces only, and {robot.name!r} is a hybrid "
+        f"robot with joint actuators on {', '.join(names)}: use method='min_norm' "
+        "(or 'min_sum'), which include the actuators"
+    )

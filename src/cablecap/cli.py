@@ -743,6 +743,7 @@ def trajectory(
     methods = _choices.TENSION_METHODS
     if method not in methods:
         raise InputError(f"--method must be one of {', '.join(methods)}, got {method!r}")
+    _choices.check_actuated_method(robot, method)
     if n < 2:
         raise InputError(f"--n must be at least 2, got {n}")
     w = _waypoints(robot, waypoints, path, deg)

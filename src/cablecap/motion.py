@@ -15,6 +15,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike
 
+from ._choices import check_actuated_method
 from ._curve import check_waypoint_path
 from ._errors import InputError
 from ._progress import Progress, tell
@@ -80,6 +81,7 @@ def trajectory(
     """
     if method not in METHODS:
         raise InputError(f"trajectory: method must be one of {', '.join(METHODS)}, got {method!r}")
+    check_actuated_method(robot, method)
     check_waypoint_path(robot, np.asarray(waypoints, dtype=float), n)
     tell(progress, "time-optimal profile")
     best = time_optimal(robot, waypoints, n, with_forces=method == "min_norm")

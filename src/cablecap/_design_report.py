@@ -15,7 +15,8 @@ import numpy as np
 
 from . import _json, registry
 from . import _soa as s
-from .design import DesignResult, RegionObjective, planar_axes
+from ._design_space import planar_axes
+from .design import DesignResult, RegionObjective
 from .dynamics import frames, point
 from .model import Robot
 from .plot import save, units_text

@@ -24,6 +24,11 @@ filled by a first run), each a fresh process in a scratch folder:
   both joints (576 poses), ``--objective sw-fraction --iterations 5`` (about 20
   evaluations, their count printed), with its report: < 10 s.
 
+Then the library's side (:mod:`latency_library`): a warm process's first ``seacm`` on the
+spatial robot and on a perturbed copy, batches of 1 to 10^5 poses with the programs
+compiled and loaded counted, and cold first calls of every metric (spatial, the CASPR
+robot).
+
     python benchmarks/bench_latency.py [--repeat 5] [--caspr BioBiped | --no-caspr]
         [--shared ../shared] [--no-issue-22]
 """
@@ -41,6 +46,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import latency_library  # beside this script (benchmarks/ is on sys.path when it runs)
 
 ROOT = Path(__file__).resolve().parents[1]
 POSE = ["pose", "paper-planar", "--q", "0,150", "--deg"]
@@ -203,8 +210,13 @@ def main() -> None:
         if not opts.no_issue_22:
             issue_22(base, scratch, t_import, repeat)
 
+        model = None if opts.no_caspr else find_caspr(opts.caspr, opts.shared)
+        if not opts.no_issue_22:
+            # the library's side (latency_library.py): warm and cold first calls, batches
+            for text, passed in latency_library.report(model):
+                print(f"  {'PASS' if passed else 'FAIL'}: {text}")
+
         if not opts.no_caspr:
-            model = find_caspr(opts.caspr, opts.shared)
             if model is None:
                 print(f"\n{opts.caspr}: no {opts.caspr}_bodies.xml under {opts.shared}")
                 return

@@ -5,6 +5,9 @@
 - Central finite differences for L = d(lengths)/dq and dM/dq.
 - jax.jacfwd vs jax.jacrev, structural identities of the Christoffel symbols.
 - Batched results vs single-pose kernels, zero-length cables, bad input.
+- The projected Newton-Euler wrench (``inverse_dynamics``) against M qdd + C + G, the cable
+  rows from the frames' derivatives against L, ``cable_lengths`` against the lengths and
+  a numpy computation of the anchor-to-attachment distances.
 - Energy conservation of the unforced planar robot (G and N together).
 
 Everything runs in float64 with seeded randomness.
@@ -13,6 +16,9 @@ Everything runs in float64 with seeded randomness.
 from __future__ import annotations
 
 import functools
+import importlib
+import warnings
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -22,9 +28,14 @@ import pytest
 
 import cablecap
 import cablecap._batch as _batch
-from cablecap import Attachment, Cable, Link, Robot
-from cablecap.dynamics import _dynamics_last
+from cablecap import Attachment, Cable, Link, Robot, _soa
+from cablecap.caspr import load_caspr
+from cablecap.dynamics import _dynamics_last, cable_lengths
 from cablecap.robots import paper_planar, paper_spatial
+from test_pulleys import four_pulley_robot
+from test_springs import robots as spring_robots
+
+dynamics_module = importlib.import_module("cablecap.dynamics")
 
 pytestmark = pytest.mark.usefixtures("one_pose_per_compiled_call")
 
@@ -650,3 +661,144 @@ def test_energy_is_conserved_without_cable_forces() -> None:
     assert np.ptp(np.array(qs), axis=0).min() > 0.05
     assert np.ptp(kinetic) > 0.05 * scale
     assert np.max(np.abs(drift)) < 1e-6 * scale
+
+
+# --------------------------------------------------------------------------------------
+# Inverse dynamics without M and N, cable rows from the frames' derivatives, lengths alone
+# --------------------------------------------------------------------------------------
+
+CASPR = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
+#: CASPR robots of several links (CAREX: 2 links, 4 DoF; Example_2S: two spherical links,
+#: 6 DoF, 8 cables) and a single body (NIST RoboCrane), read from ../shared when present.
+CASPR_ROBOTS = ("MCDM/CAREX", "examples/Example_2S", "SCDM/spatial_manipulators/NIST_ROBOCRANE")
+
+
+def _caspr(name: str) -> Robot:
+    folder = CASPR / name
+    if not folder.is_dir():
+        pytest.skip(f"{folder} is not beside the repository")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_caspr(next(folder.glob("*_bodies.xml")))
+
+
+def _robot(name: str) -> Robot:
+    if name in ROBOTS:
+        return ROBOTS[name]()
+    if name == "springs":
+        return spring_robots()[0]
+    if name == "pulleys":
+        return four_pulley_robot()
+    return _caspr(name)
+
+
+#: Every robot of this file, a robot with passive springs, one with base pulleys, CASPR's.
+ALL_ROBOTS = (*ROBOTS, "springs", "pulleys", *CASPR_ROBOTS)
+
+
+def _fast_terms(robot: Robot, q: jax.Array, qd: jax.Array, qdd: jax.Array) -> dict:
+    """inverse_dynamics ``(d, B)`` and cable_rows' lengths ``(m, B)`` and L ``(m, d, B)``."""
+    qs = list(q)
+    lengths, rows = dynamics_module.cable_rows(robot, qs)
+    wrench = dynamics_module.inverse_dynamics(robot, qs, list(qd), list(qdd))
+    like = qs[0]
+    return {
+        "wrench": _soa.stack(wrench, like),
+        "lengths": _soa.stack(lengths, like),
+        "L": _soa.stack_mat(rows, like),
+    }
+
+
+def _motions(robot: Robot, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    q = random_q(robot, rng, n)
+    return q, rng.normal(0.0, 1.0, q.shape), rng.normal(0.0, 2.0, q.shape)
+
+
+@pytest.mark.parametrize("name", ALL_ROBOTS)
+def test_inverse_dynamics_and_cable_rows_equal_the_full_dynamics(name: str) -> None:
+    """At random motions (seeded), the projected Newton-Euler wrench equals M qdd + C + G
+    formed the existing way (``dynamics``: M, the Christoffel symbols N, G) to 1e-10
+    relative, and the cable rows from the frames' derivatives equal ``dynamics``' L and
+    lengths (one forward-mode pass per segment) to rounding."""
+    robot = _robot(name)
+    q, qd, qdd = _motions(robot, 8, seed=31)
+    dyn = cablecap.dynamics(robot, q)
+    want = np.einsum("nij,nj->ni", dyn.M, qdd) + dyn.coriolis(qd) + dyn.G
+    with jax.enable_x64(True):
+        got = _batch.batched(robot, _fast_terms, q, qd, qdd)
+    np.testing.assert_allclose(got["wrench"], want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
+    np.testing.assert_allclose(got["lengths"], dyn.lengths, rtol=1e-13, atol=0)
+    scale = np.nanmax(np.abs(dyn.L))
+    np.testing.assert_allclose(got["L"], dyn.L, rtol=0, atol=1e-13 * scale)
+    assert np.isnan(got["L"]).tolist() == np.isnan(dyn.L).tolist()
+
+
+@pytest.mark.parametrize("name", ["chain", "pulleys"])
+def test_inverse_dynamics_in_the_dense_form(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With every robot in the dense form (DENSE_DOF = 1: the frames' derivatives by one
+    vmapped linearization), the wrench still equals M qdd + C + G to 1e-10 relative."""
+    robot = _robot(name)
+    q, qd, qdd = _motions(robot, 4, seed=32)
+    dyn = cablecap.dynamics(robot, q)
+    want = np.einsum("nij,nj->ni", dyn.M, qdd) + dyn.coriolis(qd) + dyn.G
+    monkeypatch.setattr(dynamics_module, "DENSE_DOF", 1)
+    with jax.enable_x64(True):
+        got = _batch.batched(robot, _dense_terms, q, qd, qdd)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
+
+
+def _dense_terms(robot: Robot, q: jax.Array, qd: jax.Array, qdd: jax.Array) -> jax.Array:
+    """inverse_dynamics ``(d, B)`` (its own kernel: compiled with DENSE_DOF patched)."""
+    wrench = dynamics_module.inverse_dynamics(robot, list(q), list(qd), list(qdd))
+    return _soa.stack(wrench, q[0])
+
+
+def test_a_zero_length_segment_gives_a_nan_row() -> None:
+    """Cable 5 of the spatial robot has zero length at q = (0.5, 0.1, 0.05, 0, 0, 0): its
+    row of L from the frames' derivatives is NaN, as ``dynamics``' is, the others finite."""
+    robot = paper_spatial()
+    q = np.array([[0.5, 0.1, 0.05, 0.0, 0.0, 0.0], [0.4, 0.5, 0.5, 0.1, 0.0, 0.0]])
+    with jax.enable_x64(True):
+        got = _batch.batched(robot, _fast_terms, q, np.zeros_like(q), np.zeros_like(q))
+    want = cablecap.dynamics(robot, q).L
+    assert np.isnan(got["L"][0, 4]).all() and np.isfinite(np.delete(got["L"][0], 4, 0)).all()
+    np.testing.assert_allclose(got["L"], want, rtol=0, atol=1e-13)
+
+
+def _euler_xyz(angles: np.ndarray) -> np.ndarray:
+    """Rx(a) Ry(b) Rz(c) for angles ``(n, 3)``: ``(n, 3, 3)``, written here."""
+    c, s = np.cos(angles), np.sin(angles)
+    one, zero = np.ones(len(angles)), np.zeros(len(angles))
+    rx = np.stack([one, zero, zero, zero, c[:, 0], -s[:, 0], zero, s[:, 0], c[:, 0]], -1)
+    ry = np.stack([c[:, 1], zero, s[:, 1], zero, one, zero, -s[:, 1], zero, c[:, 1]], -1)
+    rz = np.stack([c[:, 2], -s[:, 2], zero, s[:, 2], c[:, 2], zero, zero, zero, one], -1)
+    return rx.reshape(-1, 3, 3) @ ry.reshape(-1, 3, 3) @ rz.reshape(-1, 3, 3)
+
+
+@pytest.mark.parametrize("name", [*ROBOTS, "pulleys"])
+def test_cable_lengths_equal_the_dynamics_lengths(name: str) -> None:
+    """The public inverse kinematics: ``cable_lengths`` equals ``Dynamics.lengths`` (the
+    pulleys' arcs included) at batch shapes (), (5,) and (2, 3); exported by the package."""
+    robot = _robot(name)
+    q = random_q(robot, np.random.default_rng(33), 6)
+    want = cablecap.dynamics(robot, q).lengths
+    np.testing.assert_allclose(cablecap.cable_lengths(robot, q), want, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(
+        cable_lengths(robot, q.reshape(2, 3, -1)), want.reshape(2, 3, -1), rtol=1e-13, atol=0
+    )
+    assert cable_lengths(robot, q[0]).shape == (robot.n_cables,)
+    assert cablecap.cable_lengths is cable_lengths and "cable_lengths" in cablecap.__all__
+
+
+def test_cable_lengths_equal_anchor_to_attachment_distances() -> None:
+    """The spatial robot (point anchors, one body): ``cable_lengths`` equals
+    ``|a_i - (x + R b_i)|`` computed here in numpy from the model's numbers, to 1e-14 m."""
+    robot = paper_spatial()
+    rng = np.random.default_rng(34)
+    q = np.concatenate([rng.uniform(0.2, 0.8, (50, 3)), rng.uniform(-1.0, 1.0, (50, 3))], 1)
+    base = np.array([c.attachments[0].location for c in robot.cables])
+    local = np.array([c.attachments[1].location for c in robot.cables])
+    moved = q[:, None, :3] + np.einsum("nij,mj->nmi", _euler_xyz(q[:, 3:]), local)
+    want = np.linalg.norm(base[None] - moved, axis=-1)
+    np.testing.assert_allclose(cable_lengths(robot, q), want, rtol=0, atol=1e-14)

@@ -5,20 +5,25 @@ then the acceleration they give by forward dynamics (eq. 1), so the wrench to re
 known independently. The QP and the LP are checked against independent solvers (DAQP, a
 dual active-set QP solver, and HiGHS' simplex, both called here per pose), infeasibility
 against cablecap's capacity margin (eq. 5), the closed forms against a per-pose reading of
-Pott's algorithms.
+Pott's algorithms, and their compiled kernel against the numpy route it replaces
+(including near-singular poses, which it hands back to that route).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
+import importlib.util
+from pathlib import Path
 
 import daqp
 import highspy
+import jax
 import numpy as np
 import pytest
 
 import cablecap
+from cablecap._batch import batched
 from cablecap._errors import InputError
 
 # The module, not the function cablecap.tensions of the same name.
@@ -430,3 +435,100 @@ def test_more_redundancy_than_the_paper_robots(d: int, m: int) -> None:
     assert 0 < feasible.sum() < n  # both kinds drawn
     np.testing.assert_array_equal(qp_ok, feasible)
     np.testing.assert_array_equal(lp_ok, feasible)
+
+
+# ---------------------------------------------------------------------------------------------
+# The compiled kernels against the numpy route they replace
+# ---------------------------------------------------------------------------------------------
+
+#: The benchmark's 8-cable robots (IPAnema-like, fully constrained; CoGiRo-like, suspended).
+_spec = importlib.util.spec_from_file_location(
+    "bench_tensions", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_tensions.py"
+)
+bench = importlib.util.module_from_spec(_spec)  # type: ignore[arg-type]
+_spec.loader.exec_module(bench)  # type: ignore[union-attr]
+EIGHT = {"ipanema": bench.ipanema_like(), "cogiro": bench.cogiro_like()}
+
+
+def numpy_path(
+    robot: cablecap.Robot,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    qddot: np.ndarray,
+    method: str,
+    w_ext: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forces, feasibility and residual of ``method`` by the numpy route (the batched
+    problem, then the method's ``_SOLVERS`` entry and ``_accept``), which the compiled
+    kernels replace and still use where they cannot trust their own factorization."""
+    ext = np.zeros_like(q) if w_ext is None else w_ext
+    joints = tensions_module.joint_columns(robot, split=method == "min_sum")
+    with jax.enable_x64(True):
+        x, ok, residual, _ = tensions_module._solve_numpy(
+            robot, q, qdot, qddot, ext, method, joints
+        )
+    return x, ok, residual
+
+
+def assert_same_forces(r: cablecap.Tensions, want: tuple, scale: float) -> None:
+    """The same poses feasible, their residuals within 1e-9 of ``scale``, and their forces
+    too, or for the LP (whose optimum need not be unique) their sums."""
+    x, ok, residual = want
+    np.testing.assert_array_equal(r.feasible, ok)
+    np.testing.assert_allclose(r.residual, residual, rtol=0, atol=1e-9 * scale)
+    if r.method == "min_sum":
+        np.testing.assert_allclose(r.forces.sum(-1), x.sum(-1), rtol=0, atol=1e-9 * scale)
+        assert np.isnan(r.forces).tolist() == np.isnan(x).tolist()
+    else:
+        np.testing.assert_allclose(r.forces, x, rtol=0, atol=1e-9 * scale)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_fused_kernels_equal_the_numpy_path(solved, method: str) -> None:
+    """On the 10,000 random motions, every method computed in one compiled program
+    (dynamics by projected Newton-Euler, normal equations, faces or closed forms,
+    acceptance) finds forces at the same poses as the numpy route, equal to 1e-9 of the
+    largest bound."""
+    robot, mo, got = solved
+    want = numpy_path(robot, mo.q, mo.qdot, mo.qddot, method)
+    assert_same_forces(got[method], want, mo.hi.max())
+
+
+@pytest.mark.parametrize("name", list(EIGHT))
+def test_fused_kernels_on_eight_cables(name: str) -> None:
+    """The benchmark's 8-cable robots (129 QP faces a pose), at motions driven by forces
+    up to 1.5 times the half-range off centre (many outside the bounds, so the improved
+    closed form's passes fix one and two cables): every method equals the numpy route to
+    1e-9 of the largest bound."""
+    robot = EIGHT[name]
+    mo = draw(robot, 2048, seed=23, spread=1.5)
+    for method in METHODS:
+        r = cablecap.tensions(robot, mo.q, mo.qdot, mo.qddot, method=method)
+        assert 0.2 < r.feasible.mean() < 0.95, method  # both kinds of pose
+        assert_same_forces(r, numpy_path(robot, mo.q, mo.qdot, mo.qddot, method), mo.hi.max())
+
+
+def test_near_singular_poses_are_solved_again_by_numpy() -> None:
+    """Towards the Euler angles' gimbal lock (b = pi/2: the a and c axes align, A loses a
+    rank) the normal equations lose cond(A)^2 eps: from some b on the compiled kernels no
+    longer trust their factor and those poses are solved again by the QR (or, at the lock,
+    the SVD) of the numpy route. Every pose of the sweep, on either side, equals the numpy
+    route to 1e-9 of the largest bound (wrenches drawn in A's range: w_ext = A f - G)."""
+    robot = EIGHT["ipanema"]
+    gap = np.concatenate([np.logspace(-1, -9, 17), [0.0]])
+    q = np.tile([0.1, -0.2, 1.0, 0.3, 0.0, -0.4], (len(gap), 1))
+    q[:, 4] = np.pi / 2 - gap
+    still = np.zeros_like(q)
+    dyn = cablecap.dynamics(robot, q)
+    f = np.random.default_rng(24).uniform(dyn.f_min, dyn.f_max)
+    ext = np.einsum("nmd,nm->nd", -dyn.L, f) - dyn.G
+    with jax.enable_x64(True):
+        kernel = batched(
+            robot, tensions_module._closed_last, q, still, still, ext, static=("closed_form",)
+        )
+    trusted = kernel["exact"]
+    assert trusted[0] and not trusted[-4:].any()  # both routes taken
+    for method in METHODS:
+        r = cablecap.tensions(robot, q, still, still, method=method, w_ext=ext)
+        assert_same_forces(r, numpy_path(robot, q, still, still, method, ext), dyn.f_max.max())
+        assert r.feasible.any(), method  # not vacuous

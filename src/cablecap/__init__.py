@@ -24,7 +24,7 @@ from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 if TYPE_CHECKING:
     from .bounds import SeacmBounds
-    from .dynamics import Dynamics, dynamics
+    from .dynamics import Dynamics, cable_lengths, dynamics
     from .mcs import mcs, mcs_dataset
     from .metrics import (
         acm,
@@ -66,6 +66,7 @@ if TYPE_CHECKING:
 _LAZY: dict[str, str] = {
     "SeacmBounds": "bounds",
     "Dynamics": "dynamics",
+    "cable_lengths": "dynamics",
     "dynamics": "dynamics",
     "mcs": "mcs",
     "mcs_dataset": "mcs",
@@ -176,6 +177,7 @@ __all__ = [
     "Trajectory",
     "acm",
     "box",
+    "cable_lengths",
     "capability_map",
     "capability_radius",
     "capacity_margin",

@@ -25,6 +25,7 @@ from . import _soa as s
 from ._batch import batched, check_q
 from ._jax import float64
 from ._soa import Mat, Scalar, Vec
+from .joints import JointType
 from .model import Cable, Pulley, Robot
 
 Array = jax.Array
@@ -53,6 +54,66 @@ def is_dense(d: int) -> bool:
 # ---------------------------------------------------------------------------------------------
 
 
+@jax.custom_jvp
+def _sincos(x: Array) -> tuple[Array, Array]:
+    """``(sin x, cos x)``, materialized: XLA's CPU fusion recomputes a sine inside every
+    consumer of it (one 6-DoF inverse dynamics held 73 sines of 3 angles, at 3-4 times an
+    add's cost each), so they are computed once and read, and so are the derivatives'."""
+    out: tuple[Array, Array] = jax.lax.optimization_barrier((jnp.sin(x), jnp.cos(x)))
+    return out
+
+
+@_sincos.defjvp
+def _sincos_jvp(
+    primals: tuple[Array], tangents: tuple[Array]
+) -> tuple[tuple[Array, Array], tuple[Array, Array]]:
+    (x,), (t,) = primals, tangents
+    sin, cos = _sincos(x)
+    return (sin, cos), (cos * t, -sin * t)
+
+
+def _joint_transform(jt: JointType, qj: Sequence[Scalar]) -> tuple[Mat, Vec]:
+    """``jt.transform(qj)`` with its sines and cosines through :func:`_sincos`: the joint's
+    transform traced to a jaxpr and replayed, every ``sin``/``cos`` of one argument read
+    from one materialized pair (the transform's trace-time constants kept as they are)."""
+    rot, p = jt.transform(qj)
+    leaves, tree = jax.tree.flatten((rot, p))
+    live = [i for i, x in enumerate(leaves) if not isinstance(x, float)]
+    if not live:
+        return rot, p
+
+    def arrays(*x: Array) -> list[Array]:
+        got = jax.tree.leaves(jt.transform(list(x)))
+        return [jnp.asarray(got[i]) for i in live]
+
+    args = [jnp.asarray(x) for x in qj]
+    closed = jax.make_jaxpr(arrays)(*args)
+    env: dict[object, object] = dict(zip(closed.jaxpr.constvars, closed.consts, strict=True))
+    env.update(zip(closed.jaxpr.invars, args, strict=True))
+    pairs: dict[object, tuple[Array, Array]] = {}
+
+    def read(v: object) -> object:
+        return v.val if isinstance(v, jcore.Literal) else env[v]
+
+    for eqn in closed.jaxpr.eqns:
+        name = eqn.primitive.name
+        if name in ("sin", "cos"):
+            arg = eqn.invars[0]
+            if arg not in pairs:
+                pairs[arg] = _sincos(read(arg))
+            env[eqn.outvars[0]] = pairs[arg][0 if name == "sin" else 1]
+            continue
+        # A transform is elementwise arithmetic on its coordinates: primitives without
+        # sub-jaxprs, whose equation parameters are their bind parameters.
+        got = eqn.primitive.bind(*[read(v) for v in eqn.invars], **eqn.params)
+        outs = got if eqn.primitive.multiple_results else [got]
+        env.update(zip(eqn.outvars, outs, strict=True))
+    for i, v in zip(live, closed.jaxpr.outvars, strict=True):
+        leaves[i] = read(v)
+    out: tuple[Mat, Vec] = jax.tree.unflatten(tree, leaves)
+    return out
+
+
 def frames(robot: Robot, qs: Sequence[Scalar]) -> tuple[list[Mat], list[Vec]]:
     """World rotation (3 x 3) and origin (3) of every link's joint frame, base first."""
     rots: list[Mat] = [s.identity(3)]
@@ -62,7 +123,7 @@ def frames(robot: Robot, qs: Sequence[Scalar]) -> tuple[list[Mat], list[Vec]]:
         jt = lk.joint_type
         # Materialized once: otherwise XLA recomputes the sines and cosines inside every
         # consumer's fusion (every point and every derivative of the link).
-        r_j, p_j = s.barrier(jt.transform(qs[k0 : k0 + jt.dof]))
+        r_j, p_j = s.barrier(_joint_transform(jt, qs[k0 : k0 + jt.dof]))
         k0 += jt.dof
         r_p, o_p = rots[lk.parent], origins[lk.parent]
         offset = [s.add(s.const(x), p) for x, p in zip(lk.location, p_j, strict=True)]
@@ -421,6 +482,292 @@ def cable_jacobian_array(robot: Robot, qs: Sequence[Array]) -> tuple[Array, Arra
     summed = jnp.einsum("cs,s...->c...", owner, segments)
     per_cable = jnp.einsum("cs,js...->cj...", owner, jac)
     return summed, jnp.where(short[:, None], jnp.nan, per_cable)
+
+
+def _frames_flat(robot: Robot, qs: Sequence[Scalar]) -> list[Scalar]:
+    """Per link (base excluded), its joint frame's origin (3 entries) then its rotation
+    (9, row-major), flat."""
+    rots, origins = frames(robot, qs)
+    out: list[Scalar] = []
+    for rot, origin in zip(rots[1:], origins[1:], strict=True):
+        out += origin
+        out += [e for row in rot for e in row]
+    return out
+
+
+def _unflat(entries: Sequence[Scalar], k: int) -> tuple[Vec, Mat]:
+    """Link k's (from 1) origin and rotation out of :func:`_frames_flat`'s list."""
+    base = 12 * (k - 1)
+    origin = list(entries[base : base + 3])
+    return origin, [list(entries[base + 3 + 3 * a : base + 6 + 3 * a]) for a in range(3)]
+
+
+def _vee_product(a: Mat, b: Mat) -> Vec:
+    """``vee(a b^T)``, the entries (2, 1), (0, 2), (1, 0) of ``a b^T``: the world angular
+    velocity of a frame R when ``a = dR`` and ``b = R`` (``dR R^T`` is skew)."""
+    return [s.dot(a[2], b[1]), s.dot(a[0], b[2]), s.dot(a[1], b[0])]
+
+
+def _cross(a: Sequence[Scalar], b: Sequence[Scalar]) -> Vec:
+    """``a x b`` (3 entries each)."""
+    return [
+        s.sub(s.mul(a[1], b[2]), s.mul(a[2], b[1])),
+        s.sub(s.mul(a[2], b[0]), s.mul(a[0], b[2])),
+        s.sub(s.mul(a[0], b[1]), s.mul(a[1], b[0])),
+    ]
+
+
+class FrameMotion(NamedTuple):
+    """Every link's frame at a batch of poses with its first derivatives, entries over the
+    batch (lists indexed by link, the base first; index 0 is the fixed base frame).
+
+    Attributes
+    ----------
+    rots : per link, its world rotation R_k (3 x 3).
+    origins : per link, its joint frame's origin o_k (3).
+    axes : per link, per coordinate j, the world angular velocity of the frame per unit
+        qdot_j, ``w_kj = vee(dR_k/dq_j R_k^T)`` (3 entries; constants 0.0 where q_j does
+        not move the link).
+    shifts : per link, per coordinate j, the origin's velocity per unit qdot_j,
+        ``do_k/dq_j`` (3).
+
+    A point fixed in link k at world offset ``r = R_k b`` from the origin moves by
+    ``dp/dq_j = do_k/dq_j + w_kj x r``: one pass of forward-mode derivatives of the frames
+    serves every cable attachment and centre of mass (no derivative per point).
+    """
+
+    rots: list[Mat]
+    origins: list[Vec]
+    axes: list[list[Vec]]
+    shifts: list[list[Vec]]
+
+
+def frame_motion(robot: Robot, qs: Sequence[Array]) -> FrameMotion:
+    """The links' frames and their first derivatives at poses ``qs`` (d entries over the
+    batch): :class:`FrameMotion`."""
+    d = len(qs)
+    values, partials = _partials(lambda x: _frames_flat(robot, x), qs)
+    rots: list[Mat] = [s.identity(3)]
+    origins: list[Vec] = [[0.0, 0.0, 0.0]]
+    axes: list[list[Vec]] = [[[0.0, 0.0, 0.0]] * d]
+    shifts: list[list[Vec]] = [[[0.0, 0.0, 0.0]] * d]
+    for k in range(1, len(robot.links) + 1):
+        origin, rot = _unflat(values, k)
+        rots.append(rot)
+        origins.append(origin)
+        moved = [_unflat(p, k) for p in partials]
+        axes.append([_vee_product(drot, rot) for _, drot in moved])
+        shifts.append([dorigin for dorigin, _ in moved])
+    # Materialized, as every cable and link reads them (see _soa.barrier); not the shifts,
+    # which for a translation are the derivative's exact 1.0, folded by XLA where visible.
+    rots, origins, axes = s.barrier((rots, origins, axes))
+    return FrameMotion(rots, origins, axes, shifts)
+
+
+def _point_partials(motion: FrameMotion, link: int, offset: Sequence[Scalar]) -> list[Vec]:
+    """``dp/dq_j`` (3 entries, per coordinate j) of the point at world offset ``offset``
+    from link ``link``'s origin."""
+    return [
+        [s.add(t, c) for t, c in zip(shift, _cross(axis, offset), strict=True)]
+        for axis, shift in zip(motion.axes[link], motion.shifts[link], strict=True)
+    ]
+
+
+def _pulley_partials(
+    pulley: Pulley, motion: FrameMotion, link: int, offset: Vec, point: Vec, like: Array
+) -> tuple[Array, Vec]:
+    """A base pulley's segment (:func:`_pulley_length`) to ``point``, fixed in link
+    ``link`` at world offset ``offset``: its length and its partials (d entries), the
+    length's gradient in the point (three forward-mode passes) times the point's."""
+
+    def length(*p: Array) -> Array:
+        return jnp.asarray(_pulley_length(pulley, list(p)))
+
+    at = tuple(s.as_array(x, like) for x in point)
+    units = [
+        tuple(jnp.ones_like(like) if a == b else jnp.zeros_like(like) for b in range(3))
+        for a in range(3)
+    ]
+    grad = [jax.jvp(length, at, e)[1] for e in units]
+    d = len(motion.axes[0])
+    if link == 0:
+        return length(*at), [0.0] * d
+    return length(*at), [s.dot(grad, dp) for dp in _point_partials(motion, link, offset)]
+
+
+def cable_rows(
+    robot: Robot, qs: Sequence[Array], motion: FrameMotion | None = None
+) -> tuple[list[Scalar], Mat]:
+    """:func:`cable_jacobian`'s lengths (m) and L (m x d, NaN rows where a segment has no
+    direction) from the frames' derivatives (:func:`frame_motion`, or ``motion`` if given)
+    instead of a derivative pass per cable segment. A straight segment from ``p_a`` to
+    ``p_b``, unit direction u, changes length by ``dl/dq_j = u . (dp_b/dq_j - dp_a/dq_j)``
+    with ``dp/dq_j = do/dq_j + w_j x r``, so ``dl/dq_j = u . do_b/dq_j + w_bj . (r_b x u)``
+    less the same for the end a: a cross product per end and two 3-term dots per coordinate
+    that moves it. A base pulley's segment: :func:`_pulley_partials`. For the dense form
+    (:data:`DENSE_DOF`) this is :func:`cable_jacobian`."""
+    if is_dense(len(qs)):
+        return cable_jacobian(robot, qs)
+    like = qs[0]
+    d = len(qs)
+    motion = frame_motion(robot, qs) if motion is None else motion
+    lengths: list[Scalar] = []
+    rows: Mat = []
+    for cable, path in zip(robot.cables, robot.attachment_points(), strict=True):
+        offsets = [s.apply(motion.rots[k], [s.const(x) for x in loc]) for k, loc in path]
+        points = [
+            [s.add(o, r) for o, r in zip(motion.origins[k], off, strict=True)]
+            for (k, _), off in zip(path, offsets, strict=True)
+        ]
+        row: Vec = [0.0] * d
+        parts: list[Scalar] = []
+        if cable.pulley is not None:
+            part, row = _pulley_partials(
+                cable.pulley, motion, path[0][0], offsets[0], points[0], like
+            )
+            parts.append(part)
+        for i in range(len(path) - 1):
+            diff = [s.sub(y, x) for x, y in zip(points[i], points[i + 1], strict=True)]
+            sq = jnp.asarray(s.dot(diff, diff))
+            # sqrt of a sum of squares with a safe gradient at 0: the pose is NaN'd below.
+            length = jnp.sqrt(jnp.where(sq > 0, sq, 1.0)) * (sq > 0)
+            parts.append(length)
+            u = [s.mul(x, 1.0 / jnp.where(sq > 0, length, 1.0)) for x in diff]
+            ends = [(path[e][0], sign, offsets[e]) for e, sign in ((i + 1, 1.0), (i, -1.0))]
+            ends = [(k, sign, off) for k, sign, off in ends if k]
+            arms = [_cross(off, u) for _, _, off in ends]
+            # Materialized: every coordinate's entry reads them (see _soa.barrier).
+            u, arms = s.barrier((u, arms))
+            for (k, sign, _), arm in zip(ends, arms, strict=True):
+                for j in range(d):
+                    term = s.add(s.dot(motion.shifts[k][j], u), s.dot(motion.axes[k][j], arm))
+                    row[j] = s.add(row[j], s.mul(sign, term))
+        short = functools.reduce(jnp.logical_or, [p < ZERO_LENGTH for p in parts])
+        lengths.append(s.total(parts))
+        rows.append([jnp.where(short, jnp.nan, s.as_array(x, like)) for x in row])
+    return lengths, rows
+
+
+def inverse_dynamics(
+    robot: Robot,
+    qs: Sequence[Array],
+    qds: Sequence[Array],
+    qdds: Sequence[Array],
+    motion: FrameMotion | None = None,
+) -> Vec:
+    """``M(q) qdd + C(q, qdot) + G(q)`` (d entries over the batch) at poses ``qs`` moving
+    with speeds ``qds`` and accelerations ``qdds`` (d entries each), without forming M or
+    the Christoffel symbols N; ``motion``: the frames' derivatives at ``qs``
+    (:func:`frame_motion`) when the caller has them.
+
+    Projected Newton-Euler (Kane's equations), in the world frame. Link k's frame turns
+    with the axes w_kj and its origin moves with do_k/dq_j (:class:`FrameMotion`); a
+    forward-mode derivative of the frames along qdot, and one of that along qdot again,
+    give Rdot, and the accelerations at qdd = 0, Rddot_0 and oddot_0. The angular velocity
+    is ``omega = vee(Rdot R^T)``, the angular acceleration
+    ``alpha = vee(Rddot_0 R^T + Rdot Rdot^T) + sum_j w_kj qdd_j`` (the skew
+    ``d/dt (Rdot R^T)``), and the centre of mass, at world offset ``r = R c_k`` from the
+    origin, accelerates by ``a = oddot_0 + Rddot_0 c_k + sum_j do_k/dq_j qdd_j
+    + (sum_j w_kj qdd_j) x r``. The link's force ``F = m_k (a - g)`` and moment about its
+    centre of mass ``T = I alpha + omega x I omega`` (``I = R I_k R^T``, applied in the
+    body frame) then contribute ``do_k/dq_j . F + w_kj . (r x F + T)`` to coordinate j:
+    the Lagrangian's eq. (1) term for term, the springs' share of G added as in
+    :func:`mass_and_gravity`. Costs a few first and second derivatives of the frames, not
+    the d^2 entries of M and d^3 of N."""
+    like = qs[0]
+    d = len(qs)
+    motion = frame_motion(robot, qs) if motion is None else motion
+
+    def flat(*xs: Array) -> list[Array]:
+        return [s.as_array(v, like) for v in _frames_flat(robot, xs)]
+
+    def rate(*xs: Array) -> list[Array]:
+        return jax.jvp(flat, tuple(xs), tuple(qds))[1]
+
+    rates, bias = s.barrier(jax.jvp(rate, tuple(qs), tuple(qds)))
+    out: Vec = [0.0] * d
+    gravity = [s.const(g) for g in robot.gravity]
+    for k, lk in enumerate(robot.links, 1):
+        rot, axes, shifts = motion.rots[k], motion.axes[k], motion.shifts[k]
+        rot_t = s.transpose(rot)
+        oddot, rddot = _unflat(bias, k)
+        _, rdot = _unflat(rates, k)
+        omega = _vee_product(rdot, rot)
+        turn = [
+            s.total([s.mul(w[a], x) for w, x in zip(axes, qdds, strict=True)]) for a in range(3)
+        ]
+        alpha = [
+            s.add(s.add(x, y), t)
+            for x, y, t in zip(
+                _vee_product(rddot, rot), _vee_product(rdot, rdot), turn, strict=True
+            )
+        ]
+        com = [s.const(x) for x in lk.com]
+        r = s.apply(rot, com)
+        accel = [
+            s.add(
+                s.add(o, s.dot(rddot[a], com)),
+                s.total([s.mul(t[a], x) for t, x in zip(shifts, qdds, strict=True)]),
+            )
+            for a, o in enumerate(oddot)
+        ]
+        accel = [s.add(x, y) for x, y in zip(accel, _cross(turn, r), strict=True)]
+        inertia: Mat = [[s.const(x) for x in row] for row in lk.inertia]
+        omega_b = s.apply(rot_t, omega)
+        spun = s.apply(inertia, omega_b)
+        torque_b = [
+            s.add(x, y)
+            for x, y in zip(
+                s.apply(inertia, s.apply(rot_t, alpha)), _cross(omega_b, spun), strict=True
+            )
+        ]
+        force = [s.mul(s.const(lk.mass), s.sub(accel[a], gravity[a])) for a in range(3)]
+        moment = [
+            s.add(x, y) for x, y in zip(_cross(r, force), s.apply(rot, torque_b), strict=True)
+        ]
+        # Materialized: every coordinate's term reads them (see _soa.barrier).
+        force, moment = s.barrier((force, moment))
+        for j in range(d):
+            term = s.add(s.dot(shifts[j], force), s.dot(axes[j], moment))
+            out[j] = s.add(out[j], term)
+    if robot.springs:
+        out = [s.add(o, w) for o, w in zip(out, _spring_wrench(robot, qs), strict=True)]
+    return out
+
+
+def _lengths_last(robot: Robot, q: Array) -> Array:
+    """Cable lengths ``(m, B)`` at poses ``q (d, B)``: the segments summed per cable."""
+    qs = list(q)
+    segments = _segments(robot, qs)
+    out: list[Scalar] = []
+    start = 0
+    for cable in robot.cables:
+        own = segments[start : start + _n_segments(cable)]
+        start += len(own)
+        out.append(s.total(own))
+    return s.stack(out, qs[0])
+
+
+@float64
+def cable_lengths(robot: Robot, q: ArrayLike) -> np.ndarray:
+    """Cable lengths at poses ``q``: the inverse kinematics alone, no derivatives.
+
+    Parameters
+    ----------
+    robot : the robot.
+    q : array, shape (..., d) — poses, in the robot's coordinates (m and rad).
+
+    Returns
+    -------
+    array, shape (..., m) — per cable the sum of its segments' lengths (m), the straight
+    runs between attachment points and, for a cable with a base pulley, the arc it wraps
+    plus the tangent run (:attr:`Dynamics.lengths`, without the Jacobian). A pulley whose
+    geometry is undefined at a pose (the next attachment on its swivel axis or inside its
+    circle) counts 0 for its segment there, as in :attr:`Dynamics.lengths`.
+    """
+    qa = check_q(robot, q)
+    lengths: np.ndarray = batched(robot, _lengths_last, qa)
+    return lengths
 
 
 def force_bounds(robot: Robot, qs: Sequence[Array]) -> tuple[list[Array], list[Array]]:

@@ -54,10 +54,25 @@ their forces, their wrench sets' generators (:func:`wrench_generators`) and a hy
 robot's actuator columns (:func:`joint_columns`) from here: one force allocation.
 
 Enumeration suits the small redundancy of most cable robots (the paper's planar robot: 33
-QP candidates per pose, the spatial one: 15); measured against per-pose solvers in
-``benchmarks/bench_tensions.py``. Robots with more candidates than :data:`MAX_CANDIDATES`
-are solved pose by pose by HiGHS: the LP through ``scipy.optimize.linprog``, the QP through
-``highspy`` (lazily imported: a dependency, loaded only when needed).
+QP candidates per pose, the spatial one: 15, an 8-cable spatial robot: 129); measured
+against per-pose solvers in ``benchmarks/bench_tensions.py``. Robots with more candidates
+than :data:`MAX_CANDIDATES` are solved pose by pose by HiGHS: the LP through
+``scipy.optimize.linprog``, the QP through ``highspy`` (lazily imported: a dependency,
+loaded only when needed).
+
+Two routes compute the same forces. For cable-only robots under
+:data:`cablecap.dynamics.DENSE_DOF` coordinates (and, for the QP and the LP, at most 2
+redundant cables) one compiled program per robot does everything pose by pose, batched:
+the wrench by projected Newton-Euler (:func:`cablecap.dynamics.inverse_dynamics`, no M
+or Christoffel symbols), A from the frames' derivatives
+(:func:`cablecap.dynamics.cable_rows`), the normal equations ``A A^T`` scaled to a unit
+diagonal and factored by an unrolled Cholesky (:func:`_normal`), the closed forms or the
+faces, and the acceptance test (:func:`_closed_last`, :func:`_faces_last`). The normal
+equations lose cond(A A^T) eps where a QR loses cond(A) eps, so a pose whose scaled
+condition number may exceed :data:`NORMAL_COND_MAX` (near a singularity of A) is solved
+again by the other route: A from :func:`cablecap.dynamics.cable_rows` too, then numpy's
+QR, or SVD where the QR cannot tell the rank (:func:`_least_norm`). Other robots take
+that route for every pose.
 """
 
 from __future__ import annotations

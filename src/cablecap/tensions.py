@@ -729,15 +729,12 @@ def _accepted(
     ``(a, w, lo, hi)``: forces within rounding of their bounds clipped onto them, the pose
     feasible when they produce the wrench to :data:`WRENCH_RTOL`. Returns the kernels'
     outputs: forces ``(m, B)`` (NaN where infeasible), feasible, residual, ``exact``
-    ``(B,)`` (also True where A has a NaN entry: a zero-length cable, no forces either
-    way) and the wrench ``(d, B)``."""
+    ``(B,)`` and the wrench ``(d, B)``. A pose with a NaN row of A (a zero-length cable)
+    has NaN normal equations, so it is not ``exact``: the numpy route flags it."""
     scale = _bound_scale(lo, hi)
     f = [s.as_array(x, scale) for x in forces]
     like = f[0]
     tol = BOUND_RTOL * scale
-    finite = functools.reduce(
-        jnp.logical_and, [jnp.isfinite(s.as_array(e, like)) for row in a for e in row]
-    )
     inside = functools.reduce(
         jnp.logical_and,
         [(fc >= x - tol) & (fc <= y + tol) for fc, x, y in zip(f, lo, hi, strict=True)],
@@ -758,7 +755,7 @@ def _accepted(
         "feasible": feasible,
         "residual": jnp.where(feasible, residual, jnp.nan),
         "wrench": s.stack(w, like),
-        "exact": exact | ~finite,
+        "exact": exact,
     }
 
 

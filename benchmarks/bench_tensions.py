@@ -13,12 +13,12 @@ uniformly within the bounds, the acceleration by forward dynamics, as in
 tests/test_tensions.py), inside the frame, tilted up to 0.2 rad. Each method solves them
 in one batched call (its dynamics included, compilation excluded: one warm-up call
 first), best of ``--repeat``; printed per pose: the wall time and the process's CPU time
-(both cores' work: the machine may be shared, so the load average is printed too). The
-closed forms also print how often they find forces at these feasible points (the exact
-methods always do). WireX's 0.7-2.5 us per pose are its authors' figures for its C++
-closed forms (reference figures, not measured here). The linprog baseline solves the
-min-sum LP pose by pose (HiGHS) on the first ``--sample`` poses, given A, w and the bounds
-(its dynamics not counted, which favours it).
+(all its threads' work: the machine may be shared, so the load average is printed too).
+Also printed: how often each method finds forces at these feasible points (the exact
+methods always do). The WireX line is the 0.7-2.5 us per pose given for WireX's C++
+tension distribution, a reference figure, not measured here. The linprog baseline solves
+the min-sum LP pose by pose (HiGHS) on the first ``--sample`` poses, given A, w and the
+bounds (its dynamics not counted, which favours it).
 
     python benchmarks/bench_tensions.py [--sizes 1000 100000] [--repeat 3] [--sample 200]
 """
@@ -41,7 +41,7 @@ from cablecap.dynamics import cable_lengths
 
 METHODS = ("closed_form", "improved_closed_form", "min_norm", "min_sum")
 
-#: WireX's own figures for its C++ closed forms, us per pose: reference, not measured here.
+#: The figures given for WireX's C++ tension distribution, us per pose: a reference.
 WIREX_US = (0.7, 2.5)
 
 
@@ -160,16 +160,16 @@ def linprog_us(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray, k: 
 def bench(robot: Robot, sizes: list[int], repeat: int, sample: int) -> None:
     q, qdot, qddot, a, w, lo, hi = motions(robot, max(sizes))
     base = linprog_us(a, w, lo, hi, min(sample, len(q)))
-    print(f"\n{robot.name} (d = {robot.dof}, m = {robot.n_cables})")
-    print(f"  {'':<28}" + "".join(f"{f'{n:,} poses: wall   cpu':>26}" for n in sizes) + "   found")
+    print(f"\n{robot.name} (d = {robot.dof}, m = {robot.n_cables}), us per pose, wall / CPU")
+    print(f"  {'':<34}" + "".join(f"{f'{n:,} poses':>22}" for n in sizes) + "   found")
 
     def row(label: str, call: Callable[[int], object], found: str = "") -> None:
         cells = ""
         for n in sizes:
             call(n)  # warm-up: compiles this chunk size
             wall, cpu = best_of(repeat, lambda n=n: call(n))
-            cells += f"{wall / n * 1e6:14.3f} {cpu / n * 1e6:8.3f} us"
-        print(f"  {label:<28}{cells}   {found}")
+            cells += f"{wall / n * 1e6:13.3f} / {cpu / n * 1e6:6.3f}"
+        print(f"  {label:<34}{cells}   {found}")
 
     row("cable_lengths (IK)", lambda n: cable_lengths(robot, q[:n]))
     for method in METHODS:
@@ -179,8 +179,9 @@ def bench(robot: Robot, sizes: list[int], repeat: int, sample: int) -> None:
 
         found = f"{100 * call(max(sizes)).feasible.mean():5.1f} %"
         row(f"tensions({method!r})", call, found)
-    print(f"  {'WireX C++ closed forms':<28}{f'{WIREX_US[0]}-{WIREX_US[1]} us (reference)':>26}")
-    print(f"  {'scipy linprog per pose':<28}{base:>23.1f} us   (on {min(sample, len(q))} poses)")
+    wirex = f"{WIREX_US[0]}-{WIREX_US[1]}"
+    print(f"  {'WireX C++ (reference, not run)':<34}{wirex:>13}")
+    print(f"  {'scipy linprog per pose':<34}{base:>13.1f}   (on {min(sample, len(q))} poses)")
 
 
 def main() -> None:

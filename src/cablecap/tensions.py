@@ -100,6 +100,7 @@ from .dynamics import (
     cable_rows,
     dynamics,
     force_bounds,
+    frame_motion,
     inverse_dynamics,
     is_dense,
     joint_actuation,
@@ -474,11 +475,13 @@ def _problem(
 ) -> tuple[Mat, Vec, list[jax.Array], list[jax.Array]]:
     """At poses ``q (d, B)`` with speeds, accelerations and external wrenches ``(d, B)``:
     A = -L^T (d x m entries), the wrench ``M qdd + C + G + w_ext`` (d) and the force
-    bounds (m each) of eq. (1), entries over the batch."""
+    bounds (m each) of eq. (1), entries over the batch: A and the wrench from one pass of
+    the frames' derivatives (:func:`cablecap.dynamics.frame_motion`)."""
     qs = list(q)
-    _, rows = cable_rows(robot, qs)
+    motion = frame_motion(robot, qs)
+    _, rows = cable_rows(robot, qs, motion)
     a = [[s.neg(row[i]) for row in rows] for i in range(robot.dof)]
-    need = inverse_dynamics(robot, qs, list(qd), list(qdd))
+    need = inverse_dynamics(robot, qs, list(qd), list(qdd), motion)
     wrench = [s.add(n, e) for n, e in zip(need, list(ext), strict=True)]
     lo, hi = force_bounds(robot, qs)
     return a, wrench, lo, hi

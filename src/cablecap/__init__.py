@@ -24,7 +24,7 @@ from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 if TYPE_CHECKING:
     from .bounds import SeacmBounds
-    from .dynamics import Dynamics, dynamics
+    from .dynamics import Dynamics, cable_lengths, dynamics
     from .grid import Grid, make_grid
     from .mcs import mcs, mcs_dataset
     from .metrics import (
@@ -65,6 +65,7 @@ if TYPE_CHECKING:
 _LAZY: dict[str, str] = {
     "SeacmBounds": "bounds",
     "Dynamics": "dynamics",
+    "cable_lengths": "dynamics",
     "dynamics": "dynamics",
     "mcs": "mcs",
     "mcs_dataset": "mcs",
@@ -168,6 +169,7 @@ __all__ = [
     "Trajectory",
     "acm",
     "box",
+    "cable_lengths",
     "capability_map",
     "capability_radius",
     "capacity_margin",

@@ -25,7 +25,8 @@ from typer.testing import CliRunner
 import cablecap
 import strict_json
 from cablecap import _cache
-from cablecap.cli import _kernels, app
+from cablecap.cli import app
+from cablecap.cli._app import kernels
 
 POSE = ["pose", "paper-planar", "--q", "0,150", "--deg", "--json"]
 OPTIONS = (
@@ -94,7 +95,7 @@ def test_cli_cache_dir_option_and_restored_options(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """--cache-dir (in this process, through CliRunner): JAX's options are set once the
-    command has checked its input (``_kernels``) and put back when it ends."""
+    command has checked its input (``cli._app.kernels``) and put back when it ends."""
     monkeypatch.delenv(_cache.NO_CACHE_ENV, raising=False)
     before = {name: getattr(jax.config, name) for name in OPTIONS}
     seen: dict[str, object] = {}
@@ -102,7 +103,7 @@ def test_cli_cache_dir_option_and_restored_options(
     @app.command("_probe", hidden=True)
     def probe(ctx: typer.Context) -> None:
         assert {name: getattr(jax.config, name) for name in OPTIONS} == before
-        _kernels(ctx)
+        kernels(ctx)
         seen.update({name: getattr(jax.config, name) for name in OPTIONS})
 
     try:

@@ -1,0 +1,222 @@
+"""``cablecap trajectory`` and ``cablecap validate-mcs``: motions along a path and the
+simulation check of the maximum controllable speed."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from .. import _choices, _json
+from .._curve import check_waypoint_path
+from .._errors import InputError
+from .._progress import counter
+from ..grid import make_grid
+from ._app import Bar, Command, app, guard, kernels
+from ._inputs import (
+    CableSetOpt,
+    FMaxOpt,
+    FMinOpt,
+    GravityOpt,
+    ModelArg,
+    QuietOpt,
+    TauMaxOpt,
+    axes_grid,
+    load_model,
+    read_waypoints,
+)
+
+
+@app.command(cls=Command)
+@guard
+def trajectory(
+    ctx: typer.Context,
+    model: ModelArg,
+    out: Annotated[Path, typer.Option("--out", help="output NetCDF file (.nc)")],
+    waypoints: Annotated[
+        str | None,
+        typer.Option(help='waypoints "q;q;...", each q comma-separated in the robot\'s order'),
+    ] = None,
+    path: Annotated[
+        Path | None,
+        typer.Option(
+            "--path", help="waypoints file: .npy (k, d) array, or CSV (one waypoint a line)"
+        ),
+    ] = None,
+    deg: Annotated[bool, typer.Option("--deg", help="angles given in degrees")] = False,
+    n: Annotated[int, typer.Option("--n", help="grid points along the path")] = 301,
+    method: Annotated[
+        str, typer.Option(help="tension method: min_norm, min_sum, closed_form, ...")
+    ] = "min_norm",
+    figures: Annotated[
+        Path | None,
+        typer.Option(help="folder for the figures (phase plane, tensions; PNG and PDF)"),
+    ] = None,
+    quiet: QuietOpt = False,
+    f_min: FMinOpt = None,
+    f_max: FMaxOpt = None,
+    gravity: GravityOpt = None,
+    cable_set: CableSetOpt = None,
+    tau_max: TauMaxOpt = None,
+) -> None:
+    """The time-optimal motion along a path.
+
+    It is saved as NetCDF with its cable forces.
+
+    The waypoints are joined by a cubic spline (the polyline itself when collinear). The
+    Dataset holds the exact profile (TOPP-RA in the available wrench set) and, beside it,
+    the conservative task scaling of eq. (21) on the same path without the MCS cap.
+    """
+    if out.suffix.lower() != ".nc":
+        raise InputError(f"--out {str(out)!r}: the file name must end in .nc")
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
+    # Checked here too, so that the message names the options as typed.
+    methods = _choices.TENSION_METHODS
+    if method not in methods:
+        raise InputError(f"--method must be one of {', '.join(methods)}, got {method!r}")
+    _choices.check_actuated_method(robot, method)
+    if n < 2:
+        raise InputError(f"--n must be at least 2, got {n}")
+    w = read_waypoints(robot, waypoints, path, deg)
+    check_waypoint_path(robot, w, n)
+    kernels(ctx)
+    from ..motion import trajectory as motion
+
+    with Bar(f"{robot.name}: trajectory", quiet=quiet) as bar:
+        ds = motion(robot, w, n=n, method=method, progress=bar)
+        bar("writing", 0, 1)
+        ds.to_netcdf(out)
+        bar.note(
+            f"{robot.name}: time-optimal {ds.attrs['duration_s']:.4g} s, conservative "
+            f"(eq. 21) {ds.attrs['conservative_duration_s']:.4g} s; wrote {out}"
+        )
+        if figures is not None:
+            bar("figures", 0, 1)
+            for written in _trajectory_figures(ds, figures):
+                bar.note(f"wrote {written}")
+
+
+def _trajectory_figures(ds: Any, folder: Path) -> list[Path]:
+    """The phase plane and the tensions of a :func:`cablecap.motion.trajectory`, PNG and PDF."""
+    import matplotlib.pyplot as plt
+
+    from .. import plot
+
+    robot, units = ds.attrs["robot"], ds.s.attrs["units"]
+    written: list[Path] = []
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    plot.phase_plane(
+        ds.s.values,
+        ds.sd.values,
+        ds.sd_max.values,
+        conservative=ds.conservative_sd.values,
+        ax=ax,
+        s_units=units if " " not in units else "",
+        title=f"{robot}: time-optimal {ds.attrs['duration_s']:.3g} s, "
+        f"conservative {ds.attrs['conservative_duration_s']:.3g} s",
+    )
+    written.extend(plot.save(fig, folder / "phase_plane"))
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    plot.tension_profiles(
+        ds.t.values,
+        ds.forces.values,
+        ds.f_min.values,
+        ds.f_max.values,
+        ax=ax,
+        cables=[str(c) for c in ds.cable.values],
+        title=f"{robot}: cable forces ({ds.attrs['tension_method']})",
+    )
+    written.extend(plot.save(fig, folder / "tensions"))
+    plt.close(fig)
+    return written
+
+
+#: Default grids of the MCS check for the built-in robots (the paper's, the spatial one
+#: at 0.02 m to keep the check quick).
+_VALIDATION_GRIDS = {
+    "paper-planar": (
+        {"q1": (-math.pi, math.pi, math.pi / 180), "q2": (-math.pi, math.pi, math.pi / 180)},
+        {},
+    ),
+    "paper-spatial": (
+        {"x": (0.0, 1.0, 0.02), "y": (0.0, 1.0, 0.02), "z": (0.0, 1.0, 0.02)},
+        {"a": 0.0, "b": 0.0, "c": 0.0},
+    ),
+}
+
+
+@app.command("validate-mcs", cls=Command)
+@guard
+def validate_mcs_command(
+    ctx: typer.Context,
+    model: ModelArg,
+    samples: Annotated[int, typer.Option(help="number of simulated states")] = 1000,
+    axis: Annotated[
+        list[str] | None, typer.Option("--axis", help="NAME=START:STOP:STEP (repeatable)")
+    ] = None,
+    fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
+    deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
+    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+    controllability: Annotated[
+        bool, typer.Option(help="also reach random nearby poses from rest (Theorem 2)")
+    ] = False,
+    quiet: QuietOpt = False,
+    f_min: FMinOpt = None,
+    f_max: FMaxOpt = None,
+    gravity: GravityOpt = None,
+    cable_set: CableSetOpt = None,
+    tau_max: TauMaxOpt = None,
+) -> None:
+    """Check the MCS by braking simulations.
+
+    Each brakes from V_max(q); the failures are counted.
+    """
+    robot = load_model(
+        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
+    )
+    if samples < 1:
+        raise InputError(f"--samples must be at least 1, got {samples}")
+    if axis:
+        grid = axes_grid(robot, axis, fix, deg)
+    elif model in _VALIDATION_GRIDS:
+        grid = make_grid(robot, *_VALIDATION_GRIDS[model])
+    else:
+        raise InputError(f"MODEL {model!r}: give the grid with --axis (and --fix)")
+    t0 = time.perf_counter()
+    kernels(ctx)
+    from dataclasses import asdict
+
+    from ..validate import positive_controllability, validate_mcs
+    from ..workspace import evaluate_grid
+
+    with Bar(f"{robot.name}: validate-mcs", quiet=quiet) as bar:
+        ds = evaluate_grid(
+            robot, grid, ("seacm", "kappa"), progress=counter(bar, "grid", grid.size)
+        )
+        out = asdict(validate_mcs(robot, ds, samples=samples, seed=seed, progress=bar))
+        if controllability:
+            check = positive_controllability(robot, ds, samples=samples, seed=seed, progress=bar)
+            out["controllability_success_rate"] = check.success_rate
+            out["controllability_worst_residual"] = check.worst_residual
+    out.update(robot=robot.name, grid_poses=grid.size, wall_time_s=time.perf_counter() - t0)
+    if as_json:
+        typer.echo(_json.dumps(out))
+    else:
+        typer.echo(
+            f"{robot.name}: {out['violations']} violations in {samples} braking manoeuvres "
+            f"from V_max (residual {out['residual_violations']}, excursion "
+            f"{out['excursion_violations']}); worst residual {out['worst_residual']:.2e}, "
+            f"worst excursion {out['worst_excursion']:.4f} of the radius"
+        )
+        if controllability:
+            typer.echo(
+                f"{robot.name}: nearby poses reached from rest (Theorem 2) in "
+                f"{100 * out['controllability_success_rate']:.1f} % of {samples} trials"
+            )

@@ -1,108 +1,41 @@
-"""Figures of the paper's Section 5 from cablecap results.
-
-Every helper draws on a given Matplotlib ``ax`` (or ``axes`` for the multi-panel one),
-creating a figure when none is given, and returns what it drew on; nothing here shows,
-prints or changes global settings, so callers and tests choose the backend.
-
-- :func:`condition_map`: a boolean workspace condition over two coordinates (Fig. 6).
-- :func:`metric_map`: a float metric over two coordinates with optional paths (Figs. 8, 10).
-- :func:`acceleration_set`: A_a(q, 0), the capability circle and Coriolis circles (Fig. 7).
-- :func:`capability_map`: the ACM estimate over path parameter and speed (Fig. 9).
-- :func:`path_profiles`: a quantity along several paths (Fig. 11).
-- :func:`overlay_profile`: one more speed profile on a drawn map, added to its legend.
-- :func:`phase_plane`: path speed over the path, the exact limit curve and profiles.
-- :func:`tension_profiles`: cable forces over time with their bounds.
-- :func:`slices`: x-y slices of a 3-D result at several heights (Figs. 13-15).
-- :func:`save`: PNG and PDF side by side.
-
-Coordinates whose ``units`` attribute is ``"rad"`` are shown in degrees.
-"""
+"""Maps over two coordinates: boolean conditions (Fig. 6), float metrics with paths (Figs.
+8, 10), the capability map over path and speed (Fig. 9) and slices of 3-D results (Figs.
+13-15)."""
 
 from __future__ import annotations
 
 import math
-import textwrap
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import xarray as xr
 
-from ._errors import InputError
-from .registry import readable
-from .workspace import components, volume_fraction
+from .._errors import InputError
+from ..registry import readable
+from ..workspace import components, volume_fraction
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Colormap
     from matplotlib.figure import Figure
-
-__all__ = [
-    "acceleration_set",
-    "capability_map",
-    "condition_map",
-    "metric_map",
-    "overlay_profile",
-    "path_profiles",
-    "phase_plane",
-    "save",
-    "slices",
-    "tension_profiles",
-]
-
-#: Colours of a boolean condition: outside, inside.
-CONDITION_COLORS = ("#dcdcdc", "#3b6ea8")
-#: Colour of poses with no (or non-positive) metric value.
-BLANK_COLOR = "#e8e8e8"
-#: Line colours of overlaid paths (drawn with a black outline, so they read on any map).
-PATH_COLORS = ("#e41a1c", "#00bfff", "#ff7f00", "#f781bf", "#ffffff", "#a65628")
-
-#: Legend text of the hatched region of :func:`capability_map` (Fig. 9).
-NEGATIVE_LABEL = r"$\hat\rho < 0$: not certified by eq. (21)"
-#: Legend texts of the paths' markers (Figs. 8, 10).
-STARTS = "start: circle, in its path's colour"
-ENDS = "end: square, in its path's colour"
-
-_FIGSIZE = (6.4, 5.0)
-
-
-# --------------------------------------------------------------------------- helpers
-
-
-def _new_ax(ax: Axes | None, figsize: tuple[float, float] = _FIGSIZE) -> Axes:
-    if ax is not None:
-        return ax
-    import matplotlib.pyplot as plt
-
-    _, new = plt.subplots(figsize=figsize, layout="constrained")
-    return new
-
-
-def units_text(units: str) -> str:
-    """Units as mathtext exponents: ``rad/s^2`` -> ``rad/s$^{2}$``."""
-    out: list[str] = []
-    for part in units.split("^"):
-        if out:
-            digits = ""
-            while part and (part[0].isdigit() or (part[0] == "-" and not digits)):
-                digits, part = digits + part[0], part[1:]
-            out.append(f"$^{{{digits}}}$" if digits else "^")
-        out.append(part)
-    return "".join(out)
-
-
-def _label(attrs: Mapping[str, Any], fallback: str, width: int = 45) -> str:
-    """``long_name [units]`` wrapped to ``width`` characters (colour bars are short); a
-    mixed unit (``"m/s^2 | rad/s^2"``) reads ``[m/s^2 and rad/s^2, mixed]``
-    (:func:`cablecap.registry.readable`)."""
-    name = str(attrs.get("long_name", fallback) or fallback)
-    units = readable(str(attrs.get("units", "")))
-    # Wrap the name only: a mathtext exponent split across lines would not render.
-    if len(name) > width:
-        name = "\n".join(textwrap.wrap(name, width))
-    return f"{name} [{units_text(units)}]" if units not in ("", "1") else name
+from ._style import (
+    BLANK_COLOR,
+    CONDITION_COLORS,
+    ENDS,
+    NEGATIVE_LABEL,
+    PATH_COLORS,
+    STARTS,
+    axis_label,
+    blank_cmap,
+    figure_of,
+    legend_below,
+    new_ax,
+    positive_values,
+    title_number,
+    units_text,
+)
 
 
 class _Coord:
@@ -220,42 +153,6 @@ def _condition_colorbar(
     cbar.ax.set_yticklabels(["outside", f"in {name}"])
 
 
-def _positive(values: np.ndarray) -> np.ma.MaskedArray:
-    """Mask NaN and non-positive values: zero capability is not a colour on the scale."""
-    values = np.asarray(values, dtype=float)
-    with np.errstate(invalid="ignore"):
-        return np.ma.masked_where(~(values > 0), values)
-
-
-def _blank_cmap(cmap: str | Colormap) -> Colormap:
-    import matplotlib as mpl
-
-    base = mpl.colormaps[cmap] if isinstance(cmap, str) else cmap
-    return base.with_extremes(bad=BLANK_COLOR)  # a copy: the registered map is untouched
-
-
-def _figure(ax: Axes) -> Figure:
-    fig = ax.get_figure()
-    if fig is None:  # pragma: no cover - an Axes always belongs to a figure
-        raise InputError("the Axes is not attached to a figure")
-    return fig  # type: ignore[return-value]
-
-
-# --------------------------------------------------------------------------- Fig. 6
-
-
-def _legend_below(ax: Axes, handles: list[Any], ncol: int = 3) -> None:
-    """A compact legend under the axes, out of the way of the map or contours."""
-    ax.legend(
-        handles=handles,
-        loc="upper left",
-        bbox_to_anchor=(0.0, -0.12),
-        ncol=ncol,
-        fontsize="small",
-        frameon=False,
-    )
-
-
 def condition_map(da: xr.DataArray, ax: Axes | None = None, title: str | None = None) -> Axes:
     """A boolean workspace condition (SW, PCW or WCW) over two coordinates (Fig. 6).
 
@@ -272,10 +169,10 @@ def condition_map(da: xr.DataArray, ax: Axes | None = None, title: str | None = 
     (periodic coordinates wrapping).
     """
     cx, cy = _map_coords(da)
-    ax = _new_ax(ax)
+    ax = new_ax(ax)
     mesh = _condition_mesh(ax, da, cx, cy)
     name = _short_name(da)
-    _condition_colorbar(_figure(ax), mesh, ax, name)
+    _condition_colorbar(figure_of(ax), mesh, ax, name)
     _finish_map(ax, cx, cy)
     fraction = volume_fraction(da)
     n = components(da)
@@ -284,9 +181,6 @@ def condition_map(da: xr.DataArray, ax: Axes | None = None, title: str | None = 
     summary = f"{100 * fraction:.1f} % of poses, {regions}"
     ax.set_title(f"{head}: {summary}" if head else summary)
     return ax
-
-
-# --------------------------------------------------------------------------- Figs. 8, 10
 
 
 def _split_periodic(points: np.ndarray, coords: Sequence[_Coord]) -> np.ndarray:
@@ -392,21 +286,21 @@ def metric_map(
     The Axes, with a colour bar labelled ``long_name [units]``.
     """
     cx, cy = _map_coords(da)
-    ax = _new_ax(ax)
-    values = _positive(_cell_values(da, cx, cy))
+    ax = new_ax(ax)
+    values = positive_values(_cell_values(da, cx, cy))
     top = float(values.max()) if values.count() else 1.0
     mesh = ax.pcolormesh(
         cx.cells(),
         cy.cells(),
         values,
-        cmap=_blank_cmap(cmap),
+        cmap=blank_cmap(cmap),
         vmin=0.0,
         vmax=top,
         shading="nearest",
         rasterized=True,
     )
     name = _short_name(da) if da.name is not None else "value"
-    _figure(ax).colorbar(mesh, ax=ax, label=_label(da.attrs, name))
+    figure_of(ax).colorbar(mesh, ax=ax, label=axis_label(da.attrs, name))
     from matplotlib.patches import Patch
 
     handles: list[Any] = [Patch(color=BLANK_COLOR, label=f"{name} \u2264 0 or undefined")]
@@ -432,17 +326,12 @@ def metric_map(
             Line2D([], [], ls="none", marker="s", color="w", mec="k", label=ENDS),
             *handles,
         ]
-    _legend_below(ax, handles)
+    legend_below(ax, handles)
     _finish_map(ax, cx, cy)
     if title is None:
         title = _default_title(da, cx, cy, name)
     ax.set_title(title)
     return ax
-
-
-def _number(x: float) -> str:
-    """A grid value for a title: 1e-14 from summing steps is 0."""
-    return f"{float(np.round(x, 9)) + 0.0:.4g}"
 
 
 def _default_title(da: xr.DataArray, cx: _Coord, cy: _Coord, name: str) -> str:
@@ -451,138 +340,8 @@ def _default_title(da: xr.DataArray, cx: _Coord, cy: _Coord, name: str) -> str:
         return f"{name}: no values"
     i, j = np.unravel_index(np.nanargmax(values), values.shape)
     units = units_text(readable(str(da.attrs.get("units", ""))))
-    where = f"({_number(cx.values[i])}, {_number(cy.values[j])}) {cx.units}"
+    where = f"({title_number(cx.values[i])}, {title_number(cy.values[j])}) {cx.units}"
     return f"{name}: max {values[i, j]:.4g} {units} at {where}"
-
-
-# --------------------------------------------------------------------------- Fig. 7
-
-
-def _legend_proxy(artist: Any) -> Any:
-    """Circles as line samples in the legend: an unfilled patch shows as an empty box."""
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Circle
-
-    if isinstance(artist, Circle):
-        return Line2D(
-            [],
-            [],
-            color=artist.get_edgecolor(),
-            ls=artist.get_linestyle(),
-            lw=artist.get_linewidth(),
-            label=artist.get_label(),
-        )
-    return artist
-
-
-def acceleration_set(
-    vertices: Any,
-    seacm: float,
-    *,
-    kappa: float | None = None,
-    speeds: Sequence[float] = (),
-    ax: Axes | None = None,
-    title: str | None = None,
-) -> Axes:
-    """The available acceleration set A_a(q, 0) of a 2-DoF robot with its capability
-    circle (Fig. 7).
-
-    Parameters
-    ----------
-    vertices : array, shape (k, 2) — the polygon A_a(q, 0) in rad/s^2, in order (e.g. from
-        :func:`cablecap.sets.vertices`).
-    seacm : the SEACM at the pose: radius of the capability circle about 0 (eq. 15), drawn
-        when positive.
-    kappa : the Coriolis bound kappa(q) (eq. 22); needed when ``speeds`` is given.
-    speeds : joint speeds ||qdot|| (rad/s); for each a green dashed circle of radius
-        kappa * v^2, the worst-case Coriolis magnitude (eq. 22).
-    ax : Axes to draw on; a new figure when None.
-    title : default: the SEACM.
-
-    Returns
-    -------
-    The Axes, equal aspect, the origin marked with a cross.
-    """
-    from matplotlib.patches import Circle, Polygon
-
-    verts = np.asarray(vertices, dtype=float)
-    if verts.ndim != 2 or verts.shape[1] != 2 or len(verts) < 1:
-        raise InputError(f"vertices must have shape (k, 2), got {verts.shape}")
-    if not np.all(np.isfinite(verts)):
-        raise InputError("vertices are not finite")
-    if not math.isfinite(seacm):
-        raise InputError(f"seacm must be finite, got {seacm}")
-    speeds = [float(v) for v in speeds]
-    bound = 0.0
-    if speeds:
-        if kappa is None or not math.isfinite(kappa) or kappa < 0:
-            raise InputError(f"Coriolis circles need a finite kappa >= 0, got {kappa}")
-        bound = float(kappa)
-    ax = _new_ax(ax, (6.0, 6.0))
-    ax.add_patch(
-        Polygon(
-            verts,
-            closed=True,
-            facecolor="#9ecae1",
-            edgecolor="#08519c",
-            lw=1.5,
-            alpha=0.8,
-            label=r"$\mathcal{A}_a(\mathbf{q}, \mathbf{0})$",
-            gid="set",
-        )
-    )
-    if seacm > 0:
-        ax.add_patch(
-            Circle(
-                (0.0, 0.0),
-                seacm,
-                fill=False,
-                edgecolor="#d62728",
-                lw=2,
-                label=rf"capability circle $\varrho$ = {seacm:.2f} rad/s$^2$",
-                gid="capability",
-            )
-        )
-    for v in speeds:
-        radius = bound * v**2  # eq. (22): ||C(q, qdot)|| <= kappa(q) ||qdot||^2
-        ax.add_patch(
-            Circle(
-                (0.0, 0.0),
-                radius,
-                fill=False,
-                edgecolor="#2ca02c",
-                ls="--",
-                lw=1.5,
-                label=rf"$\kappa v^2$ = {radius:.3g}, v = {v:g} rad/s",
-                gid=f"coriolis:{v:g}",
-            )
-        )
-    ax.plot(0.0, 0.0, "k+", ms=12, mew=2, label="origin", gid="origin")
-    ax.legend(
-        handles=[_legend_proxy(a) for a in (*ax.patches, *ax.lines)],
-        loc="upper left",
-        bbox_to_anchor=(0.0, -0.12),
-        ncol=2,
-        fontsize="small",
-        frameon=False,
-    )
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.autoscale_view()
-    ax.axhline(0.0, color="0.6", lw=0.5, zorder=0)
-    ax.axvline(0.0, color="0.6", lw=0.5, zorder=0)
-    ax.set_xlabel(r"$\ddot{q}_1$ [rad/s$^2$]")
-    ax.set_ylabel(r"$\ddot{q}_2$ [rad/s$^2$]")
-    if title is None:
-        title = (
-            f"SEACM = {seacm:.2f} rad/s$^2$"
-            if seacm >= 0
-            else f"SEACM = {seacm:.2f} rad/s$^2$ (outside the SW)"
-        )
-    ax.set_title(title)
-    return ax
-
-
-# --------------------------------------------------------------------------- Fig. 9
 
 
 def capability_map(
@@ -629,7 +388,7 @@ def capability_map(
         )
     if not np.all(np.isfinite(rho)):
         raise InputError("rho_hat must be finite")
-    ax = _new_ax(ax)
+    ax = new_ax(ax)
     z = rho.T  # contourf wants (len(y), len(x))
     low, high = float(z.min()), float(z.max())
     if high > 0:
@@ -641,7 +400,7 @@ def capability_map(
         levels = np.append(ticks[ticks < high], high)
         filled = ax.contourf(s_arr, v_arr, z, levels=levels, cmap="viridis", extend="neither")
         # Ticks on the round levels only: the top level is the maximum itself.
-        _figure(ax).colorbar(
+        figure_of(ax).colorbar(
             filled,
             ax=ax,
             ticks=ticks,
@@ -668,7 +427,7 @@ def capability_map(
             )
         (line,) = ax.plot(ps, pv, color="#d62728", lw=2, label=profile_label, gid="profile")
         handles.append(line)
-    _legend_below(ax, handles, ncol=2)
+    legend_below(ax, handles, ncol=2)
     ax.set_xlim(s_arr[0], s_arr[-1])
     ax.set_ylim(v_arr[0], v_arr[-1])
     ax.set_xlabel("path parameter s [-]")
@@ -676,265 +435,6 @@ def capability_map(
     if title is not None:
         ax.set_title(title)
     return ax
-
-
-# --------------------------------------------------------------------------- Fig. 11
-
-
-def path_profiles(
-    profiles: Mapping[str, tuple[Any, Any]],
-    *,
-    ax: Axes | None = None,
-    ylabel: str = "",
-    title: str | None = None,
-) -> Axes:
-    """A quantity along several paths (Fig. 11).
-
-    Parameters
-    ----------
-    profiles : mapping name -> (s, values), arrays of shape (n,) each; s is the normalised
-        path parameter in [0, 1].
-    ax : Axes to draw on; a new figure when None.
-    ylabel : y-axis label, with units (e.g. ``"MCS [rad/s]"``).
-    title : optional title.
-
-    Returns
-    -------
-    The Axes, one labelled line per path.
-    """
-    ax = _new_ax(ax, (6.4, 4.0))
-    for k, (name, (s, values)) in enumerate(profiles.items()):
-        s_arr, y = np.asarray(s, dtype=float), np.asarray(values, dtype=float)
-        if s_arr.ndim != 1 or s_arr.shape != y.shape:
-            raise InputError(
-                f"profile {name!r}: s and values must be 1-D of equal length, got "
-                f"{s_arr.shape} and {y.shape}"
-            )
-        ax.plot(
-            s_arr,
-            y,
-            color=PATH_COLORS[k % len(PATH_COLORS)],
-            lw=2,
-            label=str(name),
-            gid=f"profile:{name}",
-        )
-    ax.set_xlim(0.0, 1.0)
-    ax.set_xlabel("normalised path parameter s [-]")
-    ax.set_ylabel(ylabel)
-    ax.grid(True, alpha=0.3)
-    if profiles:
-        ax.legend()
-    if title is not None:
-        ax.set_title(title)
-    return ax
-
-
-def overlay_profile(
-    ax: Axes,
-    s: Any,
-    v: Any,
-    label: str,
-    *,
-    color: str = "#ff7f0e",
-    linestyle: str = "-",
-    gid: str = "overlay",
-) -> Axes:
-    """Draw one more speed profile on an Axes that :func:`capability_map` drew, and add it
-    to the legend below it (e.g. the exact time-optimal profile beside the conservative one).
-
-    Parameters
-    ----------
-    ax : the Axes, with or without a legend.
-    s, v : array, shape (n,) — path parameter and speed, in the Axes' coordinates.
-    label : legend text.
-
-    Returns
-    -------
-    The Axes.
-    """
-    ps, pv = _profile_arrays(s, v, label)
-    (line,) = ax.plot(ps, pv, color=color, lw=2, ls=linestyle, label=label, gid=gid)
-    legend = ax.get_legend()
-    handles: list[Any] = []
-    if legend is not None:
-        # The legend's own handles are copies without labels: give them their texts back.
-        for handle, text in zip(legend.legend_handles, legend.get_texts(), strict=True):
-            if handle is not None:
-                handle.set_label(text.get_text())
-                handles.append(handle)
-    _legend_below(ax, [*handles, line], ncol=2)
-    return ax
-
-
-def _profile_arrays(s: Any, v: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
-    ps, pv = np.asarray(s, dtype=float), np.asarray(v, dtype=float)
-    if ps.ndim != 1 or ps.shape != pv.shape:
-        raise InputError(
-            f"profile {name!r}: s and speed must be 1-D of equal length, got {ps.shape} "
-            f"and {pv.shape}"
-        )
-    return ps, pv
-
-
-# --------------------------------------------------------------------------- motions
-
-
-def phase_plane(
-    s: Any,
-    sd: Any,
-    sd_max: Any,
-    *,
-    conservative: Any | None = None,
-    ax: Axes | None = None,
-    s_units: str = "rad",
-    title: str | None = None,
-) -> Axes:
-    """The phase plane of a path: path speed ds/dt over the path parameter s, with the
-    exact speed limit (the maximum velocity curve of the available wrench set W), the exact
-    time-optimal profile and, optionally, the conservative one of eq. (21).
-
-    Parameters
-    ----------
-    s : array, shape (n,) — path parameter, increasing.
-    sd : array, shape (n,) — the exact profile (:attr:`cablecap.timeopt.TimeOptimal.sd`).
-    sd_max : array, shape (n,) — the exact limit curve; ``inf`` where no facet of W
-        bounds the speed (not drawn there).
-    conservative : array, shape (n,), optional — the conservative profile's ds/dt.
-    ax : Axes to draw on; a new figure when None.
-    s_units : units of s (``"rad"``, ``"m"``, ...), for the axis labels.
-    title : optional title.
-
-    Returns
-    -------
-    The Axes. Speeds above the limit curve, where W cannot hold the motion at any path
-    acceleration, are grey and hatched.
-    """
-    s_arr, exact = _profile_arrays(s, sd, "exact")
-    _, limit = _profile_arrays(s, sd_max, "sd_max")
-    curves = [exact]
-    if conservative is not None:
-        curves.append(_profile_arrays(s, conservative, "conservative")[1])
-    ax = _new_ax(ax, (6.4, 4.6))
-    finite = np.isfinite(limit)
-    # A view tall enough for both profiles and the limit where it binds; above it the
-    # limit curve leaves the axes (it may reach inf where nothing bounds the speed).
-    top = 1.25 * max(float(np.nanmax(c)) for c in curves)
-    if finite.any():
-        top = max(top, 1.05 * float(np.min(limit[finite])))
-    top = top if top > 0 else 1.0
-    ceiling = np.where(finite, np.minimum(limit, top), top)
-    ax.fill_between(
-        s_arr,
-        ceiling,
-        top,
-        where=finite & (limit < top),
-        facecolor="0.85",
-        hatch="//",
-        edgecolor="0.6",
-        lw=0.0,
-        label=r"$\dot s > \dot s_{\max}$: outside W",
-        gid="infeasible",
-    )
-    ax.plot(
-        s_arr,
-        np.where(finite, limit, np.nan),
-        color="k",
-        lw=2,
-        label=r"exact limit $\dot s_{\max}(s)$",
-        gid="limit",
-    )
-    ax.plot(s_arr, exact, color="#d62728", lw=2, label="time-optimal (exact W)", gid="exact")
-    if conservative is not None:
-        ax.plot(
-            s_arr,
-            curves[1],
-            color="#1f77b4",
-            lw=2,
-            ls="--",
-            label="conservative (eq. 21)",
-            gid="conservative",
-        )
-    ax.set_xlim(s_arr[0], s_arr[-1])
-    ax.set_ylim(0.0, top)
-    ax.set_xlabel(f"path parameter s [{units_text(s_units)}]" if s_units else "path parameter s")
-    ax.set_ylabel(r"path speed $\dot s$" + (f" [{s_units}/s]" if s_units else ""))
-    ax.grid(True, alpha=0.3)
-    _legend_below(ax, list(ax.get_legend_handles_labels()[0]))
-    if title is not None:
-        ax.set_title(title)
-    return ax
-
-
-def tension_profiles(
-    t: Any,
-    forces: Any,
-    f_min: Any,
-    f_max: Any,
-    *,
-    ax: Axes | None = None,
-    cables: Sequence[str] | None = None,
-    title: str | None = None,
-) -> Axes:
-    """Cable forces over time with their bounds.
-
-    Parameters
-    ----------
-    t : array, shape (n,) — times, s, non-decreasing; points at non-finite times (a
-        motion that stalls) are not drawn.
-    forces : array, shape (n, m) — cable forces, N (NaN where none were found).
-    f_min, f_max : array, shape (n, m) or (m,) — the bounds, pose-dependent or not.
-    ax : Axes to draw on; a new figure when None.
-    cables : names of the m cables (default ``cable 1`` ...).
-    title : optional title.
-
-    Returns
-    -------
-    The Axes: one solid line per cable and its bounds (f_min dotted, f_max dashed) in the
-    same colour; bounds shared by every cable are drawn once, in black.
-    """
-    t_arr = np.asarray(t, dtype=float)
-    f = np.asarray(forces, dtype=float)
-    if t_arr.ndim != 1 or f.ndim != 2 or f.shape[0] != t_arr.size:
-        raise InputError(f"t (n,) and forces (n, m) do not match: {t_arr.shape}, {f.shape}")
-    try:
-        lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), f.shape) for b in (f_min, f_max))
-    except ValueError:
-        raise InputError(f"f_min and f_max must broadcast to forces' shape {f.shape}") from None
-    names = list(cables) if cables is not None else [f"cable {j + 1}" for j in range(f.shape[1])]
-    if len(names) != f.shape[1]:
-        raise InputError(f"cables: {f.shape[1]} names needed, got {len(names)}")
-    keep = np.isfinite(t_arr)
-    t_arr, f, lo, hi = t_arr[keep], f[keep], lo[keep], hi[keep]
-    ax = _new_ax(ax, (6.4, 4.6))
-    colors = [f"C{j % 10}" for j in range(f.shape[1])]
-    for j, name in enumerate(names):
-        ax.plot(t_arr, f[:, j], color=colors[j], lw=2, label=name, gid=f"force:{name}")
-    for bound, word, style in ((lo, "f_min", ":"), (hi, "f_max", "--")):
-        if np.all(bound == bound[:, :1]):
-            ax.plot(t_arr, bound[:, 0], color="k", lw=1.2, ls=style, label=word, gid=word)
-        else:
-            for j, name in enumerate(names):
-                ax.plot(
-                    t_arr,
-                    bound[:, j],
-                    color=colors[j],
-                    lw=1,
-                    ls=style,
-                    label=f"{word} ({name})",
-                    gid=f"{word}:{name}",
-                )
-    if t_arr.size:
-        ax.set_xlim(t_arr[0], t_arr[-1])
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("cable force [N]")
-    ax.grid(True, alpha=0.3)
-    _legend_below(ax, list(ax.get_legend_handles_labels()[0]))
-    if title is not None:
-        ax.set_title(title)
-    return ax
-
-
-# --------------------------------------------------------------------------- Figs. 13-15
 
 
 def _default_levels(da: xr.DataArray, along: str, boolean: bool, count: int = 6) -> np.ndarray:
@@ -1023,7 +523,11 @@ def slices(
     panels = [da.isel({along: int(i)}) for i in index]
     top = 1.0
     if not boolean:
-        tops = [float(_positive(p.values).max()) for p in panels if _positive(p.values).count()]
+        tops = [
+            float(positive_values(p.values).max())
+            for p in panels
+            if positive_values(p.values).count()
+        ]
         top = max(tops) if tops else 1.0
     mappables: list[ScalarMappable] = []
     for axis, panel, i in zip(flat, panels, index, strict=False):
@@ -1034,8 +538,8 @@ def slices(
             mesh = axis.pcolormesh(
                 cx.cells(),
                 cy.cells(),
-                _positive(_cell_values(panel, cx, cy)),
-                cmap=_blank_cmap(cmap),
+                positive_values(_cell_values(panel, cx, cy)),
+                cmap=blank_cmap(cmap),
                 vmin=0.0,
                 vmax=top,
                 shading="nearest",
@@ -1052,32 +556,14 @@ def slices(
         # Panels of the grid made here share x and y: tick labels on the outer ones only.
         for axis in used:
             axis.label_outer()
-    fig = _figure(flat[0])
+    fig = figure_of(flat[0])
     # One scale for all panels (vmin, vmax fixed above), so any panel's mesh serves.
     mappable = mappables[-1]
     name = str(da.name) if da.name is not None else "value"
     if boolean:
         _condition_colorbar(fig, mappable, used, _short_name(da))
     else:
-        fig.colorbar(mappable, ax=used, label=_label(da.attrs, name, width=40), shrink=0.9)
+        fig.colorbar(mappable, ax=used, label=axis_label(da.attrs, name, width=40), shrink=0.9)
     if title is not None:
         fig.suptitle(title)
     return grid_axes
-
-
-# --------------------------------------------------------------------------- output
-
-
-def save(fig: Figure, path_without_suffix: str | Path) -> tuple[Path, Path]:
-    """Write ``fig`` as ``<path>.png`` (150 dpi) and ``<path>.pdf``, creating the folder.
-
-    Returns the two paths (png, pdf). The suffixes are appended, not substituted, so a
-    name with dots (``fig6.sw``) keeps them.
-    """
-    base = Path(path_without_suffix)
-    base.parent.mkdir(parents=True, exist_ok=True)
-    png, pdf = Path(f"{base}.png"), Path(f"{base}.pdf")
-    # A tight box keeps legends placed outside the axes on the page.
-    fig.savefig(png, dpi=150, bbox_inches="tight")
-    fig.savefig(pdf, bbox_inches="tight")
-    return png, pdf

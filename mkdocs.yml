@@ -48,8 +48,8 @@ nav:
       - workspace: api/workspace.md
       - store: api/store.md
       - paths: api/paths.md
-      - simulate: api/simulate.md
-      - tensions: api/tensions.md
+      - simulation: api/simulation.md
+      - tension_distribution: api/tension_distribution.md
       - timeopt: api/timeopt.md
       - motion: api/motion.md
       - design: api/design.md

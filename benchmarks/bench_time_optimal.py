@@ -30,7 +30,7 @@ from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
 import cablecap
 from cablecap import robots
 from cablecap.sets import facets
-from cablecap.simulate import forces_for
+from cablecap.tension_distribution import forces_for
 
 ROBOT = robots.paper_spatial()
 #: A bend up, along and back down, turning a little on the way (SEACM > 0 along it).

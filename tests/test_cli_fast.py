@@ -369,7 +369,7 @@ def test_choices_match_the_library() -> None:
     of a closed form on a hybrid robot, word for word."""
     from cablecap import InputError, _choices
     from cablecap.store import DEVICES
-    from cablecap.tensions import METHODS, tensions
+    from cablecap.tension_distribution import METHODS, tensions
 
     assert _choices.TENSION_METHODS == METHODS
     assert _choices.DEVICES == DEVICES

@@ -26,7 +26,7 @@ from cablecap.cli import app
 from cablecap.modelfile import save
 from robots_hybrid import TAU_MAX, TAU_MIN, hybrid, passive
 
-tensions_module = importlib.import_module("cablecap.tensions")
+tensions_numpy = importlib.import_module("cablecap.tension_distribution._numpy")
 
 ROBOT = hybrid()
 CABLES = passive(ROBOT)  # the same robot, cables alone
@@ -142,7 +142,7 @@ def test_past_the_enumeration_limit_highs_includes_the_actuators(
     motions, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     (q, qdot, qddot), _, got = motions
-    monkeypatch.setattr(tensions_module, "MAX_CANDIDATES", 4)
+    monkeypatch.setattr(tensions_numpy, "MAX_CANDIDATES", 4)
     k = slice(0, 30)
     for method in ("min_norm", "min_sum"):
         r = cablecap.tensions(ROBOT, q[k], qdot[k], qddot[k], method=method)
@@ -179,7 +179,7 @@ def test_closed_forms_and_forces_for_refuse_hybrid_robots() -> None:
         with pytest.raises(InputError, match=rf"{method}.*carriage \(x1\), arm \(q2\).*min_norm"):
             cablecap.tensions(ROBOT, q, q, q, method=method)
         assert cablecap.tensions(CABLES, q, q, q, method=method).tau.shape == (1, 0)
-    from cablecap.simulate import actuation_for, forces_for
+    from cablecap.tension_distribution import actuation_for, forces_for
 
     with pytest.raises(
         InputError, match=r"forces_for: .*carriage \(x1\), arm \(q2\).*actuation_for"

@@ -10,8 +10,7 @@ import pytest
 import xarray as xr
 
 import cablecap
-from cablecap import InputError
-from cablecap.simulate import simulate
+from cablecap import InputError, simulate
 from cablecap.validate import validate_mcs
 from grids import planar_grid
 
@@ -131,7 +130,7 @@ def test_pose_dependent_force_bounds_are_the_ones_used() -> None:
     d = cablecap.dynamics(robot, q)
     np.testing.assert_allclose(d.f_min, 20.0)
     np.testing.assert_allclose(d.f_max, np.repeat(ceiling[:, None], 4, axis=1))
-    from cablecap.simulate import forces_for
+    from cablecap.tension_distribution import forces_for
 
     f, _ = forces_for(robot, q, np.zeros_like(q), np.zeros_like(q))
     assert np.all(f >= 20.0 - 1e-9)
@@ -147,7 +146,7 @@ def test_pose_dependent_force_bounds_are_the_ones_used() -> None:
 def test_dynamics_once_per_runge_kutta_stage(monkeypatch: pytest.MonkeyPatch, record: bool) -> None:
     """Each of the four RK stages evaluates the dynamics once (the forces at the step start
     come from the first stage), also where a demand is infeasible and forces are solved."""
-    sim = importlib.import_module("cablecap.simulate")  # the attribute is the function
+    sim = importlib.import_module("cablecap.simulation")
     calls = []
     real = sim.dynamics
 

@@ -53,7 +53,7 @@ def test_functions_named_like_their_module_stay_functions() -> None:
     """cablecap.dynamics, .mcs and .simulate are the functions even when their modules are
     imported first (importing a submodule sets the package attribute of its name)."""
     out = python(
-        "import cablecap.dynamics, cablecap.mcs, cablecap.simulate, cablecap.workspace, cablecap;"
+        "import cablecap.dynamics, cablecap.mcs, cablecap.simulation, cablecap.workspace, cablecap;"
         "import types; print([type(getattr(cablecap, n)).__name__ "
         "for n in ('dynamics', 'mcs', 'simulate')], isinstance(cablecap.sets, types.ModuleType))"
     )

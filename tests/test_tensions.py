@@ -25,9 +25,7 @@ import pytest
 import cablecap
 from cablecap._batch import batched
 from cablecap._errors import InputError
-
-# The module, not the function cablecap.tensions of the same name.
-tensions_module = importlib.import_module("cablecap.tensions")
+from cablecap.tension_distribution import _api, _compiled, _numpy
 
 PLANAR = cablecap.robots.paper_planar()
 SPATIAL = cablecap.robots.paper_spatial()
@@ -304,12 +302,12 @@ def test_past_the_enumeration_limit_highs_solves_each_pose(
     """Past MAX_CANDIDATES faces per pose, HiGHS solves each pose (the LP through scipy,
     the QP through highspy): the same optima as the enumeration."""
     robot, mo, got = solved
-    monkeypatch.setattr(tensions_module, "MAX_CANDIDATES", 4)
+    monkeypatch.setattr(_numpy, "MAX_CANDIDATES", 4)
     k = slice(0, 40)
     args = (mo.a[k], mo.w[k], mo.lo[k], mo.hi[k])
-    lp = tensions_module._SOLVERS["min_sum"](*args)
+    lp = _numpy.SOLVERS["min_sum"](*args)
     np.testing.assert_allclose(lp.sum(-1), got["min_sum"].forces[k].sum(-1), rtol=1e-9)
-    qp = tensions_module._SOLVERS["min_norm"](*args)
+    qp = _numpy.SOLVERS["min_norm"](*args)
     np.testing.assert_allclose(qp, got["min_norm"].forces[k], rtol=0, atol=1e-7 * mo.hi.max())
 
 
@@ -344,17 +342,13 @@ def test_rank_deficient_jacobian_is_solved_exactly() -> None:
         want_lp = _highs_min_sum(solver, a[k, rows], w[k, rows], lo[k], hi[k])
         assert want_lp is not None
         for method, check in (("min_norm", want_qp), ("min_sum", want_lp)):
-            f, ok, _ = tensions_module._accept(
-                a, w, lo, hi, tensions_module._SOLVERS[method](a, w, lo, hi)
-            )
+            f, ok, _ = _numpy.accept(a, w, lo, hi, _numpy.SOLVERS[method](a, w, lo, hi))
             assert ok.all()
             got = f[k] if method == "min_norm" else f[k].sum()
             np.testing.assert_allclose(got, check, rtol=1e-9, atol=1e-9)
     off = w + np.array([[0.0, 1.0], [0.0, 0.0]])  # no longer in the range of the first A
     for method in METHODS:
-        _, ok, _ = tensions_module._accept(
-            a, off, lo, hi, tensions_module._SOLVERS[method](a, off, lo, hi)
-        )
+        _, ok, _ = _numpy.accept(a, off, lo, hi, _numpy.SOLVERS[method](a, off, lo, hi))
         assert ok.tolist() == [False, True], method
 
 
@@ -396,9 +390,7 @@ def test_fewer_cables_than_coordinates() -> None:
     lo, hi = np.zeros((2, 2)), np.full((2, 2), 10.0)
     w = np.array([[2.0, 3.0, 5.0], [2.0, 3.0, 6.0]])
     for method in METHODS:
-        f, ok, _ = tensions_module._accept(
-            a, w, lo, hi, tensions_module._SOLVERS[method](a, w, lo, hi)
-        )
+        f, ok, _ = _numpy.accept(a, w, lo, hi, _numpy.SOLVERS[method](a, w, lo, hi))
         assert ok.tolist() == [True, False], method
         np.testing.assert_allclose(f[0], [2.0, 3.0], rtol=1e-14)
 
@@ -417,12 +409,8 @@ def test_more_redundancy_than_the_paper_robots(d: int, m: int) -> None:
     w = np.einsum(
         "ndm,nm->nd", a, 0.5 * (lo + hi) + scale * (rng.uniform(size=(n, m)) - 0.5) * (hi - lo)
     )
-    qp, qp_ok, _ = tensions_module._accept(
-        a, w, lo, hi, tensions_module._SOLVERS["min_norm"](a, w, lo, hi)
-    )
-    lp, lp_ok, _ = tensions_module._accept(
-        a, w, lo, hi, tensions_module._SOLVERS["min_sum"](a, w, lo, hi)
-    )
+    qp, qp_ok, _ = _numpy.accept(a, w, lo, hi, _numpy.SOLVERS["min_norm"](a, w, lo, hi))
+    lp, lp_ok, _ = _numpy.accept(a, w, lo, hi, _numpy.SOLVERS["min_sum"](a, w, lo, hi))
     solver = _highs()
     feasible = np.zeros(n, dtype=bool)
     for k in range(n):
@@ -462,11 +450,9 @@ def numpy_path(
     problem, then the method's ``_SOLVERS`` entry and ``_accept``), which the compiled
     kernels replace and still use where they cannot trust their own factorization."""
     ext = np.zeros_like(q) if w_ext is None else w_ext
-    joints = tensions_module.joint_columns(robot, split=method == "min_sum")
+    joints = cablecap.tension_distribution.joint_columns(robot, split=method == "min_sum")
     with jax.enable_x64(True):
-        x, ok, residual, _ = tensions_module._solve_numpy(
-            robot, q, qdot, qddot, ext, method, joints
-        )
+        x, ok, residual, _ = _api._solve_numpy(robot, q, qdot, qddot, ext, method, joints)
     return x, ok, residual
 
 
@@ -524,7 +510,7 @@ def test_near_singular_poses_are_solved_again_by_numpy() -> None:
     ext = np.einsum("nmd,nm->nd", -dyn.L, f) - dyn.G
     with jax.enable_x64(True):
         kernel = batched(
-            robot, tensions_module._closed_last, q, still, still, ext, static=("closed_form",)
+            robot, _compiled.closed_last, q, still, still, ext, static=("closed_form",)
         )
     trusted = kernel["exact"]
     assert trusted[0] and not trusted[-4:].any()  # both routes taken

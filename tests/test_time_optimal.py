@@ -24,11 +24,10 @@ import toppra.constraint
 from scipy.interpolate import CubicSpline
 
 import cablecap
-from cablecap import InputError
+from cablecap import InputError, simulate
 from cablecap.paths import profile, task_scaling
 from cablecap.report import PATHS_DEG
 from cablecap.sets import facets
-from cablecap.simulate import simulate
 from cablecap.timeopt import ACTIVE_RTOL, TimeOptimal, time_optimal
 
 PLANAR = cablecap.robots.paper_planar()

@@ -45,8 +45,8 @@ if TYPE_CHECKING:
     from .modelfile import load, save
     from .motion import trajectory
     from .paths import capability_map, profile, resample, task_scaling
-    from .simulate import Trajectory, simulate
-    from .tensions import Tensions, tensions
+    from .simulation import Trajectory, simulate
+    from .tension_distribution import Tensions, tensions
     from .timeopt import TimeOptimal, time_optimal
     from .validate import (
         ControllabilityCheck,
@@ -91,10 +91,10 @@ _LAZY: dict[str, str] = {
     "save": "modelfile",
     "trajectory": "motion",
     **dict.fromkeys(("capability_map", "profile", "resample", "task_scaling"), "paths"),
-    "Trajectory": "simulate",
-    "simulate": "simulate",
-    "Tensions": "tensions",
-    "tensions": "tensions",
+    "Trajectory": "simulation",
+    "simulate": "simulation",
+    "Tensions": "tension_distribution",
+    "tensions": "tension_distribution",
     "TimeOptimal": "timeopt",
     "time_optimal": "timeopt",
     **dict.fromkeys(

@@ -1,10 +1,10 @@
 """Names a user picks among, declared where no JAX is needed to read them.
 
 The command line checks ``--method`` and ``--device`` against these before the kernels
-load. :data:`cablecap.store.DEVICES` is :data:`DEVICES`; :data:`cablecap.tensions.METHODS`
-must equal :data:`TENSION_METHODS` and :func:`check_actuated_method` must refuse what
-:func:`cablecap.tensions.tensions` refuses, in its words (a test holds them together until
-``tensions`` reads them from here).
+load. :data:`cablecap.store.DEVICES` is :data:`DEVICES`;
+:data:`cablecap.tension_distribution.METHODS` must equal :data:`TENSION_METHODS` and
+:func:`check_actuated_method` must refuse what :func:`cablecap.tensions` refuses, in its
+words (a test holds them together until ``tensions`` reads them from here).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from .model import Robot
 #: Devices :func:`cablecap.store.run_grid` accepts (JAX platforms).
 DEVICES = ("cpu", "gpu")
 
-#: The tension methods of :func:`cablecap.tensions.tensions`.
+#: The tension methods of :func:`cablecap.tensions`.
 TENSION_METHODS = ("min_norm", "min_sum", "closed_form", "improved_closed_form")
 
 #: The tension methods that allot a hybrid robot's joint actuators beside its cables (the

@@ -2,7 +2,7 @@
 profile beside it, as one xarray Dataset (what ``cablecap trajectory`` writes).
 
 :func:`trajectory` puts together :func:`cablecap.timeopt.time_optimal` (the exact profile in
-the available wrench set), :mod:`cablecap.tensions` (the forces by another method) and
+the available wrench set), :mod:`cablecap.tension_distribution` (the forces by another method) and
 :func:`cablecap.paths.task_scaling` (eq. 21) on the same curve, re-parametrised by its
 joint-space arc length.
 """
@@ -23,7 +23,7 @@ from .dynamics import dynamics
 from .metrics import evaluate
 from .model import Robot
 from .paths import task_scaling
-from .tensions import METHODS, tensions
+from .tension_distribution import METHODS, tensions
 from .timeopt import time_optimal
 
 __all__ = ["trajectory"]
@@ -47,7 +47,7 @@ def trajectory(
     exact for the polyline of collinear waypoints, where it is
     :func:`cablecap.paths.profile`'s path) with the curve's exact curvature; it has no MCS
     cap, which would need a workspace grid around the path. Cable forces come from
-    ``method`` (:data:`cablecap.tensions.METHODS`); with ``"min_norm"`` they are
+    ``method`` (:data:`cablecap.tension_distribution.METHODS`); with ``"min_norm"`` they are
     ``time_optimal``'s own (bounded least squares where the wrench is outside W by more than
     rounding); the other methods give NaN forces where they find none.
 
@@ -57,7 +57,7 @@ def trajectory(
     waypoints : array, shape (k, d) — the path's waypoints in the robot's coordinates
         (radians for angles), k >= 2.
     n : grid points along the path, at least 2.
-    method : the tension method, one of :data:`cablecap.tensions.METHODS`.
+    method : the tension method, one of :data:`cablecap.tension_distribution.METHODS`.
     progress : called as ``progress(stage, done, total)`` as each stage starts: the
         time-optimal profile, the forces (other methods than ``"min_norm"``) and the
         conservative profile (see :mod:`cablecap._progress`).

@@ -11,7 +11,7 @@ and, C(q, qdot) being quadratic in qdot (C = qdot^T N qdot), eq. (1) asks the ca
 affine in u = sdd and x = sd^2. The motion is feasible where w lies in the available wrench
 set W(q) = {-L^T f : f_min <= f <= f_max} (a hybrid robot's joint actuators add their
 columns: {-L^T f + S tau : f and tau within bounds}, S the actuated coordinates, as in
-:mod:`cablecap.tensions`), a zonotope whose facets ``n_k . w <= h_k``
+:mod:`cablecap.tension_distribution`), a zonotope whose facets ``n_k . w <= h_k``
 (:func:`cablecap.sets.facets`) become, at each grid point s_i, linear constraints
 ``(n_k . a) u + (n_k . b) x <= h_k - n_k . c`` in the phase plane (u, x).
 
@@ -43,7 +43,7 @@ from ._errors import InputError, SolverError
 from .dynamics import dynamics
 from .model import Robot
 from .sets import Facets, facets
-from .tensions import actuation_for, joint_columns, tensions, wrench_generators
+from .tension_distribution import actuation_for, joint_columns, tensions, wrench_generators
 
 __all__ = ["ACTIVE_RTOL", "State", "TimeOptimal", "time_optimal"]
 
@@ -290,7 +290,7 @@ def _forces(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cable forces ``(n, m)`` and joint actuator forces ``(n, k)`` within their bounds
     producing the motion's wrench, and the wrench residual ``(n,)``: the least-norm
-    tensions (:func:`cablecap.tensions.tensions`, ``"min_norm"``) where W holds the wrench;
+    tensions (:func:`cablecap.tensions`, ``"min_norm"``) where W holds the wrench;
     bounded least squares (the nearest wrench the robot can make) at the grid points where
     it lies outside W by more than rounding. The external wrench ``w_ext (d,)`` is part of
     what they must produce (eq. 1)."""

@@ -23,7 +23,7 @@ from ._errors import InputError
 from ._progress import Progress, within
 from .mcs import box_extreme, grid_axes, mcs_steps
 from .model import Robot
-from .simulate import simulate
+from .simulation import simulate
 
 #: A braking step counts as produced when its wrench residual is below this fraction of
 #: the wrench needed (bounded least squares stops at ~1e-10 relative).

@@ -86,7 +86,7 @@ from xml.etree.ElementTree import Element
 import numpy as np
 
 from ._errors import LoadError, ModelError
-from .caspr import XmlFile
+from ._xml import XmlFile
 from .model import Attachment, Cable, Link, Mat3, Pulley, Robot, Vec3
 
 __all__ = [

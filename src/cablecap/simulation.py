@@ -6,10 +6,10 @@ At every step the forces are the bounded least-squares solution of
 
 so the robot follows a desired acceleration whenever the available wrench set allows it
 (the residual says by how much it could not). The joint actuators' forces tau (S their
-coordinates, see :mod:`cablecap.tensions`) enter only for a hybrid robot (k = 0 else). The
-state is advanced by the classic Runge-Kutta scheme, the forces re-chosen at every stage
-(a continuous controller). Poses are batched: q ``(n, d)`` integrates n independent robots
-at once.
+coordinates, see :mod:`cablecap.tension_distribution`) enter only for a hybrid robot
+(k = 0 else). The state is advanced by the classic Runge-Kutta scheme, the forces re-chosen
+at every stage (a continuous controller). Poses are batched: q ``(n, d)`` integrates n
+independent robots at once.
 """
 
 from __future__ import annotations
@@ -26,17 +26,14 @@ from .dynamics import Dynamics, dynamics
 from .model import Robot
 from .sets import distance_to_zonotope
 
-# The forces come from cablecap.tensions, the one force allocation; actuation_for and
-# forces_for, defined here first, are re-exported.
-from .tensions import (
+# The forces come from the one force allocation, cablecap.tension_distribution.
+from .tension_distribution import (
     JointColumns,
     bounded_least_squares,
     joint_columns,
     needed_wrench,
     wrench_generators,
 )
-from .tensions import actuation_for as actuation_for
-from .tensions import forces_for as forces_for
 
 #: A needed wrench within this fraction of its size outside W_a still counts as produced.
 FEASIBLE_RTOL = 1e-9

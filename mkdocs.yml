@@ -38,12 +38,12 @@ nav:
       - caspr: api/caspr.md
       - wirex: api/wirex.md
       - joints: api/joints.md
-      - dynamics: api/dynamics.md
+      - multibody: api/multibody.md
       - sets: api/sets.md
       - bounds: api/bounds.md
       - metrics: api/metrics.md
       - registry: api/registry.md
-      - mcs: api/mcs.md
+      - controllable_speed: api/controllable_speed.md
       - grid: api/grid.md
       - workspace: api/workspace.md
       - store: api/store.md

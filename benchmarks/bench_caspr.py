@@ -77,7 +77,7 @@ def work(
 
     import cablecap
     from cablecap.caspr import initial_pose
-    from cablecap.dynamics import joint_actuation
+    from cablecap.multibody import joint_actuation
     from cablecap.wirex import home_pose
 
     out: dict[str, object] = {}

@@ -1,5 +1,5 @@
 """Tension distribution per pose on two 8-cable spatial robots: every method of
-cablecap.tensions, and the inverse kinematics alone (cablecap.dynamics.cable_lengths), at
+cablecap.tensions, and the inverse kinematics alone (cablecap.multibody.cable_lengths), at
 10^3 and 10^5 poses, beside WireX's published C++ figures and one
 ``scipy.optimize.linprog`` call per pose measured in the same run.
 
@@ -37,7 +37,7 @@ from scipy.optimize import linprog
 
 import cablecap
 from cablecap import Attachment, Cable, Link, Robot
-from cablecap.dynamics import cable_lengths
+from cablecap.multibody import cable_lengths
 
 METHODS = ("closed_form", "improved_closed_form", "min_norm", "min_sum")
 

@@ -9,8 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from cablecap import _soa
-from cablecap.dynamics import frames, point
 from cablecap.model import Robot
+from cablecap.multibody import frames, point
 
 
 def joint_limit_poses(robot: Robot, n: int = 20, seed: int = 0) -> np.ndarray:

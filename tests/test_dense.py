@@ -20,7 +20,7 @@ from cablecap import _soa as s
 from cablecap import metrics, sets
 from test_dynamics import ROBOTS, random_q
 
-dynamics = importlib.import_module("cablecap.dynamics")
+dynamics = importlib.import_module("cablecap.multibody")
 
 #: Both forms do the same arithmetic in a different order: agreement to rounding.
 RTOL = 1e-12

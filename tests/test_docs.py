@@ -163,9 +163,12 @@ def test_docstring_extension_links_roles_and_moves_prose() -> None:
     assert vertices in texts["cablecap.plot.acceleration_set"]
     robot = '<autoref identifier="cablecap.model.Robot" optional><code>Robot</code></autoref>'
     assert robot in texts["cablecap.caspr"]
-    assert '<autoref identifier="cablecap.mcs.mcs" optional>' in texts["cablecap.mcs.mcs_region"]
+    assert (
+        '<autoref identifier="cablecap.controllable_speed.mcs" optional>'
+        in texts["cablecap.controllable_speed.mcs_region"]
+    )
     # `name : prose` entries: the name alone, the prose indented below it as a description.
-    lines = texts["cablecap.mcs.mcs"].splitlines()
+    lines = texts["cablecap.controllable_speed.mcs"].splitlines()
     k = lines.index("seacm, kappa")
     assert lines[k + 1].startswith("    array, shape (n_1, ..., n_k)")
 

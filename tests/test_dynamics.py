@@ -30,12 +30,12 @@ import cablecap
 import cablecap._batch as _batch
 from cablecap import Attachment, Cable, Link, Robot, _soa
 from cablecap.caspr import load_caspr
-from cablecap.dynamics import _dynamics_last, cable_lengths
+from cablecap.multibody import _dynamics_last, cable_lengths
 from cablecap.robots import paper_planar, paper_spatial
 from test_pulleys import four_pulley_robot
 from test_springs import robots as spring_robots
 
-dynamics_module = importlib.import_module("cablecap.dynamics")
+dynamics_module = importlib.import_module("cablecap.multibody")
 
 pytestmark = pytest.mark.usefixtures("one_pose_per_compiled_call")
 
@@ -424,7 +424,7 @@ def test_structural_zero_derivatives_are_zero(name: str) -> None:
     vanish to rounding. And the analysis finds the structure there is: the spatial robot's
     M does not depend on its translations."""
     from cablecap import _soa
-    from cablecap.dynamics import _lower, _partials, mass_and_gravity
+    from cablecap.multibody import _lower, _partials, mass_and_gravity
 
     robot = ROBOTS[name]()
     d = robot.dof

@@ -26,7 +26,7 @@ from cablecap.model import Robot
 from cablecap.sets import facets_kernel, signed_distance_kernel
 from poses import joint_limit_poses
 
-dynamics_module = importlib.import_module("cablecap.dynamics")
+dynamics_module = importlib.import_module("cablecap.multibody")
 
 CASPR = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
 

@@ -1,4 +1,4 @@
-"""Maximum controllable speed (Algorithm 1, cablecap.mcs) against a brute-force loop.
+"""Maximum controllable speed (Algorithm 1, cablecap.controllable_speed) against a brute-force loop.
 
 The brute force follows docs/reproduction.md's reading of Algorithm 1 literally: for every
 cell and every i = 1..cap it collects the neighbourhood of radius r_i = i * step by
@@ -19,7 +19,7 @@ import pytest
 import xarray as xr
 
 from cablecap import InputError
-from cablecap.mcs import mcs, mcs_dataset
+from cablecap.controllable_speed import mcs, mcs_dataset
 from cablecap.robots import paper_planar
 from cablecap.workspace import evaluate_grid, make_grid
 
@@ -215,7 +215,7 @@ def test_mcs_dataset_needs_seacm_kappa_and_a_step() -> None:
 def test_ball_rings_are_the_cells_between_consecutive_radii(k: int) -> None:
     """The ball iteration adds ring i = {o : (i-1)^2 < |o|^2 <= i^2} at step i: checked
     against filtering the whole cube [-i, i]^k, each offset once."""
-    from cablecap.mcs import _ring
+    from cablecap.controllable_speed import _ring
 
     for i in range(1, 24 if k < 3 else 12):
         got = sorted(map(tuple, _ring(i, k).tolist()))

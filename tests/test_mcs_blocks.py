@@ -1,6 +1,6 @@
-"""The MCS block by block with a halo (cablecap.mcs.mcs_region, and the store's MCS step)
-against Algorithm 1 on the whole grid (cablecap.mcs.mcs, cablecap.evaluate_grid): equal
-bit for bit, V_max and the step that gave it."""
+"""The MCS block by block with a halo (cablecap.controllable_speed.mcs_region, and the store's MCS
+step) against Algorithm 1 on the whole grid (cablecap.controllable_speed.mcs,
+cablecap.evaluate_grid): equal bit for bit, V_max and the step that gave it."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 import cablecap
 from cablecap import InputError, store
-from cablecap.mcs import mcs, mcs_region, mcs_steps
+from cablecap.controllable_speed import mcs, mcs_region, mcs_steps
 from test_store import _planar_grid
 
 #: name: (grid shape, periodic flags, block shape, max_steps, lowest SEACM drawn).

@@ -26,8 +26,8 @@ from scipy.optimize import brentq
 import cablecap
 from cablecap import Attachment, Cable, Link, ModelError, Pulley, Robot
 from cablecap.caspr import CasprWarning
-from cablecap.dynamics import cable_jacobian
 from cablecap.modelfile import load, save
+from cablecap.multibody import cable_jacobian
 
 MORE = Path(__file__).resolve().parents[2] / "shared" / "caspr-more"
 
@@ -100,7 +100,7 @@ def oracle_lengths(robot: Robot, q: np.ndarray) -> np.ndarray:
 
 def engine(robot: Robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The engine's lengths ``(n, m)`` and L ``(n, m, d)`` at poses ``q (n, d)``, by
-    :func:`cablecap.dynamics.cable_jacobian` run eagerly: no compilation (M and the
+    :func:`cablecap.multibody.cable_jacobian` run eagerly: no compilation (M and the
     Christoffel symbols, which :func:`cablecap.dynamics` compiles too, are not needed)."""
     n = len(q)
     assert n <= ROWS

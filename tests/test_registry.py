@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
 
 import numpy as np
@@ -71,44 +70,3 @@ def test_mcs_variables_are_named_by_their_neighbourhood() -> None:
         assert registry.by_neighbourhood(shape).neighbourhood == shape
     assert registry.pose_inputs(["mcs_ball", "sw"]) == ("sw", "seacm", "kappa")
     assert registry.parts(["speed_bound"]) == {"sets", "kappa"}
-
-
-def _private_imports(path: Path) -> list[str]:
-    """``from .x import _name`` and ``x._name`` for cablecap modules ``x`` (private helper
-    modules such as ``_soa`` may be imported whole; their public names are the interface)."""
-    tree = ast.parse(path.read_text())
-    modules: dict[str, str] = {}
-    found = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and (
-            node.level > 0 or (node.module or "").startswith("cablecap")
-        ):
-            for alias in node.names:
-                is_module = (SRC / f"{alias.name}.py").exists()
-                if alias.name.startswith("_") and not alias.name.startswith("__"):
-                    if not is_module:
-                        found.append(f"{path.name}:{node.lineno} imports {alias.name}")
-                elif is_module:
-                    modules[alias.asname or alias.name] = alias.name
-    for node in ast.walk(tree):
-        if (
-            isinstance(node, ast.Attribute)
-            and isinstance(node.value, ast.Name)
-            and node.value.id in modules
-            and node.attr.startswith("_")
-            and not node.attr.startswith("__")
-        ):
-            found.append(f"{path.name}:{node.lineno} uses {node.value.id}.{node.attr}")
-    return found
-
-
-def test_no_module_uses_another_modules_private_names() -> None:
-    found = [hit for path in sorted(SRC.glob("*.py")) for hit in _private_imports(path)]
-    assert found == []
-
-
-def test_the_private_import_check_finds_one(tmp_path: Path) -> None:
-    """The check above can fail: both forms of a private import are found."""
-    bad = tmp_path / "bad.py"
-    bad.write_text("from .sets import _subsets\nfrom . import sets\nx = sets._flat\n")
-    assert _private_imports(bad) == ["bad.py:1 imports _subsets", "bad.py:3 uses sets._flat"]

@@ -49,16 +49,18 @@ def test_every_public_name_resolves() -> None:
     assert isinstance(cablecap.robots.paper_planar(), cablecap.Robot)
 
 
-def test_functions_named_like_their_module_stay_functions() -> None:
-    """cablecap.dynamics, .mcs and .simulate are the functions even when their modules are
-    imported first (importing a submodule sets the package attribute of its name)."""
+def test_public_functions_stay_functions_after_every_submodule_is_imported() -> None:
+    """No submodule shares a public function's name, so importing every submodule (which
+    sets the package attribute of each submodule's name) leaves the functions in place."""
     out = python(
-        "import cablecap.dynamics, cablecap.mcs, cablecap.simulation, cablecap.workspace, cablecap;"
-        "import types; print([type(getattr(cablecap, n)).__name__ "
-        "for n in ('dynamics', 'mcs', 'simulate')], isinstance(cablecap.sets, types.ModuleType))"
+        "import importlib, pkgutil, types, cablecap;"
+        "[importlib.import_module('cablecap.' + m.name)"
+        " for m in pkgutil.iter_modules(cablecap.__path__) if m.name != '__main__'];"
+        "print([type(getattr(cablecap, n)).__name__"
+        " for n in ('dynamics', 'mcs', 'simulate', 'tensions')],"
+        " isinstance(cablecap.sets, types.ModuleType))"
     )
-    assert out == "['function', 'function', 'function'] True"
-    assert callable(cablecap.dynamics) and callable(cablecap.mcs) and callable(cablecap.simulate)
+    assert out == "['function', 'function', 'function', 'function'] True"
 
 
 def test_unknown_attribute() -> None:

@@ -1,7 +1,10 @@
 """cablecap: how fast and how sharply a cable-driven robot can move, pose by pose.
 
 The public surface is what this module exports; data flows one way:
-model -> dynamics -> sets -> metrics -> workspace / mcs / paths -> plot / report / cli.
+model -> multibody (the dynamics) -> sets -> metrics -> studies (workspace, controllable
+speed, paths, motions, design) -> plot / report / cli; ``tests/test_architecture.py`` holds
+the layers. No submodule is named like a public function: ``cablecap.dynamics`` is the
+function, its module :mod:`cablecap.multibody`.
 
 ``import cablecap`` loads only the model classes and the built-in robots; every other
 public name is imported on first use (PEP 562), so xarray, dask, matplotlib, zarr and SciPy's
@@ -12,8 +15,6 @@ optimizers load only when something needs them. ``from cablecap import X``,
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import TYPE_CHECKING, Any
 
 from . import robots
@@ -24,9 +25,8 @@ from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 if TYPE_CHECKING:
     from .bounds import SeacmBounds
-    from .dynamics import Dynamics, cable_lengths, dynamics
+    from .controllable_speed import mcs, mcs_dataset
     from .grid import Grid, make_grid
-    from .mcs import mcs, mcs_dataset
     from .metrics import (
         acm,
         box,
@@ -44,6 +44,7 @@ if TYPE_CHECKING:
     )
     from .modelfile import load, save
     from .motion import trajectory
+    from .multibody import Dynamics, cable_lengths, dynamics
     from .paths import capability_map, profile, resample, task_scaling
     from .simulation import Trajectory, simulate
     from .tension_distribution import Tensions, tensions
@@ -64,11 +65,11 @@ if TYPE_CHECKING:
 #: Public name -> the submodule defining it, imported when the name is first looked up.
 _LAZY: dict[str, str] = {
     "SeacmBounds": "bounds",
-    "Dynamics": "dynamics",
-    "cable_lengths": "dynamics",
-    "dynamics": "dynamics",
-    "mcs": "mcs",
-    "mcs_dataset": "mcs",
+    "Dynamics": "multibody",
+    "cable_lengths": "multibody",
+    "dynamics": "multibody",
+    "mcs": "controllable_speed",
+    "mcs_dataset": "controllable_speed",
     **dict.fromkeys(
         (
             "acm",
@@ -107,10 +108,6 @@ _LAZY: dict[str, str] = {
     ),
 }
 
-#: Functions named like the submodule that defines them (``cablecap.dynamics`` is the
-#: function, as it was when everything was imported eagerly).
-_SHADOWED = frozenset(name for name, module in _LAZY.items() if name == module)
-
 
 def __getattr__(name: str) -> Any:
     """Import a public name's submodule on first use (or a submodule by its name)."""
@@ -133,19 +130,6 @@ def __getattr__(name: str) -> Any:
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))
 
-
-class _Package(types.ModuleType):
-    """The package's module type: importing a submodule such as ``cablecap.mcs`` sets the
-    package attribute of that name to the module, which would hide the function ``mcs``;
-    the function keeps the name instead."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in _SHADOWED and isinstance(value, types.ModuleType):
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "Attachment",

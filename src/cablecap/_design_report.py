@@ -17,8 +17,8 @@ from . import _json, registry
 from . import _soa as s
 from ._design_space import planar_axes
 from .design import DesignResult, RegionObjective
-from .dynamics import frames, point
 from .model import Robot
+from .multibody import frames, point
 from .plot import save, units_text
 from .workspace import Grid
 

@@ -17,9 +17,9 @@ structural sparsity (a rod's inertia, a joint at its parent's origin) that
 edit rarely changes which entries vanish. Every other number, zero or not, is a value, so
 that moving an anchor off a plane or changing a zero lower force bound reuses the program.
 Pulleys' locations and axes are structure because the wrapping geometry reads them as
-Python floats (:func:`cablecap.dynamics.frames`), and joint actuators' bounds because their
+Python floats (:func:`cablecap.multibody.frames`), and joint actuators' bounds because their
 signs decide which generators the wrench set has
-(:func:`cablecap.dynamics.joint_actuation`).
+(:func:`cablecap.multibody.joint_actuation`).
 """
 
 from __future__ import annotations

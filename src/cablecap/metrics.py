@@ -27,7 +27,8 @@ from ._batch import batched, check_q
 from ._errors import InputError
 from ._jax import float64
 from ._soa import Mat, Scalar, Vec
-from .dynamics import (
+from .model import Robot
+from .multibody import (
     cable_jacobian,
     cable_jacobian_array,
     christoffel,
@@ -38,7 +39,6 @@ from .dynamics import (
     mass_and_gravity,
     mass_and_gravity_array,
 )
-from .model import Robot
 
 Array = jax.Array
 
@@ -118,7 +118,7 @@ def _with_actuators(
 
 
 def _accel_set_dense(robot: Robot, q: Array, qdot: Array | None) -> AccelSet:
-    """:func:`accel_set` in the dense form (:data:`cablecap.dynamics.DENSE_DOF`): M and N
+    """:func:`accel_set` in the dense form (:data:`cablecap.multibody.DENSE_DOF`): M and N
     as arrays, the Cholesky factor unrolled (d^3 / 6 entries) but each substitution solving
     for every cable at once (entries ``(m, B)``), so the program grows as d^2, not d^2 m."""
     qs = list(q)
@@ -263,7 +263,7 @@ def kappa_kernel(
 
 
 def _kappa_dense(robot: Robot, qs: list[Array], low: Mat) -> Array:
-    """:func:`kappa_kernel` in the dense form (:data:`cablecap.dynamics.DENSE_DOF`): N and
+    """:func:`kappa_kernel` in the dense form (:data:`cablecap.multibody.DENSE_DOF`): N and
     P_i = sum_j (M^-1)_ij N_j as arrays, M^-1 by one substitution over all columns, and
     sigma_max(P_i) = max |eigenvalue| by ``eigvalsh`` (LAPACK; jaxlib >= 0.11.1 runs it
     safely from many threads): the unrolled Householder bisection grows as d^3 per matrix."""

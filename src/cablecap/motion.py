@@ -19,9 +19,9 @@ from ._choices import check_actuated_method
 from ._curve import check_waypoint_path
 from ._errors import InputError
 from ._progress import Progress, tell
-from .dynamics import dynamics
 from .metrics import evaluate
 from .model import Robot
+from .multibody import dynamics
 from .paths import task_scaling
 from .tension_distribution import METHODS, tensions
 from .timeopt import time_optimal

@@ -81,7 +81,7 @@ def profile(
     Returns a Dataset over dim ``s`` (arc length) with the poses ``q`` (s, coordinate),
     the normalised path parameter ``u`` in [0, 1], ``seacm``, ``kappa``, ``curvature``
     (||d^2q/ds^2||, by finite differences of the resampled path) and, given a grid MCS
-    (:func:`cablecap.mcs.mcs_dataset`), ``mcs`` at the nearest grid pose.
+    (:func:`cablecap.controllable_speed.mcs_dataset`), ``mcs`` at the nearest grid pose.
     """
     s, q = resample(robot, waypoints, n)
     vals = evaluate(robot, q, ("seacm", "kappa"))

@@ -3,15 +3,16 @@
 Every consumer reads this table: :func:`cablecap.metrics.evaluate` (which kernel outputs a
 request needs, and the metrics derived from them), :func:`cablecap.workspace.evaluate_grid`
 and :mod:`cablecap.store` (names, dtypes, units and long names of the Dataset variables, the
-MCS neighbourhood), :mod:`cablecap.mcs` (the variable name of each neighbourhood) and the
-CLI (the ``--metrics`` help). Adding a metric is one entry here plus its kernel.
+MCS neighbourhood), :mod:`cablecap.controllable_speed` (the variable name of each neighbourhood)
+and the CLI (the ``--metrics`` help). Adding a metric is one entry here plus its kernel.
 
 Scopes:
 
 - ``"pose"``: computed pose by pose by the fused kernel of :mod:`cablecap.metrics`, whose
   outputs are the *parts* ``"sets"`` (SEACM and wrench closure, from the facets of the
   available sets) and ``"kappa"``; ``derive`` turns those outputs into the metric.
-- ``"grid"``: Algorithm 1 over a whole grid (:mod:`cablecap.mcs`), from SEACM and kappa.
+- ``"grid"``: Algorithm 1 over a whole grid (:mod:`cablecap.controllable_speed`), from SEACM
+  and kappa.
 - ``"desired"``: conditions that take a desired set (wrenches, accelerations and a speed),
   with a margin variable ``<name>_margin`` beside the boolean.
 

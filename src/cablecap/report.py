@@ -23,10 +23,10 @@ from . import _json, plot, registry, robots, sets
 from ._batch import compiled_size, fixed_batch
 from ._progress import Progress as Stages
 from ._progress import counter, tell
-from .dynamics import dynamics
-from .mcs import mcs_dataset
+from .controllable_speed import mcs_dataset
 from .metrics import evaluate
 from .model import Robot
+from .multibody import dynamics
 from .paths import capability_map, profile, task_scaling
 from .timeopt import time_optimal
 from .workspace import (

@@ -22,8 +22,8 @@ from numpy.typing import ArrayLike
 
 from ._errors import InputError
 from ._progress import Progress, tell
-from .dynamics import Dynamics, dynamics
 from .model import Robot
+from .multibody import Dynamics, dynamics
 from .sets import distance_to_zonotope
 
 # The forces come from the one force allocation, cablecap.tension_distribution.

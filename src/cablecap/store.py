@@ -43,10 +43,10 @@ MCS. Algorithm 1 is a neighbourhood filter over the grid. It is computed after a
 blocks are stored, one tile at a time (whole blocks, :data:`MCS_TILE_POSES` poses or more;
 a grid that small is one tile), from the stored ``seacm`` and ``kappa`` of the tile and a
 halo around it (wrapped round periodic axes, cut at the grid's edge on the others),
-:data:`cablecap.mcs.HALO` cells wide at first and doubled for a tile whose poses need more
-(:func:`cablecap.mcs.mcs_region`): bit-identical to the whole-grid filter, in memory set by
-one tile and its halo. When every tile is written the MCS is marked done (a killed run
-computes it again).
+:data:`cablecap.controllable_speed.HALO` cells wide at first and doubled for a tile whose poses
+need more (:func:`cablecap.controllable_speed.mcs_region`): bit-identical to the whole-grid filter,
+in memory set by one tile and its halo. When every tile is written the MCS is marked done (a killed
+run computes it again).
 
 Device. ``device="cpu"`` or ``"gpu"`` runs the kernels under ``jax.default_device`` of that
 platform; with jax's CUDA build installed (``pip install cablecap[gpu]``) ``"gpu"`` runs the
@@ -73,7 +73,7 @@ from . import _choices, registry
 from ._batch import fixed_batch
 from ._errors import InputError
 from ._version import __version__
-from .mcs import Shape, grid_axes, mcs_dataset, mcs_region
+from .controllable_speed import Shape, grid_axes, mcs_dataset, mcs_region
 from .model import Robot
 from .workspace import (
     Axis,
@@ -532,8 +532,8 @@ def _mcs_tiles(shape: Sequence[int], chunks: Sequence[int]) -> tuple[int, ...]:
 
 def _store_mcs(path: str, grid: Grid, names: Sequence[str], chunks: tuple[int, ...]) -> None:
     """MCS from the stored SEACM and kappa, tile by tile (:func:`_mcs_tiles`), each from its
-    tile and a halo around it (:func:`cablecap.mcs.mcs_region`): memory is one tile and
-    its halo."""
+    tile and a halo around it (:func:`cablecap.controllable_speed.mcs_region`): memory is one tile
+    and its halo."""
     # chunks=None: lazily indexed arrays, so an isel reads only the chunks it touches.
     source = xr.open_zarr(path, consolidated=False, chunks=None)[["seacm", "kappa"]]
     dims, periodic, step = grid_axes(source["seacm"])

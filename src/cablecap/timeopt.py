@@ -40,8 +40,8 @@ from numpy.typing import ArrayLike
 from ._curve import Curve as Curve
 from ._curve import fold, waypoint_curve
 from ._errors import InputError, SolverError
-from .dynamics import dynamics
 from .model import Robot
+from .multibody import dynamics
 from .sets import Facets, facets
 from .tension_distribution import actuation_for, joint_columns, tensions, wrench_generators
 

@@ -21,7 +21,7 @@ import xarray as xr
 
 from ._errors import InputError
 from ._progress import Progress, within
-from .mcs import box_extreme, grid_axes, mcs_steps
+from .controllable_speed import box_extreme, grid_axes, mcs_steps
 from .model import Robot
 from .simulation import simulate
 

@@ -31,6 +31,7 @@ from . import registry
 from ._batch import FIXED_BATCH, compiled_size, fixed_batch
 from ._errors import InputError
 from ._version import __version__
+from .controllable_speed import mcs_dataset
 from .grid import (
     MAX_POSES,
     REDUCE_OPS,
@@ -42,7 +43,6 @@ from .grid import (
     make_grid,
     reduction,
 )
-from .mcs import mcs_dataset
 from .metrics import dynamic_margin, evaluate, work_estimate, wrench_feasibility
 from .model import Robot
 

@@ -71,7 +71,7 @@ parameter boxes as bounds, the temperature lowered in stages (each stage warm-st
 with constraints, which L-BFGS-B cannot take, SciPy's SLSQP: a force budget
 (``sum f_max <= budget``, linear), the principal moments' triangle inequality (linear) and
 a minimum cable length (``min_cable_length``: per cable, its shortest length over the
-region >= the minimum, the lengths by :func:`cablecap.dynamics.cable_jacobian` through
+region >= the minimum, the lengths by :func:`cablecap.multibody.cable_jacobian` through
 the traced robot, their Jacobian by JAX). Asking for a minimum length switches to SLSQP
 rather than refusing: the constraint is the point of asking, and SLSQP on the same
 surrogate and gradients is the same method with constraints. The design kept is the

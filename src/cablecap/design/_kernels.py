@@ -16,9 +16,9 @@ from .. import sets
 from .._errors import InputError
 from .._jax import float64
 from .._soa import Mat
-from ..dynamics import cable_jacobian, force_bounds, mass_and_gravity
 from ..metrics import accel_set, kappa_kernel
 from ..model import Robot
+from ..multibody import cable_jacobian, force_bounds, mass_and_gravity
 from ._params import Design
 
 Array = jax.Array
@@ -291,7 +291,7 @@ def compiled_poses(d: Design) -> Callable[..., Any]:
 
 def _lengths_kernel(d: Design, x: Array, qs: Array, weight: Array) -> Array:
     """Per cable, its shortest length (m) over the poses ``qs (K, d, C)`` of the robot of
-    ``x``: ``(m,)`` (lengths by :func:`cablecap.dynamics.cable_jacobian`, the Jacobian
+    ``x``: ``(m,)`` (lengths by :func:`cablecap.multibody.cable_jacobian`, the Jacobian
     itself unused and dropped by XLA)."""
     robot = d.traced(x)
 

@@ -42,7 +42,7 @@ would leave tau undetermined wherever the actuators have room): ``"min_norm"`` m
 ``||f||^2 + ||tau||^2`` (unique), ``"min_sum"`` its 1-norm ``sum f + sum |tau|`` (an actuator
 pushes both ways, so its effort is |tau|: tau is split into the parts tau+ = max(tau, 0)
 and tau- = max(-tau, 0), the generators +e_j and -e_j of
-:func:`cablecap.dynamics.joint_actuation`, and at the optimum one of them is 0). Both
+:func:`cablecap.multibody.joint_actuation`, and at the optimum one of them is 0). Both
 weigh a newton of cable force and a newton metre (or newton) of joint force alike. The
 closed forms are defined for cables only: they refuse a hybrid robot.
 
@@ -61,16 +61,16 @@ than :data:`MAX_CANDIDATES` are solved pose by pose by HiGHS: the LP through
 loaded only when needed).
 
 Two routes compute the same forces. For cable-only robots under
-:data:`cablecap.dynamics.DENSE_DOF` coordinates (and, for the QP and the LP, at most 2
+:data:`cablecap.multibody.DENSE_DOF` coordinates (and, for the QP and the LP, at most 2
 redundant cables) one compiled program per robot does everything pose by pose, batched:
-the wrench by projected Newton-Euler (:func:`cablecap.dynamics.inverse_dynamics`, no M
+the wrench by projected Newton-Euler (:func:`cablecap.multibody.inverse_dynamics`, no M
 or Christoffel symbols), A from the frames' derivatives
-(:func:`cablecap.dynamics.cable_rows`), the normal equations ``A A^T`` scaled to a unit
+(:func:`cablecap.multibody.cable_rows`), the normal equations ``A A^T`` scaled to a unit
 diagonal and factored by an unrolled Cholesky (:func:`_normal`), the closed forms or the
 faces, and the acceptance test (:func:`_closed_last`, :func:`_faces_last`). The normal
 equations lose cond(A A^T) eps where a QR loses cond(A) eps, so a pose whose scaled
 condition number may exceed :data:`NORMAL_COND_MAX` (near a singularity of A) is solved
-again by the other route: A from :func:`cablecap.dynamics.cable_rows` too, then numpy's
+again by the other route: A from :func:`cablecap.multibody.cable_rows` too, then numpy's
 QR, or SVD where the QR cannot tell the rank (:func:`_least_norm`). Other robots take
 that route for every pose.
 """

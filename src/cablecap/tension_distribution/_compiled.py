@@ -13,10 +13,10 @@ import jax.numpy as jnp
 
 from .. import _soa as s
 from .._soa import Mat, Scalar, Vec
-from ..dynamics import (
+from ..model import Robot
+from ..multibody import (
     is_dense,
 )
-from ..model import Robot
 from ._numpy import (
     face_count,
     problem,
@@ -32,7 +32,7 @@ from ._tolerances import (
 def is_fused(robot: Robot) -> bool:
     """Whether the closed forms run in the compiled kernel: A A^T can be positive definite
     (m >= d), and d small enough to unroll its factorization (the dense robots,
-    :data:`cablecap.dynamics.DENSE_DOF`, take the numpy path)."""
+    :data:`cablecap.multibody.DENSE_DOF`, take the numpy path)."""
     return robot.n_cables >= robot.dof and not is_dense(robot.dof)
 
 

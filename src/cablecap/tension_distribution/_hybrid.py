@@ -9,12 +9,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._errors import InputError
-from ..dynamics import (
+from ..model import Robot
+from ..multibody import (
     Dynamics,
     dynamics,
     joint_actuation,
 )
-from ..model import Robot
 
 
 def actuator_names(robot: Robot) -> str:
@@ -53,7 +53,7 @@ def joint_columns(robot: Robot, split: bool = False) -> JointColumns:
 
     Unsplit (g = k): S selects the actuated coordinates, bounds ``[tau_min, tau_max]``,
     ``to_tau`` the identity. ``split``: the generators of
-    :func:`cablecap.dynamics.joint_actuation` (sign e_j on [lo, hi], lo >= 0; an actuator
+    :func:`cablecap.multibody.joint_actuation` (sign e_j on [lo, hi], lo >= 0; an actuator
     whose range holds 0 gives +e_j and -e_j), so that ``sum x = sum |tau|`` at an optimum.
     A cable-only robot gets g = k = 0."""
     d = robot.dof

@@ -13,13 +13,13 @@ import numpy as np
 
 from .. import _soa as s
 from .._soa import Mat, Vec
-from ..dynamics import (
+from ..model import Robot
+from ..multibody import (
     cable_rows,
     force_bounds,
     frame_motion,
     inverse_dynamics,
 )
-from ..model import Robot
 from ._tolerances import (
     BOUND_RTOL,
     CHUNK_FLOATS,
@@ -36,7 +36,7 @@ def problem(
     """At poses ``q (d, B)`` with speeds, accelerations and external wrenches ``(d, B)``:
     A = -L^T (d x m entries), the wrench ``M qdd + C + G + w_ext`` (d) and the force
     bounds (m each) of eq. (1), entries over the batch: A and the wrench from one pass of
-    the frames' derivatives (:func:`cablecap.dynamics.frame_motion`)."""
+    the frames' derivatives (:func:`cablecap.multibody.frame_motion`)."""
     qs = list(q)
     motion = frame_motion(robot, qs)
     _, rows = cable_rows(robot, qs, motion)

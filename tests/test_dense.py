@@ -20,7 +20,9 @@ from cablecap import _soa as s
 from cablecap import metrics, sets
 from test_dynamics import ROBOTS, random_q
 
-dynamics = importlib.import_module("cablecap.multibody")
+# is_dense reads DENSE_DOF where it is defined.
+kinematics = importlib.import_module("cablecap.multibody._kinematics")
+dynamics = importlib.import_module("cablecap.multibody._dynamics")
 
 #: Both forms do the same arithmetic in a different order: agreement to rounding.
 RTOL = 1e-12
@@ -30,7 +32,7 @@ def _both(monkeypatch: pytest.MonkeyPatch, fn, q: np.ndarray) -> tuple[dict, dic
     """``fn(q (d, B)) -> dict of arrays`` in the dense form, then in the unrolled one."""
     out = []
     for threshold in (1, 100):
-        monkeypatch.setattr(dynamics, "DENSE_DOF", threshold)
+        monkeypatch.setattr(kinematics, "DENSE_DOF", threshold)
         with jax.enable_x64(True):
             res = jax.jit(fn)(jnp.asarray(q.T))
             out.append({k: np.asarray(v) for k, v in res.items()})

@@ -30,12 +30,15 @@ import cablecap
 import cablecap._batch as _batch
 from cablecap import Attachment, Cable, Link, Robot, _soa
 from cablecap.caspr import load_caspr
-from cablecap.multibody import _dynamics_last, cable_lengths
+from cablecap.multibody import cable_lengths
+from cablecap.multibody._dynamics import _dynamics_last
 from cablecap.robots import paper_planar, paper_spatial
 from test_pulleys import four_pulley_robot
 from test_springs import robots as spring_robots
 
 dynamics_module = importlib.import_module("cablecap.multibody")
+# is_dense reads DENSE_DOF where it is defined.
+kinematics_module = importlib.import_module("cablecap.multibody._kinematics")
 
 pytestmark = pytest.mark.usefixtures("one_pose_per_compiled_call")
 
@@ -424,7 +427,9 @@ def test_structural_zero_derivatives_are_zero(name: str) -> None:
     vanish to rounding. And the analysis finds the structure there is: the spatial robot's
     M does not depend on its translations."""
     from cablecap import _soa
-    from cablecap.multibody import _lower, _partials, mass_and_gravity
+    from cablecap.multibody import mass_and_gravity
+    from cablecap.multibody._mass import lower_entries as _lower
+    from cablecap.multibody._partials import coordinate_partials as _partials
 
     robot = ROBOTS[name]()
     d = robot.dof
@@ -742,7 +747,7 @@ def test_inverse_dynamics_in_the_dense_form(name: str, monkeypatch: pytest.Monke
     q, qd, qdd = _motions(robot, 4, seed=32)
     dyn = cablecap.dynamics(robot, q)
     want = np.einsum("nij,nj->ni", dyn.M, qdd) + dyn.coriolis(qd) + dyn.G
-    monkeypatch.setattr(dynamics_module, "DENSE_DOF", 1)
+    monkeypatch.setattr(kinematics_module, "DENSE_DOF", 1)
     with jax.enable_x64(True):
         got = _batch.batched(robot, _dense_terms, q, qd, qdd)
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())

@@ -26,7 +26,8 @@ from cablecap.model import Robot
 from cablecap.sets import facets_kernel, signed_distance_kernel
 from poses import joint_limit_poses
 
-dynamics_module = importlib.import_module("cablecap.multibody")
+kinematics_module = importlib.import_module("cablecap.multibody._kinematics")
+dynamics_module = importlib.import_module("cablecap.multibody._dynamics")
 
 CASPR = Path(__file__).resolve().parents[2] / "shared" / "caspr-models"
 
@@ -67,7 +68,7 @@ def _dense_dynamics(robot: Robot, q: np.ndarray) -> dict[str, np.ndarray]:
     unrolled form, ``test_dynamics.py`` to pinocchio), batch first. Its program is several
     times smaller than the unrolled one the engine uses: a third of the compile time."""
     with pytest.MonkeyPatch.context() as mp, jax.enable_x64(True):
-        mp.setattr(dynamics_module, "DENSE_DOF", 1)
+        mp.setattr(kinematics_module, "DENSE_DOF", 1)
         out = jax.jit(lambda x: dynamics_module._dynamics_last(robot, x))(jnp.asarray(q.T))
         return {k: np.moveaxis(np.asarray(v), -1, 0) for k, v in out.items()}
 

@@ -77,13 +77,7 @@ LINK_ERRORS: dict[str, dict[str, object]] = {
     "negative mass": {"mass": -1.0},
     "zero mass": {"mass": 0.0},
     "NaN mass": {"mass": math.nan},
-    "negative eigenvalue": {"inertia": ((0.1, 0, 0), (0, 0.1, 0), (0, 0, -0.01))},
-    "negative eigenvalue, rotated": {
-        # eigenvalues -0.01, 0.2, 0.21, with off-diagonal terms
-        "inertia": ((0.095, 0.105, 0), (0.105, 0.095, 0), (0, 0, 0.21)),
-    },
     "asymmetric inertia": {"inertia": ((0.1, 0.02, 0), (0, 0.1, 0), (0, 0, 0.1))},
-    "triangle inequality": {"inertia": ((0.1, 0, 0), (0, 0.1, 0), (0, 0, 0.3))},
     "inertia not 3x3": {"inertia": ((0.1, 0), (0, 0.1))},
     "NaN in inertia": {"inertia": ((0.1, 0, 0), (0, math.nan, 0), (0, 0, 0.1))},
     "NaN in location": {"location": (0.0, math.nan, 1.0)},
@@ -101,6 +95,24 @@ def test_bad_link_raises_model_error_naming_it(changes: dict[str, object]) -> No
         make_links(**changes)
     assert "forearm" in str(exc.value)
     assert "shoulder" not in str(exc.value)
+
+
+#: Inertias no real body has: computed as given (as CASPR does), with a warning naming the link.
+LINK_WARNINGS: dict[str, dict[str, object]] = {
+    "negative eigenvalue": {"inertia": ((0.1, 0, 0), (0, 0.1, 0), (0, 0, -0.01))},
+    "negative eigenvalue, rotated": {
+        # eigenvalues -0.01, 0.2, 0.21, with off-diagonal terms
+        "inertia": ((0.095, 0.105, 0), (0.105, 0.095, 0), (0, 0, 0.21)),
+    },
+    "triangle inequality": {"inertia": ((0.1, 0, 0), (0, 0.1, 0), (0, 0, 0.3))},
+}
+
+
+@pytest.mark.parametrize("changes", LINK_WARNINGS.values(), ids=LINK_WARNINGS.keys())
+def test_non_physical_inertia_warns_naming_the_link(changes: dict[str, object]) -> None:
+    with pytest.warns(cablecap.InertiaWarning) as said:
+        make_links(**changes)
+    assert len(said) == 1 and "forearm" in str(said[0].message)
 
 
 def test_unknown_joint_type_lists_the_known_ones() -> None:

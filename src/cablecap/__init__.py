@@ -19,7 +19,16 @@ from typing import TYPE_CHECKING, Any
 
 from . import robots
 from ._cache import disable_program_cache, enable_compilation_cache, enable_program_cache
-from ._errors import CablecapError, InputError, LoadError, ModelError, SolverError
+from ._errors import (
+    CablecapError,
+    CablecapWarning,
+    InertiaWarning,
+    InputError,
+    LoadError,
+    ModelError,
+    ModelWarning,
+    SolverError,
+)
 from ._version import __version__ as __version__
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
@@ -136,6 +145,9 @@ __all__ = [
     "Cable",
     "ControllabilityCheck",
     "CablecapError",
+    "CablecapWarning",
+    "InertiaWarning",
+    "ModelWarning",
     "Dynamics",
     "Grid",
     "InputError",

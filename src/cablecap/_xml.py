@@ -3,6 +3,7 @@ element's line, so that every message points at the line it is about."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -11,7 +12,7 @@ from xml.etree.ElementTree import Element, ParseError
 import defusedxml.ElementTree as _defused_et
 from defusedxml import DefusedXmlException
 
-from ._errors import LoadError, ModelError
+from ._errors import LoadError, ModelError, ModelWarning
 from .model import Vec3
 
 
@@ -164,11 +165,20 @@ class XmlFile:
         return (x, y, z)
 
     def build(self, el: Element, make: Callable[[], Any]) -> Any:
-        """Call ``make()``; a ModelError from the model's validation gets file and line."""
-        try:
-            return make()
-        except ModelError as e:
-            raise self.error(el, str(e)) from None
+        """Call ``make()``; a ModelError from the model's validation gets file and line, and
+        so does a :class:`ModelWarning` (raised as an error under strict loading)."""
+        with warnings.catch_warnings(record=True) as caught:
+            try:
+                value = make()
+            except (ModelError, ModelWarning) as e:
+                raise self.error(el, str(e)) from None
+        for w in caught:
+            if issubclass(w.category, ModelWarning):
+                where = str(self.error(el, str(w.message)))
+                warnings.warn(w.category(where), stacklevel=2)
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return value
 
 
 def describe(el: Element) -> str:

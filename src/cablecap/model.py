@@ -8,13 +8,14 @@ construction; a bad value raises :class:`~cablecap.ModelError` naming the link o
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Literal, NamedTuple
 
 import numpy as np
 
-from ._errors import ModelError
+from ._errors import InertiaWarning, ModelError
 from .joints import JointType, joint_type
 
 Vec3 = tuple[float, float, float]
@@ -56,8 +57,9 @@ class Link:
     location : position of this link's joint in the parent's joint frame, m.
     mass : kg, > 0.
     com : centre of mass in this link's joint frame, m.
-    inertia : 3x3 inertia about the centre of mass in the link frame, kg m^2
-        (symmetric, positive semi-definite, triangle inequality).
+    inertia : 3x3 inertia about the centre of mass in the link frame, kg m^2, symmetric;
+        one that is not positive semi-definite or breaks the triangle inequality gives an
+        :class:`cablecap.InertiaWarning` and is used as given.
     q_min, q_max : joint limits (one per joint coordinate), or ``None``.
     axis : for ``R_AXIS`` / ``P_AXIS`` joints (required there, refused elsewhere), the
         axis the link turns about or slides along, in the parent's joint frame; any
@@ -101,10 +103,16 @@ class Link:
         eig = np.linalg.eigvalsh(inertia)
         tol = 1e-9 * scale
         # Principal moments of a real body satisfy I1 + I2 >= I3 (triangle inequality).
+        # CASPR computes with any symmetric inertia, and so does cablecap, saying so:
+        # strict loading (and a warnings filter) makes this an error.
         if eig[0] < -tol or eig[0] + eig[1] < eig[2] - tol:
-            raise ModelError(
-                f"{what}: inertia is not positive semi-definite or not physical "
-                f"(principal moments {eig.tolist()})"
+            why = "a negative principal moment" if eig[0] < -tol else "I1 + I2 < I3"
+            warnings.warn(
+                InertiaWarning(
+                    f"{what}: inertia is not that of a real body ({why}; principal moments "
+                    f"{[float(f'{v:.6g}') for v in eig]}); computed as given"
+                ),
+                stacklevel=3,
             )
         object.__setattr__(self, "inertia", tuple(tuple(float(v) for v in r) for r in inertia))
         for name in ("q_min", "q_max"):

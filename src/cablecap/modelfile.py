@@ -62,6 +62,7 @@ import difflib
 import os
 import re
 import tomllib
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -70,7 +71,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from ._errors import InputError, LoadError, ModelError
+from ._errors import InputError, LoadError, ModelError, ModelWarning
 from .caspr import load_caspr
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 from .wirex import load_wirex
@@ -122,6 +123,7 @@ def load(
     f_max: float | Sequence[float] | None = None,
     gravity: Sequence[float] | None = None,
     tau_max: float | Sequence[float] | None = None,
+    strict: bool = False,
 ) -> Robot:
     """A robot from a model file, with optional overrides.
 
@@ -137,13 +139,35 @@ def load(
     tau_max : joint actuator bounds of a hybrid robot, each actuated coordinate's force in
         ``[-tau_max, tau_max]`` (N m or N): a number for all or one per actuated
         coordinate. Required for a CASPR file with actuated joints (which gives none).
+    strict : refuse a model that loads only with a :class:`cablecap.ModelWarning` (a
+        non-physical inertia, say) instead of computing it as given with the warning.
 
     Raises
     ------
-    LoadError : the file is missing, malformed, hostile or not a model file; the message
-        names the file, the line when known, and the culprit.
+    LoadError : the file is missing, malformed, hostile or not a model file, or (with
+        ``strict``) gives a model warning; the message names the file, the line when
+        known, and the culprit.
     """
-    p = Path(path)
+    with warnings.catch_warnings():
+        if strict:
+            warnings.simplefilter("error", ModelWarning)
+        try:
+            return _load(
+                Path(path), cable_set, f_min=f_min, f_max=f_max, gravity=gravity, tau_max=tau_max
+            )
+        except ModelWarning as w:  # a file whose readers give no line (TOML)
+            raise LoadError(f"{path}: {w} (strict loading refuses it)") from None
+
+
+def _load(
+    p: Path,
+    cable_set: str | None,
+    *,
+    f_min: float | Sequence[float] | None,
+    f_max: float | Sequence[float] | None,
+    gravity: Sequence[float] | None,
+    tau_max: float | Sequence[float] | None,
+) -> Robot:
     lname = p.name.lower()
     if lname.endswith(".toml"):
         if cable_set is not None:

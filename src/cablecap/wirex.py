@@ -85,7 +85,7 @@ from xml.etree.ElementTree import Element
 
 import numpy as np
 
-from ._errors import LoadError, ModelError
+from ._errors import CablecapWarning, LoadError, ModelError
 from ._xml import XmlFile
 from .model import Attachment, Cable, Link, Mat3, Pulley, Robot, Vec3
 
@@ -127,7 +127,7 @@ _ORIENTATION = tuple((f"a{i + 1}{j + 1}", i, j) for j in range(3) for i in range
 _PLANAR_TOLERANCE = 1e-9
 
 
-class WirexWarning(UserWarning):
+class WirexWarning(CablecapWarning):
     """A WireX file was read with a simplification or a repair, said in the message."""
 
 

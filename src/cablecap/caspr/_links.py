@@ -10,7 +10,7 @@ from xml.etree.ElementTree import Element
 
 import numpy as np
 
-from .._errors import ModelError
+from .._errors import InertiaWarning, ModelError
 from .._xml import XmlFile, describe
 from ..joints import JOINT_TYPES, OWN_AXIS, JointType, joint_type
 from ..model import Link, Mat3, Vec3
@@ -151,36 +151,41 @@ def _read_link(doc: XmlFile, el: Element, k: int, earlier: list[Link], torques: 
         )
 
     try:
-        return make(inertia)
-    except ModelError as first:
-        # A planar CASPR model may give only the inertia its joints can excite (e.g.
-        # KNTU_planar: Ixx = Iyy = 0, Izz = 0.1), which is not a physical 3-D inertia.
-        try:
-            axes = _rotation_axes(joint_type(jname, axis), parent, earlier)
-        except ModelError:  # the joint itself is wrong (a zero axis): say the first error
-            axes = None
-        if axes is None or len(axes) > 1:
-            raise doc.error(el, str(first)) from None
-        completed = _lamina(inertia, axes)
-        try:
-            link = make(completed)
-        except ModelError:
-            raise doc.error(el, str(first)) from None
-        about = "xyz"[next(iter(axes))] if axes else None
-        warnings.warn(
-            f"{doc.path}:{doc.line(el)}: {what}: inertia {[list(r) for r in inertia]} is not "
-            f"a physical 3-D inertia; "
-            + (
-                f"the link only ever rotates about its {about} axis, so only I{about}{about} "
-                f"matters: using the thin-lamina completion {[list(r) for r in completed]}"
-                if about
-                else "the link never rotates, so its inertia does not matter: using zero"
-            )
-            + ", which gives the same dynamics",
-            CasprInertiaWarning,
-            stacklevel=4,
+        # A non-physical inertia is first an error here, to try the completion below.
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", InertiaWarning)
+            return make(inertia)
+    except ModelError as e:
+        raise doc.error(el, str(e)) from None
+    except InertiaWarning:
+        pass
+    # A planar CASPR model may give only the inertia its joints can excite (e.g.
+    # KNTU_planar: Ixx = Iyy = 0, Izz = 0.1), which is not a physical 3-D inertia.
+    try:
+        axes = _rotation_axes(joint_type(jname, axis), parent, earlier)
+    except ModelError:  # the joint itself is wrong (a zero axis): say the first error
+        axes = None
+    if axes is None or len(axes) > 1:
+        # CASPR computes with it, and so does cablecap, with a warning naming the file
+        # and line (strict loading refuses it there).
+        return doc.build(el, lambda: make(inertia))
+    completed = _lamina(inertia, axes)
+    link = doc.build(el, lambda: make(completed))
+    about = "xyz"[next(iter(axes))] if axes else None
+    warnings.warn(
+        f"{doc.path}:{doc.line(el)}: {what}: inertia {[list(r) for r in inertia]} is not "
+        f"a physical 3-D inertia; "
+        + (
+            f"the link only ever rotates about its {about} axis, so only I{about}{about} "
+            f"matters: using the thin-lamina completion {[list(r) for r in completed]}"
+            if about
+            else "the link never rotates, so its inertia does not matter: using zero"
         )
-        return link
+        + ", which gives the same dynamics",
+        CasprInertiaWarning,
+        stacklevel=4,
+    )
+    return link
 
 
 def _read_axis(doc: XmlFile, joint: Element, jname: str, what: str) -> Vec3 | None:

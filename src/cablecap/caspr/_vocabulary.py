@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 
+from .._errors import CablecapWarning
 from ..model import Vec3
 
 #: CASPR models have gravity along -z implicitly, m/s^2.
@@ -42,7 +43,7 @@ PASSIVE = ("cable_passive_linear_spring",)
 AXIS_NORM_TOLERANCE = 1e-3
 
 
-class CasprWarning(UserWarning):
+class CasprWarning(CablecapWarning):
     """A CASPR file was read with a simplification or a repair, said in the message."""
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
@@ -13,7 +14,7 @@ from typing import Annotated, Any, NoReturn
 import typer
 
 from .. import _cache
-from .._errors import CablecapError
+from .._errors import CablecapError, CablecapWarning, ModelWarning
 from .._version import __version__
 
 
@@ -106,7 +107,20 @@ def _options(
         bool,
         typer.Option("--version", callback=_print_version, is_eager=True, help="print the version"),
     ] = False,
+    strict: Annotated[
+        bool,
+        typer.Option(
+            "--strict",
+            help="refuse a model that loads only with a warning (a non-physical inertia)",
+        ),
+    ] = False,
 ) -> None:
+    if strict:
+        # For the command's run only: the app may run inside a Python process (tests).
+        scope = warnings.catch_warnings()
+        scope.__enter__()
+        warnings.simplefilter("error", ModelWarning)
+        ctx.call_on_close(lambda: scope.__exit__(None, None, None))
     if no_cache:
         ctx.call_on_close(_cache.disable_program_cache())
         return
@@ -218,14 +232,34 @@ def fail(message: str) -> NoReturn:
     raise typer.Exit(2)
 
 
+def _one_line_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """``cablecap: warning: MESSAGE`` on standard error, on one line: where in cablecap's
+    source it was raised is no business of the user's (another library's warning keeps its
+    category's name)."""
+    text = " ".join(str(message).split())
+    if not issubclass(category, CablecapWarning):
+        text = f"{category.__name__}: {text}"
+    typer.echo(f"cablecap: warning: {text}", err=True)
+
+
 def guard[F: Callable[..., Any]](fn: F) -> F:
-    """Turn the project's errors (and unreadable files) into exit code 2 with one line."""
+    """Turn the project's errors (and unreadable files) into exit code 2 with one line, and
+    its warnings into one line each."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return fn(*args, **kwargs)
-        except CablecapError as exc:
+            with warnings.catch_warnings():
+                warnings.showwarning = _one_line_warning
+                return fn(*args, **kwargs)
+        except (CablecapError, ModelWarning) as exc:  # a warning raised under --strict
             fail(str(exc))
         except OSError as exc:
             fail(f"{exc.filename or ''}: {exc.strerror or exc}".lstrip(": "))

@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from .bounds import SeacmBounds
     from .dynamics import Dynamics, cable_lengths, dynamics
     from .grid import Grid, make_grid
+    from .kinematics import ForwardKinematics, forward_kinematics
     from .mcs import mcs, mcs_dataset
     from .metrics import (
         acm,
@@ -67,6 +68,8 @@ _LAZY: dict[str, str] = {
     "Dynamics": "dynamics",
     "cable_lengths": "dynamics",
     "dynamics": "dynamics",
+    "ForwardKinematics": "kinematics",
+    "forward_kinematics": "kinematics",
     "mcs": "mcs",
     "mcs_dataset": "mcs",
     **dict.fromkeys(
@@ -153,6 +156,7 @@ __all__ = [
     "ControllabilityCheck",
     "CablecapError",
     "Dynamics",
+    "ForwardKinematics",
     "Grid",
     "InputError",
     "Link",
@@ -181,6 +185,7 @@ __all__ = [
     "disable_program_cache",
     "evaluate",
     "evaluate_grid",
+    "forward_kinematics",
     "kappa",
     "label_components",
     "load",

@@ -68,6 +68,11 @@ RESIDUAL_RTOL = 1e-14
 #: misfit, where steps no longer shrink fast enough for :data:`STEP_TOL` to see.
 GRAD_TOL = 1e-8
 
+#: A pose where the next step's predicted decrease of ``||r||^2`` is at most this fraction
+#: of it has converged (MINPACK's ``ftol``): a step could not show a smaller one through
+#: the rounding of the lengths (about 1e-16 ||r|| m^2).
+FLAT_RTOL = 1e-10
+
 #: The damping mu starts here (relative to D, Marquardt's scaling: a step 1e-3 shorter than
 #: Gauss-Newton's along each coordinate's own scale).
 MU_START = 1e-3
@@ -235,7 +240,6 @@ def _fk_last(
         # A start whose lengths are undefined (a zero-length segment, a pulley's undefined
         # geometry) cannot be linearized: it stops there, not converged.
         stalled = active & ((mu_next > MU_MAX) | (first & ~ok))
-        done = done | now | stalled
 
         # The next trial, from the damped normal equations (L^T L + mu D) h = -L^T r.
         top = functools.reduce(jnp.maximum, [jtj[i][i] for i in range(d)])
@@ -262,6 +266,13 @@ def _fk_last(
             for j in range(i + 1)
         )
         predicted = -sum(grad[i] * h[i] for i in range(d)) - 0.5 * quad
+        # MINPACK's ftol test: the model (barely damped) promises a relative decrease of
+        # ||r||^2 below what rounding lets a step show (a fit of noisy lengths, whose
+        # stationarity the cosine test cannot resolve once ||r|| is a few mm).
+        flat = (ok | ~first) & (predicted <= FLAT_RTOL * 0.5 * norm_r**2)
+        flat = active & flat & (mu_next <= MU_CONVERGED)
+        now = now | flat
+        done = done | now | stalled
         return (
             k + 1,
             q,

@@ -39,6 +39,7 @@ nav:
       - wirex: api/wirex.md
       - joints: api/joints.md
       - dynamics: api/dynamics.md
+      - kinematics: api/kinematics.md
       - sets: api/sets.md
       - bounds: api/bounds.md
       - metrics: api/metrics.md

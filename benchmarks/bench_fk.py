@@ -14,7 +14,8 @@ their exact cable lengths (:func:`cablecap.cable_lengths`). Two starts:
 
 cablecap runs the whole batch in one call; the compiled program is built once (timed
 separately, cablecap's on-disk program cache switched off so it is really compiled), then
-each timing is the best of ``--repeat`` calls. The baseline is scipy's
+each timing is the best of ``--repeat`` calls (wall time, and the process's CPU time: all
+its threads' work). The baseline is scipy's
 ``least_squares(method="lm")`` (MINPACK's Levenberg-Marquardt) with the analytic Jacobian
 of straight cables, one call per pose on the first ``--sample`` poses, from the same
 starts, to the same tolerances as far as MINPACK's allow (xtol = ftol = gtol = 1e-12). The
@@ -126,17 +127,19 @@ def main() -> None:
         fk = cablecap.forward_kinematics(robot, lengths, q0, starts=k)
         first = time.perf_counter() - t
         new = _programs.COUNTS["compiled"] - compiled
-        times = []
+        times, cpu = [], []
         for _ in range(args.repeat):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             fk = cablecap.forward_kinematics(robot, lengths, q0, starts=k)
             times.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - c)
         run = min(times)
         # Solved: the lengths matched (a pose of the same lengths: the true one here).
         solved = fk.residual < 1e-9
         print(
             f"  {label:<15} first call {first:5.2f} s ({new} program(s) compiled), run "
-            f"{run * 1e3:7.1f} ms = {n / run:9,.0f} poses/s ({run / n * 1e6:.2f} us/pose); "
+            f"{run * 1e3:7.1f} ms = {n / run:9,.0f} poses/s ({run / n * 1e6:.2f} us/pose wall, "
+            f"{min(cpu) / n * 1e6:.2f} CPU); "
             f"converged {100 * fk.converged.mean():.1f} %, solved {100 * solved.mean():.1f} %, "
             f"iterations mean {fk.iterations.mean():.1f} max {fk.iterations.max()}, "
             f"max |q - q_true| where solved (angles mod 2 pi) {wrapped(fk.q - q)[solved].max():.1e}"

@@ -356,7 +356,7 @@ def search_box(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.asarray(home), np.asarray(low), np.asarray(high)
 
 
-def check_lengths(robot: Robot, lengths: ArrayLike) -> np.ndarray:
+def _check_lengths(robot: Robot, lengths: ArrayLike) -> np.ndarray:
     """``lengths`` as a float64 array ``(..., m)``, or :class:`InputError` naming the
     problem (the cable, the index)."""
     try:
@@ -448,7 +448,7 @@ def forward_kinematics(
     InputError : lengths of the wrong trailing size, not finite or negative (naming the
         index and the cable); a bad ``q0``, ``starts``, ``noise`` or ``max_iter``.
     """
-    arr = check_lengths(robot, lengths)
+    arr = _check_lengths(robot, lengths)
     if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
         raise InputError(f"starts: expected a positive integer, got {starts!r}")
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:

@@ -113,10 +113,13 @@ class ForwardKinematics:
     residual : array, shape (...,) — ``||l(q) - lengths||`` (m): rounding for consistent
         lengths; with more cables than coordinates and noisy lengths, the misfit of the
         least-squares fit.
-    converged : array, shape (...,) bool — whether the iteration for ``q`` met its stopping
-        test (a step shorter than ``STEP_TOL`` or the lengths matched to rounding) within
-        ``max_iter`` iterations. A converged pose of large residual is a local minimum of
-        the misfit, or lengths no pose has: compare ``residual`` with the lengths' accuracy.
+    converged : array, shape (...,) bool — whether the iteration for ``q`` met a stopping
+        test within ``max_iter`` iterations: the lengths matched to rounding
+        (:data:`RESIDUAL_RTOL`), a step shorter than :data:`STEP_TOL`, the residual
+        orthogonal to L (:data:`GRAD_TOL`) or no decrease left that rounding would show
+        (:data:`FLAT_RTOL`). False where the start's lengths are undefined or the damping
+        stalled. A converged pose of large residual is a local minimum of the misfit, or
+        lengths no pose has: compare ``residual`` with the lengths' accuracy.
     iterations : array, shape (...,) int — Levenberg-Marquardt iterations (Jacobian
         evaluations after the first) the start that gave ``q`` took.
     solutions : array, shape (..., K, d) — the distinct converged solutions over the K

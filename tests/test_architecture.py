@@ -35,7 +35,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
     ),
     ("model files", frozenset({"_xml", "caspr", "wirex", "modelfile"})),
     ("compiled programs", frozenset({"_programs", "_batch"})),
-    ("dynamics", frozenset({"multibody"})),
+    ("dynamics", frozenset({"multibody", "kinematics"})),
     ("sets", frozenset({"sets", "bounds"})),
     ("metrics", frozenset({"metrics", "tension_distribution", "controllable_speed"})),
     (

@@ -36,6 +36,7 @@ if TYPE_CHECKING:
     from .bounds import SeacmBounds
     from .controllable_speed import mcs, mcs_dataset
     from .grid import Grid, make_grid
+    from .kinematics import ForwardKinematics, forward_kinematics
     from .metrics import (
         acm,
         box,
@@ -79,6 +80,8 @@ _LAZY: dict[str, str] = {
     "dynamics": "multibody",
     "mcs": "controllable_speed",
     "mcs_dataset": "controllable_speed",
+    "ForwardKinematics": "kinematics",
+    "forward_kinematics": "kinematics",
     **dict.fromkeys(
         (
             "acm",
@@ -149,6 +152,7 @@ __all__ = [
     "InertiaWarning",
     "ModelWarning",
     "Dynamics",
+    "ForwardKinematics",
     "Grid",
     "InputError",
     "Link",
@@ -177,6 +181,7 @@ __all__ = [
     "disable_program_cache",
     "evaluate",
     "evaluate_grid",
+    "forward_kinematics",
     "kappa",
     "label_components",
     "load",

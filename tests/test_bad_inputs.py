@@ -27,8 +27,14 @@ def test_the_corpus_is_large_enough() -> None:
 
 @pytest.mark.parametrize("case", CASES, ids=[c["file"] for c in CASES])
 def test_corpus_file_is_refused(case: dict) -> None:
+    """A case marked ``strict`` is a model warning: it loads with the warning, and strict
+    loading refuses it."""
+    strict = case.get("strict", False)
+    if strict:
+        with pytest.warns(cablecap.ModelWarning, match=case["match"]):
+            cablecap.load(BAD / case["file"])
     with pytest.raises(ERRORS[case["error"]]) as info:
-        cablecap.load(BAD / case["file"])
+        cablecap.load(BAD / case["file"], strict=strict)
     message = str(info.value)
     assert case["match"].lower() in message.lower(), message
     assert "\n" not in message.strip() or case["file"].endswith(".toml")

@@ -42,7 +42,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
         "studies",
         frozenset(
             {"grid", "workspace", "store", "paths", "timeopt", "simulation", "validate"}
-            | {"motion", "design"}
+            | {"motion", "design", "tracking"}
         ),
     ),
     ("output", frozenset({"plot", "report", "_design_report"})),

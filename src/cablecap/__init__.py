@@ -59,6 +59,7 @@ if TYPE_CHECKING:
     from .simulation import Trajectory, simulate
     from .tension_distribution import Tensions, tensions
     from .timeopt import TimeOptimal, time_optimal
+    from .tracking import Gains, perturbed, robustness, track
     from .validate import (
         ControllabilityCheck,
         MCSValidation,
@@ -110,6 +111,7 @@ _LAZY: dict[str, str] = {
     "tensions": "tension_distribution",
     "TimeOptimal": "timeopt",
     "time_optimal": "timeopt",
+    **dict.fromkeys(("Gains", "perturbed", "robustness", "track"), "tracking"),
     **dict.fromkeys(
         ("ControllabilityCheck", "MCSValidation", "positive_controllability", "validate_mcs"),
         "validate",
@@ -153,6 +155,7 @@ __all__ = [
     "ModelWarning",
     "Dynamics",
     "ForwardKinematics",
+    "Gains",
     "Grid",
     "InputError",
     "Link",
@@ -189,8 +192,10 @@ __all__ = [
     "mcs",
     "mcs_dataset",
     "positive_controllability",
+    "perturbed",
     "profile",
     "resample",
+    "robustness",
     "robots",
     "save",
     "seacm",
@@ -201,6 +206,7 @@ __all__ = [
     "task_scaling",
     "tensions",
     "time_optimal",
+    "track",
     "trajectory",
     "validate_mcs",
     "volume_fraction",

@@ -9,6 +9,7 @@ joint-space arc length.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -22,11 +23,80 @@ from ._progress import Progress, tell
 from .metrics import evaluate
 from .model import Robot
 from .multibody import dynamics
-from .paths import task_scaling
+from .paths import TaskScaling, task_scaling
 from .tension_distribution import METHODS, tensions
-from .timeopt import time_optimal
+from .timeopt import TimeOptimal, time_optimal
 
-__all__ = ["trajectory"]
+__all__ = ["conservative_motion", "trajectory"]
+
+
+def _conservative(robot: Robot, best: TimeOptimal) -> tuple[TaskScaling, dict[str, np.ndarray]]:
+    """The task scaling of eq. (21) on ``best``'s path and grid, and the SEACM and kappa it
+    used, by joint-space arc length (see :func:`trajectory`)."""
+    # qdot = q' sd, so the joint speed per unit path speed is ||q'||; arc length sigma
+    # has dsigma/ds = ||q'|| and d2q/dsigma2 = (q'' - (q'.q''/||q'||^2) q') / ||q'||^2.
+    gain = np.linalg.norm(best.dq, axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(0.5 * (gain[1:] + gain[:-1]) * np.diff(best.s))])
+    along = np.einsum("nd,nd->n", best.dq, best.ddq) / gain**2
+    bend = np.linalg.norm(best.ddq - along[:, None] * best.dq, axis=1) / gain**2
+    metrics = evaluate(robot, best.q, ("seacm", "kappa"))
+    return task_scaling(arc, metrics["seacm"], metrics["kappa"], bend), metrics
+
+
+def conservative_motion(robot: Robot, best: TimeOptimal) -> TimeOptimal:
+    """The conservative profile of eq. (21) on a time-optimal motion's path, as a motion
+    that :meth:`~cablecap.timeopt.TimeOptimal.at` can play (e.g. to track it,
+    :func:`cablecap.tracking.track`).
+
+    The path speed is :func:`trajectory`'s ``conservative_sd`` at ``best``'s grid points;
+    between them, as in ``best``, sd^2 is linear in s (a constant sdd per step), so the
+    times ``t`` come from ``dt = 2 ds / (sd_i + sd_i+1)`` and differ from the task scaling's
+    own (``conservative_t``, linear in arc length) by the path's change of speed ||q'||
+    within a step. The wrench-set fields (``slack``, ``active``, ``successor``, ``sd_max``,
+    ``controllable``) are ``best``'s; ``forces``, ``tau`` and ``residual`` are NaN.
+
+    Parameters
+    ----------
+    robot : the robot ``best`` was made for.
+    best : the time-optimal motion (:func:`cablecap.time_optimal`).
+
+    Returns
+    -------
+    TimeOptimal with the conservative ``sd``, ``sdd``, ``t``, ``qdot``, ``qddot`` and
+    ``duration``.
+
+    Raises
+    ------
+    InputError : where the conservative profile stops inside the path (SEACM <= 0 there):
+        no finite motion follows it.
+    """
+    cons, _ = _conservative(robot, best)
+    sd = cons.speed / np.linalg.norm(best.dq, axis=1)
+    inner = sd[1:-1]
+    if np.any(~(inner > 0)):
+        k = int(np.flatnonzero(~(inner > 0))[0]) + 1
+        raise InputError(
+            f"conservative_motion: the eq. (21) profile stops at s = {best.s[k]:.6g} (no "
+            "capability there): it never reaches the end"
+        )
+    ds = np.diff(best.s)
+    x = sd**2
+    sdd = np.append(np.diff(x) / (2.0 * ds), 0.0)
+    sdd[-1] = sdd[-2]
+    t = np.concatenate([[0.0], np.cumsum(2.0 * ds / (sd[:-1] + sd[1:]))])
+    nan = np.full_like(best.forces, np.nan)
+    return replace(
+        best,
+        sd=sd,
+        sdd=sdd,
+        t=t,
+        qdot=best.dq * sd[:, None],
+        qddot=best.dq * sdd[:, None] + best.ddq * x[:, None],
+        forces=nan,
+        tau=np.full_like(best.tau, np.nan),
+        residual=np.full_like(best.residual, np.nan),
+        duration=float(t[-1]),
+    )
 
 
 def trajectory(
@@ -93,15 +163,9 @@ def trajectory(
         forces, tau, residual = got.forces, got.tau, got.residual
     bounds = dynamics(robot, best.q)
 
-    # qdot = q' sd, so the joint speed per unit path speed is ||q'||; arc length sigma
-    # has dsigma/ds = ||q'|| and d2q/dsigma2 = (q'' - (q'.q''/||q'||^2) q') / ||q'||^2.
     gain = np.linalg.norm(best.dq, axis=1)
     tell(progress, "conservative profile")
-    arc = np.concatenate([[0.0], np.cumsum(0.5 * (gain[1:] + gain[:-1]) * np.diff(best.s))])
-    along = np.einsum("nd,nd->n", best.dq, best.ddq) / gain**2
-    bend = np.linalg.norm(best.ddq - along[:, None] * best.dq, axis=1) / gain**2
-    metrics = evaluate(robot, best.q, ("seacm", "kappa"))
-    cons = task_scaling(arc, metrics["seacm"], metrics["kappa"], bend)
+    cons, metrics = _conservative(robot, best)
 
     units = set(robot.units)
     joint = robot.units[0] if len(units) == 1 else "m or rad (see coordinate_units)"

@@ -143,6 +143,39 @@ CASES: list[tuple[str, list[str], list[str]]] = [
         ["trajectory", "paper-planar", "--path", "words.csv", "--out", "t.nc"],
         ["words.csv"],
     ),
+    # tracking
+    (
+        "track controller",
+        ["track", "paper-planar", *WAYPOINTS, "--controller", "pid"],
+        ["--controller", "'pid'"],
+    ),
+    ("track mass error", ["track", "paper-planar", *WAYPOINTS, "--mass-error", "5 kg"], ["5 kg"]),
+    (
+        "track mass error too large",
+        ["track", "paper-planar", *WAYPOINTS, "--mass-error", "150%"],
+        ["--mass-error", "150%"],
+    ),
+    (
+        "track anchor error",
+        ["track", "paper-planar", *WAYPOINTS, "--anchor-error", "-0.002"],
+        ["--anchor-error"],
+    ),
+    (
+        "track length noise",
+        ["track", "paper-planar", *WAYPOINTS, "--length-noise", "lots"],
+        ["--length-noise"],
+    ),
+    ("track step", ["track", "paper-planar", *WAYPOINTS, "--dt", "0"], ["--dt"]),
+    (
+        "track output",
+        ["track", "paper-planar", "--waypoints", "0,0;1,1", "--out", "t.csv"],
+        ["--out", ".nc"],
+    ),
+    (
+        "track waypoint size",
+        ["track", "paper-planar", "--waypoints", "0,0;1", "--out", "t.nc"],
+        ["waypoint 2"],
+    ),
     # designs
     (
         "vary group",
@@ -373,6 +406,9 @@ def test_choices_match_the_library() -> None:
 
     assert _choices.TENSION_METHODS == METHODS
     assert _choices.DEVICES == DEVICES
+    from cablecap.tracking import CONTROLLERS
+
+    assert _choices.CONTROLLERS == CONTROLLERS
     robot = hybrid()
     zero = [0.0] * robot.dof
     for method in METHODS:

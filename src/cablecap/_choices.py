@@ -1,7 +1,7 @@
 """Names a user picks among, declared where no JAX is needed to read them.
 
-The command line checks ``--method`` and ``--device`` against these before the kernels
-load. :data:`cablecap.store.DEVICES` is :data:`DEVICES`;
+The command line checks ``--method``, ``--device`` and ``--controller`` against these
+before the kernels load. :data:`cablecap.store.DEVICES` is :data:`DEVICES`;
 :data:`cablecap.tension_distribution.METHODS` must equal :data:`TENSION_METHODS` and
 :func:`check_actuated_method` must refuse what :func:`cablecap.tensions` refuses, in its
 words (a test holds them together until ``tensions`` reads them from here).
@@ -17,6 +17,10 @@ DEVICES = ("cpu", "gpu")
 
 #: The tension methods of :func:`cablecap.tensions`.
 TENSION_METHODS = ("min_norm", "min_sum", "closed_form", "improved_closed_form")
+
+#: The controllers of :func:`cablecap.track` (:data:`cablecap.tracking.CONTROLLERS` is
+#: this tuple).
+CONTROLLERS = ("computed_torque", "length_pd")
 
 #: The tension methods that allot a hybrid robot's joint actuators beside its cables (the
 #: closed forms distribute cable forces only).

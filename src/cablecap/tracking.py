@@ -52,6 +52,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike
 
+from . import _choices
 from ._curve import fold
 from ._errors import InputError
 from ._progress import Progress, tell
@@ -72,8 +73,8 @@ __all__ = [
     "track",
 ]
 
-#: The controllers :func:`track` knows.
-CONTROLLERS = ("computed_torque", "length_pd")
+#: The controllers :func:`track` knows (declared JAX-free, for the command line).
+CONTROLLERS = _choices.CONTROLLERS
 
 #: The longest integration (and control) step, s: a 1 kHz controller.
 DEFAULT_DT = 1e-3
@@ -205,7 +206,9 @@ def _schedule(ref: TimeOptimal, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(times), np.repeat(np.arange(spans.size), parts)
 
 
-def _allocate(robot: Robot, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray) -> tuple:
+def _allocate(
+    robot: Robot, q: np.ndarray, qdot: np.ndarray, qdd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The nominal model's forces ``(n, m)`` for accelerations ``(n, d)``: least-norm where
     W holds the wrench, bounded least squares (saturated) elsewhere; and where it did not
     (``(n,)`` bool)."""
@@ -336,7 +339,9 @@ def track(
     def wrap(x: np.ndarray) -> np.ndarray:
         return np.where(periodic, (x + np.pi) % (2 * np.pi) - np.pi, x)
 
-    def control(k: int, s: int, q: np.ndarray, v: np.ndarray, n_k: np.ndarray) -> tuple:
+    def control(
+        k: int, s: int, q: np.ndarray, v: np.ndarray, n_k: np.ndarray
+    ) -> tuple[np.ndarray, bool, np.ndarray, np.ndarray]:
         """Forces (m,), saturation, the pose estimate and the plant's acceleration (d,)."""
         nonlocal estimate
         dyn_p = dynamics(plant, q[None])
@@ -350,7 +355,6 @@ def track(
             )
             f, short = _allocate(robot, estimate[None], v[None], want[None])
             f, saturated = f[0], bool(short[0])
-            nom = None
         else:
             nom = dynamics(robot, estimate[None])
             raw = (
@@ -362,7 +366,7 @@ def track(
             f = np.clip(raw, lo, hi)
             saturated = bool(np.any(np.abs(raw - f) > BOUND_RTOL * (hi - lo)))
         rhs = -dyn_p.L[0].T @ f - dyn_p.coriolis(v[None])[0] - dyn_p.G[0]
-        return f, saturated, estimate.copy(), np.linalg.solve(dyn_p.M[0], rhs), nom
+        return f, saturated, estimate.copy(), np.linalg.solve(dyn_p.M[0], rhs)
 
     q, v = start.copy(), np.array(ref.qdot[0, 0])
     qs, vs, fs, sats, ests = [q.copy()], [v.copy()], [], [], []
@@ -370,7 +374,7 @@ def track(
     for k in range(steps):
         n_k = sigma * rng.standard_normal(m) if sigma > 0 else np.zeros(m)
         hk = h[k]
-        f, sat, est, a1, _ = control(k, 0, q, v, n_k)
+        f, sat, est, a1 = control(k, 0, q, v, n_k)
         fs.append(f)
         sats.append(sat)
         ests.append(est)
@@ -387,7 +391,7 @@ def track(
         tell(progress, "steps", k + 1, steps)
     # The forces at the end: the controller at the last state (its last stage's reference).
     n_k = sigma * rng.standard_normal(m) if sigma > 0 else np.zeros(m)
-    f, sat, est, _, _ = control(steps - 1, 2, q, v, n_k)
+    f, sat, est, _ = control(steps - 1, 2, q, v, n_k)
     fs.append(f)
     sats.append(sat)
     ests.append(est)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 # The order ``cablecap --help`` lists the commands in.
 # isort: off
-from . import _study, _motion, _paper, _design  # noqa: F401
+from . import _study, _motion, _track, _paper, _design  # noqa: F401
 
 # isort: on
 from ._app import app, main

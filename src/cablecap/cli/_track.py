@@ -1,0 +1,177 @@
+"""``cablecap track``: a time-optimal motion followed in closed loop on a perturbed robot."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from .._choices import CONTROLLERS
+from .._curve import check_waypoint_path
+from .._errors import InputError
+from ._app import Bar, Command, app, guard, kernels
+from ._inputs import (
+    CableSetOpt,
+    FMaxOpt,
+    FMinOpt,
+    GravityOpt,
+    ModelArg,
+    QuietOpt,
+    load_model,
+    read_waypoints,
+)
+
+
+def _amount(text: str, option: str, *, percent: bool, below: float | None = None) -> float:
+    """A number >= 0 of ``option``; with ``percent``, ``5%`` reads 0.05."""
+    raw = text.strip()
+    scale = 1.0
+    if percent and raw.endswith("%"):
+        raw, scale = raw[:-1].strip(), 0.01
+    try:
+        value = float(raw) * scale
+    except ValueError:
+        hint = " (a fraction, or a percentage like 5%)" if percent else ""
+        raise InputError(f"{option}: expected a number{hint}, got {text!r}") from None
+    if not math.isfinite(value) or value < 0 or (below is not None and value >= below):
+        limit = f" and below {below:g}" if below is not None else ""
+        raise InputError(f"{option}: expected a finite number >= 0{limit}, got {text!r}")
+    return value
+
+
+@app.command(cls=Command)
+@guard
+def track(
+    ctx: typer.Context,
+    model: ModelArg,
+    waypoints: Annotated[
+        str | None,
+        typer.Option(help='waypoints "q;q;...", each q comma-separated in the robot\'s order'),
+    ] = None,
+    path: Annotated[
+        Path | None,
+        typer.Option(
+            "--path", help="waypoints file: .npy (k, d) array, or CSV (one waypoint a line)"
+        ),
+    ] = None,
+    deg: Annotated[bool, typer.Option("--deg", help="angles given in degrees")] = False,
+    n: Annotated[int, typer.Option("--n", help="grid points along the path")] = 101,
+    controller: Annotated[
+        str, typer.Option(help="controller: computed_torque or length_pd")
+    ] = "computed_torque",
+    mass_error: Annotated[
+        str, typer.Option("--mass-error", help="relative link mass error of the plant, e.g. 5%")
+    ] = "0",
+    anchor_error: Annotated[
+        str, typer.Option("--anchor-error", help="base anchor displacement of the plant, m")
+    ] = "0",
+    length_noise: Annotated[
+        str, typer.Option("--length-noise", help="cable length noise (standard deviation), m")
+    ] = "0",
+    dt: Annotated[float, typer.Option("--dt", help="control and integration step, s")] = 1e-3,
+    seed: Annotated[int, typer.Option(help="random seed of the plant and the noise")] = 0,
+    out: Annotated[Path | None, typer.Option("--out", help="output NetCDF file (.nc)")] = None,
+    figures: Annotated[
+        Path | None,
+        typer.Option(help="folder for the figures (tracking error, forces; PNG and PDF)"),
+    ] = None,
+    quiet: QuietOpt = False,
+    f_min: FMinOpt = None,
+    f_max: FMaxOpt = None,
+    gravity: GravityOpt = None,
+    cable_set: CableSetOpt = None,
+) -> None:
+    """Follow the time-optimal motion along a path in closed loop.
+
+    The plant is the model with random errors (link masses and inertias, base anchors),
+    the controller knows the model; lengths are measured with noise. Prints the largest
+    tracking error and how often the forces saturated.
+    """
+    if out is not None and out.suffix.lower() != ".nc":
+        raise InputError(f"--out {str(out)!r}: the file name must end in .nc")
+    if controller not in CONTROLLERS:
+        raise InputError(
+            f"--controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}"
+        )
+    mass = _amount(mass_error, "--mass-error", percent=True, below=1.0)
+    anchors = _amount(anchor_error, "--anchor-error", percent=False)
+    noise = _amount(length_noise, "--length-noise", percent=False)
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f"--dt must be a step > 0 s, got {dt}")
+    if n < 2:
+        raise InputError(f"--n must be at least 2, got {n}")
+    robot = load_model(model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set)
+    if robot.joint_actuators:
+        raise InputError(f"MODEL {model!r}: a hybrid robot (joint actuators) cannot be tracked")
+    w = read_waypoints(robot, waypoints, path, deg)
+    check_waypoint_path(robot, w, n)
+    kernels(ctx)
+    from ..timeopt import time_optimal
+    from ..tracking import perturbed
+    from ..tracking import track as run
+
+    with Bar(f"{robot.name}: track", quiet=quiet) as bar:
+        bar("time-optimal profile", 0, 1)
+        best = time_optimal(robot, w, n)
+        plant = perturbed(robot, mass=mass, anchors=anchors, seed=seed)
+        ds = run(
+            robot,
+            best,
+            controller=controller,
+            plant=plant,
+            noise=noise,
+            dt=dt,
+            seed=seed,
+            progress=bar,
+        )
+        ds.attrs.update(mass_error=mass, anchor_error_m=anchors, seed=seed)
+        if out is not None:
+            bar("writing", 0, 1)
+            ds.to_netcdf(out)
+            bar.note(f"wrote {out}")
+        if figures is not None:
+            bar("figures", 0, 1)
+            for written in _track_figures(ds, figures):
+                bar.note(f"wrote {written}")
+    unit = ds.error_norm.attrs["units"]
+    typer.echo(
+        f"{robot.name}: {controller}, {ds.attrs['duration_s']:.4g} s; largest tracking error "
+        f"{ds.attrs['max_error']:.3g} {unit}, final {ds.attrs['final_error']:.3g} {unit}; "
+        f"saturated at {100 * float(ds.saturated.mean()):.1f} % of the steps"
+    )
+
+
+def _track_figures(ds: Any, folder: Path) -> list[Path]:
+    """The tracking error and the cable forces over time, PNG and PDF."""
+    import matplotlib.pyplot as plt
+
+    from .. import plot
+
+    title = f"{ds.attrs['robot']}: {ds.attrs['controller']}"
+    written: list[Path] = []
+    unit = ds.error.attrs["units"]
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    t = ds.time.values
+    for name in ds.coordinate.values:
+        ax.plot(t, ds.error.sel(coordinate=name).values, label=f"error {name}")
+    ax.plot(t, ds.error_norm.values, "k--", label="||error||")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(f"tracking error q - q_ref ({unit})")
+    ax.set_title(f"{title}: tracking error")
+    ax.legend()
+    written.extend(plot.save(fig, folder / "tracking_error"))
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    for name in ds.cable.values:
+        ax.plot(t, ds.forces.sel(cable=name).values, label=str(name))
+    ax.plot(t, ds.f_max.max("cable").values, "k:", label="f_max")
+    ax.plot(t, ds.f_min.min("cable").values, "k-.", label="f_min")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("cable force (N)")
+    ax.set_title(f"{title}: commanded forces")
+    ax.legend()
+    written.extend(plot.save(fig, folder / "tracking_forces"))
+    plt.close(fig)
+    return written

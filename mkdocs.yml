@@ -50,6 +50,7 @@ nav:
       - store: api/store.md
       - paths: api/paths.md
       - simulation: api/simulation.md
+      - tracking: api/tracking.md
       - tension_distribution: api/tension_distribution.md
       - timeopt: api/timeopt.md
       - motion: api/motion.md

@@ -181,6 +181,7 @@ def test_robustness_compares_the_profiles(planar, best) -> None:
         (lambda r, b: track(r, b, noise=-1.0), "noise"),
         (lambda r, b: track(r, b, dt=0.0), "dt"),
         (lambda r, b: track(r, b, q0=[0.0]), "q0"),
+        (lambda r, b: track(r, b, q0="home"), "q0"),
         (lambda r, b: track(r, b, gains="stiff"), "gains"),
         (lambda r, b: track(r, b, plant=robots.paper_spatial()), "plant"),
         (lambda r, b: Gains(kp=-1.0), "kp"),

@@ -276,7 +276,7 @@ def track(
     dt : the longest step, s (the control period).
     seed : the noise's random seed.
     q0 : array, shape (d,), optional — the start pose (default the reference's; the
-        start speed is always the reference's).
+        start speed is always the reference's). The pose estimate starts there.
     progress : called as ``progress("steps", done, total)``.
 
     Returns
@@ -317,7 +317,10 @@ def track(
     if q0 is None:
         start = np.array(ref.q[0, 0])
     else:
-        start = np.asarray(q0, dtype=float)
+        try:
+            start = np.asarray(q0, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"q0: expected a ({d},) pose, got {q0!r:.80}") from None
         if start.shape != (d,) or not np.all(np.isfinite(start)):
             raise InputError(f"q0: expected a finite ({d},) pose, got {np.shape(q0)}")
     flat = State(*(x.reshape(-1, d) for x in ref))

@@ -15,10 +15,7 @@ from scipy.spatial import ConvexHull
 
 from cablecap._errors import InputError
 from cablecap.sets import (
-    FALLBACK_BATCH,
     Facets,
-    _directions_jit,
-    _fast_jit,
     contains,
     distance_to_zonotope,
     facet_directions,
@@ -29,6 +26,7 @@ from cablecap.sets import (
     support,
     vertices,
 )
+from cablecap.sets._kernels import FALLBACK_BATCH, _directions_jit, _fast_jit
 from oracles import hull_facets, hull_signed_distance
 
 RTOL = 1e-9

@@ -160,7 +160,7 @@ def test_docstring_extension_links_roles_and_moves_prose() -> None:
     # A role names a module-relative target, an alias re-exported by the package, or a
     # private object (plain code: no page documents it).
     vertices = '<autoref identifier="cablecap.sets.vertices" optional>'
-    assert vertices in texts["cablecap.plot._sets.acceleration_set"]  # where it is defined
+    assert vertices in texts["cablecap.plot._sets.acceleration_set"]  # defined there
     robot = '<autoref identifier="cablecap.model.Robot" optional><code>Robot</code></autoref>'
     assert robot in texts["cablecap.caspr"]
     assert (

@@ -169,7 +169,8 @@ def test_guide_example_and_its_forces() -> None:
     """The user guide's example runs as written and gives what its comment says; the cable
     forces along its profile lie within their bounds and produce the needed wrench."""
     text = (Path(__file__).resolve().parents[1] / "docs" / "guide.md").read_text()
-    (block,) = [b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "time_opt" in b]
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    (block,) = [b for b in blocks if "time_opt" in b and "PATHS_DEG" in b]
     namespace: dict = {}
     exec(compile(block, "README.md", "exec"), namespace)
     res = namespace["best"]

@@ -48,12 +48,31 @@ def _canonical(pkg: griffe.Module, obj: griffe.Object, target: str) -> str | Non
         scopes += [obj.module.path, pkg.path]
         candidates = [f"{scope}.{target}" for scope in dict.fromkeys(scopes)]
     for path in candidates:
-        try:
-            found = pkg if path == pkg.path else pkg[path.removeprefix(pkg.path + ".")]
-            return str(found.canonical_path)
-        except (KeyError, ValueError, griffe.AliasResolutionError, griffe.CyclicAliasError):
-            continue
+        canonical = _lookup(pkg, path)
+        if canonical is not None:
+            return _public(pkg, canonical)
     return None
+
+
+def _lookup(pkg: griffe.Module, path: str) -> str | None:
+    """The canonical path of the object at ``path``, or None."""
+    try:
+        found = pkg if path == pkg.path else pkg[path.removeprefix(pkg.path + ".")]
+        return str(found.canonical_path)
+    except (KeyError, ValueError, griffe.AliasResolutionError, griffe.CyclicAliasError):
+        return None
+
+
+def _public(pkg: griffe.Module, canonical: str) -> str:
+    """Where a page documents the object defined at ``canonical``: an object defined in a
+    package's private module (``cablecap.sets._vertices.vertices``) is documented where
+    the package re-exports it (``cablecap.sets.vertices``)."""
+    parts = canonical.split(".")
+    private = next((k for k, part in enumerate(parts) if part.startswith("_")), None)
+    if private is None or private == len(parts) - 1:
+        return canonical
+    public = ".".join([*parts[:private], parts[-1]])
+    return public if _lookup(pkg, public) == canonical else canonical
 
 
 def _sections(lines: list[str]) -> Iterator[tuple[str, int]]:

@@ -14,18 +14,8 @@ import typer
 from .._design_space import check_constraints, check_objective, check_vary
 from .._errors import InputError
 from ._app import Bar, Command, app, guard, kernels
-from ._inputs import (
-    CableSetOpt,
-    FMaxOpt,
-    FMinOpt,
-    GravityOpt,
-    ModelArg,
-    QuietOpt,
-    TauMaxOpt,
-    axes_grid,
-    load_model,
-    numbers,
-)
+from ._inputs import axes_grid, load_model, numbers
+from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, ModelArg, QuietOpt, TauMaxOpt
 
 #: What ``cablecap design`` appends to the name of the robot it optimised.
 OPTIMISED = " (optimised)"

@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated
 
 import numpy as np
-import typer
 
 from .. import registry
 from .._errors import InputError
@@ -66,26 +64,6 @@ def load_model(
     if gravity is not None:
         robot = robot.with_gravity(numbers(gravity, "--gravity"))
     return robot
-
-
-ModelArg = Annotated[str, typer.Argument(help="built-in robot name or model file")]
-FMinOpt = Annotated[
-    str | None, typer.Option("--f-min", help="minimum cable force, N: one value or one per cable")
-]
-FMaxOpt = Annotated[
-    str | None, typer.Option("--f-max", help="maximum cable force, N: one value or one per cable")
-]
-GravityOpt = Annotated[str | None, typer.Option(help="gravity vector gx,gy,gz in m/s^2")]
-CableSetOpt = Annotated[str | None, typer.Option(help="CASPR cable set id")]
-TauMaxOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--tau-max",
-        help="joint actuator bounds of a hybrid robot (+-value, N m or N): one value or "
-        "one per actuated coordinate",
-    ),
-]
-QuietOpt = Annotated[bool, typer.Option("--quiet", help="no progress on standard error")]
 
 
 def metric_names(text: str, scopes: tuple[registry.Scope, ...]) -> tuple[str, ...]:

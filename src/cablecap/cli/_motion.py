@@ -16,18 +16,8 @@ from .._errors import InputError
 from .._progress import counter
 from ..grid import make_grid
 from ._app import Bar, Command, app, guard, kernels
-from ._inputs import (
-    CableSetOpt,
-    FMaxOpt,
-    FMinOpt,
-    GravityOpt,
-    ModelArg,
-    QuietOpt,
-    TauMaxOpt,
-    axes_grid,
-    load_model,
-    read_waypoints,
-)
+from ._inputs import axes_grid, load_model, read_waypoints
+from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, ModelArg, QuietOpt, TauMaxOpt
 
 
 @app.command(cls=Command)

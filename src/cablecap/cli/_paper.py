@@ -12,15 +12,8 @@ import typer
 
 from .._errors import InputError
 from ._app import Bar, Command, app, guard, kernels
-from ._inputs import (
-    CableSetOpt,
-    FMaxOpt,
-    FMinOpt,
-    GravityOpt,
-    QuietOpt,
-    TauMaxOpt,
-    load_model,
-)
+from ._inputs import load_model
+from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, QuietOpt, TauMaxOpt
 
 
 @app.command(cls=Command)

@@ -20,13 +20,6 @@ from ..robots import BUILTIN
 from ._app import Bar, Command, app, guard, kernels
 from ._inputs import (
     WORKSPACE_METRICS,
-    CableSetOpt,
-    FMaxOpt,
-    FMinOpt,
-    GravityOpt,
-    ModelArg,
-    QuietOpt,
-    TauMaxOpt,
     axes_grid,
     desired_boxes,
     load_model,
@@ -34,6 +27,7 @@ from ._inputs import (
     numbers,
     reductions,
 )
+from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, ModelArg, QuietOpt, TauMaxOpt
 
 
 @app.command(cls=Command)

@@ -12,16 +12,8 @@ from .._choices import CONTROLLERS
 from .._curve import check_waypoint_path
 from .._errors import InputError
 from ._app import Bar, Command, app, guard, kernels
-from ._inputs import (
-    CableSetOpt,
-    FMaxOpt,
-    FMinOpt,
-    GravityOpt,
-    ModelArg,
-    QuietOpt,
-    load_model,
-    read_waypoints,
-)
+from ._inputs import load_model, read_waypoints
+from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, ModelArg, QuietOpt
 
 
 def _amount(text: str, option: str, *, percent: bool, below: float | None = None) -> float:

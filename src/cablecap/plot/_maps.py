@@ -20,13 +20,8 @@ if TYPE_CHECKING:
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Colormap
     from matplotlib.figure import Figure
+from . import _style as style
 from ._style import (
-    BLANK_COLOR,
-    CONDITION_COLORS,
-    ENDS,
-    NEGATIVE_LABEL,
-    PATH_COLORS,
-    STARTS,
     axis_label,
     blank_cmap,
     figure_of,
@@ -133,7 +128,7 @@ def _condition_mesh(ax: Axes, da: xr.DataArray, cx: _Coord, cy: _Coord) -> Scala
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
     inside = np.asarray(_cell_values(da, cx, cy), dtype=bool).astype(float)
-    cmap = ListedColormap(list(CONDITION_COLORS))
+    cmap = ListedColormap(list(style.CONDITION_COLORS))
     norm = BoundaryNorm([-0.5, 0.5, 1.5], cmap.N)
     return ax.pcolormesh(
         cx.cells(),
@@ -232,7 +227,7 @@ def _draw_paths(ax: Axes, paths: Mapping[str, Any], cx: _Coord, cy: _Coord) -> N
         if not np.all(np.isfinite(arr)):
             raise InputError(f"path {name!r}: poses are not finite")
         line = _split_periodic(arr * scale, (cx, cy))
-        color = PATH_COLORS[k % len(PATH_COLORS)]
+        color = style.PATH_COLORS[k % len(style.PATH_COLORS)]
         ax.plot(
             line[:, 0],
             line[:, 1],
@@ -303,7 +298,7 @@ def metric_map(
     figure_of(ax).colorbar(mesh, ax=ax, label=axis_label(da.attrs, name))
     from matplotlib.patches import Patch
 
-    handles: list[Any] = [Patch(color=BLANK_COLOR, label=f"{name} \u2264 0 or undefined")]
+    handles: list[Any] = [Patch(color=style.BLANK_COLOR, label=f"{name} \u2264 0 or undefined")]
     if paths:
         _draw_paths(ax, paths, cx, cy)
         from matplotlib.lines import Line2D
@@ -322,8 +317,8 @@ def metric_map(
             for h in ax.get_lines()
             if str(h.get_gid()).startswith("path:")
         ] + [
-            Line2D([], [], ls="none", marker="o", color="w", mec="k", label=STARTS),
-            Line2D([], [], ls="none", marker="s", color="w", mec="k", label=ENDS),
+            Line2D([], [], ls="none", marker="o", color="w", mec="k", label=style.STARTS),
+            Line2D([], [], ls="none", marker="s", color="w", mec="k", label=style.ENDS),
             *handles,
         ]
     legend_below(ax, handles)
@@ -417,7 +412,7 @@ def capability_map(
 
     handles: list[Any] = [
         Line2D([], [], color="k", lw=2.5, label=r"$\hat\rho = 0$: usable-speed boundary"),
-        Patch(facecolor="0.8", hatch="//", label=NEGATIVE_LABEL),
+        Patch(facecolor="0.8", hatch="//", label=style.NEGATIVE_LABEL),
     ]
     if profile is not None:
         ps, pv = (np.asarray(p, dtype=float) for p in profile)

@@ -10,12 +10,15 @@ distance) on a sample of the same poses, measured in the same run, with the rati
 ``--all`` also times SEACM, WCW and kappa together, in the same run (that ratio is against
 SEACM by the hull method alone, so it understates the advantage). The last lines check the
 spatial ratios against issue 14's targets (>= 10,000x SEACM, >= 5,000x all three); the
-planar figures are printed, not checked (the hull method is cheap on a 2-D set).
+planar figures are printed, not checked (the hull method is cheap on a 2-D set). Each row
+also gives the ratio of CPU times (steadier than wall time on a shared machine) and the
+load average.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import time
@@ -59,25 +62,30 @@ TARGETS = {("seacm",): 10_000, ("seacm", "wcw", "kappa"): 5_000}
 def bench(robot: cablecap.Robot, q: np.ndarray, sample: int, names: tuple[str, ...]) -> float:
     """Time ``names`` on the poses ``q`` and the hull method on a sample; print one row and
     return the ratio."""
-    cablecap.evaluate(robot, q[:16], names)  # compile once outside the timing
-    cablecap.evaluate(robot, q[:4096], names)  # full-size chunks compiled too
-    t = time.perf_counter()
+    # Compile outside the timing: one untimed pass over the same poses compiles every program
+    # the timed pass runs, the general kernel of the few sets the fast one does not trust
+    # included (a separate jit, compiled on its first untrusted set: 7 sets of the spatial
+    # 0.01 m grid, whose first compilation was 6.8 s of a timed pass on a loaded machine).
+    cablecap.evaluate(robot, q, names)
+    t, c = time.perf_counter(), time.process_time()
     fast = cablecap.evaluate(robot, q, names)["seacm"]
-    dt = time.perf_counter() - t
+    dt, cpu = time.perf_counter() - t, time.process_time() - c
     rate = q.shape[0] / dt
     rng = np.random.default_rng(0)
     ok = np.flatnonzero(np.isfinite(fast))
     pick = rng.choice(ok, size=min(sample, ok.size), replace=False)
     hull_seacm(robot, q[pick[0]])  # warm the single-pose path
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     ref = np.array([hull_seacm(robot, q[i]) for i in pick])
     per_hull = (time.perf_counter() - t) / pick.size
+    cpu_hull = (time.process_time() - c) / pick.size
     err = np.max(np.abs(ref - fast[pick]) / np.maximum(1.0, np.abs(ref)))
     print(
         f"{robot.name:14s} {'+'.join(names):16s} {q.shape[0]:>9d} poses  {dt:7.2f} s  "
         f"{rate:10.0f} poses/s  "
         f"({1e6 / rate:6.2f} us/pose) | hull {1e3 * per_hull:7.2f} ms/pose on {pick.size} "
-        f"poses | ratio {per_hull * rate:8.0f}x | max rel diff {err:.1e}"
+        f"poses | ratio {per_hull * rate:8.0f}x (CPU time {cpu_hull * q.shape[0] / cpu:6.0f}x) "
+        f"| max rel diff {err:.1e} | load {os.getloadavg()[0]:.1f}"
     )
     return per_hull * rate
 
@@ -91,7 +99,7 @@ def main() -> None:
     runs = [("seacm",), ("seacm", "wcw", "kappa")] if args.all else [("seacm",)]
     print(
         f"machine: {platform.machine()} {platform.processor() or ''}, "
-        f"{__import__('os').cpu_count()} cores, python {platform.python_version()}, "
+        f"{os.cpu_count()} cores, python {platform.python_version()}, "
         f"jax {__import__('jax').__version__}"
     )
     planar, spatial = robots.paper_planar(), robots.paper_spatial()

@@ -8,7 +8,8 @@ with cablecap's program cache in a scratch folder:
   robot with every base anchor moved 1 cm, then batches of 1, 7, 100, 2,197 and 10^5 poses,
   with the number of programs compiled (XLA) and loaded (disk) in each step;
 - *cold*: an empty cache, the first call of every metric on 7 poses of the spatial robot
-  and of a CASPR robot (BioBiped by default).
+  and of a CASPR robot (BioBiped by default), with, per program compiled, its tracing,
+  lowering and XLA compilation (wall and CPU seconds) and its executable's size.
 
 Run by ``bench_latency.py``; alone: ``python benchmarks/latency_library.py [--caspr PATH]``.
 """
@@ -23,6 +24,7 @@ import sys
 import tempfile
 import textwrap
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,10 +41,11 @@ _CHILD = textwrap.dedent(
 
     def step(name, fn):
         before = dict(_programs.COUNTS)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
         steps[name] = {
             "s": time.perf_counter() - t,
+            "cpu": time.process_time() - c,
             **{k: _programs.COUNTS[k] - before[k] for k in ("compiled", "loaded")},
         }
 
@@ -62,7 +65,33 @@ _CHILD = textwrap.dedent(
         return np.concatenate([rng.uniform(0.3, 0.7, (n, 3)), rng.uniform(-0.2, 0.2, (n, 3))], 1)
 
     mode, model = sys.argv[1], sys.argv[2]
+    programs = []
     if mode == "cold":
+        # Per program compiled: tracing, lowering and XLA's compilation (wall and CPU
+        # seconds) and the serialized executable's size, the steps Program takes in one call.
+        import pickle
+        from jax.experimental import serialize_executable
+
+        def timed(self, key, values, arrays):
+            marks = [(time.perf_counter(), time.process_time())]
+            traced = self._jitted.trace(values, *arrays)
+            marks.append((time.perf_counter(), time.process_time()))
+            lowered = traced.lower()
+            marks.append((time.perf_counter(), time.process_time()))
+            options = getattr(self, "options", lambda key: {})(key)  # older trees: none
+            executable = lowered.compile(compiler_options=options)
+            marks.append((time.perf_counter(), time.process_time()))
+            _programs._count("compiled")
+            blob = pickle.dumps(serialize_executable.serialize(executable))
+            row = {"kernel": self._name[1], "static": self._name[2], "shape": key[0][1][0]}
+            for i, part in enumerate(("trace", "lower", "compile")):
+                row[part] = marks[i + 1][0] - marks[i][0]
+                row[part + "_cpu"] = marks[i + 1][1] - marks[i][1]
+            row["MB"] = len(blob) / 1e6
+            programs.append(row)
+            return executable
+
+        _programs.Program._load_or_compile = timed
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             robot = robots.BUILTIN[model]() if model in robots.BUILTIN else cablecap.load(model)
@@ -78,6 +107,8 @@ _CHILD = textwrap.dedent(
         for n in (1, 7, 100, 2197, 100_000):
             step(f"seacm, {n} poses", lambda n=n: cablecap.seacm(copy, poses(n)))
     steps["total"] = time.perf_counter() - start
+    if programs:
+        steps["programs"] = programs
     print(json.dumps(steps))
     """
 )
@@ -98,10 +129,19 @@ def child(mode: str, model: str, cache: Path) -> dict[str, object]:
 def _line(name: str, value: object) -> str:
     if isinstance(value, dict):
         return (
-            f"  {name:42s} {value['s']:7.3f} s  (compiled {value['compiled']}, "
-            f"loaded {value['loaded']})"
+            f"  {name:42s} {value['s']:7.3f} s  (CPU {value['cpu']:.3f} s; compiled "
+            f"{value['compiled']}, loaded {value['loaded']})"
         )
     return f"  {name:42s} {float(value):7.3f} s"  # type: ignore[arg-type]
+
+
+def _program_line(row: dict[str, Any]) -> str:
+    """One program a cold call compiled: where its time went, and its executable's size."""
+    times = ", ".join(
+        f"{part} {row[part]:.2f} s (CPU {row[part + '_cpu']:.2f})"
+        for part in ("trace", "lower", "compile")
+    )
+    return f"    {row['kernel']}{row['static']}, {row['shape']} poses: {times}; {row['MB']:.2f} MB"
 
 
 def report(caspr: Path | None) -> list[tuple[str, bool]]:
@@ -131,6 +171,8 @@ def report(caspr: Path | None) -> list[tuple[str, bool]]:
             label = Path(model).name.removesuffix("_bodies.xml")
             print(_line(f"{label}: import", cold["import"]))
             print(_line(f"{label}: first call", step))
+            for row in cold.get("programs", []):  # type: ignore[attr-defined]
+                print(_program_line(row))
             checks.append((f"cold {label} {step['s']:.2f} s < {limit:.0f} s", step["s"] < limit))
     return checks
 

@@ -17,7 +17,7 @@ from .._jax import float64
 from .._soa import Mat, Scalar
 from ..model import Robot
 from ._kinematics import ZERO_LENGTH, cable_segments, is_dense, n_segments
-from ._partials import coordinate_partials, linearized_entries
+from ._partials import coordinate_partials, fold_key, linearized_entries
 
 Array = jax.Array
 
@@ -31,7 +31,9 @@ def cable_jacobian(robot: Robot, qs: Sequence[Array]) -> tuple[list[Scalar], Mat
     if is_dense(len(qs)):
         lengths_a, jac_a = cable_jacobian_array(robot, qs)
         return list(lengths_a), [list(row) for row in jac_a]
-    segments, partials = coordinate_partials(lambda x: cable_segments(robot, x), qs)
+    segments, partials = coordinate_partials(
+        lambda x: cable_segments(robot, x), qs, ("segments", fold_key(robot))
+    )
     lengths: list[Scalar] = []
     rows: Mat = []
     start = 0

@@ -3,7 +3,9 @@ segments (pulleys included), the joint tree unrolled while tracing."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -64,18 +66,17 @@ def joint_transform(jt: JointType, qj: Sequence[Scalar]) -> tuple[Mat, Vec]:
     """``jt.transform(qj)`` with its sines and cosines through :func:`sincos`: the joint's
     transform traced to a jaxpr and replayed, every ``sin``/``cos`` of one argument read
     from one materialized pair (the transform's trace-time constants kept as they are)."""
-    rot, p = jt.transform(qj)
-    leaves, tree = jax.tree.flatten((rot, p))
-    live = [i for i, x in enumerate(leaves) if not isinstance(x, float)]
-    if not live:
-        return rot, p
-
-    def arrays(*x: Array) -> list[Array]:
-        got = jax.tree.leaves(jt.transform(list(x)))
-        return [jnp.asarray(got[i]) for i in live]
-
     args = [jnp.asarray(x) for x in qj]
-    closed = jax.make_jaxpr(arrays)(*args)
+    # The coordinates' constants and types decide the jaxpr: traced once per kind, not
+    # once per call (the nested derivatives of the spatial kappa call it 156 times).
+    kinds = tuple(
+        x if isinstance(x, float) else jax.typeof(a) for x, a in zip(qj, args, strict=True)
+    )
+    constants, tree, live, closed = _transform_jaxpr(jt, kinds)
+    leaves: list[object] = list(constants)
+    if not live:
+        done: tuple[Mat, Vec] = jax.tree.unflatten(tree, leaves)
+        return done
     env: dict[object, object] = dict(zip(closed.jaxpr.constvars, closed.consts, strict=True))
     env.update(zip(closed.jaxpr.invars, args, strict=True))
     pairs: dict[object, tuple[Array, Array]] = {}
@@ -100,6 +101,33 @@ def joint_transform(jt: JointType, qj: Sequence[Scalar]) -> tuple[Mat, Vec]:
         leaves[i] = read(v)
     out: tuple[Mat, Vec] = jax.tree.unflatten(tree, leaves)
     return out
+
+
+@functools.lru_cache(maxsize=256)
+def _transform_jaxpr(
+    jt: JointType, kinds: tuple[Any, ...]
+) -> tuple[tuple[float | None, ...], Any, tuple[int, ...], Any]:
+    """For :func:`joint_transform`, coordinates of ``kinds`` (a float constant, or an
+    array's type): the transform's leaves (the constants; None where an array), its tree,
+    which leaves are arrays and the closed jaxpr that computes those from the coordinates
+    (constants among them as inputs)."""
+    # Which entries fold to constants depends on the constant coordinates only.
+    probe = [k if isinstance(k, float) else jnp.zeros(k.shape, k.dtype) for k in kinds]
+    leaves, tree = jax.tree.flatten(jt.transform(probe))
+    live = tuple(i for i, x in enumerate(leaves) if not isinstance(x, float))
+
+    def arrays(*x: Array) -> list[Array]:
+        got = jax.tree.leaves(jt.transform(list(x)))
+        return [jnp.asarray(got[i]) for i in live]
+
+    specs = [
+        jnp.asarray(k)
+        if isinstance(k, float)
+        else jax.ShapeDtypeStruct(k.shape, k.dtype, weak_type=k.weak_type)
+        for k in kinds
+    ]
+    closed = jax.make_jaxpr(arrays)(*specs)
+    return tuple(x if isinstance(x, float) else None for x in leaves), tree, live, closed
 
 
 def frames(robot: Robot, qs: Sequence[Scalar]) -> tuple[list[Mat], list[Vec]]:

@@ -14,7 +14,7 @@ from .. import _soa as s
 from .._soa import Mat, Scalar, Vec
 from ..model import Robot
 from ._kinematics import ZERO_LENGTH, bodies, is_dense, path_segments
-from ._partials import coordinate_partials, linearized, linearized_entries
+from ._partials import coordinate_partials, fold_key, linearized, linearized_entries
 
 Array = jax.Array
 
@@ -63,7 +63,9 @@ def mass_and_gravity_array(robot: Robot, qs: Sequence[Array]) -> tuple[Array, Ar
 def mass_unrolled(robot: Robot, qs: Sequence[Array]) -> tuple[Mat, Vec]:
     """:func:`mass_and_gravity` entry by entry, structural zeros kept as constants."""
     d = robot.dof
-    values, partials = coordinate_partials(lambda x: bodies(robot, x), qs)
+    values, partials = coordinate_partials(
+        lambda x: bodies(robot, x), qs, ("bodies", fold_key(robot))
+    )
     m_lower: Mat = [[0.0] * (i + 1) for i in range(d)]
     grav: Vec = [0.0] * d
     for k, lk in enumerate(robot.links):
@@ -122,7 +124,9 @@ def christoffel(robot: Robot, qs: Sequence[Array]) -> list[Mat]:
     if is_dense(len(qs)):
         return [[list(row) for row in n_i] for n_i in christoffel_array(robot, qs)]
     d = robot.dof
-    _, dm_flat = coordinate_partials(lambda x: lower_entries(mass_and_gravity(robot, x)[0]), qs)
+    _, dm_flat = coordinate_partials(
+        lambda x: lower_entries(mass_and_gravity(robot, x)[0]), qs, ("mass", fold_key(robot))
+    )
 
     def dm(i: int, j: int, k: int) -> Scalar:  # dM_ij / dq_k
         a, b = max(i, j), min(i, j)

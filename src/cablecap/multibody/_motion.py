@@ -15,7 +15,7 @@ from .._soa import Mat, Scalar, Vec
 from ..model import Pulley, Robot
 from ._cables import cable_jacobian
 from ._kinematics import ZERO_LENGTH, frames, is_dense, pulley_length
-from ._partials import coordinate_partials
+from ._partials import coordinate_partials, fold_key
 
 Array = jax.Array
 
@@ -82,7 +82,9 @@ def frame_motion(robot: Robot, qs: Sequence[Array]) -> FrameMotion:
     """The links' frames and their first derivatives at poses ``qs`` (d entries over the
     batch): :class:`FrameMotion`."""
     d = len(qs)
-    values, partials = coordinate_partials(lambda x: frames_flat(robot, x), qs)
+    values, partials = coordinate_partials(
+        lambda x: frames_flat(robot, x), qs, ("frames", fold_key(robot))
+    )
     rots: list[Mat] = [s.identity(3)]
     origins: list[Vec] = [[0.0, 0.0, 0.0]]
     axes: list[list[Vec]] = [[[0.0, 0.0, 0.0]] * d]

@@ -3,6 +3,7 @@ a coordinate found from the program and kept as structural zeros."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 
 import jax
@@ -80,14 +81,38 @@ def linearized_entries(
     )
 
 
+#: :func:`dependencies` results by (what is differentiated, :func:`fold_key` of its
+#: robot, coordinates, batch type): tracing the spatial robot's kappa asked 13 times, 11 of
+#: them for the same bodies' kinematics (one per derivative of M), each a trace of d jvps.
+_DEPENDENCIES: dict[tuple[object, ...], list[set[int]]] = {}
+
+
+def fold_key(obj: object) -> object:
+    """What decides which of a model's entries fold while tracing (:mod:`cablecap._soa`):
+    its plain values (a float 0 or 1 folds a product), arrays only as arrays (a robot's
+    numbers inside a kernel, a design's traced parameters), functions by identity."""
+    if isinstance(obj, (bool, int, float, str, type(None))) or callable(obj):
+        return obj
+    if isinstance(obj, tuple):
+        return tuple(fold_key(x) for x in obj)
+    if dataclasses.is_dataclass(obj):
+        fields = dataclasses.fields(obj)
+        return (type(obj).__name__, *(fold_key(getattr(obj, f.name)) for f in fields))
+    return "<array>"
+
+
 def coordinate_partials(
-    f: Callable[[Sequence[Array]], list[Scalar]], qs: Sequence[Array]
+    f: Callable[[Sequence[Array]], list[Scalar]],
+    qs: Sequence[Array],
+    key: tuple[object, ...] | None = None,
 ) -> tuple[list[Scalar], list[list[Scalar]]]:
     """``f(qs)`` and its partial derivatives ``[df/dq_0, ..., df/dq_{d-1}]`` by ``jax.jvp``,
     one coordinate at a time; outputs that do not depend on q_j get the constant 0.0, so
     sparsity (a link that q_j does not move) costs nothing downstream. (One jvp vmapped over
     all tangents makes a d times smaller program but ran 4x slower: measured, kept for the
-    dense form only, :data:`DENSE_DOF`.)"""
+    dense form only, :data:`DENSE_DOF`.) ``key``, when given, names ``f`` for the cache of
+    its structural zeros (:data:`_DEPENDENCIES`): what ``f`` computes and
+    :func:`fold_key` of the robot it reads."""
     like = qs[0]
     if is_dense(len(qs)):
         stacked, jac = linearized_entries(f, qs)
@@ -96,7 +121,14 @@ def coordinate_partials(
     def arrays(*xs: Array) -> list[Array]:
         return [s.as_array(v, like) for v in f(xs)]
 
-    deps = dependencies(arrays, like, len(qs))
+    cached = None if key is None else (*key, len(qs), like.shape, str(like.dtype))
+    deps = None if cached is None else _DEPENDENCIES.get(cached)
+    if deps is None:
+        deps = dependencies(arrays, like, len(qs))
+        if cached is not None:
+            if len(_DEPENDENCIES) > 512:
+                _DEPENDENCIES.clear()
+            _DEPENDENCIES[cached] = deps
     values = f(qs)
     partials: list[list[Scalar]] = []
     for j in range(len(qs)):

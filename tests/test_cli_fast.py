@@ -161,6 +161,11 @@ CASES: list[tuple[str, list[str], list[str]]] = [
         ["--anchor-error"],
     ),
     (
+        "track centre-of-mass error",
+        ["track", "paper-planar", *WAYPOINTS, "--com-error", "nan"],
+        ["--com-error"],
+    ),
+    (
         "track length noise",
         ["track", "paper-planar", *WAYPOINTS, "--length-noise", "lots"],
         ["--length-noise"],

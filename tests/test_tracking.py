@@ -18,6 +18,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+import cablecap
 from cablecap import InputError, perturbed, robots, robustness, time_optimal, track
 from cablecap.motion import conservative_motion, trajectory
 from cablecap.timeopt import TimeOptimal
@@ -148,6 +149,27 @@ def test_perturbed_is_deterministic_and_within_its_bounds(planar) -> None:
         assert cable.attachments[1] == nominal.attachments[1]
     same = perturbed(planar)
     assert same.links == planar.links and same.cables == planar.cables
+
+
+def test_perturbed_centres_of_mass_change_the_dynamics_not_the_cables(planar) -> None:
+    """Each link's centre of mass moves by exactly ``com`` in the robot's plane; attachment
+    points given relative to it stay where they are on the link, so every cable length is
+    the nominal one at every pose, while M changes. The mass and anchor errors of a seed
+    are those drawn without ``com``."""
+    a = perturbed(planar, mass=0.05, anchors=0.002, com=0.01, seed=5)
+    b = perturbed(planar, mass=0.05, anchors=0.002, seed=5)
+    assert [lk.mass for lk in a.links] == [lk.mass for lk in b.links]
+    assert [c.attachments[0] for c in a.cables] == [c.attachments[0] for c in b.cables]
+    assert any(att.reference == "com" for c in planar.cables for att in c.attachments)
+    for nominal, link in zip(planar.links, a.links, strict=True):
+        step = np.asarray(link.com) - np.asarray(nominal.com)
+        assert np.linalg.norm(step) == pytest.approx(0.01, rel=1e-9)
+        assert step[1] == 0.0
+    q = np.random.default_rng(2).uniform(-np.pi, np.pi, size=(5, planar.dof))
+    np.testing.assert_allclose(
+        cablecap.cable_lengths(a, q), cablecap.cable_lengths(b, q), rtol=0, atol=1e-12
+    )
+    assert np.abs(cablecap.dynamics(a, q).M - cablecap.dynamics(b, q).M).max() > 1e-4
 
 
 def test_conservative_motion_plays_the_eq21_profile(planar, best) -> None:

@@ -137,21 +137,28 @@ def _plane(robot: Robot) -> np.ndarray:
     return np.eye(3)[used]
 
 
-def perturbed(robot: Robot, *, mass: float = 0.0, anchors: float = 0.0, seed: int = 0) -> Robot:
+def perturbed(
+    robot: Robot, *, mass: float = 0.0, anchors: float = 0.0, com: float = 0.0, seed: int = 0
+) -> Robot:
     """A copy of the robot with model errors, for a plant that is not the model.
 
     Each link's mass and inertia are scaled by one factor ``1 + mass u`` (u uniform in
     [-1, 1], drawn per link: the radius of gyration is kept), and each base attachment
     point of a cable is moved by exactly ``anchors`` metres in a uniformly random direction
-    within the axes the robot's geometry spans (the plane of a planar robot). Pulleys,
-    force bounds, centres of mass and the links' attachment points stay. Deterministic in
-    ``seed``; ``mass=0, anchors=0`` gives an equal robot.
+    within the axes the robot's geometry spans (the plane of a planar robot), and each
+    link's centre of mass by exactly ``com`` metres in a random direction within the same
+    axes (of the link frame); attachment points given relative to the centre of mass are
+    re-expressed so that they stay where they are on the link: a centre-of-mass error
+    changes the dynamics, not the cables' geometry. Pulleys and force bounds stay.
+    Deterministic in ``seed`` (the mass and anchor errors do not depend on ``com``);
+    ``mass=0, anchors=0, com=0`` gives an equal robot.
 
     Parameters
     ----------
     robot : the nominal robot.
     mass : relative mass error, in [0, 1) (0.05 for 5 %).
     anchors : anchor displacement, m, >= 0.
+    com : centre-of-mass displacement of every link, m, >= 0.
     seed : the random seed.
 
     Returns
@@ -160,10 +167,12 @@ def perturbed(robot: Robot, *, mass: float = 0.0, anchors: float = 0.0, seed: in
 
     Raises
     ------
-    InputError : a mass error outside [0, 1), a negative or non-finite anchor error.
+    InputError : a mass error outside [0, 1), a negative or non-finite anchor or
+        centre-of-mass error.
     """
     rel = _fraction(mass, "mass", below=1.0)
     shift = _fraction(anchors, "anchors")
+    com_shift = _fraction(com, "com")
     rng = np.random.default_rng(seed)
     factors = 1.0 + rel * rng.uniform(-1.0, 1.0, len(robot.links))
     links = tuple(
@@ -186,7 +195,34 @@ def perturbed(robot: Robot, *, mass: float = 0.0, anchors: float = 0.0, seed: in
                 a = Attachment(0, location, a.reference)  # type: ignore[arg-type]
             atts.append(a)
         cables.append(replace(cable, attachments=tuple(atts)))
-    return replace(robot, name=f"{robot.name} (perturbed)", links=links, cables=tuple(cables))
+    # Drawn last, so that the mass and anchor errors of a seed do not depend on ``com``.
+    moves = []
+    for _ in robot.links:
+        u = rng.standard_normal(len(axes)) @ axes
+        moves.append(com_shift * u / np.linalg.norm(u))
+    links = tuple(
+        replace(lk, com=tuple(float(x) for x in np.asarray(lk.com) + move))  # type: ignore[arg-type]
+        for lk, move in zip(links, moves, strict=True)
+    )
+
+    def kept(a: Attachment) -> Attachment:
+        # A point given relative to the centre of mass moves with it unless re-expressed.
+        if a.link == 0 or a.reference != "com":
+            return a
+        location = tuple(float(x) for x in np.asarray(a.location) - moves[a.link - 1])
+        return Attachment(a.link, location, a.reference)  # type: ignore[arg-type]
+
+    cables = [replace(c, attachments=tuple(kept(a) for a in c.attachments)) for c in cables]
+    springs = tuple(
+        replace(sp, attachments=tuple(kept(a) for a in sp.attachments)) for sp in robot.springs
+    )
+    return replace(
+        robot,
+        name=f"{robot.name} (perturbed)",
+        links=links,
+        cables=tuple(cables),
+        springs=springs,
+    )
 
 
 def _schedule(ref: TimeOptimal, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -491,6 +527,7 @@ def robustness(
     runs: int = 8,
     mass: float = 0.05,
     anchors: float = 0.0,
+    com: float = 0.0,
     noise: float = 0.0,
     controller: str = "computed_torque",
     gains: Gains | None = None,
@@ -502,14 +539,15 @@ def robustness(
     """Tracking over random model errors: the time-optimal motion and, with
     ``conservative``, the eq. (21) profile on the same path under the same plants.
 
-    Run r uses the plant ``perturbed(robot, mass=mass, anchors=anchors, seed=seed + r)``
+    Run r uses the plant ``perturbed(robot, mass=mass, anchors=anchors, com=com,
+    seed=seed + r)``
     and the noise seed ``seed + r`` for both profiles.
 
     Parameters
     ----------
     robot, trajectory, controller, gains, dt : as for :func:`track`.
     runs : the number of perturbed plants, >= 1.
-    mass, anchors : the perturbations' sizes (:func:`perturbed`).
+    mass, anchors, com : the perturbations' sizes (:func:`perturbed`).
     noise : length noise, m.
     conservative : also track :func:`cablecap.motion.conservative_motion`.
     seed : the first seed.
@@ -528,7 +566,7 @@ def robustness(
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise InputError(f"runs: expected a positive integer, got {runs!r}")
     _check(robot, robot, trajectory, controller)
-    perturbed(robot, mass=mass, anchors=anchors)  # checks the sizes before any run
+    perturbed(robot, mass=mass, anchors=anchors, com=com)  # checks the sizes before any run
     refs = {"time_optimal": trajectory}
     if conservative:
         refs["conservative"] = conservative_motion(robot, trajectory)
@@ -536,7 +574,7 @@ def robustness(
     worst, final, sat = np.empty(shape), np.empty(shape), np.empty(shape, dtype=bool)
     tell(progress, "runs", 0, runs * len(refs))
     for r in range(runs):
-        plant = perturbed(robot, mass=mass, anchors=anchors, seed=seed + r)
+        plant = perturbed(robot, mass=mass, anchors=anchors, com=com, seed=seed + r)
         for p, ref in enumerate(refs.values()):
             ds = track(
                 robot,

@@ -59,6 +59,9 @@ def track(
     anchor_error: Annotated[
         str, typer.Option("--anchor-error", help="base anchor displacement of the plant, m")
     ] = "0",
+    com_error: Annotated[
+        str, typer.Option("--com-error", help="centre-of-mass displacement of the plant's links, m")
+    ] = "0",
     length_noise: Annotated[
         str, typer.Option("--length-noise", help="cable length noise (standard deviation), m")
     ] = "0",
@@ -89,6 +92,7 @@ def track(
         )
     mass = _amount(mass_error, "--mass-error", percent=True, below=1.0)
     anchors = _amount(anchor_error, "--anchor-error", percent=False)
+    com = _amount(com_error, "--com-error", percent=False)
     noise = _amount(length_noise, "--length-noise", percent=False)
     if not (math.isfinite(dt) and dt > 0):
         raise InputError(f"--dt must be a step > 0 s, got {dt}")
@@ -107,7 +111,7 @@ def track(
     with Bar(f"{robot.name}: track", quiet=quiet) as bar:
         bar("time-optimal profile", 0, 1)
         best = time_optimal(robot, w, n)
-        plant = perturbed(robot, mass=mass, anchors=anchors, seed=seed)
+        plant = perturbed(robot, mass=mass, anchors=anchors, com=com, seed=seed)
         ds = run(
             robot,
             best,
@@ -118,7 +122,7 @@ def track(
             seed=seed,
             progress=bar,
         )
-        ds.attrs.update(mass_error=mass, anchor_error_m=anchors, seed=seed)
+        ds.attrs.update(mass_error=mass, anchor_error_m=anchors, com_error_m=com, seed=seed)
         if out is not None:
             bar("writing", 0, 1)
             ds.to_netcdf(out)

@@ -354,6 +354,22 @@ def test_path_profiles_one_line_per_path():
 # --------------------------------------------------------------------------- slices
 
 
+def test_tracking_error_one_line_per_coordinate_and_the_norm_with_units() -> None:
+    t = np.linspace(0.0, 1.0, 11)
+    error = np.stack([np.sin(t), -t], axis=1)
+    ax = plot.tracking_error(t, error, ["x", "theta"], "m or rad", title="demo")
+    lines = ax.get_lines()
+    assert [ln.get_label() for ln in lines] == ["error x", "error theta", "||error||"]
+    np.testing.assert_allclose(lines[2].get_ydata(), np.hypot(np.sin(t), t))
+    assert ax.get_xlabel() == "time t [s]"
+    assert ax.get_ylabel().endswith("[m or rad]")
+    with pytest.raises(InputError, match="coordinates: 2 names needed"):
+        plot.tracking_error(t, error, ["x"], "m")
+    with pytest.raises(InputError, match="do not match"):
+        plot.tracking_error(t[:-1], error, ["x", "theta"], "m")
+    plt.close("all")
+
+
 def test_slices_default_levels_share_one_scale_and_colorbar():
     da = spatial()
     axes = plot.slices(da, title="MCS slices")

@@ -18,7 +18,7 @@ import contextvars
 import functools
 import os
 import threading
-from collections.abc import Callable, Hashable, Iterator
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -72,22 +72,29 @@ def fixed_batch(size: int) -> Iterator[None]:
         FIXED_BATCH.reset(token)
 
 
+def check_batch(
+    values: ArrayLike, name: str, size: int, what: str, labels: Sequence[str] = ()
+) -> np.ndarray:
+    """``values`` as a float64 array of shape (..., size), or :class:`InputError` naming
+    the problem: ``what`` says what the trailing axis holds, ``labels`` (one per entry)
+    name the entry that is not finite."""
+    try:
+        arr = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected numbers, got {values!r:.80}") from None
+    if arr.ndim == 0 or arr.shape[-1] != size:
+        raise InputError(f"{name}: trailing size must be {what}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        at = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        which = f" ({labels[at[-1]]})" if labels else ""
+        raise InputError(f"{name}: not finite at index {at}{which}")
+    return arr
+
+
 def check_q(robot: Robot, q: ArrayLike, name: str = "q") -> np.ndarray:
     """``q`` as a float64 array of shape (..., d), or :class:`InputError` naming the problem."""
-    try:
-        arr = np.asarray(q, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected numbers, got {q!r:.80}") from None
-    d = robot.dof
-    if arr.ndim == 0 or arr.shape[-1] != d:
-        raise InputError(
-            f"{name}: trailing size must be d = {d} for robot {robot.name!r} "
-            f"(coordinates {', '.join(robot.coordinates)}), got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise InputError(f"{name}: not finite at index {tuple(int(i) for i in bad)}")
-    return arr
+    what = f"d = {robot.dof} for robot {robot.name!r} (coordinates {', '.join(robot.coordinates)})"
+    return check_batch(q, name, robot.dof, what)
 
 
 @functools.lru_cache(maxsize=64)

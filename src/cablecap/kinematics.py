@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _soa as s
-from ._batch import batched, check_q
+from ._batch import batched, check_batch, check_q
 from ._errors import InputError
 from ._jax import float64
 from ._soa import Mat
@@ -362,21 +362,9 @@ def search_box(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _check_lengths(robot: Robot, lengths: ArrayLike) -> np.ndarray:
     """``lengths`` as a float64 array ``(..., m)``, or :class:`InputError` naming the
     problem (the cable, the index)."""
-    try:
-        arr = np.asarray(lengths, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"lengths: expected numbers, got {lengths!r:.80}") from None
-    m = robot.n_cables
-    if arr.ndim == 0 or arr.shape[-1] != m:
-        raise InputError(
-            f"lengths: trailing size must be m = {m}, one per cable of robot {robot.name!r}, "
-            f"got shape {arr.shape}"
-        )
     names = [c.name for c in robot.cables]
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        at = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise InputError(f"lengths: not finite at index {at} (cable {names[at[-1]]!r})")
+    what = f"m = {robot.n_cables}, one per cable of robot {robot.name!r}"
+    arr = check_batch(lengths, "lengths", robot.n_cables, what, [f"cable {n!r}" for n in names])
     if (arr < 0).any():
         at = tuple(int(i) for i in np.argwhere(arr < 0)[0])
         raise InputError(

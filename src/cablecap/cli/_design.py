@@ -13,9 +13,9 @@ import typer
 
 from .._design_space import check_constraints, check_objective, check_vary
 from .._errors import InputError
-from ._app import Bar, Command, app, guard, kernels
-from ._inputs import axes_grid, load_model, numbers
-from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, ModelArg, QuietOpt, TauMaxOpt
+from ._app import Bar, kernels
+from ._inputs import axes_grid, numbers
+from ._options import DegOpt, FixOpt, ModelArg, ModelOptions, QuietOpt, command
 
 #: What ``cablecap design`` appends to the name of the robot it optimised.
 OPTIMISED = " (optimised)"
@@ -27,8 +27,7 @@ def optimised_name(name: str) -> str:
     return name if name.endswith(OPTIMISED) else name + OPTIMISED
 
 
-@app.command(cls=Command)
-@guard
+@command()
 def design(
     ctx: typer.Context,
     model: ModelArg,
@@ -45,8 +44,8 @@ def design(
         list[str] | None,
         typer.Option("--region", help="task region axis NAME=START:STOP:STEP (repeatable)"),
     ] = None,
-    fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
-    deg: Annotated[bool, typer.Option("--deg", help="angles in degrees")] = False,
+    fix: FixOpt = None,
+    deg: DegOpt = False,
     objective: Annotated[
         str, typer.Option(help="worst-seacm, mean-seacm, seacm-fraction or sw-fraction")
     ] = "worst-seacm",
@@ -69,11 +68,7 @@ def design(
         Path | None, typer.Option(help="report folder (default: OUT without .toml + '-report')")
     ] = None,
     quiet: QuietOpt = False,
-    f_min: FMinOpt = None,
-    f_max: FMaxOpt = None,
-    gravity: GravityOpt = None,
-    cable_set: CableSetOpt = None,
-    tau_max: TauMaxOpt = None,
+    overrides: ModelOptions = ModelOptions(),
 ) -> None:
     """Optimise a robot's design over a region.
 
@@ -87,9 +82,7 @@ def design(
         raise InputError(f"--iterations must be at least 1, got {iterations}")
     if min_cable_length is not None and not (0 < min_cable_length < math.inf):
         raise InputError(f"--min-cable-length must be > 0 (m), got {min_cable_length}")
-    robot = load_model(
-        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
-    )
+    robot = overrides.load(model)
     pairs = []
     for v in vary:
         group, sep, half = v.partition("=")

@@ -15,28 +15,16 @@ from .._curve import check_waypoint_path
 from .._errors import InputError
 from .._progress import counter
 from ..grid import make_grid
-from ._app import Bar, Command, app, guard, kernels
-from ._inputs import axes_grid, load_model, read_waypoints
-from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, ModelArg, QuietOpt, TauMaxOpt
+from ._app import Bar, kernels
+from ._options import GridOptions, ModelArg, ModelOptions, QuietOpt, WaypointOptions, command
 
 
-@app.command(cls=Command)
-@guard
+@command()
 def trajectory(
     ctx: typer.Context,
     model: ModelArg,
     out: Annotated[Path, typer.Option("--out", help="output NetCDF file (.nc)")],
-    waypoints: Annotated[
-        str | None,
-        typer.Option(help='waypoints "q;q;...", each q comma-separated in the robot\'s order'),
-    ] = None,
-    path: Annotated[
-        Path | None,
-        typer.Option(
-            "--path", help="waypoints file: .npy (k, d) array, or CSV (one waypoint a line)"
-        ),
-    ] = None,
-    deg: Annotated[bool, typer.Option("--deg", help="angles given in degrees")] = False,
+    path: WaypointOptions = WaypointOptions(),
     n: Annotated[int, typer.Option("--n", help="grid points along the path")] = 301,
     method: Annotated[
         str, typer.Option(help="tension method: min_norm, min_sum, closed_form, ...")
@@ -46,11 +34,7 @@ def trajectory(
         typer.Option(help="folder for the figures (phase plane, tensions; PNG and PDF)"),
     ] = None,
     quiet: QuietOpt = False,
-    f_min: FMinOpt = None,
-    f_max: FMaxOpt = None,
-    gravity: GravityOpt = None,
-    cable_set: CableSetOpt = None,
-    tau_max: TauMaxOpt = None,
+    overrides: ModelOptions = ModelOptions(),
 ) -> None:
     """The time-optimal motion along a path.
 
@@ -62,9 +46,7 @@ def trajectory(
     """
     if out.suffix.lower() != ".nc":
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc")
-    robot = load_model(
-        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
-    )
+    robot = overrides.load(model)
     # Checked here too, so that the message names the options as typed.
     methods = _choices.TENSION_METHODS
     if method not in methods:
@@ -72,7 +54,7 @@ def trajectory(
     _choices.check_actuated_method(robot, method)
     if n < 2:
         raise InputError(f"--n must be at least 2, got {n}")
-    w = read_waypoints(robot, waypoints, path, deg)
+    w = path.read(robot)
     check_waypoint_path(robot, w, n)
     kernels(ctx)
     from ..motion import trajectory as motion
@@ -141,40 +123,29 @@ _VALIDATION_GRIDS = {
 }
 
 
-@app.command("validate-mcs", cls=Command)
-@guard
+@command("validate-mcs")
 def validate_mcs_command(
     ctx: typer.Context,
     model: ModelArg,
     samples: Annotated[int, typer.Option(help="number of simulated states")] = 1000,
-    axis: Annotated[
-        list[str] | None, typer.Option("--axis", help="NAME=START:STOP:STEP (repeatable)")
-    ] = None,
-    fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
-    deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
+    grid_options: GridOptions = GridOptions(),
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
     controllability: Annotated[
         bool, typer.Option(help="also reach random nearby poses from rest (Theorem 2)")
     ] = False,
     quiet: QuietOpt = False,
-    f_min: FMinOpt = None,
-    f_max: FMaxOpt = None,
-    gravity: GravityOpt = None,
-    cable_set: CableSetOpt = None,
-    tau_max: TauMaxOpt = None,
+    overrides: ModelOptions = ModelOptions(),
 ) -> None:
     """Check the MCS by braking simulations.
 
     Each brakes from V_max(q); the failures are counted.
     """
-    robot = load_model(
-        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
-    )
+    robot = overrides.load(model)
     if samples < 1:
         raise InputError(f"--samples must be at least 1, got {samples}")
-    if axis:
-        grid = axes_grid(robot, axis, fix, deg)
+    if grid_options.axis:
+        grid = grid_options.grid(robot)
     elif model in _VALIDATION_GRIDS:
         grid = make_grid(robot, *_VALIDATION_GRIDS[model])
     else:

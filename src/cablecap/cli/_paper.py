@@ -11,13 +11,11 @@ from typing import Annotated
 import typer
 
 from .._errors import InputError
-from ._app import Bar, Command, app, guard, kernels
-from ._inputs import load_model
-from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, QuietOpt, TauMaxOpt
+from ._app import Bar, kernels
+from ._options import ModelOptions, QuietOpt, command
 
 
-@app.command(cls=Command)
-@guard
+@command()
 def paper(
     ctx: typer.Context,
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("paper-out"),
@@ -58,16 +56,11 @@ def paper(
     )
 
 
-@app.command(cls=Command)
-@guard
+@command()
 def convert(
     source: Annotated[str, typer.Argument(help="model file or built-in name")],
     target: Annotated[Path, typer.Argument(help="output .toml file")],
-    cable_set: CableSetOpt = None,
-    tau_max: TauMaxOpt = None,
-    f_min: FMinOpt = None,
-    f_max: FMaxOpt = None,
-    gravity: GravityOpt = None,
+    overrides: ModelOptions = ModelOptions(),
 ) -> None:
     """Convert a model to cablecap's TOML format.
 
@@ -75,8 +68,6 @@ def convert(
     """
     from ..modelfile import save
 
-    robot = load_model(
-        source, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
-    )
+    robot = overrides.load(source)
     save(robot, target)
     typer.echo(f"wrote {target}", err=True)

@@ -17,21 +17,18 @@ from .._progress import counter
 from ..grid import reduction
 from ..model import Robot
 from ..robots import BUILTIN
-from ._app import Bar, Command, app, guard, kernels
+from ._app import Bar, kernels
 from ._inputs import (
     WORKSPACE_METRICS,
-    axes_grid,
     desired_boxes,
-    load_model,
     metric_names,
     numbers,
     reductions,
 )
-from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, ModelArg, QuietOpt, TauMaxOpt
+from ._options import DegOpt, GridOptions, ModelArg, ModelOptions, QuietOpt, command
 
 
-@app.command(cls=Command)
-@guard
+@command()
 def robots() -> None:
     """List the built-in robots."""
     for name, factory in BUILTIN.items():
@@ -40,13 +37,12 @@ def robots() -> None:
         typer.echo(f"{name:15s} d={r.dof} m={r.n_cables}  {doc}")
 
 
-@app.command(cls=Command)
-@guard
+@command()
 def pose(
     ctx: typer.Context,
     model: ModelArg,
     q: Annotated[str, typer.Option("--q", help="pose, comma-separated, in the robot's order")],
-    deg: Annotated[bool, typer.Option("--deg", help="angles given in degrees")] = False,
+    deg: DegOpt = False,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
     metrics: Annotated[
         str | None,
@@ -54,20 +50,14 @@ def pose(
             help="comma-separated: " + ",".join(registry.names("pose")) + " (default all)"
         ),
     ] = None,
-    f_min: FMinOpt = None,
-    f_max: FMaxOpt = None,
-    gravity: GravityOpt = None,
-    cable_set: CableSetOpt = None,
-    tau_max: TauMaxOpt = None,
+    overrides: ModelOptions = ModelOptions(),
 ) -> None:
     """Every metric at one pose (or those of --metrics), with its unit.
 
     Also the SEACM's method: exact (facets) or bounds.
     """
     names = metric_names(metrics, ("pose",)) if metrics is not None else registry.names("pose")
-    robot = load_model(
-        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
-    )
+    robot = overrides.load(model)
     values = np.asarray(numbers(q, "--q"))
     if values.shape != (robot.dof,):
         raise InputError(
@@ -140,16 +130,12 @@ def _pose_notes(result: dict[str, Any]) -> dict[str, str]:
     return notes
 
 
-@app.command(cls=Command)
-@guard
+@command()
 def workspace(
     ctx: typer.Context,
     model: ModelArg,
     out: Annotated[Path, typer.Option("--out", help="output file, .nc or .zarr")],
-    axis: Annotated[
-        list[str] | None, typer.Option("--axis", help="NAME=START:STOP:STEP (repeatable)")
-    ] = None,
-    fix: Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (repeatable)")] = None,
+    grid_options: GridOptions = GridOptions(),
     metrics: Annotated[
         str | None,
         typer.Option(
@@ -165,14 +151,9 @@ def workspace(
             "worst case (total-orientation workspace), max: best (repeatable, one OP)",
         ),
     ] = None,
-    deg: Annotated[bool, typer.Option("--deg", help="angle ranges in degrees")] = False,
     chunk: Annotated[int | None, typer.Option(help="poses per compiled call")] = None,
     quiet: QuietOpt = False,
-    f_min: FMinOpt = None,
-    f_max: FMaxOpt = None,
-    gravity: GravityOpt = None,
-    cable_set: CableSetOpt = None,
-    tau_max: TauMaxOpt = None,
+    overrides: ModelOptions = ModelOptions(),
     chunk_poses: Annotated[
         int | None, typer.Option(help=".zarr: poses per block (Zarr chunk); default automatic")
     ] = None,
@@ -210,16 +191,14 @@ def workspace(
         raise InputError(f"--out {str(out)!r}: the file name must end in .nc or .zarr")
     if suffix != ".zarr" and (scheduler is not None or chunk_poses is not None):
         raise InputError("--scheduler and --chunk-poses need a .zarr output")
-    robot = load_model(
-        model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set, tau_max=tau_max
-    )
+    robot = overrides.load(model)
     reduced = reductions(reduce)
     if metrics is not None:
         names = list(metric_names(metrics, ("pose", "grid", "desired")))
     else:  # the grid metrics (MCS) have no reduction
         grid_scope = registry.names("grid") if reduced else ()
         names = [m for m in WORKSPACE_METRICS if m not in grid_scope]
-    grid = axes_grid(robot, axis, fix, deg)
+    grid = grid_options.grid(robot)
     if reduced is not None:
         reduction(grid, reduced, names)
     boxes = desired_boxes(robot, wrench_box, accel_box)

@@ -11,9 +11,8 @@ import typer
 from .._choices import CONTROLLERS
 from .._curve import check_waypoint_path
 from .._errors import InputError
-from ._app import Bar, Command, app, guard, kernels
-from ._inputs import load_model, read_waypoints
-from ._options import CableSetOpt, FMaxOpt, FMinOpt, GravityOpt, ModelArg, QuietOpt
+from ._app import Bar, kernels
+from ._options import ModelArg, ModelOptions, QuietOpt, WaypointOptions, command
 
 
 def _amount(text: str, option: str, *, percent: bool, below: float | None = None) -> float:
@@ -33,38 +32,19 @@ def _amount(text: str, option: str, *, percent: bool, below: float | None = None
     return value
 
 
-@app.command(cls=Command)
-@guard
+@command()
 def track(
     ctx: typer.Context,
     model: ModelArg,
-    waypoints: Annotated[
-        str | None,
-        typer.Option(help='waypoints "q;q;...", each q comma-separated in the robot\'s order'),
-    ] = None,
-    path: Annotated[
-        Path | None,
-        typer.Option(
-            "--path", help="waypoints file: .npy (k, d) array, or CSV (one waypoint a line)"
-        ),
-    ] = None,
-    deg: Annotated[bool, typer.Option("--deg", help="angles given in degrees")] = False,
+    path: WaypointOptions = WaypointOptions(),
     n: Annotated[int, typer.Option("--n", help="grid points along the path")] = 101,
     controller: Annotated[
         str, typer.Option(help="controller: computed_torque or length_pd")
     ] = "computed_torque",
-    mass_error: Annotated[
-        str, typer.Option("--mass-error", help="relative link mass error of the plant, e.g. 5%")
-    ] = "0",
-    anchor_error: Annotated[
-        str, typer.Option("--anchor-error", help="base anchor displacement of the plant, m")
-    ] = "0",
-    com_error: Annotated[
-        str, typer.Option("--com-error", help="centre-of-mass displacement of the plant's links, m")
-    ] = "0",
-    length_noise: Annotated[
-        str, typer.Option("--length-noise", help="cable length noise (standard deviation), m")
-    ] = "0",
+    mass_error: Annotated[str, typer.Option(help="plant's link mass error, e.g. 5%")] = "0",
+    anchor_error: Annotated[str, typer.Option(help="plant's base anchor displacement, m")] = "0",
+    com_error: Annotated[str, typer.Option(help="plant's centre-of-mass displacement, m")] = "0",
+    length_noise: Annotated[str, typer.Option(help="cable length noise (std. dev.), m")] = "0",
     dt: Annotated[float, typer.Option("--dt", help="control and integration step, s")] = 1e-3,
     seed: Annotated[int, typer.Option(help="random seed of the plant and the noise")] = 0,
     out: Annotated[Path | None, typer.Option("--out", help="output NetCDF file (.nc)")] = None,
@@ -73,10 +53,7 @@ def track(
         typer.Option(help="folder for the figures (tracking error, forces; PNG and PDF)"),
     ] = None,
     quiet: QuietOpt = False,
-    f_min: FMinOpt = None,
-    f_max: FMaxOpt = None,
-    gravity: GravityOpt = None,
-    cable_set: CableSetOpt = None,
+    overrides: ModelOptions = ModelOptions(),
 ) -> None:
     """Follow the time-optimal motion along a path in closed loop.
 
@@ -98,10 +75,10 @@ def track(
         raise InputError(f"--dt must be a step > 0 s, got {dt}")
     if n < 2:
         raise InputError(f"--n must be at least 2, got {n}")
-    robot = load_model(model, f_min=f_min, f_max=f_max, gravity=gravity, cable_set=cable_set)
+    robot = overrides.load(model)
     if robot.joint_actuators:
         raise InputError(f"MODEL {model!r}: a hybrid robot (joint actuators) cannot be tracked")
-    w = read_waypoints(robot, waypoints, path, deg)
+    w = path.read(robot)
     check_waypoint_path(robot, w, n)
     kernels(ctx)
     from ..timeopt import time_optimal
@@ -147,27 +124,23 @@ def _track_figures(ds: Any, folder: Path) -> list[Path]:
 
     title = f"{ds.attrs['robot']}: {ds.attrs['controller']}"
     written: list[Path] = []
-    unit = ds.error.attrs["units"]
     fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
-    t = ds.time.values
-    for name in ds.coordinate.values:
-        ax.plot(t, ds.error.sel(coordinate=name).values, label=f"error {name}")
-    ax.plot(t, ds.error_norm.values, "k--", label="||error||")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel(f"tracking error q - q_ref ({unit})")
+    coordinates = [str(c) for c in ds.coordinate.values]
+    unit = ds.error.attrs["units"]
+    plot.tracking_error(ds.time.values, ds.error.values, coordinates, unit, ax=ax)
     ax.set_title(f"{title}: tracking error")
-    ax.legend()
     written.extend(plot.save(fig, folder / "tracking_error"))
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
-    for name in ds.cable.values:
-        ax.plot(t, ds.forces.sel(cable=name).values, label=str(name))
-    ax.plot(t, ds.f_max.max("cable").values, "k:", label="f_max")
-    ax.plot(t, ds.f_min.min("cable").values, "k-.", label="f_min")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("cable force (N)")
-    ax.set_title(f"{title}: commanded forces")
-    ax.legend()
+    plot.tension_profiles(
+        ds.time.values,
+        ds.forces.values,
+        ds.f_min.values,
+        ds.f_max.values,
+        cables=[str(c) for c in ds.cable.values],
+        ax=ax,
+        title=f"{title}: commanded forces",
+    )
     written.extend(plot.save(fig, folder / "tracking_forces"))
     plt.close(fig)
     return written

@@ -12,6 +12,7 @@ prints or changes global settings, so callers and tests choose the backend.
 - :func:`overlay_profile`: one more speed profile on a drawn map, added to its legend.
 - :func:`phase_plane`: path speed over the path, the exact limit curve and profiles.
 - :func:`tension_profiles`: cable forces over time with their bounds.
+- :func:`tracking_error`: a closed-loop motion's tracking error over time.
 - :func:`slices`: x-y slices of a 3-D result at several heights (Figs. 13-15).
 - :func:`save`: PNG and PDF side by side.
 
@@ -21,7 +22,13 @@ Coordinates whose ``units`` attribute is ``"rad"`` are shown in degrees.
 from __future__ import annotations
 
 from ._maps import capability_map, condition_map, metric_map, slices
-from ._motion import overlay_profile, path_profiles, phase_plane, tension_profiles
+from ._motion import (
+    overlay_profile,
+    path_profiles,
+    phase_plane,
+    tension_profiles,
+    tracking_error,
+)
 from ._sets import acceleration_set
 from ._style import (
     BLANK_COLOR,
@@ -51,5 +58,6 @@ __all__ = [
     "save",
     "slices",
     "tension_profiles",
+    "tracking_error",
     "units_text",
 ]

@@ -266,3 +266,46 @@ def tension_profiles(
     if title is not None:
         ax.set_title(title)
     return ax
+
+
+def tracking_error(
+    t: Any,
+    error: Any,
+    coordinates: Sequence[str],
+    unit: str,
+    *,
+    ax: Axes | None = None,
+    title: str | None = None,
+) -> Axes:
+    """The tracking error of a closed-loop motion (:func:`cablecap.track`) over time.
+
+    Parameters
+    ----------
+    t : array, shape (n,) — time, s.
+    error : array, shape (n, d) — ``q - q_ref`` per coordinate.
+    coordinates : the d coordinates' names.
+    unit : the error's unit (``"m"``, ``"rad"``, or a phrase for mixed coordinates).
+    ax : Axes to draw on (default: a new figure).
+    title : optional title.
+
+    Returns
+    -------
+    The Axes: one line per coordinate and the error's 2-norm dashed in black.
+    """
+    t_arr = np.asarray(t, dtype=float)
+    e = np.asarray(error, dtype=float)
+    if t_arr.ndim != 1 or e.ndim != 2 or e.shape[0] != t_arr.size:
+        raise InputError(f"t (n,) and error (n, d) do not match: {t_arr.shape}, {e.shape}")
+    if len(coordinates) != e.shape[1]:
+        raise InputError(f"coordinates: {e.shape[1]} names needed, got {len(coordinates)}")
+    ax = new_ax(ax, (6.4, 4.8))
+    for j, name in enumerate(coordinates):
+        ax.plot(t_arr, e[:, j], lw=1.5, label=f"error {name}")
+    ax.plot(t_arr, np.linalg.norm(e, axis=1), "k--", lw=1.2, label="||error||")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(f"tracking error q - q_ref [{units_text(unit)}]")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    if title is not None:
+        ax.set_title(title)
+    return ax

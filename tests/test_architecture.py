@@ -42,7 +42,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
         "studies",
         frozenset(
             {"grid", "workspace", "store", "paths", "timeopt", "simulation", "validate"}
-            | {"motion", "design", "tracking"}
+            | {"motion", "design", "tracking", "braking", "_phase_plane"}
         ),
     ),
     ("output", frozenset({"plot", "report", "_design_report"})),

@@ -40,9 +40,9 @@ from numpy.typing import ArrayLike
 from ._curve import Curve as Curve
 from ._curve import fold, waypoint_curve
 from ._errors import InputError, SolverError
+from ._phase_plane import FREE, Rows, mirrored, point_rows, u_range, wrench_facets, x_range
 from .model import Robot
 from .multibody import dynamics
-from .sets import Facets, facets
 from .tension_distribution import actuation_for, joint_columns, tensions, wrench_generators
 
 __all__ = ["ACTIVE_RTOL", "State", "TimeOptimal", "time_optimal"]
@@ -64,9 +64,6 @@ _PAIRS_PER_BLOCK = 4_000_000
 #: the same sdd and x_i+1 = x_i + 2 ds_i sdd_i (interpolation: the motion leaves W between
 #: grid points by a second-order amount in ds only), or at its start (collocation).
 SCHEMES = ("interpolation", "collocation")
-
-#: Poses per call of the facet kernel (see :func:`_wrench_facets`).
-_FACET_BLOCK = 256
 
 
 class State(NamedTuple):
@@ -191,98 +188,15 @@ def _grid(robot: Robot, path: Any, n: int, s: ArrayLike | None) -> tuple[Curve, 
     return curve, grid
 
 
-class _Rows(NamedTuple):
-    """Constraints ``a u + b x <= c`` in mirrored pairs, arrays of shape (..., 2, H): row
-    ``[0, k]`` and row ``[1, k]`` come from the facet normals n and -n of one direction
-    (so ``a[1] = -a[0]``), ordered so that ``a[0] >= 0 >= a[1]``. Halving the rows this
-    way leaves only H x H pairs to the elimination of u, not (2H)^2."""
-
-    a: np.ndarray
-    b: np.ndarray
-    c: np.ndarray
-
-    def join(self, other: _Rows) -> _Rows:
-        """Both sets of rows, side by side."""
-        return _Rows(*(np.concatenate([x, y], axis=-1) for x, y in zip(self, other, strict=True)))
-
-
-#: The right side of a constraint that is not a facet (0 u + 0 x <= _FREE): finite, so
-#: that weights of 0 times it stay 0 in the elimination.
-_FREE = 1e300
-
-
-def _mirrored(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> _Rows:
-    """Rows ``(..., 2, H)`` ordered so that the first of each pair has ``a >= 0``."""
-    flip = a[..., 0, :] < 0
-    return _Rows(*(np.where(flip[..., None, :], x[..., ::-1, :], x) for x in (a, b, c)))
-
-
-def _x_range(rows: _Rows) -> tuple[np.ndarray, np.ndarray]:
-    """The x-interval of the polygons ``{(u, x) : a_r u + b_r x <= c_r for every r}``.
-
-    Fourier-Motzkin elimination of u: a row p with a_p = alpha > 0 and a row q with
-    a_q = -beta < 0 combine, with the weights beta and alpha, into
-    ``(beta b_p + alpha b_q) x <= beta c_p + alpha c_q``; with the rows free of u these
-    are exactly the projection's constraints (a row with a = 0 among the pairs only adds
-    a positive multiple of itself).
-
-    Parameters
-    ----------
-    rows : _Rows, arrays of shape (..., 2, H)
-
-    Returns
-    -------
-    lo, hi : array, shape (...,) — ``lo > hi`` where the polygon is empty.
-    """
-    alpha, beta = rows.a[..., 0, :, None], -rows.a[..., 1, None, :]
-    b_up, b_down = rows.b[..., 0, :, None], rows.b[..., 1, None, :]
-    c_up, c_down = rows.c[..., 0, :, None], rows.c[..., 1, None, :]
-    flat = (*rows.a.shape[:-2], -1)
-    free = rows.a == 0
-    coef = np.concatenate(
-        [(beta * b_up + alpha * b_down).reshape(flat), np.where(free, rows.b, 0.0).reshape(flat)],
-        axis=-1,
-    )
-    rhs = np.concatenate(
-        [(beta * c_up + alpha * c_down).reshape(flat), np.where(free, rows.c, 0.0).reshape(flat)],
-        axis=-1,
-    )
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ratio = rhs / coef
-    hi = np.min(ratio, axis=-1, where=coef > 0, initial=np.inf)
-    lo = np.max(ratio, axis=-1, where=coef < 0, initial=-np.inf)
-    broken = np.any((coef == 0) & (rhs < 0), axis=-1)
-    return np.where(broken, np.inf, lo), np.where(broken, -np.inf, hi)
-
-
-def _limit_curve(rows: _Rows) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_x_range` with x >= 0 over the grid ``(n, 2, H)``, in blocks of bounded size."""
+def _limit_curve(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`x_range` with x >= 0 over the grid ``(n, 2, H)``, in blocks of bounded size."""
     n, _, h = rows.a.shape
     block = max(1, _PAIRS_PER_BLOCK // max(h * h, 1))
     lo, hi = np.empty(n), np.empty(n)
     for start in range(0, n, block):
         part = slice(start, start + block)
-        lo[part], hi[part] = _x_range(_Rows(*(x[part] for x in rows)))
+        lo[part], hi[part] = x_range(Rows(*(x[part] for x in rows)))
     return np.maximum(lo, 0.0), hi
-
-
-def _wrench_facets(gens: np.ndarray, f_min: np.ndarray, f_max: np.ndarray) -> Facets:
-    """:func:`cablecap.sets.facets` of W at n poses, ``gens (n, d, m)``, in padded blocks
-    of :data:`_FACET_BLOCK` poses: one compiled size for every grid (a new n would
-    otherwise compile the facet kernel again, ~1 s on the spatial robot)."""
-    n = gens.shape[0]
-    parts = []
-    for start in range(0, n, _FACET_BLOCK):
-        index = np.resize(np.arange(start, min(start + _FACET_BLOCK, n)), _FACET_BLOCK)
-        block = facets(gens[index], f_min[index], f_max[index])
-        parts.append(block)
-    size = [min(_FACET_BLOCK, n - start) for start in range(0, n, _FACET_BLOCK)]
-    return Facets(
-        *(
-            np.concatenate([getattr(p, f)[:k] for p, k in zip(parts, size, strict=True)])
-            for f in ("normals", "offsets", "valid")
-        )
-    )
 
 
 def _forces(
@@ -375,8 +289,8 @@ def time_optimal(
     if not np.all(np.isfinite(gens)):  # the joints' columns are finite: a cable's is not
         k = int(np.flatnonzero(~np.isfinite(gens).all(axis=(1, 2)))[0])
         raise InputError(f"time_optimal: a cable has no direction at s = {grid[k]:.6g}")
-    hrep = _wrench_facets(gens, lo, hi)
-    point = _point_rows(hrep, wa, wb, wc)
+    hrep = wrench_facets(gens, lo, hi)
+    point = point_rows(hrep, wa, wb, wc)
     point_lo, point_hi = _limit_curve(point)
     empty = point_lo > point_hi
     if empty.any():
@@ -390,10 +304,10 @@ def time_optimal(
     ds = np.diff(grid)
     # The constraints on step i's (u_i, x_i): collocation imposes those of point i;
     # interpolation adds point i+1's at the step's end, x_i+1 = x_i + 2 ds_i u_i.
-    step = _Rows(*(x[:-1] for x in point))
+    step = Rows(*(x[:-1] for x in point))
     if scheme == "interpolation":
         shifted = point.a[1:] + 2.0 * ds[:, None, None] * point.b[1:]
-        step = step.join(_mirrored(shifted, point.b[1:], point.c[1:]))
+        step = step.join(mirrored(shifted, point.b[1:], point.c[1:]))
     step_lo, step_hi = _limit_curve(step)
     x_lo, x_hi = np.append(step_lo, point_lo[-1]), np.append(step_hi, point_hi[-1])
     if np.any(x_lo > x_hi):
@@ -404,8 +318,8 @@ def time_optimal(
         )
     k_lo, k_hi = _backward(step, ds, x_lo, x_hi, sd_end**2, grid)
     x, u, cut = _forward(step, ds, k_lo, k_hi, sd_start**2, grid)
-    last = _Rows(*(r[-1] for r in point))
-    w_lo, w_hi = _u_range(last, x[-1])
+    last = Rows(*(r[-1] for r in point))
+    w_lo, w_hi = (float(v) for v in u_range(last, x[-1]))
     u[-1] = min(max(u[-2], w_lo), w_hi)
 
     sd = np.sqrt(x)
@@ -450,26 +364,8 @@ def time_optimal(
     )
 
 
-def _point_rows(hrep: Facets, wa: np.ndarray, wb: np.ndarray, wc: np.ndarray) -> _Rows:
-    """Facet k of W at point i as ``a u + b x <= c``: ``(n . a_i) u + (n . b_i) x <=
-    h - n . c_i``, mirrored pairs from the layout of :class:`cablecap.sets.Facets` (cross
-    normals, their negatives, null directions, their negatives). Rows that are not facets
-    read ``0 u + 0 x <= _FREE``."""
-    f, d = hrep.normals.shape[-2:]
-    cross = (f - 2 * d) // 2
-    plus = np.r_[0:cross, 2 * cross : 2 * cross + d]
-    minus = np.r_[cross : 2 * cross, 2 * cross + d : f]
-    order = np.stack([plus, minus])  # (2, H)
-    normals = np.where(hrep.valid[..., None], hrep.normals, 0.0)[:, order]
-    valid = hrep.valid[:, order]
-    a = np.einsum("nkhd,nd->nkh", normals, wa)
-    b = np.einsum("nkhd,nd->nkh", normals, wb)
-    c = np.where(valid, hrep.offsets[:, order] - np.einsum("nkhd,nd->nkh", normals, wc), _FREE)
-    return _mirrored(a, b, c)
-
-
 def _backward(
-    step: _Rows,
+    step: Rows,
     ds: np.ndarray,
     x_lo: np.ndarray,
     x_hi: np.ndarray,
@@ -501,7 +397,7 @@ def _backward(
     lo[-1] = hi[-1] = x_end
     for i in range(npts - 2, -1, -1):
         with np.errstate(over="ignore"):
-            rhs = base[i] + to_hi[i] * min(hi[i + 1], _FREE) + to_lo[i] * lo[i + 1]
+            rhs = base[i] + to_hi[i] * min(hi[i + 1], FREE) + to_lo[i] * lo[i + 1]
         ratio = rhs * inverse[i]
         top = np.min(ratio, where=upper[i], initial=x_hi[i])
         bottom = np.max(ratio, where=lower[i], initial=x_lo[i])
@@ -515,7 +411,7 @@ def _backward(
 
 
 def _forward(
-    step: _Rows,
+    step: Rows,
     ds: np.ndarray,
     k_lo: np.ndarray,
     k_hi: np.ndarray,
@@ -535,7 +431,7 @@ def _forward(
     x[0] = x_start
     for i in range(npts - 1):
         h = 2.0 * ds[i]
-        w_lo, w_hi = _u_range(_Rows(step.a[i], step.b[i], step.c[i]), x[i])
+        w_lo, w_hi = (float(v) for v in u_range(Rows(step.a[i], step.b[i], step.c[i]), x[i]))
         step_lo, step_hi = (k_lo[i + 1] - x[i]) / h, (k_hi[i + 1] - x[i]) / h
         lo, hi = max(w_lo, step_lo), min(w_hi, step_hi)
         if lo - hi > _CONSISTENCY_RTOL * (1.0 + abs(lo) + abs(hi)):
@@ -548,15 +444,3 @@ def _forward(
         x[i + 1] = min(max(x[i] + h * hi, k_lo[i + 1]), k_hi[i + 1])
         u[i] = (x[i + 1] - x[i]) / h
     return x, u, cut
-
-
-def _u_range(rows: _Rows, x: float) -> tuple[float, float]:
-    """The interval of u with ``a u + b x <= c`` for every row ``(2, H)``, at x: the rows
-    with a > 0 bound it above, their mirrors below."""
-    rest = rows.c - rows.b * x
-    up, down = rows.a[0] > 0, rows.a[1] < 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return (
-            float(np.max(rest[1] / rows.a[1], where=down, initial=-np.inf)),
-            float(np.min(rest[0] / rows.a[0], where=up, initial=np.inf)),
-        )

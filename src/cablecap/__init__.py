@@ -34,6 +34,14 @@ from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 
 if TYPE_CHECKING:
     from .bounds import SeacmBounds
+    from .braking import (
+        BrakingMCS,
+        BrakingProfile,
+        BrakingSpeed,
+        braking_directions,
+        braking_mcs,
+        braking_speed,
+    )
     from .controllable_speed import mcs, mcs_dataset
     from .grid import Grid, make_grid
     from .kinematics import ForwardKinematics, forward_kinematics
@@ -76,6 +84,17 @@ if TYPE_CHECKING:
 #: Public name -> the submodule defining it, imported when the name is first looked up.
 _LAZY: dict[str, str] = {
     "SeacmBounds": "bounds",
+    **dict.fromkeys(
+        (
+            "BrakingMCS",
+            "BrakingProfile",
+            "BrakingSpeed",
+            "braking_directions",
+            "braking_mcs",
+            "braking_speed",
+        ),
+        "braking",
+    ),
     "Dynamics": "multibody",
     "cable_lengths": "multibody",
     "dynamics": "multibody",
@@ -87,6 +106,9 @@ _LAZY: dict[str, str] = {
         (
             "acm",
             "box",
+            "braking_directions",
+            "braking_mcs",
+            "braking_speed",
             "capability_radius",
             "capacity_margin",
             "dynamic_margin",
@@ -147,6 +169,9 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "Attachment",
+    "BrakingMCS",
+    "BrakingProfile",
+    "BrakingSpeed",
     "Cable",
     "ControllabilityCheck",
     "CablecapError",
@@ -172,6 +197,9 @@ __all__ = [
     "Trajectory",
     "acm",
     "box",
+    "braking_directions",
+    "braking_mcs",
+    "braking_speed",
     "cable_lengths",
     "capability_map",
     "capability_radius",

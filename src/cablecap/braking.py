@@ -96,6 +96,9 @@ _CHUNK = 8192
 #: Poses per call of the facet kernel here (one compiled size per robot).
 _FACET_BLOCK = 2048
 
+#: The facet kernel's block for small batches.
+_SMALL_BLOCK = 128
+
 #: Doublings of the trial speed where no facet bounds the speed at the start.
 _DOUBLINGS = 64
 
@@ -276,9 +279,9 @@ def _rows(lines: _Lines, index: np.ndarray, s: np.ndarray) -> tuple[Rows, np.nda
     u = lines.u[index]
     dyn = dynamics(lines.robot, q)
     gens, lo, hi = wrench_generators(dyn, joint_columns(lines.robot))
-    # Blocks of a power of two poses up to _FACET_BLOCK: few compiled sizes, and a small
-    # batch (bisection's last problems) is not padded to a large one.
-    block = min(_FACET_BLOCK, 1 << max(4, (q.shape[0] - 1).bit_length()))
+    # Two compiled sizes: a small batch (bisection's last problems) is not padded to a
+    # large block.
+    block = _FACET_BLOCK if q.shape[0] > 4 * _SMALL_BLOCK else _SMALL_BLOCK
     hrep = wrench_facets(gens, lo, hi, block)
     wa = np.einsum("nij,nj->ni", dyn.M, u)
     rows = point_rows(hrep, wa, dyn.coriolis(u), dyn.G + lines.w_ext)
@@ -318,14 +321,19 @@ def _brake(
     nodes = {k: np.zeros((n, steps + 1)) for k in ("sd", "s", "t", "sdd")} if keep else None
 
     def rate(sigma: float, s_at: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        sd = v * (1.0 - sigma)
-        rows, tol = _rows(lines, index, s_at)
-        lo, good = _decel(rows, tol, sd * sd)
-        np.logical_and(ok, good, out=ok)
-        # d s / d sigma = v sd / |u_min|, d t / d sigma = v / |u_min|; failed problems move
-        # on with a harmless rate (their result is discarded).
-        speed = np.where(good, -lo, 1.0)
-        return v * sd / speed, v / speed, lo
+        # Only the problems still passing are evaluated; the others move on with a
+        # harmless rate (their result is discarded).
+        live = np.flatnonzero(ok)
+        if not live.size:
+            return np.zeros(n), np.zeros(n), np.full(n, -1.0)
+        sd = v[live] * (1.0 - sigma)
+        rows, tol = _rows(lines, index[live], s_at[live])
+        lo = np.full(n, -1.0)
+        lo[live], good = _decel(rows, tol, sd * sd)
+        ok[live[~good]] = False
+        # d s / d sigma = v sd / |u_min|, d t / d sigma = v / |u_min|.
+        speed = np.where(ok, -lo, 1.0)
+        return v * v * (1.0 - sigma) / speed, v / speed, lo
 
     for k in range(steps):
         sigma = k * h
@@ -338,9 +346,12 @@ def _brake(
         k4s, k4t, _ = rate(sigma + h, s + h * k3s)
         s = s + h / 6 * (k1s + 2 * k2s + 2 * k3s + k4s)
         t = t + h / 6 * (k1t + 2 * k2t + 2 * k3t + k4t)
-    rows, tol = _rows(lines, index, s)
-    lo, _ = u_range(rows, np.zeros(n))
-    ok &= _held(rows, tol) & (s <= lines.reach[index])
+    live = np.flatnonzero(ok)
+    lo = np.full(n, np.nan)
+    if live.size:
+        rows, tol = _rows(lines, index[live], s[live])
+        lo[live] = u_range(rows, np.zeros(live.size))[0]
+        ok[live] &= _held(rows, tol) & (s[live] <= lines.reach[index[live]])
     if nodes is not None:
         nodes["sd"][:, steps], nodes["s"][:, steps], nodes["t"][:, steps] = 0.0, s, t
         nodes["sdd"][:, steps] = lo

@@ -1,0 +1,76 @@
+"""Braking speeds (:func:`cablecap.braking.braking_speed`) on the paper's grids.
+
+The planar robot's 1 degree grid (360 x 360 = 129,600 poses) x 64 directions and the
+spatial robot's 21^3 translation grid at zero rotation x 26 directions (the cube's
+neighbours), bounds the grid's box. Prints, per robot, the poses timed, seconds,
+poses/s and problems (pose x direction) /s, the share of problems bisection decided, and
+the extrapolated time for the whole grid where ``--poses`` takes a subset (evenly spaced
+poses of the grid, so the mix of easy and hard poses is the grid's). An untimed pass on a
+few poses compiles the programs first.
+
+    python benchmarks/bench_braking.py [--poses 2000] [--spatial-poses 500] [--steps 16]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import numpy as np
+
+import cablecap
+from cablecap import robots
+from cablecap.braking import braking_speed
+
+
+def grid(robot: cablecap.Robot) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """The grid's poses ``(n, d)`` and its box."""
+    if robot.name == "paper-planar":
+        step = np.deg2rad(1.0)
+        g = cablecap.make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
+    else:
+        g = cablecap.make_grid(
+            robot,
+            {"x": (0, 1, 0.05), "y": (0, 1, 0.05), "z": (0, 1, 0.05)},
+            fixed={"a": 0.0, "b": 0.0, "c": 0.0},
+        )
+    q = g.points().reshape(-1, robot.dof)
+    return q, (q.min(axis=0), q.max(axis=0))
+
+
+def bench(robot: cablecap.Robot, k: int, poses: int | None, steps: int) -> None:
+    q, box = grid(robot)
+    total = q.shape[0]
+    pick = q if poses is None or poses >= total else q[np.linspace(0, total - 1, poses).astype(int)]
+    braking_speed(robot, pick[:4], k, bounds=box, steps=steps)  # compile, untimed
+    t, c = time.perf_counter(), time.process_time()
+    got = braking_speed(robot, pick, k, bounds=box, steps=steps)
+    dt, cpu = time.perf_counter() - t, time.process_time() - c
+    n = pick.shape[0]
+    print(
+        f"{robot.name}: {n} of {total} poses x {k} directions, steps={steps}: {dt:.1f} s "
+        f"(CPU {cpu:.1f} s), {n / dt:,.0f} poses/s, {n * k / dt:,.0f} problems/s; "
+        f"bisected {got.bisected.mean():.1%}, zero {np.mean(got.speed == 0):.1%}; "
+        f"whole grid ~{total / (n / dt):,.0f} s" + ("" if n == total else " (extrapolated)"),
+        flush=True,
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--poses", type=int, default=2000, help="planar poses (0: all)")
+    parser.add_argument("--spatial-poses", type=int, default=500, help="spatial poses (0: all)")
+    parser.add_argument("--steps", type=int, default=16)
+    args = parser.parse_args()
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"load {os.getloadavg()[0]:.2f}; cablecap {cablecap.__version__}"
+    )
+    bench(robots.paper_planar(), 64, args.poses or None, args.steps)
+    bench(robots.paper_spatial(), 26, args.spatial_poses or None, args.steps)
+
+
+if __name__ == "__main__":
+    main()

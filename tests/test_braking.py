@@ -194,3 +194,21 @@ def test_the_profile_replays_the_certificate() -> None:
     mcs = braking_mcs(robot, q, 12, steps=8, xtol=1e-3)
     assert mcs.speed[0] == got.speed.min()
     np.testing.assert_array_equal(mcs.direction[0], got.directions[np.argmin(got.speed[0])])
+
+
+def test_the_braking_speed_matches_the_lp_and_solve_ivp_reference() -> None:
+    """Within 1e-6 relative: the reference's curve from 1 - 1e-6 times the speed stops
+    feasibly, from 1 + 1e-6 times it does not (two reference integrations instead of a
+    whole bisection). The spatial robot at the centre of its cube along +x: no facet bounds
+    the speed at the start (no Coriolis terms along a translation), so doubling then
+    bisection decide (see the module for the planar robot, where the curve grazes the
+    limit curve between RK4 stages and 32 steps overestimate by ~0.4%)."""
+    robot = robots.paper_spatial()
+    q = np.array([0.5, 0.5, 0.5, 0.0, 0.0, 0.0])
+    u = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    got = braking_speed(robot, q, u[None], steps=32, xtol=1e-7)
+    v, dist = float(got.speed[0]), float(got.distance[0])
+    assert got.bisected[0] and 0 < dist < 0.5
+    assert np.isinf(_lp_top(robot, q, u))
+    assert _reference_passes(robot, q, u, v * (1 - 1e-6), 0.5, 2 * dist)
+    assert not _reference_passes(robot, q, u, v * (1 + 1e-6), 0.5, 2 * dist)

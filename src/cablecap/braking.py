@@ -311,8 +311,9 @@ def _brake(
     """Integrate the maximum-deceleration curve of problems ``index`` from speeds ``v``
     (n,) to rest: RK4 in sigma = 1 - sd / v on [0, 1], ``steps`` steps.
 
-    Returns whether each passed (feasible at every stage, held at the end within the
-    bounds), the stopping distance, and (``keep``) the nodes' sd, s, t, sdd ``(n, steps+1)``.
+    Returns whether each curve is feasible (at every stage, and held at the end; whether
+    it stops within the bounds, ``s <= reach``, is the caller's to check), the stopping
+    distance, and (``keep``) the nodes' sd, s, t, sdd ``(n, steps+1)``.
     """
     n = index.size
     h = 1.0 / steps
@@ -351,7 +352,7 @@ def _brake(
     if live.size:
         rows, tol = _rows(lines, index[live], s[live])
         lo[live] = u_range(rows, np.zeros(live.size))[0]
-        ok[live] &= _held(rows, tol) & (s[live] <= lines.reach[index[live]])
+        ok[live] &= _held(rows, tol)
     if nodes is not None:
         nodes["sd"][:, steps], nodes["s"][:, steps], nodes["t"][:, steps] = 0.0, s, t
         nodes["sdd"][:, steps] = lo
@@ -359,59 +360,90 @@ def _brake(
 
 
 def _solve(lines: _Lines, steps: int, xtol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Braking speed, distance and whether bisection decided, ``(P,)`` each."""
+    """Braking speed, distance and whether the search of step 3 decided, ``(P,)`` each."""
     p = lines.q.shape[0]
     all_ = np.arange(p)
     rows, tol = _rows(lines, all_, np.zeros(p))
     start = _held(rows, tol) & (lines.reach >= 0)
     _, x_hi = x_range(rows)
     speed, dist = np.zeros(p), np.zeros(p)
-    bisected = np.zeros(p, dtype=bool)
-    lo_v, hi_v = np.zeros(p), np.zeros(p)
+    searched = np.zeros(p, dtype=bool)
+    hi_v = np.zeros(p)
+    # Stopping distances past the bound of the smallest failing speed where that was its
+    # only failure (NaN otherwise), and of the largest passing one (0 at speed 0).
+    over, under = np.full(p, np.nan), -lines.reach.copy()
+
+    def trial(index: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        feasible, s_end, _ = _brake(lines, index, v, steps)
+        return feasible & (s_end <= lines.reach[index]), feasible, s_end
+
     # Step 2: the limit curve's speed, where finite.
-    top = start & np.isfinite(x_hi) & (x_hi > 0)
-    idx = np.flatnonzero(top)
+    idx = np.flatnonzero(start & np.isfinite(x_hi) & (x_hi > 0))
     if idx.size:
         v = np.sqrt(x_hi[idx])
-        passed, s_end, _ = _brake(lines, idx, v, steps)
+        passed, feasible, s_end = trial(idx, v)
         speed[idx[passed]], dist[idx[passed]] = v[passed], s_end[passed]
+        under[idx[passed]] = s_end[passed] - lines.reach[idx[passed]]
         hi_v[idx[~passed]] = v[~passed]
-        bisected[idx[~passed]] = True
+        over[idx[~passed & feasible]] = (s_end - lines.reach[idx])[~passed & feasible]
+        searched[idx[~passed]] = True
     # No facet bounds the speed at the start: double a trial speed until one fails.
     free = np.flatnonzero(start & ~np.isfinite(x_hi))
     if free.size:
         u0, _ = u_range(Rows(*(x[free] for x in rows)), np.zeros(free.size))
         reach = np.where(np.isfinite(lines.reach[free]), lines.reach[free], 1.0)
-        trial = np.sqrt(2.0 * np.abs(np.where(np.isfinite(u0), u0, -1.0)) * reach)
-        trial = np.where(trial > 0, trial, 1.0)
+        guess = np.sqrt(2.0 * np.abs(np.where(np.isfinite(u0), u0, -1.0)) * reach)
+        guess = np.where(guess > 0, guess, 1.0)
         open_ = np.ones(free.size, dtype=bool)
         for _ in range(_DOUBLINGS):
             at = np.flatnonzero(open_)
             if not at.size:
                 break
-            passed, s_end, _ = _brake(lines, free[at], trial[at], steps)
+            passed, feasible, s_end = trial(free[at], guess[at])
             good, bad = at[passed], at[~passed]
-            speed[free[good]], dist[free[good]] = trial[good], s_end[passed]
-            hi_v[free[bad]] = trial[bad]
+            speed[free[good]], dist[free[good]] = guess[good], s_end[passed]
+            under[free[good]] = s_end[passed] - lines.reach[free[good]]
+            hi_v[free[bad]] = guess[bad]
+            bad_reach = at[~passed & feasible]
+            over[free[bad_reach]] = (s_end - lines.reach[free[at]])[~passed & feasible]
             open_[bad] = False
-            trial[good] *= 2.0
+            guess[good] *= 2.0
         speed[free[open_]] = np.inf
-        bisected[free[~open_]] = True
-    # Step 3: bisection between the last passing speed and the first failing one.
-    lo_v[:] = speed
+        searched[free[~open_]] = True
+    # Step 3: search between the last passing speed and the first failing one.
+    lo_v = speed.copy()
     first = hi_v.copy()
-    work = np.flatnonzero(bisected)
+    work = np.flatnonzero(searched)
     while work.size:
-        mid = 0.5 * (lo_v[work] + hi_v[work])
-        passed, s_end, _ = _brake(lines, work, mid, steps)
-        good, bad = work[passed], work[~passed]
-        lo_v[good], dist[good] = mid[passed], s_end[passed]
-        hi_v[bad] = mid[~passed]
+        lo, hi = lo_v[work], hi_v[work]
+        # Where both ends stopped feasibly and only the bound decided, the stopping
+        # distance is smooth in v^2 (linear for a constant deceleration): interpolate the
+        # speed that stops at the bound and try just below and just above it, which ends
+        # the search in one round when the estimate is within xtol / 4. Elsewhere: bisect.
+        smooth = np.isfinite(over[work]) & np.isfinite(under[work])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            frac = -under[work] / (over[work] - under[work])
+        est = np.sqrt(lo * lo + np.clip(frac, 0.0, 1.0) * (hi * hi - lo * lo))
+        a = np.where(smooth, np.clip(est * (1 - xtol / 4), lo, hi), 0.5 * (lo + hi))
+        b = np.clip(est * (1 + xtol / 4), lo, hi)
+        two = smooth & (a < b)
+        index = np.concatenate([work, work[two]])
+        v = np.concatenate([a, b[two]])
+        passed, feasible, s_end = trial(index, v)
+        # Lower trials first, then the upper ones: each problem at most once per update.
+        for part in (slice(0, work.size), slice(work.size, None)):
+            ids, vv, ok, fe, se = index[part], v[part], passed[part], feasible[part], s_end[part]
+            good = ok & (vv > lo_v[ids])
+            lo_v[ids[good]], dist[ids[good]] = vv[good], se[good]
+            under[ids[good]] = se[good] - lines.reach[ids[good]]
+            bad = ~ok & (vv < hi_v[ids])
+            hi_v[ids[bad]] = vv[bad]
+            over[ids[bad]] = np.where(fe[bad], se[bad] - lines.reach[ids[bad]], np.nan)
         # Done within xtol of the speed, or below xtol of the first bracket (a speed 0).
         width = hi_v[work] - lo_v[work]
         work = work[(width > xtol * hi_v[work]) & (hi_v[work] > xtol * first[work])]
-    speed[bisected] = lo_v[bisected]
-    return speed, dist, bisected
+    speed[searched] = lo_v[searched]
+    return speed, dist, searched
 
 
 def braking_speed(

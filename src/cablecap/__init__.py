@@ -106,9 +106,6 @@ _LAZY: dict[str, str] = {
         (
             "acm",
             "box",
-            "braking_directions",
-            "braking_mcs",
-            "braking_speed",
             "capability_radius",
             "capacity_margin",
             "dynamic_margin",

@@ -44,19 +44,35 @@ Algorithm
 
 What is certified. The returned speed passed step 2's test: the discrete
 maximum-deceleration profile (``steps`` RK4 steps in sd) satisfies every facet row of W
-at every stage evaluation and ends held within the bounds. Between stages feasibility is
-that of a smooth curve sampled at 4 ``steps`` points, and the stopping distance carries
-the integrator's error: fourth order where the active facet does not change, second order
-across a change of active facet (a kink of u_min); measured against an adaptive
-``scipy.integrate.solve_ivp`` reference with an LP per evaluation in
-``tests/test_braking.py`` (agreement to 1e-6 on the speed). Where step 2 passes the speed
-is exact (the limit curve, no integration error). Where bisection decides, the speed is
-within ``xtol`` of the threshold of the discrete test, which differs from the exact one by
-the integration error of the distance (the bound that binds is usually the stopping
-pose's bound or the limit curve further along). Bisection assumes that a speed below a
-passing one passes too (true where the limit curve is the only boundary met; where a
-lower boundary x_lo(s) > 0 exists it may not be, and the speed returned is then a passing,
-certified, possibly not the largest one).
+at every stage evaluation (4 ``steps`` of them) and ends held within the bounds. Where
+step 2 passes, the speed is exact (the limit curve's, no integration error enters it).
+Where the search of step 3 decides, the speed is within ``xtol`` of the threshold of the
+discrete test, which differs from the exact one in two ways:
+
+- the stopping distance carries the integrator's error (fourth order where the active
+  facet does not change, lower across a change of active facet, a kink of u_min); where
+  the bound or a smooth failure decides, this is small: the spatial robot at the centre
+  of its cube along +x, +a and (near it) +z agrees with the LP + ``solve_ivp`` reference
+  of ``tests/test_braking.py`` within 1e-6 at ``steps=32``;
+- feasibility is sampled at the stages: where the curve grazes the limit curve x_hi(s)
+  further along the line (a dip of the limit curve), it may cross it between two stages
+  unseen, and the speed is then too high, converging to first order in 1 / steps. On the
+  planar robot at q = (1, -0.5) along +q1 the reference gives 19.0621 rad/s; 32 steps
+  give 19.1319 (+0.37 %), 128 give 19.0802 (+0.095 %). On such problems the certificate
+  holds at the stages only; raise ``steps`` for a tighter one.
+
+The search of step 3 bisects, except where both ends of its bracket stopped feasibly and
+only the bound decided: there the stopping distance is smooth in v^2 (linear for a
+constant deceleration), so the speed that stops at the bound is interpolated and tried
+at 1 -+ xtol / 4 of it, which usually ends the search in one round. Bisection assumes
+that a speed below a passing one passes too (true where the limit curve is the only
+boundary met; where a lower boundary x_lo(s) > 0 exists it may not be, and the speed
+returned is then a passing, certified, possibly not the largest one).
+
+Cost. Each trial speed costs 4 ``steps`` + 1 batched evaluations of the dynamics and of
+the facets of W (:func:`cablecap.sets.facets`, the dominant cost: ~150,000 poses/s on the
+planar robot, ~10,000 on the spatial one, 2 cores), and a problem the limit curve does not
+decide costs ~20 trials at ``xtol = 1e-6``: see ``benchmarks/bench_braking.py``.
 """
 
 from __future__ import annotations

@@ -1,14 +1,17 @@
 """Braking speeds (:func:`cablecap.braking.braking_speed`) on the paper's grids.
 
-The planar robot's 1 degree grid (360 x 360 = 129,600 poses) x 64 directions and the
-spatial robot's 21^3 translation grid at zero rotation x 26 directions (the cube's
-neighbours), bounds the grid's box. Prints, per robot, the poses timed, seconds,
+The planar robot's 1 degree grid (360 x 360 = 129,600 poses) x 64 directions
+(:func:`cablecap.braking_directions`; its coordinates are periodic, so no bounds) and the
+spatial robot's 21^3 translation grid at zero rotation x 26 directions, the cube's
+neighbours in (x, y, z) with no rotation (the grid's own directions), bounds the grid's
+box (the robot's joint limits on the rotations). Prints, per robot, the poses timed, seconds,
 poses/s and problems (pose x direction) /s, the share of problems bisection decided, and
 the extrapolated time for the whole grid where ``--poses`` takes a subset (evenly spaced
 poses of the grid, so the mix of easy and hard poses is the grid's). An untimed pass on a
 few poses compiles the programs first.
 
     python benchmarks/bench_braking.py [--poses 2000] [--spatial-poses 500] [--steps 16]
+        [--xtol 1e-6] [--robot both|planar|spatial]
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import numpy as np
 
 import cablecap
 from cablecap import robots
-from cablecap.braking import braking_speed
+from cablecap.braking import braking_directions, braking_speed
 
 
 def grid(robot: cablecap.Robot) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
@@ -37,20 +40,36 @@ def grid(robot: cablecap.Robot) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarra
             fixed={"a": 0.0, "b": 0.0, "c": 0.0},
         )
     q = g.points().reshape(-1, robot.dof)
-    return q, (q.min(axis=0), q.max(axis=0))
+    if robot.name == "paper-planar":
+        return q, (q.min(axis=0), q.max(axis=0))
+    half = np.pi / 2
+    return q, (
+        np.array([0.0, 0.0, 0.0, -half, -half, -half]),
+        np.array([1.0, 1, 1, half, half, half]),
+    )
 
 
-def bench(robot: cablecap.Robot, k: int, poses: int | None, steps: int) -> None:
+def directions(robot: cablecap.Robot, k: int) -> np.ndarray:
+    """The planar robot's K directions; the cube's 26 neighbours in the spatial robot's
+    translations."""
+    if robot.name == "paper-planar":
+        return braking_directions(2, k)
+    return np.concatenate([braking_directions(3, 26), np.zeros((26, 3))], axis=1)
+
+
+def bench(robot: cablecap.Robot, k: int, poses: int | None, steps: int, xtol: float) -> None:
     q, box = grid(robot)
+    dirs = directions(robot, k)
     total = q.shape[0]
     pick = q if poses is None or poses >= total else q[np.linspace(0, total - 1, poses).astype(int)]
-    braking_speed(robot, pick[:4], k, bounds=box, steps=steps)  # compile, untimed
+    braking_speed(robot, pick[:4], dirs, bounds=box, steps=steps, xtol=xtol)  # compile
     t, c = time.perf_counter(), time.process_time()
-    got = braking_speed(robot, pick, k, bounds=box, steps=steps)
+    got = braking_speed(robot, pick, dirs, bounds=box, steps=steps, xtol=xtol)
     dt, cpu = time.perf_counter() - t, time.process_time() - c
     n = pick.shape[0]
     print(
-        f"{robot.name}: {n} of {total} poses x {k} directions, steps={steps}: {dt:.1f} s "
+        f"{robot.name}: {n} of {total} poses x {k} directions, steps={steps}, xtol={xtol:g}: "
+        f"{dt:.1f} s "
         f"(CPU {cpu:.1f} s), {n / dt:,.0f} poses/s, {n * k / dt:,.0f} problems/s; "
         f"bisected {got.bisected.mean():.1%}, zero {np.mean(got.speed == 0):.1%}; "
         f"whole grid ~{total / (n / dt):,.0f} s" + ("" if n == total else " (extrapolated)"),
@@ -63,13 +82,17 @@ def main() -> None:
     parser.add_argument("--poses", type=int, default=2000, help="planar poses (0: all)")
     parser.add_argument("--spatial-poses", type=int, default=500, help="spatial poses (0: all)")
     parser.add_argument("--steps", type=int, default=16)
+    parser.add_argument("--xtol", type=float, default=1e-6)
+    parser.add_argument("--robot", choices=("both", "planar", "spatial"), default="both")
     args = parser.parse_args()
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"load {os.getloadavg()[0]:.2f}; cablecap {cablecap.__version__}"
     )
-    bench(robots.paper_planar(), 64, args.poses or None, args.steps)
-    bench(robots.paper_spatial(), 26, args.spatial_poses or None, args.steps)
+    if args.robot in ("both", "planar"):
+        bench(robots.paper_planar(), 64, args.poses or None, args.steps, args.xtol)
+    if args.robot in ("both", "spatial"):
+        bench(robots.paper_spatial(), 26, args.spatial_poses or None, args.steps, args.xtol)
 
 
 if __name__ == "__main__":

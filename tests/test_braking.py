@@ -212,3 +212,23 @@ def test_the_braking_speed_matches_the_lp_and_solve_ivp_reference() -> None:
     assert np.isinf(_lp_top(robot, q, u))
     assert _reference_passes(robot, q, u, v * (1 - 1e-6), 0.5, 2 * dist)
     assert not _reference_passes(robot, q, u, v * (1 + 1e-6), 0.5, 2 * dist)
+
+
+def test_a_hybrid_robots_joint_actuators_brake_too() -> None:
+    """The joint actuators' columns join the cables' in W: the profile's tau are within
+    their bounds, and the carriage's bounds (the caller's) cap the distance."""
+    from robots_hybrid import TAU_MAX, TAU_MIN, hybrid
+
+    robot = hybrid()
+    q = np.array([[0.0, 0.1, -0.2]])
+    box = (np.array([-0.3, -np.inf, -np.inf]), np.array([0.3, np.inf, np.inf]))
+    got = braking_speed(robot, q, 6, bounds=box, profile=True, steps=8, xtol=1e-3)
+    prof = got.profile
+    assert prof is not None and prof.tau.shape == (1, 6, 9, 2)
+    assert np.all(got.speed > 0)
+    along = np.abs(got.directions[:, 0]) == 1  # +-e_1 (the carriage)
+    assert np.all(got.distance[0, along] <= 0.3 + 1e-12)
+    ok = prof.feasible
+    assert ok.mean() > 0.9
+    tau = prof.tau[ok]
+    assert np.all(tau >= TAU_MIN - 1e-6) and np.all(tau <= TAU_MAX + 1e-6)

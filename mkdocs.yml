@@ -45,6 +45,7 @@ nav:
       - metrics: api/metrics.md
       - registry: api/registry.md
       - controllable_speed: api/controllable_speed.md
+      - braking: api/braking.md
       - grid: api/grid.md
       - workspace: api/workspace.md
       - store: api/store.md

@@ -5,13 +5,13 @@ The planar robot's 1 degree grid (360 x 360 = 129,600 poses) x 64 directions
 spatial robot's 21^3 translation grid at zero rotation x 26 directions, the cube's
 neighbours in (x, y, z) with no rotation (the grid's own directions), bounds the grid's
 box (the robot's joint limits on the rotations). Prints, per robot, the poses timed, seconds,
-poses/s and problems (pose x direction) /s, the share of problems bisection decided, and
-the extrapolated time for the whole grid where ``--poses`` takes a subset (evenly spaced
+poses/s and lines (pose x direction) /s, the share of lines at speed 0, and the
+extrapolated time for the whole grid where ``--poses`` takes a subset (evenly spaced
 poses of the grid, so the mix of easy and hard poses is the grid's). An untimed pass on a
 few poses compiles the programs first.
 
-    python benchmarks/bench_braking.py [--poses 2000] [--spatial-poses 500] [--steps 16]
-        [--xtol 1e-6] [--robot both|planar|spatial]
+    python benchmarks/bench_braking.py [--poses 2000] [--spatial-poses 500] [--n 32]
+        [--robot both|planar|spatial]
 """
 
 from __future__ import annotations
@@ -57,21 +57,21 @@ def directions(robot: cablecap.Robot, k: int) -> np.ndarray:
     return np.concatenate([braking_directions(3, 26), np.zeros((26, 3))], axis=1)
 
 
-def bench(robot: cablecap.Robot, k: int, poses: int | None, steps: int, xtol: float) -> None:
+def bench(robot: cablecap.Robot, k: int, poses: int | None, n_steps: int) -> None:
     q, box = grid(robot)
     dirs = directions(robot, k)
     total = q.shape[0]
     pick = q if poses is None or poses >= total else q[np.linspace(0, total - 1, poses).astype(int)]
-    braking_speed(robot, pick[:4], dirs, bounds=box, steps=steps, xtol=xtol)  # compile
+    braking_speed(robot, pick[:4], dirs, bounds=box, n=n_steps)  # compile
     t, c = time.perf_counter(), time.process_time()
-    got = braking_speed(robot, pick, dirs, bounds=box, steps=steps, xtol=xtol)
+    got = braking_speed(robot, pick, dirs, bounds=box, n=n_steps)
     dt, cpu = time.perf_counter() - t, time.process_time() - c
     n = pick.shape[0]
     print(
-        f"{robot.name}: {n} of {total} poses x {k} directions, steps={steps}, xtol={xtol:g}: "
+        f"{robot.name}: {n} of {total} poses x {k} directions, n={n_steps}: "
         f"{dt:.1f} s "
-        f"(CPU {cpu:.1f} s), {n / dt:,.0f} poses/s, {n * k / dt:,.0f} problems/s; "
-        f"bisected {got.bisected.mean():.1%}, zero {np.mean(got.speed == 0):.1%}; "
+        f"(CPU {cpu:.1f} s), {n / dt:,.0f} poses/s, {n * k / dt:,.0f} lines/s; "
+        f"speed 0 on {np.mean(got.speed == 0):.1%}; "
         f"whole grid ~{total / (n / dt):,.0f} s" + ("" if n == total else " (extrapolated)"),
         flush=True,
     )
@@ -81,8 +81,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=2000, help="planar poses (0: all)")
     parser.add_argument("--spatial-poses", type=int, default=500, help="spatial poses (0: all)")
-    parser.add_argument("--steps", type=int, default=16)
-    parser.add_argument("--xtol", type=float, default=1e-6)
+    parser.add_argument("--n", type=int, default=32, help="steps along each line")
     parser.add_argument("--robot", choices=("both", "planar", "spatial"), default="both")
     args = parser.parse_args()
     print(
@@ -90,9 +89,9 @@ def main() -> None:
         f"load {os.getloadavg()[0]:.2f}; cablecap {cablecap.__version__}"
     )
     if args.robot in ("both", "planar"):
-        bench(robots.paper_planar(), 64, args.poses or None, args.steps, args.xtol)
+        bench(robots.paper_planar(), 64, args.poses or None, args.n)
     if args.robot in ("both", "spatial"):
-        bench(robots.paper_spatial(), 26, args.spatial_poses or None, args.steps, args.xtol)
+        bench(robots.paper_spatial(), 26, args.spatial_poses or None, args.n)
 
 
 if __name__ == "__main__":

@@ -87,24 +87,6 @@ def _reference_passes(
     return s_end <= reach and _held(robot, q + s_end * u)
 
 
-def _reference(
-    robot: cablecap.Robot, q: np.ndarray, u: np.ndarray, reach: float, near: float, span: float
-) -> float:
-    """Reference braking speed: the limit curve's, or bisection in [0.99, 1.01] ``near``
-    to 1e-9 (``span``: how far to integrate at most)."""
-    top = np.sqrt(_lp_top(robot, q, u))
-    if np.isfinite(top) and _reference_passes(robot, q, u, top, reach, span):
-        return float(top)
-    lo, hi = 0.99 * near, min(1.01 * near, top)
-    assert _reference_passes(robot, q, u, lo, reach, span)
-    assert not _reference_passes(robot, q, u, hi, reach, span)
-    while hi - lo > 1e-9 * hi:
-        mid = 0.5 * (lo + hi)
-        passes = _reference_passes(robot, q, u, mid, reach, span)
-        lo, hi = (mid, hi) if passes else (lo, mid)
-    return lo
-
-
 def test_directions_are_deterministic_unit_rows_with_the_axes() -> None:
     for d, k in ((2, 64), (3, 26), (3, 27), (6, 26), (6, 13)):
         got = braking_directions(d, k)
@@ -145,20 +127,21 @@ def test_input_errors_name_the_culprit() -> None:
         braking_speed(robot, [0.1, 0.2], bounds=([1.0, 1.0], [0.0, 0.0]))
     with pytest.raises(InputError, match="w_ext"):
         braking_speed(robot, [0.1, 0.2], w_ext=[1.0])
-    with pytest.raises(InputError, match="steps"):
-        braking_speed(robot, [0.1, 0.2], steps=0)
+    with pytest.raises(InputError, match="n: expected an integer"):
+        braking_speed(robot, [0.1, 0.2], n=0)
 
 
 def test_scaling_the_force_bounds_without_gravity_scales_v_squared_exactly() -> None:
     """With G = 0 and f_min = 0, W(c) = c W(1): (sdd, x) feasible at c = 1 iff (c sdd, c x)
     at c, so the maximum-deceleration curve scales, x_c(s) = c x_1(s): v^2 scales by c and
     the distance stays. With c = 4 every number of the computation scales by a power of 2
-    (v by 2, the rows' right sides and tolerances by 4), so it holds bit for bit."""
+    (v by 2, the rows' right sides and tolerances by 4; the horizon, a speed squared over a
+    deceleration, not at all), so it holds bit for bit."""
     base = robots.paper_planar().with_gravity((0.0, 0.0, 0.0))
     strong = base.with_force_bounds(0.0, 4 * 250.0)
     q = np.array([[0.3, 0.2], [1.0, -0.5]])
-    one = braking_speed(base, q, 8, steps=8, xtol=1e-4)
-    four = braking_speed(strong, q, 8, steps=8, xtol=1e-4)
+    one = braking_speed(base, q, 8, n=8)
+    four = braking_speed(strong, q, 8, n=8)
     assert np.all(one.speed > 0)
     np.testing.assert_array_equal(four.speed, 2 * one.speed)
     np.testing.assert_array_equal(four.distance, one.distance)
@@ -175,43 +158,77 @@ def test_a_pose_outside_the_static_workspace_brakes_at_zero() -> None:
     assert mcs.speed == 0 and mcs.direction.shape == (6,)
 
 
+def _slack(robot: cablecap.Robot, q: np.ndarray, u: np.ndarray, sdd: float, x: float) -> float:
+    """The largest margin t with f_min + t <= f <= f_max - t producing the wrench of
+    (sdd, x = sd^2) along u at q (an LP over the forces, not the facets): >= 0 where the
+    forces exist."""
+    mu, c, g, L, lo, hi = _terms(robot, q, u)
+    m = L.shape[0]
+    res = linprog(
+        np.r_[np.zeros(m), -1.0],
+        A_ub=np.block([[-np.eye(m), np.ones((m, 1))], [np.eye(m), np.ones((m, 1))]]),
+        b_ub=np.r_[-lo, hi],
+        A_eq=np.column_stack([-L.T, np.zeros(mu.size)]),
+        b_eq=mu * sdd + c * x + g,
+        bounds=[(None, None)] * (m + 1),
+        method="highs",
+    )
+    return float(res.x[-1]) if res.status == 0 else -np.inf
+
+
 def test_the_profile_replays_the_certificate() -> None:
+    """The profile comes to rest at the distance it reports, its forces within their
+    bounds at every node; replayed between the nodes (sdd constant on a step, so sd^2
+    linear in s) the wrench stays feasible to second order in the step: an LP over the
+    forces at 4 points inside every step finds them within bounds up to a few newtons
+    (the bounds are 0..1000 N)."""
     robot = robots.paper_spatial()
     q = np.array([[0.5, 0.5, 0.5, 0.0, 0.0, 0.0]])
-    got = braking_speed(robot, q, 12, profile=True, steps=8, xtol=1e-3)
+    got = braking_speed(robot, q, 12, profile=True, n=8)
     prof = got.profile
     assert prof is not None
     assert prof.sd.shape == (1, 12, 9) and prof.forces.shape == (1, 12, 9, 7)
     np.testing.assert_array_equal(prof.sd[..., 0], got.speed)
-    assert np.all(prof.sd[..., -1] == 0) and np.all(np.diff(prof.sd, axis=-1) < 0)
-    assert np.all(np.diff(prof.s, axis=-1) >= 0) and np.all(np.diff(prof.t, axis=-1) > 0)
+    assert np.all(got.speed > 0) and np.all(prof.sd[..., -1] == 0)
+    assert np.all(np.diff(prof.s, axis=-1) >= 0) and np.all(np.diff(prof.t, axis=-1) >= 0)
     np.testing.assert_array_equal(prof.s[..., -1], got.distance)
-    assert np.all(prof.sdd < 0)
-    # Forces within the bounds (to W's tolerance) at every node, the robot's own tensions.
-    assert prof.feasible.mean() > 0.9
-    f = prof.forces[prof.feasible]
-    assert np.all(f >= -1e-6) and np.all(f <= 1000 + 1e-6)
-    mcs = braking_mcs(robot, q, 12, steps=8, xtol=1e-3)
+    assert prof.feasible.all()
+    assert np.all(prof.forces >= -1e-6) and np.all(prof.forces <= 1000 + 1e-6)
+    worst = np.inf
+    for k in (0, 5, 11):
+        u = got.directions[k]
+        s, sd, sdd = prof.s[0, k], prof.sd[0, k], prof.sdd[0, k]
+        for i in np.flatnonzero(np.diff(s) > 0):
+            for frac in (0.2, 0.4, 0.6, 0.8):
+                at = s[i] + frac * (s[i + 1] - s[i])
+                x = sd[i] ** 2 + 2 * sdd[i] * (at - s[i])
+                worst = min(worst, _slack(robot, q[0] + at * u, u, sdd[i], x))
+    assert worst > -5.0, worst
+    mcs = braking_mcs(robot, q, 12, n=8)
     assert mcs.speed[0] == got.speed.min()
     np.testing.assert_array_equal(mcs.direction[0], got.directions[np.argmin(got.speed[0])])
 
 
-def test_the_braking_speed_matches_the_lp_and_solve_ivp_reference() -> None:
-    """Within 1e-6 relative: the reference's curve from 1 - 1e-6 times the speed stops
-    feasibly, from 1 + 1e-6 times it does not (two reference integrations instead of a
-    whole bisection). The spatial robot at the centre of its cube along +x: no facet bounds
-    the speed at the start (no Coriolis terms along a translation), so doubling then
-    bisection decide (see the module for the planar robot, where the curve grazes the
-    limit curve between RK4 stages and 32 steps overestimate by ~0.4%)."""
-    robot = robots.paper_spatial()
-    q = np.array([0.5, 0.5, 0.5, 0.0, 0.0, 0.0])
-    u = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    got = braking_speed(robot, q, u[None], steps=32, xtol=1e-7)
-    v, dist = float(got.speed[0]), float(got.distance[0])
-    assert got.bisected[0] and 0 < dist < 0.5
-    assert np.isinf(_lp_top(robot, q, u))
-    assert _reference_passes(robot, q, u, v * (1 - 1e-6), 0.5, 2 * dist)
-    assert not _reference_passes(robot, q, u, v * (1 + 1e-6), 0.5, 2 * dist)
+def test_the_braking_speed_converges_to_the_lp_and_solve_ivp_reference() -> None:
+    """The spatial robot at the centre of its cube along +x and the planar robot at
+    q = (1, -0.5) rad along +q1: the speed rises towards the reference's as the step
+    shrinks (first order), and at n = 512 the reference's curve stops feasibly from
+    0.99 times it and not from 1.01 times it (two integrations, not a bisection; measured:
+    the reference's is 0.04 % above on the planar robot, 0.2 % on the spatial one, whose
+    horizon is the way to the bound, 0.5 m)."""
+    cases = (
+        (robots.paper_spatial(), [0.5, 0.5, 0.5, 0.0, 0.0, 0.0], 0.5),
+        (robots.paper_planar(), [1.0, -0.5], np.inf),
+    )
+    for robot, pose, reach in cases:
+        q = np.asarray(pose, dtype=float)
+        u = np.eye(robot.dof)[0]
+        got = {n: braking_speed(robot, q, u[None], n=n) for n in (32, 128, 512)}
+        speeds = [float(got[n].speed[0]) for n in (32, 128, 512)]
+        assert speeds[0] < speeds[1] < speeds[2], speeds
+        far = min(reach, 4 * float(got[512].distance[0]))
+        assert _reference_passes(robot, q, u, speeds[2] * (1 - 1e-2), reach, far)
+        assert not _reference_passes(robot, q, u, speeds[2] * (1 + 1e-2), reach, far)
 
 
 def test_a_hybrid_robots_joint_actuators_brake_too() -> None:
@@ -222,13 +239,13 @@ def test_a_hybrid_robots_joint_actuators_brake_too() -> None:
     robot = hybrid()
     q = np.array([[0.0, 0.1, -0.2]])
     box = (np.array([-0.3, -np.inf, -np.inf]), np.array([0.3, np.inf, np.inf]))
-    got = braking_speed(robot, q, 6, bounds=box, profile=True, steps=8, xtol=1e-3)
+    got = braking_speed(robot, q, 6, bounds=box, profile=True, n=8)
     prof = got.profile
     assert prof is not None and prof.tau.shape == (1, 6, 9, 2)
     assert np.all(got.speed > 0)
     along = np.abs(got.directions[:, 0]) == 1  # +-e_1 (the carriage)
     assert np.all(got.distance[0, along] <= 0.3 + 1e-12)
     ok = prof.feasible
-    assert ok.mean() > 0.9
+    assert ok.all()
     tau = prof.tau[ok]
     assert np.all(tau >= TAU_MIN - 1e-6) and np.all(tau <= TAU_MAX + 1e-6)

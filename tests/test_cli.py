@@ -192,6 +192,8 @@ SUMMARY_KEYS = (
     "mcs_max",
     "mcs_argmax_deg",
     "mcs_max_ball",
+    "braking_mcs_max",
+    "braking_mcs_ratio_median",
     "spatial_sw_fraction",
     "spatial_wcw_fraction",
     "path_1_time_s",
@@ -222,6 +224,15 @@ def test_paper_end_to_end(tmp_path: Path) -> None:
     assert round(summary["seacm_q2"], 2) == 141.91
     assert round(summary["seacm_max"], 2) == 187.42
     assert round(summary["mcs_max"], 2) == 7.69
+    # Fig. 10c: a certified braking speed somewhere, none outside the static workspace.
+    assert summary["braking_mcs_max"] > 0 and summary["braking_mcs_ratio_median"] > 0
+    with (
+        xr.open_dataset(out / "planar_braking.nc") as braking,
+        xr.open_dataset(out / "planar.nc") as planar,
+    ):
+        outside = ~planar.sw.sel(q1=braking.q1, q2=braking.q2, method="nearest").values
+        assert np.all(braking.braking_mcs.values[outside] == 0)
+    assert "Certified braking MCS" in (out / "report.md").read_text()
     # Published qualitatively (Section 5.3): the spatial SW is larger than its WCW.
     assert summary["spatial_sw_fraction"] > summary["spatial_wcw_fraction"]
     # The exact profile uses all of W; the task scaling a ball inside it (eq. 21).

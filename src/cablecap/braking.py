@@ -2,7 +2,7 @@
 
 For a pose q and a unit direction u of joint space, the braking speed is the largest
 speed v (in the norm ||qdot|| of joint space, metres and radians mixed as the paper's
-MCS) such that the robot starting at q with qdot = v u can brake to rest along the
+MCS) such that the robot starting at q with qdot = v u can come to rest along the
 straight line q + s u (s >= 0) with every cable force (and a hybrid robot's joint
 actuator forces) within bounds at every state, stopping at a pose where it can be held
 at rest (G in W) inside the bounds (the robot's joint limits or the caller's box; periodic
@@ -15,78 +15,58 @@ Along the line q' = u and q'' = 0, so with x = sd^2 and u_s = sdd the needed wre
 
 and the phase plane of :mod:`cablecap.timeopt` applies unchanged (its machinery lives in
 :mod:`cablecap._phase_plane`): at each s the feasible (u_s, x) set is a polygon cut out
-by the facets of W, with the largest feasible x (the limit curve) by Fourier-Motzkin
-elimination and, at a given x, the interval of feasible u_s read off the rows.
+by the facets of W, projected on x exactly by Fourier-Motzkin elimination.
 
-Algorithm
----------
-1. At s = 0 the limit curve x_hi(0) bounds v^2 from above: no motion through (0, x)
-   with x > x_hi(0) exists, so v <= sqrt(x_hi(0)).
-2. From v = sqrt(x_hi(0)) the maximum-deceleration curve (u_s = u_min(s, x), the least
-   feasible sdd) is integrated with the speed sd as independent variable, from v down to
-   0: ``ds/dsd = sd / u_min``, ``dt/dsd = 1 / u_min``, both smooth while u_min < 0, on the
-   fixed domain [0, v], so that one fixed-step classical Runge-Kutta scheme (``steps``
-   steps, 4 stages each) runs batched over all poses and directions. Of all motions from
-   (0, v^2) the maximum-deceleration one stops soonest along the line (phase-plane curves
-   of the same ODE do not cross, and any other admissible curve lies above it), so if it
-   stays feasible (u_min < 0 and every facet row satisfied at every stage, within
-   :data:`FEASIBILITY_RTOL` of W's size) and ends at a pose held at rest within the
-   bounds, v = sqrt(x_hi(0)) exactly, the bound of step 1.
-3. Otherwise (the curve leaves the feasible set, or stops past a bound) v is bisected
-   between the largest speed known to pass (0, or the fast path's doubling below) and the
-   smallest known to fail, each trial a full integration, for those problems only, until
-   the bracket is within ``xtol`` (relative; or its top below ``xtol`` times the first
-   bracket's, the speed then being what passed, perhaps 0); the lower end, which passed,
-   is returned.
-   Where no facet bounds the speed at s = 0 (x_hi(0) = inf, e.g. a translation without
-   Coriolis terms), a trial speed is doubled from ``sqrt(2 |u_min(0, 0)| D)`` (D the
-   distance to the bound along u, or 1) until one fails; ``inf`` if none of 64 does.
+Algorithm (reachability analysis, H. Pham and Q.-C. Pham, IEEE T-RO 34(3), 2018, with
+"at rest anywhere" as the target)
+-----------------------------------------------------------------------------------
+On n + 1 points of a horizon [0, S] of each line (u_s constant on each step, so
+x_i+1 = x_i + 2 ds u_s exactly; the wrench constraints at both ends of the step, their
+interpolation scheme) the controllable sets K_i, the speeds at s_i from which the robot
+can still come to rest at a held grid point, are computed from the last point back:
+K_n = {0} where s_n is held; K_i is what reaches K_i+1, or rest exactly at s_i+1, in one
+step, plus rest at s_i where that is held. Each is an interval of x (two intervals whose
+union is not one keep the faster: the sets stay inside the true ones) from two
+Fourier-Motzkin projections, batched over every line: no LP solver, no bisection, no
+integration tolerance. The braking speed is sqrt(max K_0); a forward pass then brakes as
+hard as K_i+1 allows (resting at the first point it can) for the distance and the
+profile. S starts at twice the distance a constant deceleration stops in from the limit
+curve's speed at s = 0 (the way to the bound where nothing bounds that speed), doubles
+(up to :data:`_GROWTHS` times, within the bounds) where the stop needs all of it, so a
+longer way to rest is found where one helps, and shrinks where its steps are too long to
+allow any speed from a held pose.
 
-What is certified. The returned speed passed step 2's test: the discrete
-maximum-deceleration profile (``steps`` RK4 steps in sd) satisfies every facet row of W
-at every stage evaluation (4 ``steps`` of them) and ends held within the bounds. Where
-step 2 passes, the speed is exact (the limit curve's, no integration error enters it).
-Where the search of step 3 decides, the speed is within ``xtol`` of the threshold of the
-discrete test, which differs from the exact one in two ways:
+The profile may speed up before it slows down: at a high speed the Coriolis term can only
+be balanced with an acceleration along the line, and the robot comes to rest further on.
+It may also pass at speed through poses where it could not be held. A method that follows
+only the maximum-deceleration curve from (0, v^2) while it decelerates finds neither, and
+misses such speeds.
 
-- the stopping distance carries the integrator's error (fourth order where the active
-  facet does not change, lower across a change of active facet, a kink of u_min); where
-  the bound or a smooth failure decides, this is small: the spatial robot at the centre
-  of its cube along +x, +a and (near it) +z agrees with the LP + ``solve_ivp`` reference
-  of ``tests/test_braking.py`` within 1e-6 at ``steps=32``;
-- feasibility is sampled at the stages: where the curve grazes the limit curve x_hi(s)
-  further along the line (a dip of the limit curve), it may cross it between two stages
-  unseen, and the speed is then too high, converging to first order in 1 / steps. On the
-  planar robot at q = (1, -0.5) along +q1 the reference gives 19.0621 rad/s; 32 steps
-  give 19.1319 (+0.37 %), 128 give 19.0802 (+0.095 %). On such problems the certificate
-  holds at the stages only; raise ``steps`` for a tighter one.
+What is certified. The profile satisfies every facet of W (within
+:data:`FEASIBILITY_RTOL` of W's size) at both ends of each of its steps and ends held
+within the bounds; between the points the wrench is exact to second order in the step.
+The speed converges to the continuous problem's at first order in the step (``n``):
+measured on the planar robot (30 poses x 8 directions, n = 1,024 as reference) the median
+relative difference is 0.3 % at n = 32 (90th percentile 3 %), 0.06 % at n = 128. Raise
+``n`` for a closer value; the cost is linear in it.
 
-The search of step 3 bisects, except where both ends of its bracket stopped feasibly and
-only the bound decided: there the stopping distance is smooth in v^2 (linear for a
-constant deceleration), so the speed that stops at the bound is interpolated and tried
-at 1 -+ xtol / 4 of it, which usually ends the search in one round. Bisection assumes
-that a speed below a passing one passes too (true where the limit curve is the only
-boundary met; where a lower boundary x_lo(s) > 0 exists it may not be, and the speed
-returned is then a passing, certified, possibly not the largest one).
-
-Cost. Each trial speed costs 4 ``steps`` + 1 batched evaluations of the dynamics and of
-the facets of W (:func:`cablecap.sets.facets`, the dominant cost: ~150,000 poses/s on the
-planar robot, ~10,000 on the spatial one, 2 cores), and a problem the limit curve does not
-decide costs ~20 trials at ``xtol = 1e-6``: see ``benchmarks/bench_braking.py``.
+Cost. Each line costs n + 1 batched evaluations of the dynamics and of the facets of W
+(:func:`cablecap.sets.facets`, the dominant cost) and two eliminations per step: see
+``benchmarks/bench_braking.py``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ._batch import check_q
 from ._errors import InputError
-from ._phase_plane import Rows, point_rows, u_range, wrench_facets, x_range
+from ._phase_plane import Rows, mirrored, point_rows, u_range, wrench_facets, x_range
 from .model import Robot
 from .multibody import dynamics
 from .tension_distribution import joint_columns, tensions, wrench_generators
@@ -106,8 +86,12 @@ __all__ = [
 #: point (0, x_hi(0)) lies on two facets, and rounding must not fail it.
 FEASIBILITY_RTOL = 1e-9
 
-#: Problems (pose x direction) integrated together: bounds the memory of the facet rows.
-_CHUNK = 8192
+#: Directions per pose by default (+-e_i among them; for d = 3 the cube's 26).
+DIRECTIONS = 26
+
+#: Grid points (lines x points along them) per chunk: bounds the memory of the facet
+#: rows and of the eliminations.
+_POINTS_PER_CHUNK = 1 << 15
 
 #: Poses per call of the facet kernel here (one compiled size per robot).
 _FACET_BLOCK = 2048
@@ -115,25 +99,26 @@ _FACET_BLOCK = 2048
 #: The facet kernel's block for small batches.
 _SMALL_BLOCK = 128
 
-#: Doublings of the trial speed where no facet bounds the speed at the start.
-_DOUBLINGS = 64
-
 
 @dataclass(frozen=True, eq=False)
 class BrakingProfile:
-    """The certified maximum-deceleration profiles, ``n = steps + 1`` nodes each.
+    """The certified braking profiles, ``n + 1`` nodes each (the stop and after it: rest).
 
     Attributes
     ----------
-    sd : array, shape (..., K, n) — speed along the line, from the braking speed to 0.
-    s : array, shape (..., K, n) — distance along the line (joint space).
-    t : array, shape (..., K, n) — time, s.
-    sdd : array, shape (..., K, n) — the deceleration used, u_min(s, sd^2) < 0.
-    q, qdot, qddot : array, shape (..., K, n, d) — the motion q + s u, sd u, sdd u.
-    forces : array, shape (..., K, n, m) — least-norm cable forces
+    sd : array, shape (..., K, n+1) — speed along the line, from the braking speed to 0
+        (then 0).
+    s : array, shape (..., K, n+1) — distance along the line (joint space), on the grid
+        of the line's horizon.
+    t : array, shape (..., K, n+1) — time, s (constant from the stop on).
+    sdd : array, shape (..., K, n+1) — d^2s/dt^2 on the step that starts at each node
+        (constant on it; negative where braking, positive where the robot must first
+        speed up; 0 from the stop on).
+    q, qdot, qddot : array, shape (..., K, n+1, d) — the motion q + s u, sd u, sdd u.
+    forces : array, shape (..., K, n+1, m) — least-norm cable forces
         (:func:`cablecap.tensions`, ``"min_norm"``) producing it.
-    tau : array, shape (..., K, n, k) — a hybrid robot's joint actuator forces.
-    feasible : array of bool, shape (..., K, n) — whether ``tensions`` found forces.
+    tau : array, shape (..., K, n+1, k) — a hybrid robot's joint actuator forces.
+    feasible : array of bool, shape (..., K, n+1) — whether ``tensions`` found forces.
     """
 
     sd: np.ndarray
@@ -158,15 +143,12 @@ class BrakingSpeed:
         found), in the norm of joint space.
     distance : array, shape (..., K) — the stopping distance s_end at that speed.
     directions : array, shape (K, d) — the unit directions.
-    bisected : array of bool, shape (..., K) — where the limit curve's speed failed and
-        bisection decided (accuracy ``xtol`` plus the integration's, see the module).
     profile : the braking profiles (``profile=True``), else None.
     """
 
     speed: np.ndarray
     distance: np.ndarray
     directions: np.ndarray
-    bisected: np.ndarray
     profile: BrakingProfile | None = None
 
 
@@ -306,174 +288,190 @@ def _rows(lines: _Lines, index: np.ndarray, s: np.ndarray) -> tuple[Rows, np.nda
     return rows, np.where(bad, -np.inf, FEASIBILITY_RTOL * size)
 
 
-def _decel(rows: Rows, tol: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The maximum deceleration u_min at x ``(n,)`` and whether (u_min, x) satisfies every
-    row within ``tol`` with u_min < 0."""
-    lo, _ = u_range(rows, x)
-    with np.errstate(invalid="ignore", over="ignore"):
-        excess = rows.a * lo[:, None, None] + rows.b * x[:, None, None] - rows.c
-    ok = np.isfinite(lo) & (lo < 0) & np.all(excess <= tol[:, None, None], axis=(1, 2))
-    return lo, ok
-
-
 def _held(rows: Rows, tol: np.ndarray) -> np.ndarray:
     """Whether (u, x) = (0, 0) satisfies every row: G (+ w_ext) in W. ``(n,)``."""
     return np.all(rows.c >= -tol[:, None, None], axis=(1, 2))
 
 
-def _brake(
-    lines: _Lines, index: np.ndarray, v: np.ndarray, steps: int, keep: bool = False
-) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray] | None]:
-    """Integrate the maximum-deceleration curve of problems ``index`` from speeds ``v``
-    (n,) to rest: RK4 in sigma = 1 - sd / v on [0, 1], ``steps`` steps.
+#: Grid points along each line's horizon (the stopping distance it may use), by default:
+#: the accuracy is first order in the step (see the module docstring).
+POINTS = 32
 
-    Returns whether each curve is feasible (at every stage, and held at the end; whether
-    it stops within the bounds, ``s <= reach``, is the caller's to check), the stopping
-    distance, and (``keep``) the nodes' sd, s, t, sdd ``(n, steps+1)``.
+#: Relative slack of the forward pass's stop test (rounding of a one-point interval).
+_ROUNDING = 1e-7
+
+#: How many times the horizon of a line is doubled where its stop needs all of it (or
+#: quartered where it allows no speed at all).
+_GROWTHS = 6
+
+
+class _Sets(NamedTuple):
+    """The controllable sets along the lines, arrays ``(p, n+1)``: the interval
+    ``[lo, hi]`` of x = sd^2 from which the robot can still come to rest on the grid
+    (empty where ``lo > hi``) and whether rest itself (x = 0) is allowed there (``zero``:
+    the pose is held)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    zero: np.ndarray
+
+
+def _along(lines: _Lines, horizon: np.ndarray, n: int) -> tuple[np.ndarray, Rows, np.ndarray]:
+    """The n+1 grid points ``s (p, n+1)`` of each line's horizon, the facet rows there
+    ``(p, n+1, 2, H)`` and whether each point is held at rest ``(p, n+1)``."""
+    p = horizon.size
+    s = horizon[:, None] * (np.arange(n + 1) / n)[None, :]
+    rows, tol = _rows(lines, np.repeat(np.arange(p), n + 1), s.reshape(-1))
+    rows = Rows(*(r.reshape(p, n + 1, *r.shape[1:]) for r in rows))
+    held = _held(Rows(*(r.reshape(-1, *r.shape[2:]) for r in rows)), tol).reshape(p, n + 1)
+    return s, rows, held
+
+
+def _point(rows: Rows, i: int) -> Rows:
+    return Rows(*(r[:, i] for r in rows))
+
+
+def _step(start: Rows, end: Rows, h: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Rows:
+    """The constraints of one step on (u, x) with x = x_i and u = sdd constant on it
+    (x_i+1 = x + h u, h = 2 ds): W at its start, W at its end (Pham & Pham's interpolation
+    scheme) and x_i+1 in [lo, hi]."""
+    at_end = mirrored(end.a + h[:, None, None] * end.b, end.b, end.c)
+    one = np.ones_like(h)
+    target = Rows(
+        np.stack([h, -h], axis=1)[..., None],
+        np.stack([one, -one], axis=1)[..., None],
+        np.stack([hi, -lo], axis=1)[..., None],
+    )
+    return start.join(at_end).join(target)
+
+
+def _controllable(rows: Rows, held: np.ndarray, h: np.ndarray) -> _Sets:
+    """The controllable sets, from the last grid point back to the first.
+
+    At the last point only rest is allowed (where it is held). From point i the robot may
+    reach K_i+1's interval, or stop exactly at point i+1 where that is held: two
+    projections by Fourier-Motzkin (:func:`~cablecap._phase_plane.x_range`). Their union
+    is kept as one interval where they overlap, else the one reaching the higher speed
+    (so K_i may lose slow speeds it has: the sets stay inside the true ones).
     """
-    n = index.size
-    h = 1.0 / steps
-    ok = np.ones(n, dtype=bool)
-    s, t = np.zeros(n), np.zeros(n)
-    nodes = {k: np.zeros((n, steps + 1)) for k in ("sd", "s", "t", "sdd")} if keep else None
+    p, points = held.shape
+    lo, hi = np.full((p, points), np.inf), np.full((p, points), -np.inf)
+    zero = held.copy()
+    rest = np.zeros(p)
+    for i in range(points - 2, -1, -1):
+        start, end = _point(rows, i), _point(rows, i + 1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            a_lo, a_hi = x_range(_step(start, end, h, lo[:, i + 1], hi[:, i + 1]))
+            b_lo, b_hi = x_range(_step(start, end, h, rest, rest))
+        a_ok = (lo[:, i + 1] <= hi[:, i + 1]) & (np.maximum(a_lo, 0.0) <= a_hi)
+        b_ok = zero[:, i + 1] & (np.maximum(b_lo, 0.0) <= b_hi)
+        a_lo, b_lo = np.maximum(a_lo, 0.0), np.maximum(b_lo, 0.0)
+        merge = a_ok & b_ok & (a_lo <= b_hi) & (b_lo <= a_hi)
+        use_b = b_ok & ~merge & (~a_ok | (b_hi > a_hi))
+        lo[:, i] = np.where(merge, np.minimum(a_lo, b_lo), np.where(use_b, b_lo, a_lo))
+        hi[:, i] = np.where(merge, np.maximum(a_hi, b_hi), np.where(use_b, b_hi, a_hi))
+        empty = ~(a_ok | b_ok)
+        lo[empty, i], hi[empty, i] = np.inf, -np.inf
+    return _Sets(lo, hi, zero)
 
-    def rate(sigma: float, s_at: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        # Only the problems still passing are evaluated; the others move on with a
-        # harmless rate (their result is discarded).
-        live = np.flatnonzero(ok)
+
+def _stop(
+    rows: Rows, sets: _Sets, h: np.ndarray, x0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The quickest stop from x0 on the grid: at each step rest at the next point where
+    the step allows it, else the most deceleration that keeps x_i+1 in K_i+1.
+
+    Returns x ``(p, n+1)`` and u ``(p, n+1)`` at the grid points (0 from the stop on) and
+    the index of the point where each line comes to rest (n+1 where it does not).
+    """
+    p, points = sets.zero.shape
+    x, u = np.zeros((p, points)), np.zeros((p, points))
+    x[:, 0] = x0
+    stop = np.where(x0 > 0, points, 0)
+    rest = np.zeros(p)
+    for i in range(points - 1):
+        live = np.flatnonzero(stop == points)
         if not live.size:
-            return np.zeros(n), np.zeros(n), np.full(n, -1.0)
-        sd = v[live] * (1.0 - sigma)
-        rows, tol = _rows(lines, index[live], s_at[live])
-        lo = np.full(n, -1.0)
-        lo[live], good = _decel(rows, tol, sd * sd)
-        ok[live[~good]] = False
-        # d s / d sigma = v sd / |u_min|, d t / d sigma = v / |u_min|.
-        speed = np.where(ok, -lo, 1.0)
-        return v * v * (1.0 - sigma) / speed, v / speed, lo
-
-    for k in range(steps):
-        sigma = k * h
-        k1s, k1t, lo = rate(sigma, s)
-        if nodes is not None:
-            nodes["sd"][:, k], nodes["s"][:, k], nodes["t"][:, k] = v * (1 - sigma), s, t
-            nodes["sdd"][:, k] = lo
-        k2s, k2t, _ = rate(sigma + h / 2, s + h / 2 * k1s)
-        k3s, k3t, _ = rate(sigma + h / 2, s + h / 2 * k2s)
-        k4s, k4t, _ = rate(sigma + h, s + h * k3s)
-        s = s + h / 6 * (k1s + 2 * k2s + 2 * k3s + k4s)
-        t = t + h / 6 * (k1t + 2 * k2t + 2 * k3t + k4t)
-    live = np.flatnonzero(ok)
-    lo = np.full(n, np.nan)
-    if live.size:
-        rows, tol = _rows(lines, index[live], s[live])
-        lo[live] = u_range(rows, np.zeros(live.size))[0]
-        ok[live] &= _held(rows, tol)
-    if nodes is not None:
-        nodes["sd"][:, steps], nodes["s"][:, steps], nodes["t"][:, steps] = 0.0, s, t
-        nodes["sdd"][:, steps] = lo
-    return ok, s, nodes
+            break
+        start, end = (Rows(*(r[live] for r in _point(rows, j))) for j in (i, i + 1))
+        hh, xi = h[live], x[live, i]
+        r_lo, r_hi = u_range(_step(start, end, hh, rest[live], rest[live]), xi)
+        # Rounding may leave the one-point interval of a stop that K_i+1 promised empty.
+        ends = sets.zero[live, i + 1] & (r_lo - r_hi <= _ROUNDING * (1.0 + np.abs(r_lo)))
+        g_lo, _ = u_range(_step(start, end, hh, sets.lo[live, i + 1], sets.hi[live, i + 1]), xi)
+        step_u = np.where(ends, -xi / hh, g_lo)
+        nxt = np.where(
+            ends, 0.0, np.clip(xi + hh * step_u, sets.lo[live, i + 1], sets.hi[live, i + 1])
+        )
+        u[live, i] = np.where(ends, step_u, (nxt - xi) / hh)
+        x[live, i + 1] = nxt
+        stop[live[ends]] = i + 1
+    return x, u, stop
 
 
-def _solve(lines: _Lines, steps: int, xtol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Braking speed, distance and whether the search of step 3 decided, ``(P,)`` each."""
+def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Braking speed ``(p,)``, stopping distance ``(p,)`` and the stop's nodes (s, x, u,
+    each ``(p, n+1)``) of the lines: controllable sets on n+1 points of a horizon that
+    doubles (up to :data:`_GROWTHS` times, within the bounds) where the stop needs all
+    of it, and shrinks where it allows no speed."""
     p = lines.q.shape[0]
-    all_ = np.arange(p)
-    rows, tol = _rows(lines, all_, np.zeros(p))
-    start = _held(rows, tol) & (lines.reach >= 0)
-    _, x_hi = x_range(rows)
+    rows0, tol0 = _rows(lines, np.arange(p), np.zeros(p))
+    _, x_hi = x_range(rows0)
+    held0 = _held(rows0, tol0) & (lines.reach >= 0)
+    # A first horizon: the distance a constant deceleration u_min(0, x/2) stops in from
+    # the limit curve's x, twice over.
+    x_top = np.where(np.isfinite(x_hi) & (x_hi > 0), x_hi, 1.0)
+    decel, _ = u_range(rows0, 0.5 * x_top)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        guess = np.where(np.isfinite(decel) & (decel < 0), x_top / -decel, 1.0)
+    # Nothing bounds the speed at the start (no Coriolis term along the line): the way to
+    # the bound, where there is one, is the horizon that allows the most.
+    reach = np.maximum(lines.reach, 0.0)
+    guess = np.where(~np.isfinite(x_hi) & np.isfinite(reach), reach, guess)
+    horizon = np.minimum(guess, reach)
     speed, dist = np.zeros(p), np.zeros(p)
-    searched = np.zeros(p, dtype=bool)
-    hi_v = np.zeros(p)
-    # Stopping distances past the bound of the smallest failing speed where that was its
-    # only failure (NaN otherwise), and of the largest passing one (0 at speed 0).
-    over, under = np.full(p, np.nan), -lines.reach.copy()
-
-    def trial(index: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        feasible, s_end, _ = _brake(lines, index, v, steps)
-        return feasible & (s_end <= lines.reach[index]), feasible, s_end
-
-    # Step 2: the limit curve's speed, where finite.
-    idx = np.flatnonzero(start & np.isfinite(x_hi) & (x_hi > 0))
-    if idx.size:
-        v = np.sqrt(x_hi[idx])
-        passed, feasible, s_end = trial(idx, v)
-        speed[idx[passed]], dist[idx[passed]] = v[passed], s_end[passed]
-        under[idx[passed]] = s_end[passed] - lines.reach[idx[passed]]
-        hi_v[idx[~passed]] = v[~passed]
-        over[idx[~passed & feasible]] = (s_end - lines.reach[idx])[~passed & feasible]
-        searched[idx[~passed]] = True
-    # No facet bounds the speed at the start: double a trial speed until one fails.
-    free = np.flatnonzero(start & ~np.isfinite(x_hi))
-    if free.size:
-        u0, _ = u_range(Rows(*(x[free] for x in rows)), np.zeros(free.size))
-        reach = np.where(np.isfinite(lines.reach[free]), lines.reach[free], 1.0)
-        guess = np.sqrt(2.0 * np.abs(np.where(np.isfinite(u0), u0, -1.0)) * reach)
-        guess = np.where(guess > 0, guess, 1.0)
-        open_ = np.ones(free.size, dtype=bool)
-        for _ in range(_DOUBLINGS):
-            at = np.flatnonzero(open_)
-            if not at.size:
-                break
-            passed, feasible, s_end = trial(free[at], guess[at])
-            good, bad = at[passed], at[~passed]
-            speed[free[good]], dist[free[good]] = guess[good], s_end[passed]
-            under[free[good]] = s_end[passed] - lines.reach[free[good]]
-            hi_v[free[bad]] = guess[bad]
-            bad_reach = at[~passed & feasible]
-            over[free[bad_reach]] = (s_end - lines.reach[free[at]])[~passed & feasible]
-            open_[bad] = False
-            guess[good] *= 2.0
-        speed[free[open_]] = np.inf
-        searched[free[~open_]] = True
-    # Step 3: search between the last passing speed and the first failing one.
-    lo_v = speed.copy()
-    first = hi_v.copy()
-    work = np.flatnonzero(searched)
-    while work.size:
-        lo, hi = lo_v[work], hi_v[work]
-        # Where both ends stopped feasibly and only the bound decided, the stopping
-        # distance is smooth in v^2 (linear for a constant deceleration): interpolate the
-        # speed that stops at the bound and try just below and just above it, which ends
-        # the search in one round when the estimate is within xtol / 4. Elsewhere: bisect.
-        smooth = np.isfinite(over[work]) & np.isfinite(under[work])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            frac = -under[work] / (over[work] - under[work])
-        est = np.sqrt(lo * lo + np.clip(frac, 0.0, 1.0) * (hi * hi - lo * lo))
-        a = np.where(smooth, np.clip(est * (1 - xtol / 4), lo, hi), 0.5 * (lo + hi))
-        b = np.clip(est * (1 + xtol / 4), lo, hi)
-        two = smooth & (a < b)
-        index = np.concatenate([work, work[two]])
-        v = np.concatenate([a, b[two]])
-        passed, feasible, s_end = trial(index, v)
-        # Lower trials first, then the upper ones: each problem at most once per update.
-        for part in (slice(0, work.size), slice(work.size, None)):
-            ids, vv, ok, fe, se = index[part], v[part], passed[part], feasible[part], s_end[part]
-            good = ok & (vv > lo_v[ids])
-            lo_v[ids[good]], dist[ids[good]] = vv[good], se[good]
-            under[ids[good]] = se[good] - lines.reach[ids[good]]
-            bad = ~ok & (vv < hi_v[ids])
-            hi_v[ids[bad]] = vv[bad]
-            over[ids[bad]] = np.where(fe[bad], se[bad] - lines.reach[ids[bad]], np.nan)
-        # Done within xtol of the speed, or below xtol of the first bracket (a speed 0).
-        width = hi_v[work] - lo_v[work]
-        work = work[(width > xtol * hi_v[work]) & (hi_v[work] > xtol * first[work])]
-    speed[searched] = lo_v[searched]
-    return speed, dist, searched
+    nodes = {k: np.zeros((p, n + 1)) for k in ("s", "x", "u")}
+    todo = np.flatnonzero(held0 & (horizon > 0))
+    for _ in range(_GROWTHS + 1):
+        if not todo.size:
+            break
+        sub = _Lines(lines.robot, lines.q[todo], lines.u[todo], lines.w_ext, lines.reach[todo])
+        s, rows, held = _along(sub, horizon[todo], n)
+        h = 2.0 * horizon[todo] / n
+        sets = _controllable(rows, held, h)
+        ok = sets.zero[:, 0] & (sets.lo[:, 0] <= sets.hi[:, 0])
+        x0 = np.where(ok, sets.hi[:, 0], 0.0)
+        x, u, stop = _stop(rows, sets, h, x0)
+        speed[todo] = np.sqrt(x0)
+        dist[todo] = s[np.arange(todo.size), np.minimum(stop, n)]
+        # At rest from the stop on.
+        s = np.where(np.arange(n + 1)[None, :] > stop[:, None], dist[todo][:, None], s)
+        for key, val in (("s", s), ("x", x), ("u", u)):
+            nodes[key][todo] = val
+        # Needed the whole horizon (or did not stop) below the limit curve's speed at the
+        # start, which no horizon exceeds: a longer one may allow more speed.
+        longer = (stop >= n) & (x0 > 0) & (x0 < (1 - _ROUNDING) * x_hi[todo])
+        longer &= horizon[todo] < lines.reach[todo]
+        # No speed at all from a held pose: the steps were too long to stop within
+        # (the sets on a coarse grid are empty); a shorter horizon refines them.
+        shorter = x0 == 0
+        horizon[todo[longer]] = np.minimum(2.0 * horizon[todo[longer]], lines.reach[todo[longer]])
+        horizon[todo[shorter]] *= 0.25
+        todo = todo[longer | shorter]
+    return speed, dist, nodes
 
 
 def braking_speed(
     robot: Robot,
     q: ArrayLike,
-    directions: int | ArrayLike = 26,
+    directions: int | ArrayLike = DIRECTIONS,
     *,
     bounds: tuple[ArrayLike, ArrayLike] | None = None,
     w_ext: ArrayLike | None = None,
     profile: bool = False,
-    steps: int = 16,
-    xtol: float = 1e-6,
+    n: int = POINTS,
 ) -> BrakingSpeed:
-    """The largest speed at which the robot can still brake to rest along each direction.
+    """The largest speed at which the robot can still come to rest along each direction.
 
     Parameters
     ----------
@@ -485,8 +483,8 @@ def braking_speed(
         the robot's joint limits (none where it has none). Periodic coordinates have none.
     w_ext : array, shape (d,), optional — a constant external wrench, eq. (1).
     profile : also return the certified braking profiles with their cable forces.
-    steps : RK4 steps of the maximum-deceleration curve (4 dynamics evaluations each).
-    xtol : relative width of the bisection's final bracket (where bisection decides).
+    n : steps along each line's horizon (n + 1 evaluations of the dynamics and of W's
+        facets per line and horizon; the accuracy is first order in 1 / n).
 
     Returns
     -------
@@ -494,7 +492,7 @@ def braking_speed(
 
     Raises
     ------
-    InputError : on a malformed q, directions, bounds, w_ext, steps or xtol.
+    InputError : on a malformed q, directions, bounds, w_ext or n.
     """
     qa = check_q(robot, q)
     u = _directions(robot, directions)
@@ -503,25 +501,24 @@ def braking_speed(
     ext = np.zeros(d) if w_ext is None else np.asarray(w_ext, dtype=float)
     if ext.shape != (d,) or not np.all(np.isfinite(ext)):
         raise InputError(f"w_ext: expected a finite ({d},) wrench, got {w_ext!r}")
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise InputError(f"steps: expected an integer >= 1, got {steps!r}")
-    if not (isinstance(xtol, (int, float)) and 0 < xtol < 1):
-        raise InputError(f"xtol: expected a number in (0, 1), got {xtol!r}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise InputError(f"n: expected an integer >= 1, got {n!r}")
+    n = int(n)
     lead = qa.shape[:-1]
     k = u.shape[0]
     flat = qa.reshape(-1, d)
-    npose = flat.shape[0]
-    speed, dist = np.zeros(npose * k), np.zeros(npose * k)
-    bisected = np.zeros(npose * k, dtype=bool)
+    total = flat.shape[0] * k
+    speed, dist = np.zeros(total), np.zeros(total)
     prof: dict[str, list[np.ndarray]] = {}
-    for start in range(0, npose * k, _CHUNK):
-        ids = np.arange(start, min(start + _CHUNK, npose * k))
+    chunk = max(16, _POINTS_PER_CHUNK // (n + 1))
+    for start in range(0, total, chunk):
+        ids = np.arange(start, min(start + chunk, total))
         qs, us = flat[ids // k], u[ids % k]
         lines = _Lines(robot, qs, us, ext, _reach(qs, us, low, high))
         part = slice(start, start + ids.size)
-        speed[part], dist[part], bisected[part] = _solve(lines, int(steps), float(xtol))
+        speed[part], dist[part], nodes = _solve(lines, n)
         if profile:
-            for key, val in _profile(lines, speed[part], int(steps)).items():
+            for key, val in _profile(lines, nodes).items():
                 prof.setdefault(key, []).append(val)
     shape = (*lead, k)
     out_profile = None
@@ -530,9 +527,7 @@ def braking_speed(
         out_profile = BrakingProfile(
             **{key: val.reshape(*shape, *val.shape[1:]) for key, val in joined.items()}
         )
-    return BrakingSpeed(
-        speed.reshape(shape), dist.reshape(shape), u, bisected.reshape(shape), out_profile
-    )
+    return BrakingSpeed(speed.reshape(shape), dist.reshape(shape), u, out_profile)
 
 
 def _reach(q: np.ndarray, u: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -543,21 +538,26 @@ def _reach(q: np.ndarray, u: np.ndarray, low: np.ndarray, high: np.ndarray) -> n
     return np.where(outside, -1.0, np.min(ahead, axis=1))
 
 
-def _profile(lines: _Lines, speed: np.ndarray, steps: int) -> dict[str, np.ndarray]:
-    """The certified profile of every problem at its braking speed (rest where 0 or inf)."""
-    p = speed.size
-    v = np.where(np.isfinite(speed), speed, 0.0)
-    _, _, nodes = _brake(lines, np.arange(p), v, steps, keep=True)
-    assert nodes is not None
-    zero = v == 0
-    for key in ("sd", "s", "t", "sdd"):
-        nodes[key][zero] = 0.0
-    q = lines.q[:, None, :] + nodes["s"][..., None] * lines.u[:, None, :]
-    qdot = nodes["sd"][..., None] * lines.u[:, None, :]
-    qddot = nodes["sdd"][..., None] * lines.u[:, None, :]
+def _profile(lines: _Lines, nodes: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The certified profile of every line from the forward pass's nodes: speed, time,
+    the motion and the least-norm forces producing it, each ``(p, n+1, ...)``."""
+    s, x, sdd = nodes["s"], nodes["x"], nodes["u"]
+    sd = np.sqrt(np.maximum(x, 0.0))
+    # u_s is constant on each step: dt = 2 ds / (sd_i + sd_i+1), exactly; 0 after the stop.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = np.where(
+            sd[:, :-1] + sd[:, 1:] > 0, 2 * np.diff(s, axis=1) / (sd[:, :-1] + sd[:, 1:]), 0.0
+        )
+    t = np.concatenate([np.zeros((s.shape[0], 1)), np.cumsum(dt, axis=1)], axis=1)
+    q = lines.q[:, None, :] + s[..., None] * lines.u[:, None, :]
+    qdot = sd[..., None] * lines.u[:, None, :]
+    qddot = sdd[..., None] * lines.u[:, None, :]
     got = tensions(lines.robot, q, qdot, qddot, method="min_norm", w_ext=lines.w_ext)
     return {
-        **nodes,
+        "sd": sd,
+        "s": s,
+        "t": t,
+        "sdd": sdd,
         "q": q,
         "qdot": qdot,
         "qddot": qddot,
@@ -570,7 +570,7 @@ def _profile(lines: _Lines, speed: np.ndarray, steps: int) -> dict[str, np.ndarr
 def braking_mcs(
     robot: Robot,
     q: ArrayLike,
-    directions: int | ArrayLike = 26,
+    directions: int | ArrayLike = DIRECTIONS,
     **options: Any,
 ) -> BrakingMCS:
     """The least braking speed over a set of directions, per pose.

@@ -15,6 +15,9 @@ Scopes:
   and kappa.
 - ``"desired"``: conditions that take a desired set (wrenches, accelerations and a speed),
   with a margin variable ``<name>_margin`` beside the boolean.
+- ``"braking"``: the certified braking speed of :mod:`cablecap.braking`, pose by pose from
+  the dynamics along straight lines through it (not from the fused kernel), with the
+  index of the direction that gave it (``<name>_direction``) beside it.
 
 NaN: a float metric is NaN where the pose could not be evaluated (a cable of zero length, a
 non-finite set); a condition is then False and the Dataset's ``valid`` mask says why.
@@ -29,7 +32,7 @@ from typing import Literal
 
 import numpy as np
 
-Scope = Literal["pose", "grid", "desired"]
+Scope = Literal["pose", "grid", "desired", "braking"]
 #: Unit kinds, resolved per robot by :func:`units` (coordinates in m, rad or both).
 UnitKind = Literal["accel", "speed", "1/unit", "wrench", "1"]
 Raw = Mapping[str, np.ndarray]
@@ -44,7 +47,8 @@ class Metric:
     name : its variable name (CLI, Dataset, :func:`cablecap.evaluate`).
     long_name : what it is, with the paper's equation.
     unit : its unit kind (see :func:`units`).
-    scope : ``"pose"``, ``"grid"`` or ``"desired"`` (see the module docstring).
+    scope : ``"pose"``, ``"grid"``, ``"desired"`` or ``"braking"`` (see the module
+        docstring).
     boolean : a condition (stored as bool; False where the pose is not valid).
     parts : pose scope: the fused kernel's parts it needs (``"sets"``, ``"kappa"``); grid
         scope: the pose metrics it is computed from.
@@ -147,6 +151,13 @@ _TABLE = (
         neighbourhood="ball",
     ),
     Metric(
+        "braking_mcs",
+        "Certified braking MCS: least speed, over the directions, from which the robot "
+        "brakes to rest along a straight line",
+        "speed",
+        "braking",
+    ),
+    Metric(
         "wfw",
         "Wrench-feasible workspace: G + W_d inside W_a (eq. 4)",
         "wrench",
@@ -218,6 +229,10 @@ def readable(unit: str) -> str:
     unit alone. Other units are returned as they are."""
     parts = unit.split(" | ")
     return unit if len(parts) == 1 else " and ".join(parts) + ", mixed"
+
+
+#: Every scope a grid evaluates (:func:`cablecap.evaluate_grid`, the store, the CLI).
+GRID_SCOPES: tuple[Scope, ...] = ("pose", "grid", "desired", "braking")
 
 
 def unknown(requested: Sequence[str], scopes: tuple[Scope, ...]) -> str | None:

@@ -50,6 +50,12 @@ PUBLISHED: dict[str, Any] = {
     "mcs_argmax_deg": [0.0, 180.0],
 }
 
+#: The certified braking MCS of Fig. 10c: directions per pose, and its grid's step (deg),
+#: coarser than the 1 degree grid (a braking speed costs ~1 ms a line on 2 cores, see the
+#: performance page); its poses are poses of the 1 degree grid.
+BRAKING_DIRECTIONS = 16
+BRAKING_STEP_DEG = 12.0
+
 #: Poses of Fig. 7 (degrees).
 Q1_DEG = (-30.0, -15.0)
 Q2_DEG = (0.0, 150.0)
@@ -263,8 +269,61 @@ def _planar(
     summary["mcs_max_ball"] = float(ds.mcs_ball.max())
     summary["mcs_ball_argmax_deg"] = _argmax_deg(ds.mcs_ball)
     fig("fig10b_mcs_ball", plot.metric_map, ds.mcs_ball, paths=paths, title="MCS (Euclidean ball)")
+    braking = _braking(robot, ds, progress)
+    summary.update(_braking_summary(braking))
+    draw = functools.partial(_braking_figure, braking, BRAKING_DIRECTIONS)
+    bg.figure(out / "fig10c_braking_mcs", draw, (15, 4.6))
+    braking.to_netcdf(out / "planar_braking.nc")
     ds.to_netcdf(out / "planar.nc")
-    return summary, [out / "planar.nc", *bg.written()]
+    return summary, [out / "planar.nc", out / "planar_braking.nc", *bg.written()]
+
+
+def _braking(robot: Robot, ds: xr.Dataset, progress: Stages | None) -> xr.Dataset:
+    """The certified braking MCS on the coarse grid of :data:`BRAKING_STEP_DEG`, with
+    Algorithm 1's MCS of the 1 degree grid ``ds`` at the same poses."""
+    step = np.deg2rad(BRAKING_STEP_DEG)
+    grid = make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
+    got = evaluate_grid(
+        robot,
+        grid,
+        ("braking_mcs",),
+        braking_directions=BRAKING_DIRECTIONS,
+        progress=counter(progress, "planar braking speeds", grid.size),
+    )
+    got["mcs"] = ds.mcs.sel(q1=got.q1, q2=got.q2, method="nearest")
+    return got
+
+
+def _braking_summary(ds: xr.Dataset) -> dict[str, Any]:
+    """Fig. 10c's numbers: the braking MCS's maximum and where, and how it compares with
+    Algorithm 1's MCS where that is positive."""
+    positive = (ds.mcs > 0).values
+    ratio = (ds.braking_mcs / ds.mcs).values[positive]
+    return {
+        "braking_directions": BRAKING_DIRECTIONS,
+        "braking_step_deg": BRAKING_STEP_DEG,
+        "braking_mcs_max": float(ds.braking_mcs.max()),
+        "braking_mcs_argmax_deg": _argmax_deg(ds.braking_mcs),
+        "braking_mcs_ratio_median": float(np.nanmedian(ratio)),
+        "braking_mcs_ratio_min": float(np.nanmin(ratio)),
+        "braking_below_mcs_fraction": float(np.mean(ratio < 1.0)),
+    }
+
+
+def _braking_figure(ds: xr.Dataset, k: int, f: Figure) -> None:
+    """Fig. 10c: Algorithm 1's MCS, the certified braking MCS and their ratio."""
+    f.set_layout_engine("constrained")
+    axes = f.subplots(1, 3)
+    plot.metric_map(ds.mcs, ax=axes[0], title=f"Algorithm 1 MCS, max {float(ds.mcs.max()):.2f}")
+    plot.metric_map(
+        ds.braking_mcs,
+        ax=axes[1],
+        title=f"certified braking MCS ({k} directions), max {float(ds.braking_mcs.max()):.2f}",
+    )
+    ratio = (ds.braking_mcs / ds.mcs).where(ds.mcs > 0).rename("ratio")
+    ratio.attrs = {"long_name": "braking MCS / Algorithm 1 MCS", "units": "1"}
+    plot.metric_map(ratio, ax=axes[2], cmap="magma", title="ratio (where MCS > 0)")
+    f.suptitle("Fig. 10c: how conservative Algorithm 1 is (braking along straight lines)")
 
 
 def _spatial(
@@ -321,6 +380,27 @@ def _spatial(
     return summary, [out / "spatial.nc", *bg.written()]
 
 
+def _braking_text(summary: dict[str, Any]) -> str:
+    """report.md's paragraph on the certified braking MCS (Fig. 10c)."""
+    where = "({:g}, {:g}) deg".format(*summary["braking_mcs_argmax_deg"])
+    return (
+        "Certified braking MCS (Fig. 10c, not in the paper, which names a less conservative "
+        "MCS as its future work): at each pose the least, over "
+        f"{summary['braking_directions']} directions of joint space, of the speed from which "
+        "the robot comes to rest along the straight line in that direction with every cable "
+        "force within its bounds (controllable sets in the phase plane), on a "
+        f"{summary['braking_step_deg']:g} degree grid. "
+        f"Its maximum is {summary['braking_mcs_max']:.2f} rad/s at {where}, against "
+        f"{summary['mcs_max']:.2f} rad/s for Algorithm 1; where Algorithm 1's MCS is "
+        "positive, the braking MCS is a median "
+        f"{summary['braking_mcs_ratio_median']:.2f} times it (least "
+        f"{summary['braking_mcs_ratio_min']:.2f}; below it at "
+        f"{100 * summary['braking_below_mcs_fraction']:.1f} % of those poses). It certifies "
+        "braking along straight lines in the directions evaluated, not in the directions "
+        "between them: Algorithm 1 certifies every direction, by a bound."
+    )
+
+
 def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
     def pct(x: float) -> str:
         return f"{100 * x:.1f} %"
@@ -365,6 +445,8 @@ def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
         "(not published: the paper gives the box MCS only); "
         "rest-to-rest traversal times of the two paths below. The paper plots its two paths "
         "without coordinates; the paths here are our own choice (see `report.PATHS_DEG`).",
+        "",
+        _braking_text(summary),
         "",
         "| path | task scaling (eq. 21, MCS cap; Fig. 9) | time-optimal in W (TOPP-RA) |",
         "|---|---|---|",

@@ -68,6 +68,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import xarray as xr
+from numpy.typing import ArrayLike
 
 from . import _choices, registry
 from ._batch import fixed_batch
@@ -76,6 +77,7 @@ from ._version import __version__
 from .controllable_speed import Shape, grid_axes, mcs_dataset, mcs_region
 from .model import Robot
 from .workspace import (
+    BRAKING_DIRECTIONS,
     Axis,
     Grid,
     Reduction,
@@ -299,8 +301,9 @@ def _settings(
 
 def _inputs(metrics: Sequence[str]) -> tuple[str, ...]:
     """What a block evaluates for ``metrics``: the pose metrics (those the grid metrics are
-    computed from among them) and the conditions on desired sets (``wfw``, ``dw``)."""
-    desired = (n for n in metrics if registry.METRICS[n].scope == "desired")
+    computed from among them), the conditions on desired sets (``wfw``, ``dw``) and the
+    braking speed."""
+    desired = (n for n in metrics if registry.METRICS[n].scope in ("desired", "braking"))
     return (*registry.pose_inputs(metrics), *desired)
 
 
@@ -448,6 +451,7 @@ def run_grid(
     desired_wrenches: object = None,
     desired_accelerations: object = None,
     desired_speed: float = 0.0,
+    braking_directions: int | ArrayLike = BRAKING_DIRECTIONS,
 ) -> xr.Dataset:
     """Evaluate ``metrics`` over ``grid`` into the Zarr store ``store``, resumably.
 
@@ -466,6 +470,8 @@ def run_grid(
     desired_wrenches, desired_accelerations, desired_speed : the desired sets of the
         conditions ``wfw`` and ``dw``, as :func:`cablecap.workspace.evaluate_grid` takes
         them; recorded in the store's settings.
+    braking_directions : the directions of ``braking_mcs`` (a count or an array ``(K, d)``),
+        recorded in the store's settings.
 
     Returns
     -------
@@ -474,7 +480,7 @@ def run_grid(
     """
     path = Path(store)
     metrics = tuple(metrics)
-    problem = registry.unknown(metrics, ("pose", "grid", "desired"))
+    problem = registry.unknown(metrics, registry.GRID_SCOPES)
     if problem or not metrics:
         raise InputError(problem or f"no metrics; known: {', '.join(registry.names('pose'))}")
     if "wfw" in metrics and desired_wrenches is None:
@@ -486,6 +492,8 @@ def run_grid(
         sets["desired_wrenches"] = desired_wrenches
     if "dw" in metrics:
         sets.update(desired_accelerations=desired_accelerations, desired_speed=desired_speed)
+    if "braking_mcs" in metrics:
+        sets["braking_directions"] = braking_directions
     if chunk is not None and chunk < 1:
         raise InputError(f"chunk must be at least 1, got {chunk}")
     with device_scope(device):  # refuse an unavailable device before anything is written

@@ -25,12 +25,14 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
+from numpy.typing import ArrayLike
 from scipy import ndimage
 
 from . import registry
 from ._batch import FIXED_BATCH, compiled_size, fixed_batch
 from ._errors import InputError
 from ._version import __version__
+from .braking import braking_speed
 from .controllable_speed import mcs_dataset
 from .grid import (
     MAX_POSES,
@@ -92,6 +94,11 @@ _IDENTITY = {
     ("max", False): np.nan,
     ("max", True): False,
 }
+#: Directions per pose of ``braking_mcs`` unless given (26: +-e_i and near-uniform others).
+BRAKING_DIRECTIONS = 26
+
+#: Variables a reduction drops: an index into a table, whose min over poses means nothing.
+_NOT_FOLDED = frozenset({"braking_mcs_direction"})
 #: CF convention's ``cell_methods`` word for each op.
 _CELL_METHODS = {"min": "minimum", "max": "maximum"}
 
@@ -117,6 +124,7 @@ def evaluate_grid(
     desired_wrenches: object = None,
     desired_accelerations: object = None,
     desired_speed: float = 0.0,
+    braking_directions: int | ArrayLike = BRAKING_DIRECTIONS,
     reduce: Reduction | Mapping[str, str] | None = None,
 ) -> xr.Dataset:
     """Evaluate ``metrics`` (from :data:`cablecap.metrics.METRICS`) at every grid pose.
@@ -131,6 +139,13 @@ def evaluate_grid(
     (dynamic: every vertex of ``desired_accelerations (P, d)`` available at every velocity
     with ||qdot|| <= ``desired_speed``, by the bound of eq. (12); margin ``dw_margin``).
 
+    ``braking_mcs`` is the certified braking speed (:func:`cablecap.braking_mcs`): the least,
+    over ``braking_directions`` (a count K, or an array ``(K, d)``), of the speed from which
+    the robot brakes to rest along a straight line within its joint limits;
+    ``braking_mcs_direction`` is the index of the direction that gave it, in the table
+    kept as its attribute ``directions`` (K rows of d, row-major). Under ``reduce`` only the
+    speed is folded (the index of a minimum over other poses would point nowhere).
+
     ``reduce`` (a :class:`Reduction` or ``{axis: op}``, e.g. ``{"a": "min", "b": "min",
     "c": "min"}``) folds those axes away as the grid streams, in memory set by the kept grid
     and :data:`SLICE_POSES`: the Dataset has the kept dims only, every variable carries
@@ -140,7 +155,7 @@ def evaluate_grid(
     equal the min (or max) of the unreduced Dataset over them bit for bit; NaN, conditions,
     ``valid`` and other axes as :class:`Reduction` says.
     """
-    problem = registry.unknown(metrics, ("pose", "grid", "desired"))
+    problem = registry.unknown(metrics, registry.GRID_SCOPES)
     if problem:
         raise InputError(problem)
     if "wfw" in metrics and desired_wrenches is None:
@@ -149,6 +164,7 @@ def evaluate_grid(
         "desired_wrenches": desired_wrenches,
         "desired_accelerations": desired_accelerations,
         "desired_speed": desired_speed,
+        "braking_directions": braking_directions,
     }
     attrs = _robot_attrs(robot, __version__)
     if reduce is None:
@@ -211,6 +227,21 @@ def _pose_variables(
     if "dw" in metrics:
         margins["dw"] = dynamic_margin(
             robot, q, sets["desired_accelerations"], speed=sets["desired_speed"]
+        )
+    if "braking_mcs" in metrics:
+        got = braking_speed(robot, q, sets["braking_directions"])
+        spec = registry.METRICS["braking_mcs"]
+        speed = got.speed.min(axis=-1)  # NaN where a direction's braking could not be judged
+        valid &= ~np.isnan(speed)
+        data["braking_mcs"] = (speed, {"long_name": spec.long_name, "units": munits[spec.unit]})
+        index = np.argmin(np.nan_to_num(got.speed, nan=np.inf), axis=-1).astype(np.int32)
+        data["braking_mcs_direction"] = (
+            index,
+            {
+                "long_name": "index of the direction of braking_mcs in the attribute directions",
+                "units": "1",
+                "directions": got.directions.ravel().tolist(),
+            },
         )
     for name, margin in margins.items():
         valid &= ~np.isnan(margin)
@@ -279,6 +310,8 @@ def _streamed(
             local = cell - cells.start
             starts = np.flatnonzero(np.r_[True, local[1:] != local[:-1]])
             for name, (v, var_attrs) in part.items():
+                if name in _NOT_FOLDED:
+                    continue
                 floats, logical = _FOLDS[red.op]
                 fold = logical if v.dtype == bool else floats
                 if name not in acc:
@@ -301,6 +334,7 @@ def reduced_cells(
     desired_wrenches: object = None,
     desired_accelerations: object = None,
     desired_speed: float = 0.0,
+    braking_directions: int | ArrayLike = BRAKING_DIRECTIONS,
 ) -> dict[str, np.ndarray]:
     """The variables of ``evaluate_grid(robot, grid, metrics, chunk=chunk, reduce=red,
     ...)`` at the kept ``cells`` only (flat C-order indices of the kept grid), as
@@ -310,6 +344,7 @@ def reduced_cells(
         "desired_wrenches": desired_wrenches,
         "desired_accelerations": desired_accelerations,
         "desired_speed": desired_speed,
+        "braking_directions": braking_directions,
     }
     out = _streamed(robot, grid, red, metrics, cells, chunk, None, sets)
     return {name: v for name, (v, _) in out.items()}

@@ -172,6 +172,9 @@ def workspace(
         str | None, typer.Option(help="dw: desired acceleration box, half-widths a1,...,ad")
     ] = None,
     speed: Annotated[float, typer.Option(help="dw: joint speed bound ||qdot||")] = 0.0,
+    directions: Annotated[
+        int, typer.Option(help="braking_mcs: braking directions per pose (+-e_i among them)")
+    ] = 26,
 ) -> None:
     """Evaluate metrics over a grid of poses.
 
@@ -194,11 +197,15 @@ def workspace(
     robot = overrides.load(model)
     reduced = reductions(reduce)
     if metrics is not None:
-        names = list(metric_names(metrics, ("pose", "grid", "desired")))
+        names = list(metric_names(metrics, registry.GRID_SCOPES))
     else:  # the grid metrics (MCS) have no reduction
         grid_scope = registry.names("grid") if reduced else ()
         names = [m for m in WORKSPACE_METRICS if m not in grid_scope]
     grid = grid_options.grid(robot)
+    if "braking_mcs" in names and directions < 2 * robot.dof:
+        raise InputError(
+            f"--directions must be at least 2 d = {2 * robot.dof} (+-e_i), got {directions}"
+        )
     if reduced is not None:
         reduction(grid, reduced, names)
     boxes = desired_boxes(robot, wrench_box, accel_box)
@@ -212,6 +219,8 @@ def workspace(
 
     sets: dict[str, Any] = {k: box(v) for k, v in boxes.items()}
     sets["desired_speed"] = speed
+    if "braking_mcs" in names:
+        sets["braking_directions"] = directions
     with Bar(f"{robot.name}: workspace", quiet=quiet) as bar:
         if suffix == ".zarr":
             run_grid(

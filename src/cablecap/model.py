@@ -17,10 +17,14 @@ import numpy as np
 
 from ._errors import InertiaWarning, ModelError
 from .joints import JointType, joint_type
+from .shapes import SHAPE_TYPES, HalfSpace, Shape, describe, signed_distance
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 Reference = Literal["joint", "com"]
+
+#: How deep (m) inside an obstacle a base anchor may lie and count as on its surface.
+ANCHOR_TOLERANCE = 1e-9
 
 
 def _vec3(value: object, what: str) -> Vec3:
@@ -68,6 +72,9 @@ class Link:
         ``actuated="true"``), the bounds of its actuator's generalised force on each joint
         coordinate (N m for angles, N for lengths); both or neither. The actuator adds
         ``S tau`` to the available wrench set, W = {-L^T f + S tau}.
+    shapes : collision shapes (:mod:`cablecap.shapes`, no :class:`~cablecap.HalfSpace`)
+        in this link's joint frame, the frame its attachments use: what the link occupies,
+        for :func:`cablecap.clearance`.
     """
 
     name: str
@@ -82,9 +89,20 @@ class Link:
     axis: Vec3 | None = None
     tau_min: tuple[float, ...] | None = None
     tau_max: tuple[float, ...] | None = None
+    shapes: tuple[Shape, ...] = ()
 
     def __post_init__(self) -> None:
         what = f"link {self.name!r}"
+        shapes = tuple(self.shapes)
+        for k, sh in enumerate(shapes):
+            if not isinstance(sh, SHAPE_TYPES):
+                raise ModelError(f"{what}: shape {k} is not a shape: {sh!r}")
+            if isinstance(sh, HalfSpace):
+                raise ModelError(
+                    f"{what}: shape {k} is a HalfSpace, which only an obstacle can be (a link "
+                    f"is bounded)"
+                )
+        object.__setattr__(self, "shapes", shapes)
         if self.axis is not None:
             object.__setattr__(self, "axis", _vec3(self.axis, f"{what} joint axis"))
         jt = joint_type(self.joint, self.axis, where=f"{what}: ")
@@ -219,7 +237,8 @@ class Cable:
     A cable with more than two attachments runs across several links (multi-segment);
     its length is the sum of its segments. A cable with a ``pulley`` starts there: it
     wraps the pulley, then runs straight to its first attachment (so one attachment is
-    enough); its length adds the wrapped arc and that straight run.
+    enough); its length adds the wrapped arc and that straight run. ``diameter`` (m,
+    >= 0, default 0) is the cable's thickness, for :func:`cablecap.clearance`.
     """
 
     name: str
@@ -227,6 +246,7 @@ class Cable:
     f_min: float = 0.0
     f_max: float = 1.0
     pulley: Pulley | None = None
+    diameter: float = 0.0
 
     def __post_init__(self) -> None:
         what = f"cable {self.name!r}"
@@ -249,6 +269,10 @@ class Cable:
             raise ModelError(f"{what}: f_min {lo} exceeds f_max {hi}")
         object.__setattr__(self, "f_min", lo)
         object.__setattr__(self, "f_max", hi)
+        diameter = _finite(self.diameter, f"{what} diameter")
+        if diameter < 0.0:
+            raise ModelError(f"{what}: diameter must be >= 0, got {diameter}")
+        object.__setattr__(self, "diameter", diameter)
 
 
 @dataclass(frozen=True)
@@ -324,6 +348,8 @@ class Robot:
     periodic : per coordinate, whether it wraps (default: revolute angles do).
     springs : passive springs (:class:`Spring`), whose pose-dependent forces enter the
         dynamics with gravity.
+    obstacles : the environment's collision shapes (:mod:`cablecap.shapes`) in the world
+        frame, for :func:`cablecap.clearance`; none may contain a base anchor.
     """
 
     name: str
@@ -334,6 +360,7 @@ class Robot:
     coordinates: tuple[str, ...] = ()
     periodic: tuple[bool, ...] = ()
     springs: tuple[Spring, ...] = ()
+    obstacles: tuple[Shape, ...] = ()
 
     def __post_init__(self) -> None:
         links, cables = tuple(self.links), tuple(self.cables)
@@ -403,6 +430,37 @@ class Robot:
         if len(per) != d:
             raise ModelError(f"robot {self.name!r}: periodic needs {d} flags, got {len(per)}")
         object.__setattr__(self, "periodic", per)
+        object.__setattr__(self, "obstacles", self._checked_obstacles(paths))
+
+    def _checked_obstacles(
+        self, paths: list[tuple[str, str, tuple[Attachment, ...]]]
+    ) -> tuple[Shape, ...]:
+        """The obstacles, refused where one is not a shape or contains a base anchor."""
+        obstacles = tuple(self.obstacles)
+        anchors = [
+            (f"{kind} {name!r}'s base anchor", a.location)
+            for kind, name, atts in paths
+            for a in atts
+            if a.link == 0
+        ]
+        anchors += [
+            (f"cable {c.name!r}'s pulley", c.pulley.location)
+            for c in self.cables
+            if c.pulley is not None
+        ]
+        for k, ob in enumerate(obstacles):
+            if not isinstance(ob, SHAPE_TYPES):
+                raise ModelError(f"robot {self.name!r}: obstacle {k} is not a shape: {ob!r}")
+            for label, loc in anchors:
+                # On the surface is allowed (an anchor on a wall); inside is not: no cable
+                # can leave it, every pose would interfere.
+                depth = float(signed_distance(ob, loc))
+                if depth < -ANCHOR_TOLERANCE:
+                    raise ModelError(
+                        f"robot {self.name!r}: obstacle {k} ({describe(ob)}) contains {label} "
+                        f"at {loc} ({-depth:.6g} m inside)"
+                    )
+        return obstacles
 
     def _joint_frame(self, a: Attachment) -> Vec3:
         if a.reference == "com" and a.link > 0:
@@ -491,26 +549,8 @@ class Robot:
             replace(c, f_min=float(a), f_max=float(b))
             for c, a, b in zip(self.cables, lo, hi, strict=True)
         )
-        return Robot(
-            self.name,
-            self.links,
-            cables,
-            self.gravity,
-            None,
-            self.coordinates,
-            self.periodic,
-            self.springs,
-        )
+        return replace(self, cables=cables, force_bounds=None)
 
     def with_gravity(self, gravity: Sequence[float]) -> Robot:
         """A copy with another gravity vector."""
-        return Robot(
-            self.name,
-            self.links,
-            self.cables,
-            _vec3(gravity, "gravity"),
-            self.force_bounds,
-            self.coordinates,
-            self.periodic,
-            self.springs,
-        )
+        return replace(self, gravity=_vec3(gravity, "gravity"))

@@ -27,6 +27,9 @@ explains every key)::
                                  # link turns about / slides along, parent's joint frame
     # tau_min = [-5.0]           # optional, both or neither: an actuated joint (hybrid
     # tau_max = [5.0]            # robot), its actuator's force per coordinate, N m or N
+    # shapes = [                 # optional: collision shapes in this link's joint frame
+    #     { type = "box", center = [0.0, 0.0, 0.0], size = [0.3, 0.2, 0.1] },
+    # ]
 
     [[cables]]
     name = "cable 1"
@@ -36,6 +39,7 @@ explains every key)::
         { link = 0, location = [-0.5, 0.0, 0.0] },          # or "com"
         { link = 1, location = [-0.1, 0.0, 0.3], reference = "com" },
     ]
+    # diameter = 0.004           # optional (default 0): the cable's thickness, m
     # pulley = { location = [...], axis = [...], radius = 0.02 }  # optional: the cable
     #   enters a swivelling base pulley at location along axis, wraps it, then runs to
     #   its first attachment (cablecap.model.Pulley); one attachment is then enough
@@ -48,6 +52,17 @@ explains every key)::
         { link = 0, location = [0.0, 0.0, 1.0] },
         { link = 1, location = [0.0, 0.0, 0.3] },
     ]
+
+    [[obstacles]]                # optional: the environment's shapes, world frame
+    type = "half_space"          # a floor: free where the normal points
+    point = [0.0, 0.0, 0.0]
+    normal = [0.0, 0.0, 1.0]
+
+A shape is a table with ``type`` and its fields (:mod:`cablecap.shapes`): ``sphere``
+(``center``, ``radius``), ``capsule`` and ``cylinder`` (``a``, ``b``, ``radius``), ``box``
+(``center``, ``size`` the full edge lengths, optional ``rotation`` a 3x3 matrix),
+``convex_mesh`` (``vertices``, a list of points; :func:`cablecap.load_mesh` reads STL/OBJ)
+and ``half_space`` (``point``, ``normal``; obstacles only).
 
 ``inertia`` may also be three numbers, the principal moments ``[Ixx, Iyy, Izz]`` (a
 diagonal matrix); a one-coordinate joint's ``q_min`` / ``q_max`` may be a plain number.
@@ -72,6 +87,7 @@ import numpy as np
 import tomli_w
 
 from ._errors import InputError, LoadError, ModelError, ModelWarning
+from ._shapefile import read_shape, shape_table
 from .caspr import load_caspr
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 from .wirex import load_wirex
@@ -80,7 +96,16 @@ __all__ = ["dumps", "load", "load_toml", "save"]
 
 PathLike = str | os.PathLike[str]
 
-_TOP_KEYS = ("name", "gravity", "coordinates", "periodic", "links", "cables", "springs")
+_TOP_KEYS = (
+    "name",
+    "gravity",
+    "coordinates",
+    "periodic",
+    "links",
+    "cables",
+    "springs",
+    "obstacles",
+)
 _TOP_REQUIRED = ("name", "gravity", "links", "cables")
 _LINK_KEYS = (
     "name",
@@ -95,9 +120,10 @@ _LINK_KEYS = (
     "axis",
     "tau_min",
     "tau_max",
+    "shapes",
 )
 _LINK_REQUIRED = ("name", "joint", "parent", "location", "mass", "com", "inertia")
-_CABLE_KEYS = ("name", "f_min", "f_max", "attachments", "pulley")
+_CABLE_KEYS = ("name", "f_min", "f_max", "attachments", "pulley", "diameter")
 _CABLE_REQUIRED = ("name", "f_min", "f_max", "attachments")
 _PULLEY_KEYS = ("location", "axis", "radius")
 _SPRING_KEYS = ("name", "stiffness", "rest_length", "attachments")
@@ -380,10 +406,22 @@ class _Reader:
             if not isinstance(per, list) or not all(isinstance(x, bool) for x in per):
                 raise self.error(f"periodic: expected a list of true/false, got {per!r}")
             periodic = tuple(per)
+        obstacles = tuple(
+            self.shape(t, f"obstacle {k}")
+            for k, t in enumerate(
+                self.array_of_tables(top["obstacles"], "obstacles") if "obstacles" in top else []
+            )
+        )
         try:
-            return Robot(name, links, cables, gravity, None, coordinates, periodic, springs)
+            return Robot(
+                name, links, cables, gravity, None, coordinates, periodic, springs, obstacles
+            )
         except ModelError as e:
             raise self.error(str(e)) from None
+
+    def shape(self, table: object, label: str) -> Any:
+        """A shape from its table (``type`` and the type's fields)."""
+        return read_shape(self, table, label)
 
     def spring(self, table: object, k: int) -> Spring:
         label = f"spring {k}"
@@ -442,9 +480,15 @@ class _Reader:
                 axis=self.vec3(t["axis"], f"{label} axis") if "axis" in t else None,
                 tau_min=self.limits(t["tau_min"], f"{label} tau_min") if "tau_min" in t else None,
                 tau_max=self.limits(t["tau_max"], f"{label} tau_max") if "tau_max" in t else None,
+                shapes=self.shapes(t.get("shapes", []), label),
             )
         except ModelError as e:
             raise self.error(f"{label}: {e}") from None
+
+    def shapes(self, v: object, label: str) -> tuple[Any, ...]:
+        if not isinstance(v, list):
+            raise self.error(f"{label} shapes: expected a list of tables, got {v!r}")
+        return tuple(self.shape(t, f"{label} shape {j}") for j, t in enumerate(v))
 
     def cable(self, table: object, k: int) -> Cable:
         label = f"cable {k}"
@@ -471,6 +515,7 @@ class _Reader:
                 self.number(t["f_min"], f"{label} f_min"),
                 self.number(t["f_max"], f"{label} f_max"),
                 pulley,
+                self.number(t.get("diameter", 0.0), f"{label} diameter"),
             )
         except ModelError as e:
             raise self.error(f"{label}: {e}") from None
@@ -485,7 +530,7 @@ def _lit(v: object) -> str:
 
 
 def _arr(values: Sequence[object]) -> str:
-    return "[" + ", ".join(_lit(x) for x in values) + "]"
+    return "[" + ", ".join(_arr(x) if isinstance(x, list) else _lit(x) for x in values) + "]"
 
 
 def _inline(table: Mapping[str, object]) -> str:
@@ -523,12 +568,16 @@ def _document(robot: Robot) -> dict[str, Any]:
         if lk.tau_min is not None and lk.tau_max is not None:
             t["tau_min"] = list(lk.tau_min)
             t["tau_max"] = list(lk.tau_max)
+        if lk.shapes:
+            t["shapes"] = [shape_table(sh) for sh in lk.shapes]
         links.append(t)
     doc["links"] = links
     cables = []
     for c in robot.cables:
         atts = _attachments(c.attachments)
         ct: dict[str, Any] = {"name": c.name, "f_min": c.f_min, "f_max": c.f_max}
+        if c.diameter:
+            ct["diameter"] = c.diameter
         if c.pulley is not None:
             p = c.pulley
             ct["pulley"] = {
@@ -549,6 +598,8 @@ def _document(robot: Robot) -> dict[str, Any]:
             }
             for sp in robot.springs
         ]
+    if robot.obstacles:
+        doc["obstacles"] = [shape_table(ob) for ob in robot.obstacles]
     return doc
 
 
@@ -581,6 +632,9 @@ def dumps(robot: Robot) -> str:
             if key == "inertia":
                 rows = "".join(f"    {_arr(r)},\n" for r in v)
                 out.append(f"inertia = [\n{rows}]\n")
+            elif key == "shapes":
+                rows = "".join(f"    {_inline(sh)},\n" for sh in v)
+                out.append(f"shapes = [\n{rows}]\n")
             elif isinstance(v, list):
                 out.append(f"{key} = {_arr(v)}\n")
             else:
@@ -590,6 +644,8 @@ def dumps(robot: Robot) -> str:
         out.append(f"name = {_lit(c['name'])}\n")
         out.append(f"f_min = {_lit(c['f_min'])}\n")
         out.append(f"f_max = {_lit(c['f_max'])}\n")
+        if "diameter" in c:
+            out.append(f"diameter = {_lit(c['diameter'])}\n")
         if "pulley" in c:
             out.append(f"pulley = {_inline(c['pulley'])}\n")
         rows = "".join(f"    {_inline(a)},\n" for a in c["attachments"])
@@ -600,6 +656,10 @@ def dumps(robot: Robot) -> str:
             out.append(f"{key} = {_lit(sp[key])}\n")
         rows = "".join(f"    {_inline(a)},\n" for a in sp["attachments"])
         out.append(f"attachments = [\n{rows}]\n")
+    for ob in doc.get("obstacles", []):
+        out.append("\n[[obstacles]]\n")
+        for key, v in ob.items():
+            out.append(f"{key} = {_arr(v) if isinstance(v, list) else _lit(v)}\n")
     text = "".join(out)
     # The layout is hand-composed from tomli_w's literals: check it reads back as the data.
     if tomllib.loads(text) != doc:  # pragma: no cover - a bug, not a user error

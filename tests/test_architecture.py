@@ -31,13 +31,17 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
         "model",
         frozenset(
             {"joints", "model", "_structure", "_choices", "_curve", "_design_space", "robots"}
+            | {"shapes"}
         ),
     ),
-    ("model files", frozenset({"_xml", "caspr", "wirex", "modelfile"})),
+    ("model files", frozenset({"_xml", "caspr", "wirex", "modelfile", "_shapefile"})),
     ("compiled programs", frozenset({"_programs", "_batch"})),
-    ("dynamics", frozenset({"multibody", "kinematics"})),
+    ("dynamics", frozenset({"multibody", "kinematics", "_distance"})),
     ("sets", frozenset({"sets", "bounds"})),
-    ("metrics", frozenset({"metrics", "tension_distribution", "controllable_speed"})),
+    (
+        "metrics",
+        frozenset({"metrics", "tension_distribution", "controllable_speed", "interference"}),
+    ),
     (
         "studies",
         frozenset(

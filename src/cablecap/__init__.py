@@ -31,11 +31,13 @@ from ._errors import (
 )
 from ._version import __version__ as __version__
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
+from .shapes import Box, Capsule, ConvexMesh, Cylinder, HalfSpace, Sphere, load_mesh
 
 if TYPE_CHECKING:
     from .bounds import SeacmBounds
     from .controllable_speed import mcs, mcs_dataset
     from .grid import Grid, make_grid
+    from .interference import Clearances, clearance, clearances, interference_free
     from .kinematics import ForwardKinematics, forward_kinematics
     from .metrics import (
         acm,
@@ -117,6 +119,7 @@ _LAZY: dict[str, str] = {
         "validate",
     ),
     **dict.fromkeys(("Grid", "make_grid"), "grid"),
+    **dict.fromkeys(("Clearances", "clearance", "clearances", "interference_free"), "interference"),
     **dict.fromkeys(
         ("components", "evaluate_grid", "label_components", "volume_fraction"), "workspace"
     ),
@@ -146,6 +149,17 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
+    "load_mesh",
+    "interference_free",
+    "clearances",
+    "clearance",
+    "Sphere",
+    "HalfSpace",
+    "Cylinder",
+    "ConvexMesh",
+    "Clearances",
+    "Capsule",
+    "Box",
     "Attachment",
     "Cable",
     "ControllabilityCheck",

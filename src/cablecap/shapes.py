@@ -276,7 +276,8 @@ def load_mesh(path: str | os.PathLike[str], *, convex_hull: bool = False) -> Con
                 f"(which fills its hollows)"
             )
     hull = mesh.convex_hull
-    return ConvexMesh(tuple(tuple(float(x) for x in v) for v in np.asarray(hull.vertices)))
+    points = np.asarray(hull.vertices, dtype=float)
+    return ConvexMesh(tuple((float(x), float(y), float(z)) for x, y, z in points))
 
 
 def signed_distance(shape: Shape, points: ArrayLike) -> np.ndarray:

@@ -1,0 +1,479 @@
+"""Cable interference: the signed clearance between cables, links and obstacles, by pose.
+
+For every pair that can interfere, :func:`clearances` gives a signed clearance (m): the
+distance between the two bodies when apart, negative when they interpenetrate (minus the
+depth of the deepest point). Cables are straight segments between consecutive
+attachments (a cable with a base pulley: its straight run from the pulley's tangent
+point; the arc on the pulley is not checked), thickened by half their
+:attr:`~cablecap.Cable.diameter`. Links carry :attr:`~cablecap.Link.shapes` in their
+joint frame and the robot :attr:`~cablecap.Robot.obstacles` in the world frame
+(:mod:`cablecap.shapes`). The pairs, built once per robot:
+
+- ``"cable-cable"``: every two segments (of two cables, or two non-consecutive segments
+  of one): their distance minus both radii. Two segments that **share an endpoint** (the
+  consecutive segments of a cable, two cables on one anchor) are exempt: they touch
+  there by design, and a distance cannot say whether they cross.
+- ``"cable-link"``: every segment and every link shape: the least signed distance of the
+  shape over the segment, minus the cable's radius. A segment **attached** to the
+  shape's link leaves from the link, usually from the shape's surface, so it always
+  touches it: that pair interferes only when the segment enters the shape's interior
+  deeper than :data:`ATTACHED_TOLERANCE`; its value is ``ATTACHED_TOLERANCE`` plus the
+  least signed distance (cable radius not counted), negative by how deep the segment
+  goes beyond the tolerance.
+- ``"cable-obstacle"``: every segment and every obstacle, as for a link shape; a
+  segment whose base anchor lies on the obstacle's surface (an anchor on a wall) is
+  attached to it, as above.
+- ``"link-obstacle"``: every link shape and every obstacle: their distance, or minus
+  their penetration depth.
+
+:func:`clearance` is the minimum over the pairs (``+inf`` for a robot with no pair),
+:func:`interference_free` where it is not negative (touching is not interfering).
+
+Every value is exact up to rounding, differentiable almost everywhere in q (JAX, float64;
+the kernels of :mod:`cablecap._distance`), except for two combinations computed by a
+golden-section search with a proven stop (segments against cylinders and convex meshes,
+error below 4e-13 of the segment's length). A link shape and an obstacle that are both
+among Cylinder, Box and ConvexMesh (a box with a box excepted) have no kernel yet: such a
+robot is refused by :func:`clearances` with a :class:`~cablecap.ModelError`.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from numpy.typing import ArrayLike
+
+from . import _distance as g
+from . import _soa as s
+from ._batch import batched, check_q
+from ._errors import ModelError
+from ._jax import float64
+from .model import Robot
+from .multibody import frames, point
+from .shapes import Box, Capsule, ConvexMesh, Cylinder, HalfSpace, Shape, Sphere, signed_distance
+
+__all__ = [
+    "ATTACHED_TOLERANCE",
+    "Clearances",
+    "Pair",
+    "Part",
+    "clearance",
+    "clearances",
+    "interference_free",
+    "pairs",
+]
+
+Array = jax.Array
+
+#: How deep (m) a segment may enter a shape it is attached to before it interferes: the
+#: attachment itself lies on the shape's surface up to rounding.
+ATTACHED_TOLERANCE = 1e-6
+
+
+class Part(NamedTuple):
+    """One side of a pair: ``kind`` ``"segment"`` (``owner`` the cable's name, ``number``
+    the segment's, 0 the first, a pulley's run included), ``"shape"`` (``owner`` the
+    link's name, ``number`` the shape's in :attr:`Link.shapes`) or ``"obstacle"``
+    (``owner`` empty, ``number`` in :attr:`Robot.obstacles`)."""
+
+    kind: str
+    owner: str
+    number: int
+
+    def __str__(self) -> str:
+        if self.kind == "segment":
+            return f"cable {self.owner!r} segment {self.number}"
+        if self.kind == "shape":
+            return f"link {self.owner!r} shape {self.number}"
+        return f"obstacle {self.number}"
+
+
+class Pair(NamedTuple):
+    """A pair that can interfere: ``kind`` is ``"cable-cable"``, ``"cable-link"``,
+    ``"cable-obstacle"`` or ``"link-obstacle"``, ``a`` and ``b`` its :class:`Part` s."""
+
+    kind: str
+    a: Part
+    b: Part
+
+    def __str__(self) -> str:
+        return f"{self.a} / {self.b}"
+
+
+@dataclass(frozen=True)
+class Clearances:
+    """Signed clearance of every pair at every pose (:func:`clearances`).
+
+    Attributes
+    ----------
+    values : array, shape (..., P) — per pose and pair, m; negative where they interfere.
+    pairs : the P pairs (:class:`Pair`), in the order of ``values``' last axis.
+    """
+
+    values: np.ndarray
+    pairs: tuple[Pair, ...]
+
+    @property
+    def clearance(self) -> np.ndarray:
+        """(...,) the least value per pose, ``+inf`` without pairs."""
+        if not self.pairs:
+            return np.full(self.values.shape[:-1], np.inf)
+        out: np.ndarray = self.values.min(axis=-1)
+        return out
+
+    def worst(self) -> np.ndarray:
+        """(...,) index into :attr:`pairs` of the least value per pose (-1 without pairs)."""
+        if not self.pairs:
+            return np.full(self.values.shape[:-1], -1)
+        out: np.ndarray = self.values.argmin(axis=-1)
+        return out
+
+
+# --------------------------------------------------------------------------- the plan
+
+
+class _Group(NamedTuple):
+    """Segments ``segments`` against one shape (on link ``link``, 0 the world frame):
+    per segment, whether it is attached to the shape, and its radius."""
+
+    shape: Shape
+    link: int
+    segments: tuple[int, ...]
+    attached: tuple[bool, ...]
+    radii: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What a robot's clearance kernel computes, hashable (a compilation key)."""
+
+    cable_pairs: tuple[tuple[int, int], ...]
+    cable_radii: tuple[tuple[float, float], ...]
+    groups: tuple[_Group, ...]
+    shape_pairs: tuple[tuple[int, Shape, Shape], ...]
+    names: tuple[Pair, ...]
+
+
+_End = tuple[int, tuple[float, ...]]
+
+
+def _segment_ends(robot: Robot) -> list[tuple[int, tuple[_End, _End]]]:
+    """Per segment, in kernel order: its cable and its two ends as (link, joint-frame
+    location), a pulley's tangent point as (-1, ())."""
+    out: list[tuple[int, tuple[_End, _End]]] = []
+    for c, (cable, path) in enumerate(zip(robot.cables, robot.attachment_points(), strict=True)):
+        ends: list[_End] = [(k, tuple(loc)) for k, loc in path]
+        if cable.pulley is not None:
+            ends.insert(0, (-1, ()))
+        for a, b in zip(ends, ends[1:], strict=False):
+            out.append((c, (a, b)))
+    return out
+
+
+def _same(a: _End, b: _End) -> bool:
+    return a[0] == b[0] >= 0 and bool(np.allclose(a[1], b[1], rtol=0.0, atol=1e-12))
+
+
+def _kernel_exists(shape: Shape, obstacle: Shape) -> bool:
+    solid = (Cylinder, Box, ConvexMesh)
+    both = isinstance(shape, solid) and isinstance(obstacle, solid)
+    return not both or (isinstance(shape, Box) and isinstance(obstacle, Box))
+
+
+@functools.lru_cache(maxsize=64)
+def _plan(robot: Robot) -> _Plan:
+    segs = _segment_ends(robot)
+    counts: dict[int, int] = {}
+    parts = []
+    for c, _ in segs:
+        parts.append(Part("segment", robot.cables[c].name, counts.get(c, 0)))
+        counts[c] = counts.get(c, 0) + 1
+    radius = [robot.cables[c].diameter / 2 for c, _ in segs]
+    names: list[Pair] = []
+    cable_pairs, cable_radii = [], []
+    for i in range(len(segs)):
+        for j in range(i + 1, len(segs)):
+            if any(_same(x, y) for x in segs[i][1] for y in segs[j][1]):
+                continue
+            cable_pairs.append((i, j))
+            cable_radii.append((radius[i], radius[j]))
+            names.append(Pair("cable-cable", parts[i], parts[j]))
+    groups = []
+    owners: list[tuple[int, Shape, Part]] = [
+        (k, sh, Part("shape", lk.name, n))
+        for k, lk in enumerate(robot.links, start=1)
+        for n, sh in enumerate(lk.shapes)
+    ]
+    owners += [(0, ob, Part("obstacle", "", n)) for n, ob in enumerate(robot.obstacles)]
+    for k, sh, part in owners:
+        if not segs:
+            break
+        if k > 0:
+            attached = tuple(any(e[0] == k for e in ends) for _, ends in segs)
+        else:  # a base anchor on the obstacle's surface
+            attached = tuple(
+                any(
+                    e[0] == 0 and abs(float(signed_distance(sh, e[1]))) <= ATTACHED_TOLERANCE
+                    for e in ends
+                )
+                for _, ends in segs
+            )
+        kind = "cable-link" if k > 0 else "cable-obstacle"
+        groups.append(_Group(sh, k, tuple(range(len(segs))), attached, tuple(radius)))
+        names += [Pair(kind, p, part) for p in parts]
+    shape_pairs = []
+    for k, sh, part in owners:
+        if k == 0:
+            continue
+        for n, ob in enumerate(robot.obstacles):
+            if not _kernel_exists(sh, ob):
+                raise ModelError(
+                    f"robot {robot.name!r}: no clearance kernel for a {type(sh).__name__} "
+                    f"(link {robot.links[k - 1].name!r} shape {part.number}) against a "
+                    f"{type(ob).__name__} obstacle ({n}) yet; model one of them as a Sphere, "
+                    f"Capsule or HalfSpace (or both as boxes)"
+                )
+            shape_pairs.append((k, sh, ob))
+            names.append(Pair("link-obstacle", part, Part("obstacle", "", n)))
+    return _Plan(
+        tuple(cable_pairs), tuple(cable_radii), tuple(groups), tuple(shape_pairs), tuple(names)
+    )
+
+
+def pairs(robot: Robot) -> tuple[Pair, ...]:
+    """The pairs of ``robot`` that can interfere, in the order of :attr:`Clearances.values`."""
+    return _plan(robot).names
+
+
+# --------------------------------------------------------------------------- the kernels
+
+
+def _col(v: object, ndim: int) -> Array:
+    """A constant 3-vector (or 3x3 matrix) shaped to broadcast against (3, ...) arrays."""
+    arr = jnp.asarray(np.asarray(v, dtype=float))
+    return arr.reshape(arr.shape + (1,) * (ndim - 1))
+
+
+def _axis_frame(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[np.ndarray, float]:
+    """A rotation whose third column is the unit axis a->b, and the axis' length."""
+    u = np.subtract(b, a)
+    length = float(np.linalg.norm(u))
+    u = u / length
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]
+    e1 = np.cross(u, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(u, e1), u]), length
+
+
+def _local(rot: np.ndarray, origin: object, x: Array) -> Array:
+    """Points x (3, ...) in the frame of constant rotation ``rot`` and ``origin``."""
+    return jnp.einsum("ji,j...->i...", jnp.asarray(rot), x - _col(origin, x.ndim))
+
+
+def point_sd(shape: Shape, p: Array) -> Array:
+    """The shape's signed distance at points p (3, ...), in the shape's frame."""
+    n = p.ndim
+    if isinstance(shape, Sphere):
+        return g.norm(p - _col(shape.center, n)) - shape.radius
+    if isinstance(shape, Capsule):
+        return g.point_segment(p, _col(shape.a, n), _col(shape.b, n)) - shape.radius
+    if isinstance(shape, HalfSpace):
+        unit = np.asarray(shape.normal) / np.linalg.norm(shape.normal)
+        return g.dot(p - _col(shape.point, n), _col(unit, n))
+    if isinstance(shape, Cylinder):
+        rot, length = _axis_frame(shape.a, shape.b)
+        return g.cylinder_sd(_local(rot, shape.a, p), length, shape.radius)
+    if isinstance(shape, Box):
+        h = _col(np.asarray(shape.size) / 2, n)
+        return g.box_sd(_local(shape.matrix, shape.center, p), h)
+    tris = shape.triangles
+    normals, offsets = shape.planes
+    return g.mesh_sd(p, tris, normals, offsets)
+
+
+def segment_sd(shape: Shape, a: Array, b: Array) -> Array:
+    """The least signed distance of the shape over the segments a-b (3, ...)."""
+    n = a.ndim
+    if isinstance(shape, Sphere):
+        return g.point_segment(_col(shape.center, n), a, b) - shape.radius
+    if isinstance(shape, Capsule):
+        return g.segment_segment(a, b, _col(shape.a, n), _col(shape.b, n)) - shape.radius
+    if isinstance(shape, HalfSpace):
+        return jnp.minimum(point_sd(shape, a), point_sd(shape, b))
+    if isinstance(shape, Box):
+        h = _col(np.asarray(shape.size) / 2, n)
+        la, lb = (_local(shape.matrix, shape.center, x) for x in (a, b))
+        return g.segment_box(la, lb, h)
+    return g.golden_min(functools.partial(point_sd, shape), a, b)
+
+
+def _to_link(rot: Array, origin: Array, x: Array) -> Array:
+    """World points x (3, n, B) in a link frame (rot (3, 3, B), origin (3, B))."""
+    return jnp.einsum("jib,jnb->inb", rot, x - origin[:, None])
+
+
+def _to_world(rot: Array, origin: Array, x: Array) -> Array:
+    """Link-frame points x (3, n, B) or constants (3, n, 1) in the world frame."""
+    return jnp.einsum("ijb,jnb->inb", rot, x) + origin[:, None]
+
+
+def _shape_obstacle(shape: Shape, rot: Array, origin: Array, ob: Shape) -> Array:
+    """Signed clearance (B,) of a link shape (link frame rot, origin) and an obstacle."""
+    B = origin.shape[-1]
+
+    def world(v: object) -> Array:
+        return _to_world(rot, origin, _col(v, 3).reshape(3, 1, 1) + jnp.zeros((3, 1, B)))[:, 0]
+
+    if isinstance(ob, HalfSpace):  # the shape's deepest point along -normal, exactly
+        unit = _col(np.asarray(ob.normal) / np.linalg.norm(ob.normal), 2)
+        height = functools.partial(lambda u, x: g.dot(x - _col(ob.point, 2), u), unit)
+        if isinstance(shape, Sphere):
+            return height(world(shape.center)) - shape.radius
+        if isinstance(shape, Capsule):
+            return jnp.minimum(height(world(shape.a)), height(world(shape.b))) - shape.radius
+        if isinstance(shape, Cylinder):
+            wa, wb = world(shape.a), world(shape.b)
+            u = (wb - wa) / float(np.linalg.norm(np.subtract(shape.b, shape.a)))
+            across = g.norm(unit - g.dot(unit, u) * u)
+            return jnp.minimum(height(wa), height(wb)) - shape.radius * across
+        if isinstance(shape, Box):
+            axes = jnp.einsum("ijb,jk->ikb", rot, jnp.asarray(shape.matrix))
+            reach = sum(shape.size[i] / 2 * jnp.abs(g.dot(unit, axes[:, i])) for i in range(3))
+            return height(world(shape.center)) - reach
+        assert isinstance(shape, ConvexMesh)
+        verts = _to_world(rot, origin, jnp.asarray(np.asarray(shape.vertices).T)[:, :, None])
+        return jnp.min(g.dot(verts - _col(ob.point, 3), unit[:, None]), axis=0)
+    if isinstance(shape, Sphere):
+        return point_sd(ob, world(shape.center)) - shape.radius
+    if isinstance(shape, Capsule):
+        return segment_sd(ob, world(shape.a), world(shape.b)) - shape.radius
+    if isinstance(ob, Sphere | Capsule):  # the obstacle's core in the link frame
+        core = (ob.center,) if isinstance(ob, Sphere) else (ob.a, ob.b)
+        ends = [_to_link(rot, origin, _col(c, 3) + jnp.zeros((3, 1, B)))[:, 0] for c in core]
+        got = point_sd(shape, ends[0]) if len(ends) == 1 else segment_sd(shape, *ends)
+        return got - ob.radius
+    assert isinstance(shape, Box) and isinstance(ob, Box)
+    return _box_box(shape, rot, origin, ob)
+
+
+def _box_box(box: Box, rot: Array, origin: Array, ob: Box) -> Array:
+    """Signed clearance (B,) of a box on a link and a box obstacle (module docstring of
+    :mod:`cablecap._distance`): edges against boxes apart, the 15 axes overlapping."""
+    B = origin.shape[-1]
+    ha, hb = np.asarray(box.size) / 2, np.asarray(ob.size) / 2
+    ca = np.asarray(box.center)[:, None] + box.matrix @ g.box_corners(ha).T  # link frame
+    corners_a = _to_world(rot, origin, jnp.asarray(ca)[:, :, None] + jnp.zeros((3, 8, B)))
+    in_b = _local(ob.matrix, ob.center, corners_a)
+    cb = jnp.asarray(np.asarray(ob.center)[:, None] + ob.matrix @ g.box_corners(hb).T)
+    in_a = _local(box.matrix, box.center, _to_link(rot, origin, cb[:, :, None] + 0.0 * in_b))
+    i, j = g.BOX_EDGES[:, 0], g.BOX_EDGES[:, 1]
+    edges = jnp.minimum(
+        jnp.min(g.segment_box(in_b[:, i], in_b[:, j], _col(hb, 3)), axis=0),
+        jnp.min(g.segment_box(in_a[:, i], in_a[:, j], _col(ha, 3)), axis=0),
+    )
+    axes_a = jnp.einsum("ijb,jk->ikb", rot, jnp.asarray(box.matrix))
+    centre_a = _to_world(rot, origin, _col(box.center, 3) + jnp.zeros((3, 1, B)))[:, 0]
+    delta = _col(ob.center, 2) - centre_a
+    axes_b = jnp.asarray(ob.matrix)[:, :, None] + jnp.zeros((3, 3, B))
+    sat = g.sat_depth(axes_a, _col(ha, 2), axes_b, _col(hb, 2), delta)
+    return jnp.where(sat > 0.0, edges, sat)
+
+
+def _pulley_tangent(robot: Robot, c: int, b: Array) -> Array:
+    """Where cable c's straight run leaves its base pulley, (3, B), for its first
+    attachment at b (3, B) (the geometry of :func:`cablecap.multibody.pulley_length`)."""
+    pulley = robot.cables[c].pulley
+    assert pulley is not None
+    axis = np.asarray(pulley.axis) / np.linalg.norm(pulley.axis)
+    r = pulley.radius
+    d = b - _col(pulley.location, 2)
+    along = g.dot(d, _col(axis, 2))
+    perp = d - along * _col(axis, 2)
+    rho = g.norm(perp)
+    u = perp / jnp.where(rho > 0.0, rho, 1.0)
+    x, y = rho - r, along
+    t = jnp.sqrt(jnp.maximum(x * x + y * y - r * r, 0.0))
+    theta = jnp.arctan2(y, x) + jnp.arctan2(t, r)
+    centre = _col(pulley.location, 2) + r * u
+    return centre + r * (jnp.cos(theta) * u + jnp.sin(theta) * _col(axis, 2))
+
+
+def _kernel(robot: Robot, q: Array, plan: _Plan) -> Array:
+    """Clearances (P, B) at poses q (d, B), batch last."""
+    qs = list(q)
+    rots, origins = frames(robot, qs)
+    like = qs[0]
+    rot = [s.stack_mat(r, like) for r in rots]
+    org = [s.stack(o, like) for o in origins]
+    starts, ends = [], []
+    for c, path in enumerate(robot.attachment_points()):
+        pts = [s.stack(point(rots[k], origins[k], loc), like) for k, loc in path]
+        if robot.cables[c].pulley is not None:
+            pts.insert(0, _pulley_tangent(robot, c, pts[0]))
+        starts += pts[:-1]
+        ends += pts[1:]
+    out = []
+    if plan.cable_pairs:
+        a, b = jnp.stack(starts, axis=1), jnp.stack(ends, axis=1)  # (3, S, B)
+        i, j = (np.array(ix) for ix in zip(*plan.cable_pairs, strict=True))
+        radii = np.asarray(plan.cable_radii).sum(axis=1)[:, None]
+        out.append(g.segment_segment(a[:, i], b[:, i], a[:, j], b[:, j]) - radii)
+    for grp in plan.groups:
+        idx = list(grp.segments)
+        a = jnp.stack([starts[k] for k in idx], axis=1)
+        b = jnp.stack([ends[k] for k in idx], axis=1)
+        if grp.link > 0:
+            a, b = (_to_link(rot[grp.link], org[grp.link], x) for x in (a, b))
+        value = segment_sd(grp.shape, a, b)
+        attached = np.asarray(grp.attached)[:, None]
+        radius = np.asarray(grp.radii)[:, None]
+        out.append(jnp.where(attached, ATTACHED_TOLERANCE + value, value - radius))
+    for k, sh, ob in plan.shape_pairs:
+        out.append(_shape_obstacle(sh, rot[k], org[k], ob)[None])
+    return jnp.concatenate(out, axis=0)
+
+
+# --------------------------------------------------------------------------- the API
+
+
+@float64
+def clearances(robot: Robot, q: ArrayLike) -> Clearances:
+    """Signed clearance of every pair that can interfere (module docstring), by pose.
+
+    Parameters
+    ----------
+    robot : the robot (cable diameters, link shapes, obstacles).
+    q : array, shape (..., d) — poses.
+
+    Returns
+    -------
+    :class:`Clearances` — ``values (..., P)`` in m, negative where a pair interferes,
+    and the P ``pairs``.
+
+    Raises
+    ------
+    ModelError : a link shape and an obstacle of a combination without a kernel.
+    """
+    qa = check_q(robot, q)
+    plan = _plan(robot)
+    if not plan.names:
+        return Clearances(np.zeros((*qa.shape[:-1], 0)), ())
+    values: np.ndarray = batched(robot, _kernel, qa, static=(plan,))
+    return Clearances(values, plan.names)
+
+
+def clearance(robot: Robot, q: ArrayLike) -> np.ndarray:
+    """The least signed clearance over every pair (m), shape (...,) for q (..., d):
+    negative where something interferes, ``+inf`` for a robot without pairs."""
+    return clearances(robot, q).clearance
+
+
+def interference_free(robot: Robot, q: ArrayLike) -> np.ndarray:
+    """bool (...,): no pair interferes (the clearance is not negative)."""
+    out: np.ndarray = clearance(robot, q) >= 0.0
+    return out

@@ -3,9 +3,14 @@
 Every function takes points as arrays ``(3, ...)`` (the three coordinates on the first
 axis, any batch of pairs and poses after it) and shape parameters broadcastable to them,
 and returns ``(...)``. Everything is elementwise and branch-free (``where``), float64, and
-differentiable almost everywhere: where a minimizer is unique its derivative is the
-envelope theorem's (the closest parameters are held fixed, ``stop_gradient``), which is
-exact and cheaper than differentiating the clamping.
+differentiable almost everywhere. Where the minimum over a segment's parameter is a
+smooth minimum (distances), the closest parameters are held fixed (``stop_gradient``):
+the envelope theorem makes that the exact derivative, cheaper than differentiating the
+clamping. Inside a box the minimum sits at a kink of the signed distance, which moves
+with the segment: there the derivative follows the kink (the closed form is
+differentiated). The golden-section kernels hold their deepest point fixed: exact apart,
+and inside a cylinder or a mesh only a one-sided derivative (the deepest point is a kink
+there too).
 
 Signed distances are negative inside a shape. ``segment_*`` gives the minimum of a shape's
 signed distance over the points of a segment: the distance between them when apart, minus
@@ -118,7 +123,9 @@ def segment_box(a: Array, b: Array, h: Array) -> Array:
         for si, sj in itertools.product((1.0, -1.0), repeat=2):
             num = si * a[i] - sj * a[j] - h[i] + h[j]
             cands.append(_ratio(-num, si * d[i] - sj * d[j]))
-    t = jax.lax.stop_gradient(jnp.clip(jnp.stack(cands), 0.0, 1.0))
+    # Not held fixed: inside, the minimum sits at a kink, where two faces' distances are
+    # equal, and moves with the segment (the envelope theorem does not apply there).
+    t = jnp.clip(jnp.stack(cands), 0.0, 1.0)
     p = a[:, None] + t * d[:, None]
     return jnp.min(box_sd(p, h[:, None]), axis=0)
 

@@ -60,7 +60,9 @@ def read_shape(reader: Reader, table: object, label: str) -> Shape:
         shape: Shape = cls(*args)
         return shape
     except ModelError as e:
-        raise reader.error(f"{label}: {e}") from None
+        # The shapes' messages start with the type and the field: its line, when unique.
+        key = next((f for f in fields if str(e).startswith(f"{cls.__name__} {f}")), None)
+        raise reader.error(f"{label}: {e}", key) from None
 
 
 def shape_table(shape: object) -> dict[str, Any]:

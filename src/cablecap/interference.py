@@ -66,6 +66,7 @@ __all__ = [
     "clearances",
     "interference_free",
     "pairs",
+    "traced_clearances",
 ]
 
 Array = jax.Array
@@ -465,6 +466,20 @@ def clearances(robot: Robot, q: ArrayLike) -> Clearances:
         return Clearances(np.zeros((*qa.shape[:-1], 0)), ())
     values: np.ndarray = batched(robot, _kernel, qa, static=(plan,))
     return Clearances(values, plan.names)
+
+
+def traced_clearances(robot: Robot, q: Array) -> Array:
+    """:func:`clearances`' values as a JAX function of q (..., d) -> (..., P), to trace,
+    differentiate (``jax.grad``, ``jax.jacfwd``) or jit inside a caller's program (float64
+    must be enabled by the caller). A robot without pairs gives (..., 0)."""
+    plan = _plan(robot)
+    q = jnp.asarray(q)
+    batch = q.shape[:-1]
+    if not plan.names:
+        return jnp.zeros((*batch, 0), q.dtype)
+    flat = q.reshape((-1, q.shape[-1])).T
+    values = _kernel(robot, flat, plan)
+    return values.T.reshape((*batch, len(plan.names)))
 
 
 def clearance(robot: Robot, q: ArrayLike) -> np.ndarray:

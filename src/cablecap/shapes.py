@@ -309,38 +309,32 @@ def signed_distance(shape: Shape, points: ArrayLike) -> np.ndarray:
     if isinstance(shape, ConvexMesh):
         normals, offsets = shape.planes
         inside = (p @ normals.T - offsets).max(axis=-1)
-        tris = shape.triangles
-        flat = p.reshape(-1, 3)
-        dist = np.array([min(_point_triangle(x, t) for t in tris) for x in flat])
-        return np.where(inside > 0, dist.reshape(p.shape[:-1]), inside)
+        dist = _point_triangles(p.reshape(-1, 3), shape.triangles).reshape(p.shape[:-1])
+        return np.where(inside > 0, dist, inside)
     raise ModelError(f"not a shape: {shape!r}")
 
 
-def _point_triangle(p: np.ndarray, tri: np.ndarray) -> float:
-    """Distance from a point to a triangle (Ericson, Real-Time Collision Detection 5.1.5)."""
-    a, b, c = tri
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = ab @ ap, ac @ ap
-    if d1 <= 0 and d2 <= 0:
-        return float(np.linalg.norm(ap))
-    bp = p - b
-    d3, d4 = ab @ bp, ac @ bp
-    if d3 >= 0 and d4 <= d3:
-        return float(np.linalg.norm(bp))
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0 and d1 >= 0 and d3 <= 0:
-        return float(np.linalg.norm(ap - d1 / (d1 - d3) * ab))
-    cp = p - c
-    d5, d6 = ab @ cp, ac @ cp
-    if d6 >= 0 and d5 <= d6:
-        return float(np.linalg.norm(cp))
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0 and d2 >= 0 and d6 <= 0:
-        return float(np.linalg.norm(ap - d2 / (d2 - d6) * ac))
-    va = d3 * d6 - d5 * d4
-    if va <= 0 and d4 - d3 >= 0 and d5 - d6 >= 0:
-        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        return float(np.linalg.norm(p - (b + w * (c - b))))
-    denom = 1.0 / (va + vb + vc)
-    v, w = vb * denom, vc * denom
-    return float(np.linalg.norm(p - (a + ab * v + ac * w)))
+def _point_segments(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (N, F) from points p (N, 1, 3) to segments a-b (F, 3)."""
+    d = b - a
+    t = np.clip(np.einsum("nfk,fk->nf", p - a, d) / np.einsum("fk,fk->f", d, d), 0.0, 1.0)
+    return np.linalg.norm(p - a - t[..., None] * d, axis=-1)
+
+
+def _point_triangles(p: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Least distance from points p (N, 3) to triangles (F, 3, 3): to the plane where the
+    foot of the perpendicular falls inside the triangle, else to the nearest edge."""
+    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+    n = np.cross(b - a, c - a)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    x = p[:, None, :]
+    height = np.einsum("nfk,fk->nf", x - a, n)
+    foot = x - height[..., None] * n
+    inside = np.ones(height.shape, dtype=bool)
+    for u, v in ((a, b), (b, c), (c, a)):
+        inside &= np.einsum("nfk,fk->nf", np.cross(v - u, foot - u), n) >= 0.0
+    edges = np.minimum(
+        np.minimum(_point_segments(x, a, b), _point_segments(x, b, c)), _point_segments(x, c, a)
+    )
+    out: np.ndarray = np.where(inside, np.abs(height), edges).min(axis=1)
+    return out

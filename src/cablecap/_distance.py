@@ -20,11 +20,11 @@ Methods, all exact (no sampling):
 
 - segment-segment: the clamped closest-points algorithm (Ericson, *Real-Time Collision
   Detection*, 5.1.9), robust to parallel segments (any closest pair is taken there);
-- segment-box: the squared distance along the segment is piecewise quadratic in its
-  parameter, with breakpoints where the segment crosses the box's face planes; the
-  minimum of each piece is closed-form. Inside, the signed distance is piecewise linear
-  and its minimum lies at one of its kinks (a coordinate crossing 0 or two faces'
-  distances equal). The minimum over those 24 candidates is the exact minimum;
+- segment-box: the squared distance along the segment is convex and piecewise quadratic
+  in its parameter, with knots where the segment crosses the box's face planes; the sign
+  of its derivative at the knots brackets the minimizer in one piece, whose minimum is
+  closed-form. Inside, the signed distance is piecewise linear and its minimum lies at
+  one of its kinks (a coordinate crossing 0 or two faces' distances equal): exact;
 - segment-cylinder and segment-convex mesh: golden-section search of the signed distance
   along the segment, which is convex (the signed distance of a convex set is convex) and
   1-Lipschitz, so after :data:`GOLDEN_STEPS` steps the value is within
@@ -100,34 +100,56 @@ def box_sd(p: Array, h: Array) -> Array:
     return norm(jnp.maximum(q, 0.0)) + jnp.minimum(jnp.max(q, axis=0), 0.0)
 
 
-def segment_box(a: Array, b: Array, h: Array) -> Array:
-    """Least signed distance over segments a-b of axis-aligned boxes of half sizes h."""
+def segment_box(a: Array, b: Array, h: Array, inside: bool = True) -> Array:
+    """Least signed distance over segments a-b of axis-aligned boxes of half sizes h.
+
+    Apart: the squared distance f(t) along the segment is convex, C1 and quadratic
+    between the knots where a coordinate crosses a face plane; f' is monotone, so the
+    minimizer lies between the last knot where f' <= 0 and the first where f' > 0 (no
+    sorting), where the quadratic's minimum is closed-form. Inside: the signed distance
+    is max_i |p_i(t)| - h_i, convex and piecewise linear, least at one of its 15 kinks or
+    an end. ``inside=False`` skips the second part (for segments known to be apart)."""
     d = b - a
-    ts = [jnp.zeros_like(a[0]), jnp.ones_like(a[0])]
-    # Breakpoints: where a coordinate crosses a face plane.
-    cross = [_ratio(sign * h[i] - a[i], d[i]) for i in range(3) for sign in (1.0, -1.0)]
-    knots = jnp.sort(jnp.clip(jnp.stack([*ts, *cross]), 0.0, 1.0), axis=0)
-    cands = [*ts]
-    for k in range(knots.shape[0] - 1):
-        lo, hi = knots[k], knots[k + 1]
-        mid = a + 0.5 * (lo + hi) * d
-        # On this piece each coordinate is beyond +h, beyond -h or between: its excess is
-        # a - sign h + t d (or 0), and the squared distance a quadratic in t.
-        sign = jnp.where(mid > h, 1.0, jnp.where(mid < -h, -1.0, 0.0))
-        alpha, beta = (a - sign * h) * (sign != 0.0), d * (sign != 0.0)
-        t = jnp.clip(_ratio(-dot(alpha, beta), dot(beta, beta)), lo, hi)
-        cands.append(jnp.where(dot(beta, beta) > 0.0, t, lo))
-    # Inside: kinks of max_i |p_i(t)| - h_i.
-    cands += [_ratio(-a[i], d[i]) for i in range(3)]
+    zero, one = jnp.zeros_like(a[0]), jnp.ones_like(a[0])
+    knots = [zero, one]
+    knots += [
+        jnp.clip(_ratio(sg * h[i] - a[i], d[i]), 0.0, 1.0) for i in range(3) for sg in (1, -1)
+    ]
+
+    def slope(t: Array) -> Array:  # f'(t) / 2
+        p = a + t * d
+        return dot(p - jnp.clip(p, -h, h), d)
+
+    lo, hi = zero, one
+    for t in knots:
+        down = slope(t) <= 0.0
+        lo = jnp.where(down, jnp.maximum(lo, t), lo)
+        hi = jnp.where(down, hi, jnp.minimum(hi, t))
+    hi = jnp.maximum(hi, lo)
+    mid = a + 0.5 * (lo + hi) * d
+    # Between lo and hi each coordinate stays beyond +h, beyond -h or between: its excess
+    # is a - sign h + t d (or 0), the squared distance a quadratic in t.
+    sign = jnp.where(mid > h, 1.0, jnp.where(mid < -h, -1.0, 0.0))
+    alpha, beta = (a - sign * h) * (sign != 0.0), d * (sign != 0.0)
+    t = jax.lax.stop_gradient(jnp.clip(_ratio(-dot(alpha, beta), dot(beta, beta)), lo, hi))
+    p = a + t * d
+    apart = norm(p - jnp.clip(p, -h, h))
+    if not inside:
+        return apart
+    # Inside candidates, not held fixed: the minimum sits at a kink where two faces'
+    # distances are equal, which moves with the segment (no envelope theorem there).
+    cands = [zero, one] + [_ratio(-a[i], d[i]) for i in range(3)]
     for i, j in itertools.combinations(range(3), 2):
         for si, sj in itertools.product((1.0, -1.0), repeat=2):
             num = si * a[i] - sj * a[j] - h[i] + h[j]
             cands.append(_ratio(-num, si * d[i] - sj * d[j]))
-    # Not held fixed: inside, the minimum sits at a kink, where two faces' distances are
-    # equal, and moves with the segment (the envelope theorem does not apply there).
-    t = jnp.clip(jnp.stack(cands), 0.0, 1.0)
-    p = a[:, None] + t * d[:, None]
-    return jnp.min(box_sd(p, h[:, None]), axis=0)
+    depth = None
+    for t in cands:
+        p = a + jnp.clip(t, 0.0, 1.0) * d
+        m = jnp.max(jnp.abs(p) - h, axis=0)
+        depth = m if depth is None else jnp.minimum(depth, m)
+    assert depth is not None
+    return jnp.where(depth < 0.0, depth, apart)
 
 
 def cylinder_sd(p: Array, length: Array | float, radius: Array | float) -> Array:
@@ -207,22 +229,35 @@ BOX_EDGES = np.array(
 def sat_depth(ra: Array, ha: Array, rb: Array, hb: Array, delta: Array) -> Array:
     """Greatest separation over the separating axis theorem's 15 axes of two boxes (axes
     the columns of ``ra``, ``rb`` (3, 3, ...), half sizes ``ha``, ``hb`` (3, ...), centre
-    offset ``delta`` (3, ...)): positive when apart (a lower bound of the distance),
-    minus the penetration depth when overlapping."""
-    axes = [ra[:, i] for i in range(3)] + [rb[:, i] for i in range(3)]
-    for i in range(3):
-        for j in range(3):
-            axes.append(jnp.cross(ra[:, i], rb[:, j], axis=0))
+    offset ``delta`` (3, ...), B's centre minus A's): positive when apart (a lower bound of
+    the distance), minus the penetration depth when overlapping.
+
+    In A's frame (Gottschalk's OBB test): with C = ra^T rb and t = ra^T delta, axis A_i
+    separates by |t_i| - ha_i - sum_j hb_j |C_ij|, axis B_j likewise, and axis A_i x B_j
+    by the same with the cross product's projections, divided by its length
+    sqrt(1 - C_ij^2) (a degenerate one, parallel edges, separates nothing the faces miss).
+    """
+    c = jnp.einsum("ki...,kj...->ij...", ra, rb)
+    ac = jnp.abs(c)
+    t = jnp.einsum("ki...,k...->i...", ra, delta)
     seps = []
-    for axis in axes:
-        length = norm(axis)
-        ok = length > 1e-9
-        unit = axis / jnp.where(ok, length, 1.0)
-        reach = jnp.sum(jnp.stack([ha[i] * jnp.abs(dot(unit, ra[:, i])) for i in range(3)]), 0)
-        reach = reach + jnp.sum(
-            jnp.stack([hb[i] * jnp.abs(dot(unit, rb[:, i])) for i in range(3)]), 0
-        )
-        sep = jnp.abs(dot(unit, delta)) - reach
-        # A degenerate cross product (parallel edges) separates nothing the faces miss.
-        seps.append(jnp.where(ok, sep, -jnp.inf))
-    return jnp.max(jnp.stack(seps), axis=0)
+    for i in range(3):
+        seps.append(jnp.abs(t[i]) - ha[i] - sum(hb[j] * ac[i, j] for j in range(3)))
+    for j in range(3):
+        tb = sum(c[i, j] * t[i] for i in range(3))
+        seps.append(jnp.abs(tb) - hb[j] - sum(ha[i] * ac[i, j] for i in range(3)))
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            proj = jnp.abs(t[i2] * c[i1, j] - t[i1] * c[i2, j])
+            reach = (
+                ha[i1] * ac[i2, j] + ha[i2] * ac[i1, j] + hb[j1] * ac[i, j2] + hb[j2] * ac[i, j1]
+            )
+            sq = 1.0 - c[i, j] * c[i, j]
+            ok = sq > 1e-12
+            seps.append(jnp.where(ok, (proj - reach) / jnp.sqrt(jnp.where(ok, sq, 1.0)), -jnp.inf))
+    out = seps[0]
+    for x in seps[1:]:
+        out = jnp.maximum(out, x)
+    return out

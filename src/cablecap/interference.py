@@ -373,9 +373,10 @@ def _box_box(box: Box, rot: Array, origin: Array, ob: Box) -> Array:
     cb = jnp.asarray(np.asarray(ob.center)[:, None] + ob.matrix @ g.box_corners(hb).T)
     in_a = _local(box.matrix, box.center, _to_link(rot, origin, cb[:, :, None] + 0.0 * in_b))
     i, j = g.BOX_EDGES[:, 0], g.BOX_EDGES[:, 1]
+    # Only read where the boxes are apart (sat > 0): every edge is outside the other box.
     edges = jnp.minimum(
-        jnp.min(g.segment_box(in_b[:, i], in_b[:, j], _col(hb, 3)), axis=0),
-        jnp.min(g.segment_box(in_a[:, i], in_a[:, j], _col(ha, 3)), axis=0),
+        jnp.min(g.segment_box(in_b[:, i], in_b[:, j], _col(hb, 3), inside=False), axis=0),
+        jnp.min(g.segment_box(in_a[:, i], in_a[:, j], _col(ha, 3), inside=False), axis=0),
     )
     axes_a = jnp.einsum("ijb,jk->ikb", rot, jnp.asarray(box.matrix))
     centre_a = _to_world(rot, origin, _col(box.center, 3) + jnp.zeros((3, 1, B)))[:, 0]

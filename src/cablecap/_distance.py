@@ -23,16 +23,18 @@ Methods, all exact (no sampling):
 - segment-box: the squared distance along the segment is convex and piecewise quadratic
   in its parameter, with knots where the segment crosses the box's face planes; the sign
   of its derivative at the knots brackets the minimizer in one piece, whose minimum is
-  closed-form. Inside, the signed distance is piecewise linear and its minimum lies at
-  one of its kinks (a coordinate crossing 0 or two faces' distances equal): exact;
+  closed-form. Inside, the signed distance is the upper envelope of six lines, whose
+  least value is the greatest over 9 rising-falling pairs of their crossing (Helly's
+  theorem in one dimension): exact;
 - segment-cylinder and segment-convex mesh: golden-section search of the signed distance
   along the segment, which is convex (the signed distance of a convex set is convex) and
   1-Lipschitz, so after :data:`GOLDEN_STEPS` steps the value is within
   ``0.618**GOLDEN_STEPS`` (4e-13) times the segment's length of the minimum: a proven
   stop, not a tolerance test;
-- box-box: apart, the closest points of two boxes can be taken on an edge of one of them,
-  so the distance is the least of the 24 edge-box distances; overlapping, the separating
-  axis theorem's 15 axes give the exact penetration depth (the least translation).
+- box-box (:mod:`cablecap.interference`): apart, a closest pair of two boxes can be taken
+  on an edge of the first or at a corner of the second, so the distance is the least of
+  12 edge-box and 8 point-box distances; overlapping, the separating axis theorem's 15
+  axes give the exact penetration depth (the least translation), :func:`sat_depth`.
 """
 
 from __future__ import annotations
@@ -53,6 +55,10 @@ _INVPHI = (np.sqrt(5.0) - 1.0) / 2.0
 
 
 def dot(a: Array, b: Array) -> Array:
+    """a . b over the first axis. A reduction, not three products written out: XLA's CPU
+    fusion duplicates an elementwise producer into each consumer, and the written-out form
+    recomputed the shared terms (measured 10x slower on segment_box); a reduction is a
+    boundary that keeps each term computed once."""
     return jnp.sum(a * b, axis=0)
 
 
@@ -107,14 +113,15 @@ def segment_box(a: Array, b: Array, h: Array, inside: bool = True) -> Array:
     between the knots where a coordinate crosses a face plane; f' is monotone, so the
     minimizer lies between the last knot where f' <= 0 and the first where f' > 0 (no
     sorting), where the quadratic's minimum is closed-form. Inside: the signed distance
-    is max_i |p_i(t)| - h_i, convex and piecewise linear, least at one of its 15 kinks or
-    an end. ``inside=False`` skips the second part (for segments known to be apart)."""
+    is max_i |p_i(t)| - h_i, the upper envelope of six lines, least where a rising line
+    crosses a falling one or at an end. ``inside=False`` skips the second part (for
+    segments known to be apart)."""
     d = b - a
     zero, one = jnp.zeros_like(a[0]), jnp.ones_like(a[0])
+    # Reciprocals once (a zero direction gives 0: a spurious knot or candidate at t = 0).
+    inv = [_ratio(jnp.ones_like(d[i]), d[i]) for i in range(3)]
     knots = [zero, one]
-    knots += [
-        jnp.clip(_ratio(sg * h[i] - a[i], d[i]), 0.0, 1.0) for i in range(3) for sg in (1, -1)
-    ]
+    knots += [jnp.clip((sg * h[i] - a[i]) * inv[i], 0.0, 1.0) for i in range(3) for sg in (1, -1)]
 
     def slope(t: Array) -> Array:  # f'(t) / 2
         p = a + t * d
@@ -136,19 +143,23 @@ def segment_box(a: Array, b: Array, h: Array, inside: bool = True) -> Array:
     apart = norm(p - jnp.clip(p, -h, h))
     if not inside:
         return apart
-    # Inside candidates, not held fixed: the minimum sits at a kink where two faces'
-    # distances are equal, which moves with the segment (no envelope theorem there).
-    cands = [zero, one] + [_ratio(-a[i], d[i]) for i in range(3)]
-    for i, j in itertools.combinations(range(3), 2):
-        for si, sj in itertools.product((1.0, -1.0), repeat=2):
-            num = si * a[i] - sj * a[j] - h[i] + h[j]
-            cands.append(_ratio(-num, si * d[i] - sj * d[j]))
-    depth = None
-    for t in cands:
-        p = a + jnp.clip(t, 0.0, 1.0) * d
-        m = jnp.max(jnp.abs(p) - h, axis=0)
-        depth = m if depth is None else jnp.minimum(depth, m)
-    assert depth is not None
+    # Inside: max_i |p_i(t)| - h_i is the upper envelope of six lines, per axis one rising
+    # (s_i p_i - h_i, s_i the sign of d_i) and one falling. By Helly's theorem on the line,
+    # the least value over [0, 1] of a maximum of convex functions is the greatest over
+    # pairs of the least value of the pair's maximum, and only a rising line against a
+    # falling one (least where they cross, clamped) or a single line (at an end) can
+    # bind: 9 crossings, no search. The crossing moves with the segment, and so does the
+    # derivative (not held fixed: no envelope theorem at a kink).
+    sgn = jnp.where(d >= 0.0, 1.0, -1.0)
+    slope_abs = jnp.abs(d)
+    rise0 = sgn * a - h  # rising lines at t = 0; falling ones: -sgn a - h - |d| t
+    fall0 = -sgn * a - h
+    depth = jnp.maximum(jnp.max(rise0, axis=0), jnp.max(fall0 - slope_abs, axis=0))
+    for i in range(3):
+        for j in range(3):
+            t = jnp.clip(_ratio(fall0[j] - rise0[i], slope_abs[i] + slope_abs[j]), 0.0, 1.0)
+            pair = jnp.maximum(rise0[i] + slope_abs[i] * t, fall0[j] - slope_abs[j] * t)
+            depth = jnp.maximum(depth, pair)
     return jnp.where(depth < 0.0, depth, apart)
 
 

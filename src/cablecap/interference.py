@@ -363,8 +363,8 @@ def _shape_obstacle(shape: Shape, rot: Array, origin: Array, ob: Shape) -> Array
 
 
 def _box_box(box: Box, rot: Array, origin: Array, ob: Box) -> Array:
-    """Signed clearance (B,) of a box on a link and a box obstacle (module docstring of
-    :mod:`cablecap._distance`): edges against boxes apart, the 15 axes overlapping."""
+    """Signed clearance (B,) of a box on a link and a box obstacle: A's edges and B's
+    corners against the other box apart, the 15 separating axes overlapping."""
     B = origin.shape[-1]
     ha, hb = np.asarray(box.size) / 2, np.asarray(ob.size) / 2
     ca = np.asarray(box.center)[:, None] + box.matrix @ g.box_corners(ha).T  # link frame
@@ -373,17 +373,19 @@ def _box_box(box: Box, rot: Array, origin: Array, ob: Box) -> Array:
     cb = jnp.asarray(np.asarray(ob.center)[:, None] + ob.matrix @ g.box_corners(hb).T)
     in_a = _local(box.matrix, box.center, _to_link(rot, origin, cb[:, :, None] + 0.0 * in_b))
     i, j = g.BOX_EDGES[:, 0], g.BOX_EDGES[:, 1]
-    # Only read where the boxes are apart (sat > 0): every edge is outside the other box.
-    edges = jnp.minimum(
-        jnp.min(g.segment_box(in_b[:, i], in_b[:, j], _col(hb, 3), inside=False), axis=0),
-        jnp.min(g.segment_box(in_a[:, i], in_a[:, j], _col(ha, 3), inside=False), axis=0),
-    )
+    # Only read where the boxes are apart (sat > 0): the closest pair of two polytopes
+    # can then be taken on an edge of A or at a vertex of B (face-vertex, edge-edge and
+    # every degenerate case included), so A's 12 edges against B and B's 8 corners
+    # against A give the distance exactly.
+    edges = jnp.min(g.segment_box(in_b[:, i], in_b[:, j], _col(hb, 3), inside=False), axis=0)
+    corners = jnp.min(g.norm(in_a - jnp.clip(in_a, -_col(ha, 3), _col(ha, 3))), axis=0)
+    apart = jnp.minimum(edges, corners)
     axes_a = jnp.einsum("ijb,jk->ikb", rot, jnp.asarray(box.matrix))
     centre_a = _to_world(rot, origin, _col(box.center, 3) + jnp.zeros((3, 1, B)))[:, 0]
     delta = _col(ob.center, 2) - centre_a
     axes_b = jnp.asarray(ob.matrix)[:, :, None] + jnp.zeros((3, 3, B))
     sat = g.sat_depth(axes_a, _col(ha, 2), axes_b, _col(hb, 2), delta)
-    return jnp.where(sat > 0.0, edges, sat)
+    return jnp.where(sat > 0.0, apart, sat)
 
 
 def _pulley_tangent(robot: Robot, c: int, b: Array) -> Array:

@@ -39,6 +39,7 @@ Methods, all exact (no sampling):
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable
 
@@ -83,21 +84,31 @@ def point_segment(p: Array, a: Array, b: Array) -> Array:
 
 
 def segment_segment(p1: Array, q1: Array, p2: Array, q2: Array) -> Array:
-    """Distance between segments p1-q1 and p2-q2 (Ericson 5.1.9, clamped, parallel-safe)."""
-    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e, f = dot(d1, d1), dot(d2, d2), dot(d2, r)
-    c, b = dot(d1, r), dot(d1, d2)
+    """Distance between segments p1-q1 and p2-q2 (Ericson 5.1.9, clamped, parallel-safe),
+    coordinate by coordinate on materialized inputs (see :func:`segment_box`)."""
+    p1, q1, p2, q2 = jax.lax.optimization_barrier((p1, q1, p2, q2))
+    d1 = [q1[k] - p1[k] for k in range(3)]
+    d2 = [q2[k] - p2[k] for k in range(3)]
+    r = [p1[k] - p2[k] for k in range(3)]
+
+    def dot3(x: list[Array], y: list[Array]) -> Array:
+        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+    a, e, f = dot3(d1, d1), dot3(d2, d2), dot3(d2, r)
+    c, b = dot3(d1, r), dot3(d1, d2)
     denom = a * e - b * b
     # Parallel (denom ~ 0 relative to a e): any s is on a closest pair; take s = 0.
     parallel = denom <= 1e-14 * a * e
     s = jnp.where(parallel, 0.0, jnp.clip(_ratio(b * f - c * e, denom), 0.0, 1.0))
-    tn = b * s + f
-    t = _ratio(tn, e)
+    t = _ratio(b * s + f, e)
     s = jnp.where(t < 0.0, jnp.clip(_ratio(-c, a), 0.0, 1.0), s)
     s = jnp.where(t > 1.0, jnp.clip(_ratio(b - c, a), 0.0, 1.0), s)
     t = jnp.clip(t, 0.0, 1.0)
     s, t = jax.lax.stop_gradient(s), jax.lax.stop_gradient(t)
-    return norm(p1 + s * d1 - p2 - t * d2)
+    gap = [r[k] + s * d1[k] - t * d2[k] for k in range(3)]
+    sq = dot3(gap, gap)
+    pos = sq > 0.0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
 
 
 def box_sd(p: Array, h: Array) -> Array:
@@ -115,32 +126,42 @@ def segment_box(a: Array, b: Array, h: Array, inside: bool = True) -> Array:
     sorting), where the quadratic's minimum is closed-form. Inside: the signed distance
     is max_i |p_i(t)| - h_i, the upper envelope of six lines, least where a rising line
     crosses a falling one or at an end. ``inside=False`` skips the second part (for
-    segments known to be apart)."""
-    d = b - a
-    zero, one = jnp.zeros_like(a[0]), jnp.ones_like(a[0])
-    # Reciprocals once (a zero direction gives 0: a spurious knot or candidate at t = 0).
-    inv = [_ratio(jnp.ones_like(d[i]), d[i]) for i in range(3)]
-    knots = [zero, one]
-    knots += [jnp.clip((sg * h[i] - a[i]) * inv[i], 0.0, 1.0) for i in range(3) for sg in (1, -1)]
+    segments known to be apart).
 
-    def slope(t: Array) -> Array:  # f'(t) / 2
-        p = a + t * d
-        return dot(p - jnp.clip(p, -h, h), d)
+    Written coordinate by coordinate on materialized inputs: XLA's CPU fusion recomputes
+    a fused producer for every slice taken of it, so the inputs are materialized once
+    (``optimization_barrier``) and every later operation is elementwise, one loop."""
+    a, b, h = jax.lax.optimization_barrier((a, b, jnp.broadcast_to(h, a.shape)))
+    ax, dx, hx = [a[i] for i in range(3)], [b[i] - a[i] for i in range(3)], [h[i] for i in range(3)]
+    zero, one = jnp.zeros_like(ax[0]), jnp.ones_like(ax[0])
+    # Reciprocals once (a zero direction gives 0: a spurious knot at t = 0).
+    inv = [_ratio(one, dx[i]) for i in range(3)]
+    knots = [zero, one]
+    knots += [jnp.clip((sg * hx[i] - ax[i]) * inv[i], 0.0, 1.0) for i in range(3) for sg in (1, -1)]
+
+    def excess(t: Array, i: int) -> Array:
+        p = ax[i] + t * dx[i]
+        return p - jnp.clip(p, -hx[i], hx[i])
 
     lo, hi = zero, one
     for t in knots:
-        down = slope(t) <= 0.0
+        down = sum(excess(t, i) * dx[i] for i in range(3)) <= 0.0  # f'(t) / 2 <= 0
         lo = jnp.where(down, jnp.maximum(lo, t), lo)
         hi = jnp.where(down, hi, jnp.minimum(hi, t))
     hi = jnp.maximum(hi, lo)
-    mid = a + 0.5 * (lo + hi) * d
     # Between lo and hi each coordinate stays beyond +h, beyond -h or between: its excess
     # is a - sign h + t d (or 0), the squared distance a quadratic in t.
-    sign = jnp.where(mid > h, 1.0, jnp.where(mid < -h, -1.0, 0.0))
-    alpha, beta = (a - sign * h) * (sign != 0.0), d * (sign != 0.0)
-    t = jax.lax.stop_gradient(jnp.clip(_ratio(-dot(alpha, beta), dot(beta, beta)), lo, hi))
-    p = a + t * d
-    apart = norm(p - jnp.clip(p, -h, h))
+    num, den = zero, zero
+    for i in range(3):
+        mid = ax[i] + 0.5 * (lo + hi) * dx[i]
+        sign = jnp.where(mid > hx[i], 1.0, jnp.where(mid < -hx[i], -1.0, 0.0))
+        on = sign != 0.0
+        num = num + jnp.where(on, (ax[i] - sign * hx[i]) * dx[i], 0.0)
+        den = den + jnp.where(on, dx[i] * dx[i], 0.0)
+    t = jax.lax.stop_gradient(jnp.clip(_ratio(-num, den), lo, hi))
+    sq = sum(excess(t, i) ** 2 for i in range(3))
+    pos = sq > 0.0
+    apart = jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
     if not inside:
         return apart
     # Inside: max_i |p_i(t)| - h_i is the upper envelope of six lines, per axis one rising
@@ -150,15 +171,16 @@ def segment_box(a: Array, b: Array, h: Array, inside: bool = True) -> Array:
     # falling one (least where they cross, clamped) or a single line (at an end) can
     # bind: 9 crossings, no search. The crossing moves with the segment, and so does the
     # derivative (not held fixed: no envelope theorem at a kink).
-    sgn = jnp.where(d >= 0.0, 1.0, -1.0)
-    slope_abs = jnp.abs(d)
-    rise0 = sgn * a - h  # rising lines at t = 0; falling ones: -sgn a - h - |d| t
-    fall0 = -sgn * a - h
-    depth = jnp.maximum(jnp.max(rise0, axis=0), jnp.max(fall0 - slope_abs, axis=0))
+    slope = [jnp.abs(dx[i]) for i in range(3)]
+    rise0 = [jnp.where(dx[i] >= 0.0, ax[i], -ax[i]) - hx[i] for i in range(3)]
+    fall0 = [jnp.where(dx[i] >= 0.0, -ax[i], ax[i]) - hx[i] for i in range(3)]
+    depth = functools.reduce(
+        jnp.maximum, [*rise0, *(f - k for f, k in zip(fall0, slope, strict=True))]
+    )
     for i in range(3):
         for j in range(3):
-            t = jnp.clip(_ratio(fall0[j] - rise0[i], slope_abs[i] + slope_abs[j]), 0.0, 1.0)
-            pair = jnp.maximum(rise0[i] + slope_abs[i] * t, fall0[j] - slope_abs[j] * t)
+            t = jnp.clip(_ratio(fall0[j] - rise0[i], slope[i] + slope[j]), 0.0, 1.0)
+            pair = jnp.maximum(rise0[i] + slope[i] * t, fall0[j] - slope[j] * t)
             depth = jnp.maximum(depth, pair)
     return jnp.where(depth < 0.0, depth, apart)
 
@@ -248,9 +270,10 @@ def sat_depth(ra: Array, ha: Array, rb: Array, hb: Array, delta: Array) -> Array
     by the same with the cross product's projections, divided by its length
     sqrt(1 - C_ij^2) (a degenerate one, parallel edges, separates nothing the faces miss).
     """
-    c = jnp.einsum("ki...,kj...->ij...", ra, rb)
+    # Products and sums, not einsums (see cablecap.interference._to_link).
+    c = jnp.sum(ra[:, :, None] * rb[:, None, :], axis=0)
     ac = jnp.abs(c)
-    t = jnp.einsum("ki...,k...->i...", ra, delta)
+    t = jnp.sum(ra * delta[:, None], axis=0)
     seps = []
     for i in range(3):
         seps.append(jnp.abs(t[i]) - ha[i] - sum(hb[j] * ac[i, j] for j in range(3)))

@@ -273,7 +273,11 @@ def _axis_frame(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[np.ndarray,
 
 def _local(rot: np.ndarray, origin: object, x: Array) -> Array:
     """Points x (3, ...) in the frame of constant rotation ``rot`` and ``origin``."""
-    return jnp.einsum("ji,j...->i...", jnp.asarray(rot), x - _col(origin, x.ndim))
+    diff = x - _col(origin, x.ndim)
+    if np.allclose(rot, np.eye(3), rtol=0.0, atol=0.0):  # most shapes: no product at all
+        return diff
+    # Products and a sum, not an einsum (see _to_link).
+    return jnp.sum(_col(rot, x.ndim) * diff[:, None], axis=0)
 
 
 def point_sd(shape: Shape, p: Array) -> Array:
@@ -314,13 +318,20 @@ def segment_sd(shape: Shape, a: Array, b: Array) -> Array:
 
 
 def _to_link(rot: Array, origin: Array, x: Array) -> Array:
-    """World points x (3, n, B) in a link frame (rot (3, 3, B), origin (3, B))."""
-    return jnp.einsum("jib,jnb->inb", rot, x - origin[:, None])
+    """World points x (3, n, B) in a link frame (rot (3, 3, B), origin (3, B)).
+
+    Written out on materialized inputs, not an einsum: XLA's CPU backend runs a dot with a
+    trailing batch axis as thousands of 3x3 products, and its fusion recomputes a fused
+    producer for each slice taken of it (see :func:`cablecap._distance.segment_box`)."""
+    diff, rot = jax.lax.optimization_barrier((x - origin[:, None], rot))
+    return jnp.stack(
+        [sum(rot[j, i][None] * diff[j] for j in range(3)) for i in range(3)]  # type: ignore[misc]
+    )
 
 
 def _to_world(rot: Array, origin: Array, x: Array) -> Array:
     """Link-frame points x (3, n, B) or constants (3, n, 1) in the world frame."""
-    return jnp.einsum("ijb,jnb->inb", rot, x) + origin[:, None]
+    return jnp.sum(rot[:, :, None, :] * x[None], axis=1) + origin[:, None]
 
 
 def _shape_obstacle(shape: Shape, rot: Array, origin: Array, ob: Shape) -> Array:
@@ -343,7 +354,7 @@ def _shape_obstacle(shape: Shape, rot: Array, origin: Array, ob: Shape) -> Array
             across = g.norm(unit - g.dot(unit, u) * u)
             return jnp.minimum(height(wa), height(wb)) - shape.radius * across
         if isinstance(shape, Box):
-            axes = jnp.einsum("ijb,jk->ikb", rot, jnp.asarray(shape.matrix))
+            axes = jnp.sum(rot[:, :, None, :] * jnp.asarray(shape.matrix)[None, :, :, None], axis=1)
             reach = sum(shape.size[i] / 2 * jnp.abs(g.dot(unit, axes[:, i])) for i in range(3))
             return height(world(shape.center)) - reach
         assert isinstance(shape, ConvexMesh)
@@ -380,7 +391,7 @@ def _box_box(box: Box, rot: Array, origin: Array, ob: Box) -> Array:
     edges = jnp.min(g.segment_box(in_b[:, i], in_b[:, j], _col(hb, 3), inside=False), axis=0)
     corners = jnp.min(g.norm(in_a - jnp.clip(in_a, -_col(ha, 3), _col(ha, 3))), axis=0)
     apart = jnp.minimum(edges, corners)
-    axes_a = jnp.einsum("ijb,jk->ikb", rot, jnp.asarray(box.matrix))
+    axes_a = jnp.sum(rot[:, :, None, :] * jnp.asarray(box.matrix)[None, :, :, None], axis=1)
     centre_a = _to_world(rot, origin, _col(box.center, 3) + jnp.zeros((3, 1, B)))[:, 0]
     delta = _col(ob.center, 2) - centre_a
     axes_b = jnp.asarray(ob.matrix)[:, :, None] + jnp.zeros((3, 3, B))

@@ -324,9 +324,7 @@ def _to_link(rot: Array, origin: Array, x: Array) -> Array:
     trailing batch axis as thousands of 3x3 products, and its fusion recomputes a fused
     producer for each slice taken of it (see :func:`cablecap._distance.segment_box`)."""
     diff, rot = jax.lax.optimization_barrier((x - origin[:, None], rot))
-    return jnp.stack(
-        [sum(rot[j, i][None] * diff[j] for j in range(3)) for i in range(3)]  # type: ignore[misc]
-    )
+    return jnp.stack([sum(rot[j, i][None] * diff[j] for j in range(3)) for i in range(3)])
 
 
 def _to_world(rot: Array, origin: Array, x: Array) -> Array:
@@ -419,8 +417,12 @@ def _pulley_tangent(robot: Robot, c: int, b: Array) -> Array:
 
 
 def _kernel(robot: Robot, q: Array, plan: _Plan) -> Array:
-    """Clearances (P, B) at poses q (d, B), batch last."""
-    qs = list(q)
+    """Clearances (P, B) at poses q (d, B), batch last.
+
+    The poses and the result are materialized (``optimization_barrier``): callers hand q
+    in and take the result out batch first, and XLA fused those transposes into the
+    kernel's loops, striding every access (measured 2.3x slower)."""
+    qs = list(jax.lax.optimization_barrier(q))
     rots, origins = frames(robot, qs)
     like = qs[0]
     rot = [s.stack_mat(r, like) for r in rots]
@@ -450,7 +452,8 @@ def _kernel(robot: Robot, q: Array, plan: _Plan) -> Array:
         out.append(jnp.where(attached, ATTACHED_TOLERANCE + value, value - radius))
     for k, sh, ob in plan.shape_pairs:
         out.append(_shape_obstacle(sh, rot[k], org[k], ob)[None])
-    return jnp.concatenate(out, axis=0)
+    done: Array = jax.lax.optimization_barrier(jnp.concatenate(out, axis=0))
+    return done
 
 
 # --------------------------------------------------------------------------- the API

@@ -613,3 +613,17 @@ def test_bad_toml_cable_diameter(tmp_path: Path) -> None:
         LoadError, match=r"bad.toml: cable 1 \('a'\): cable 'a': diameter must be >= 0"
     ):
         cablecap.load(path)
+
+
+def test_cli_convert_keeps_the_geometry(tmp_path: Path) -> None:
+    """``cablecap convert`` goes through :func:`cablecap.save`: shapes, obstacles and
+    diameters survive it."""
+    from typer.testing import CliRunner
+
+    from cablecap.cli import app
+
+    robot = spatial((PLATFORM,), OBSTACLES)
+    src = cablecap.save(robot, tmp_path / "a.toml")
+    result = CliRunner().invoke(app, ["convert", str(src), str(tmp_path / "b.toml")])
+    assert result.exit_code == 0, result.output
+    assert cablecap.load(tmp_path / "b.toml") == robot

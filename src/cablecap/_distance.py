@@ -35,6 +35,13 @@ Methods, all exact (no sampling):
   on an edge of the first or at a corner of the second, so the distance is the least of
   12 edge-box and 8 point-box distances; overlapping, the separating axis theorem's 15
   axes give the exact penetration depth (the least translation), :func:`sat_depth`.
+
+Speed (XLA's CPU backend, measured by its cost analysis): the hot kernels,
+:func:`segment_segment` and :func:`segment_box`, materialize their inputs
+(``optimization_barrier``) and then work coordinate by coordinate. XLA's fusion
+recomputes a fused producer for every slice taken of it, and a reduction over the size-3
+axis ends a fusion: the first form moved 128 KB per pose of the benchmark robot
+(``benchmarks/bench_interference.py``), this one 15 KB, at 4 times the speed.
 """
 
 from __future__ import annotations

@@ -34,7 +34,13 @@ the kernels of :mod:`cablecap._distance`), except for two combinations computed 
 golden-section search with a proven stop (segments against cylinders and convex meshes,
 error below 4e-13 of the segment's length). A link shape and an obstacle that are both
 among Cylinder, Box and ConvexMesh (a box with a box excepted) have no kernel yet: such a
-robot is refused by :func:`clearances` with a :class:`~cablecap.ModelError`.
+robot is refused by :func:`clearances` with a :class:`~cablecap.ModelError`. The
+derivative is exact wherever the value is smooth, but for a segment inside a cylinder or
+a mesh, where it is one-sided (:mod:`cablecap._distance`). Not checked: two links'
+shapes against each other, springs, and the wrapped arc on a pulley.
+
+:func:`traced_clearances` is the same computation as a JAX function of q, to
+differentiate or to fold into a caller's program; :func:`pairs` lists a robot's pairs.
 """
 
 from __future__ import annotations

@@ -145,25 +145,31 @@ class Clearances:
 
 
 class _Group(NamedTuple):
-    """Segments ``segments`` against one shape (on link ``link``, 0 the world frame):
-    per segment, whether it is attached to the shape, and its radius."""
+    """Segments ``segments`` against one shape: shape ``number`` of link ``link``, or
+    obstacle ``number`` for link 0; per segment, whether it is attached to the shape, and
+    its radius."""
 
-    shape: Shape
     link: int
+    number: int
     segments: tuple[int, ...]
     attached: tuple[bool, ...]
     radii: tuple[float, ...]
 
 
-@dataclass(frozen=True)
-class _Plan:
-    """What a robot's clearance kernel computes, hashable (a compilation key)."""
+class _Plan(NamedTuple):
+    """What a robot's clearance kernel computes: a compilation key made of numbers and
+    strings only (shapes named by index), so that its repr is the same in every process
+    and the compiled program can be kept on disk (:mod:`cablecap._programs`)."""
 
     cable_pairs: tuple[tuple[int, int], ...]
     cable_radii: tuple[tuple[float, float], ...]
     groups: tuple[_Group, ...]
-    shape_pairs: tuple[tuple[int, Shape, Shape], ...]
+    shape_pairs: tuple[tuple[int, int, int], ...]  # link, its shape's index, obstacle
     names: tuple[Pair, ...]
+
+
+def _shape_of(robot: Robot, link: int, index: int) -> Shape:
+    return robot.links[link - 1].shapes[index] if link > 0 else robot.obstacles[index]
 
 
 _End = tuple[int, tuple[float, ...]]
@@ -231,7 +237,7 @@ def _plan(robot: Robot) -> _Plan:
                 for _, ends in segs
             )
         kind = "cable-link" if k > 0 else "cable-obstacle"
-        groups.append(_Group(sh, k, tuple(range(len(segs))), attached, tuple(radius)))
+        groups.append(_Group(k, part.number, tuple(range(len(segs))), attached, tuple(radius)))
         names += [Pair(kind, p, part) for p in parts]
     shape_pairs = []
     for k, sh, part in owners:
@@ -245,7 +251,7 @@ def _plan(robot: Robot) -> _Plan:
                     f"{type(ob).__name__} obstacle ({n}) yet; model one of them as a Sphere, "
                     f"Capsule or HalfSpace (or both as boxes)"
                 )
-            shape_pairs.append((k, sh, ob))
+            shape_pairs.append((k, part.number, n))
             names.append(Pair("link-obstacle", part, Part("obstacle", "", n)))
     return _Plan(
         tuple(cable_pairs), tuple(cable_radii), tuple(groups), tuple(shape_pairs), tuple(names)
@@ -452,11 +458,12 @@ def _kernel(robot: Robot, q: Array, plan: _Plan) -> Array:
         b = jnp.stack([ends[k] for k in idx], axis=1)
         if grp.link > 0:
             a, b = (_to_link(rot[grp.link], org[grp.link], x) for x in (a, b))
-        value = segment_sd(grp.shape, a, b)
+        value = segment_sd(_shape_of(robot, grp.link, grp.number), a, b)
         attached = np.asarray(grp.attached)[:, None]
         radius = np.asarray(grp.radii)[:, None]
         out.append(jnp.where(attached, ATTACHED_TOLERANCE + value, value - radius))
-    for k, sh, ob in plan.shape_pairs:
+    for k, n_shape, n_obstacle in plan.shape_pairs:
+        sh, ob = _shape_of(robot, k, n_shape), _shape_of(robot, 0, n_obstacle)
         out.append(_shape_obstacle(sh, rot[k], org[k], ob)[None])
     done: Array = jax.lax.optimization_barrier(jnp.concatenate(out, axis=0))
     return done

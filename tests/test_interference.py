@@ -627,3 +627,31 @@ def test_cli_convert_keeps_the_geometry(tmp_path: Path) -> None:
     result = CliRunner().invoke(app, ["convert", str(src), str(tmp_path / "b.toml")])
     assert result.exit_code == 0, result.output
     assert cablecap.load(tmp_path / "b.toml") == robot
+
+
+def test_polytope_pairs_match_box_box() -> None:
+    """A box given as a ConvexMesh, on the platform or as the obstacle, gives what the
+    box-box kernel gives, apart and overlapping (the general polytope kernel: edges and
+    vertices apart, the separating axes of faces and edge pairs overlapping)."""
+    rot = tuple(map(tuple, ROT30))
+    plat, obst = Box((0.0, 0.0, 0.0), (0.3, 0.2, 0.1), rot), Box((0.5, 0.5, 0.1), (0.2, 0.2, 0.2))  # type: ignore[arg-type]
+
+    def as_mesh(box: Box) -> ConvexMesh:
+        h = np.asarray(box.size) / 2
+        verts = np.asarray(box.center) + g.box_corners(h) @ box.matrix.T
+        return ConvexMesh(tuple(tuple(float(x) for x in v) for v in verts))
+
+    rng = np.random.default_rng(2)
+    q = np.column_stack(
+        [rng.uniform(0.3, 0.7, (16, 2)), rng.uniform(0.2, 0.5, 16), rng.uniform(-1, 1, (16, 3))]
+    )
+    want = None
+    for platform, obstacle in ((plat, obst), (as_mesh(plat), obst), (plat, as_mesh(obst))):
+        robot = spatial((platform,), (obstacle,))
+        k = next(i for i, p in enumerate(pairs(robot)) if p.kind == "link-obstacle")
+        got = cablecap.clearances(robot, q).values[:, k]
+        if want is None:
+            want = got
+            assert (got < 0).any() and (got > 0).any()
+        else:
+            np.testing.assert_allclose(got, want, atol=1e-9)

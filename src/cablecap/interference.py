@@ -193,9 +193,14 @@ def _same(a: _End, b: _End) -> bool:
 
 
 def _kernel_exists(shape: Shape, obstacle: Shape) -> bool:
-    solid = (Cylinder, Box, ConvexMesh)
-    both = isinstance(shape, solid) and isinstance(obstacle, solid)
-    return not both or (isinstance(shape, Box) and isinstance(obstacle, Box))
+    """Whether a link shape and an obstacle have a kernel: all pairs but a cylinder
+    against a box, a cylinder or a mesh."""
+    return not (
+        isinstance(shape, Cylinder)
+        and isinstance(obstacle, Cylinder | Box | ConvexMesh)
+        or isinstance(obstacle, Cylinder)
+        and isinstance(shape, Box | ConvexMesh)
+    )
 
 
 @functools.lru_cache(maxsize=64)
@@ -379,8 +384,65 @@ def _shape_obstacle(shape: Shape, rot: Array, origin: Array, ob: Shape) -> Array
         ends = [_to_link(rot, origin, _col(c, 3) + jnp.zeros((3, 1, B)))[:, 0] for c in core]
         got = point_sd(shape, ends[0]) if len(ends) == 1 else segment_sd(shape, *ends)
         return got - ob.radius
-    assert isinstance(shape, Box) and isinstance(ob, Box)
-    return _box_box(shape, rot, origin, ob)
+    assert isinstance(shape, Box | ConvexMesh) and isinstance(ob, Box | ConvexMesh)
+    if isinstance(shape, Box) and isinstance(ob, Box):
+        return _box_box(shape, rot, origin, ob)
+    return _polytopes(shape, rot, origin, ob)
+
+
+def _polytope(shape: Box | ConvexMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A box's or a mesh's vertices (n, 3), edges as vertex index pairs (k, 2) and face
+    normals (f, 3), in the frame the shape is given in."""
+    if isinstance(shape, Box):
+        h = np.asarray(shape.size) / 2
+        verts = np.asarray(shape.center) + g.box_corners(h) @ shape.matrix.T
+        return verts, g.BOX_EDGES, shape.matrix.T
+    verts = np.asarray(shape.vertices)
+    index = {tuple(v): k for k, v in enumerate(shape.vertices)}
+    edges = set()
+    for tri in shape.triangles:
+        ids = [index[tuple(float(x) for x in v)] for v in tri]
+        edges |= {tuple(sorted((ids[k], ids[(k + 1) % 3]))) for k in range(3)}
+    return verts, np.array(sorted(edges)), shape.planes[0]
+
+
+def _polytopes(shape: Box | ConvexMesh, rot: Array, origin: Array, ob: Box | ConvexMesh) -> Array:
+    """Signed clearance (B,) of a convex polytope on a link and a polytope obstacle (a
+    mesh among them). Apart, a closest pair can be taken on an edge of the first or at a
+    vertex of the second (as for two boxes); overlapping, the separating axis theorem
+    over both shapes' face normals and the cross products of their edge directions gives
+    the penetration depth exactly."""
+    B = origin.shape[-1]
+    va, ea, na = _polytope(shape)
+    vb, eb, nb = _polytope(ob)
+    world_a = _to_world(rot, origin, jnp.asarray(va.T)[:, :, None] + jnp.zeros((3, 1, B)))
+    i, j = ea[:, 0], ea[:, 1]
+    edges = jnp.min(segment_sd(ob, world_a[:, i], world_a[:, j]), axis=0)
+    vb_link = _to_link(rot, origin, jnp.asarray(vb.T)[:, :, None] + jnp.zeros((3, 1, B)))
+    corners = jnp.min(point_sd(shape, vb_link), axis=0)
+    apart = jnp.minimum(edges, corners)
+    # Candidate axes in the world frame: A's turn with the link, B's are constants.
+    dirs_a = va[ea[:, 1]] - va[ea[:, 0]]
+    dirs_b = vb[eb[:, 1]] - vb[eb[:, 0]]
+    axes_a = jnp.sum(
+        rot[:, :, None, :] * jnp.asarray(np.concatenate([na, dirs_a]).T)[None, :, :, None], axis=1
+    )
+    n_faces = len(na)
+    faces_a, edge_a = axes_a[:, :n_faces], axes_a[:, n_faces:]
+    const_b = jnp.asarray(nb.T)[:, :, None] + jnp.zeros((3, 1, B))
+    crosses = jnp.cross(edge_a[:, :, None], jnp.asarray(dirs_b.T)[:, None, :, None], axis=0)
+    axes = jnp.concatenate([faces_a, const_b, crosses.reshape(3, -1, B)], axis=1)
+    length = g.norm(axes)
+    ok = length > 1e-9 * jnp.max(length, axis=0)
+    unit = axes / jnp.where(ok, length, 1.0)
+    proj_a = jnp.einsum("knb,kvb->nvb", unit, world_a)
+    proj_b = jnp.einsum("knb,vk->nvb", unit, jnp.asarray(vb))
+    sep = jnp.maximum(
+        jnp.min(proj_b, axis=1) - jnp.max(proj_a, axis=1),
+        jnp.min(proj_a, axis=1) - jnp.max(proj_b, axis=1),
+    )
+    sat = jnp.max(jnp.where(ok, sep, -jnp.inf), axis=0)
+    return jnp.where(sat > 0.0, apart, sat)
 
 
 def _box_box(box: Box, rot: Array, origin: Array, ob: Box) -> Array:

@@ -642,12 +642,11 @@ def test_polytope_pairs_match_box_box() -> None:
         return ConvexMesh(tuple(tuple(float(x) for x in v) for v in verts))
 
     rng = np.random.default_rng(2)
-    q = np.column_stack(
-        [rng.uniform(0.3, 0.7, (16, 2)), rng.uniform(0.2, 0.5, 16), rng.uniform(-1, 1, (16, 3))]
-    )
+    q = np.column_stack([rng.uniform(0.3, 0.7, (16, 2)), rng.uniform(0.2, 0.5, 16)])
     want = None
     for platform, obstacle in ((plat, obst), (as_mesh(plat), obst), (plat, as_mesh(obst))):
-        robot = spatial((platform,), (obstacle,))
+        # The two-cable point mass: few cable pairs to compile.
+        robot = dataclasses.replace(crossing_robot(shapes=(platform,)), obstacles=(obstacle,))
         k = next(i for i, p in enumerate(pairs(robot)) if p.kind == "link-obstacle")
         got = cablecap.clearances(robot, q).values[:, k]
         if want is None:

@@ -201,25 +201,29 @@ def cylinder_sd(p: Array, length: Array | float, radius: Array | float) -> Array
 
 
 def point_triangles(p: Array, tris: np.ndarray) -> Array:
-    """Least distance from points p (3, ...) to the triangles ``tris`` (F, 3, 3)."""
-    out = None
-    for tri in tris:
-        a, b, c = (jnp.asarray(v).reshape((3,) + (1,) * (p.ndim - 1)) for v in tri)
-        cross = np.cross(tri[1] - tri[0], tri[2] - tri[0])
-        n = jnp.asarray(cross / np.linalg.norm(cross)).reshape(a.shape)
-        height = dot(p - a, n)
-        foot = p - height * n
-        # Inside the triangle when the foot is on the inner side of all three edges.
-        inside = jnp.ones_like(height, dtype=bool)
-        for u, v in ((a, b), (b, c), (c, a)):
-            inside = inside & (dot(jnp.cross(v - u, foot - u, axis=0), n) >= 0.0)
-        edges = jnp.minimum(
-            jnp.minimum(point_segment(p, a, b), point_segment(p, b, c)), point_segment(p, c, a)
-        )
-        dist = jnp.where(inside, jnp.abs(height), edges)
-        out = dist if out is None else jnp.minimum(out, dist)
-    assert out is not None
-    return out
+    """Least distance from points p (3, ...) to the triangles ``tris`` (F, 3, 3): to the
+    plane where the foot of the perpendicular falls inside the triangle, else to the
+    nearest edge. All triangles at once (a triangle axis after the coordinates), which
+    keeps the program small inside a golden-section loop."""
+    extra = (1,) * (p.ndim - 1)
+    x = p[:, None]  # (3, 1, ...)
+
+    def corner(k: int) -> Array:
+        return jnp.asarray(tris[:, k].T).reshape((3, len(tris), *extra))
+
+    a, b, c = corner(0), corner(1), corner(2)
+    cross = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    unit = cross / np.linalg.norm(cross, axis=1, keepdims=True)
+    n = jnp.asarray(unit.T).reshape((3, len(tris), *extra))
+    height = dot(x - a, n)
+    foot = x - height * n
+    inside = jnp.ones_like(height, dtype=bool)
+    for u, v in ((a, b), (b, c), (c, a)):
+        inside = inside & (dot(jnp.cross(v - u, foot - u, axis=0), n) >= 0.0)
+    edges = jnp.minimum(
+        jnp.minimum(point_segment(x, a, b), point_segment(x, b, c)), point_segment(x, c, a)
+    )
+    return jnp.min(jnp.where(inside, jnp.abs(height), edges), axis=0)
 
 
 def mesh_sd(p: Array, tris: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> Array:

@@ -68,12 +68,21 @@ def bench(r: cablecap.Robot, q: np.ndarray, label: str) -> float:
     return us
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux), else empty."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next((ln.split(":", 1)[1].strip() for ln in f if "model name" in ln), "")
+    except OSError:
+        return ""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=100_000)
     args = ap.parse_args()
     print(
-        f"machine: {platform.machine()} {platform.processor() or ''}, "
+        f"machine: {platform.machine()} {platform.processor() or cpu_model()}, "
         f"{os.cpu_count()} cores, python {platform.python_version()}, "
         f"jax {__import__('jax').__version__}"
     )

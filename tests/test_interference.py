@@ -654,3 +654,46 @@ def test_polytope_pairs_match_box_box() -> None:
             assert (got < 0).any() and (got > 0).any()
         else:
             np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+def test_multi_segment_cable_by_segment() -> None:
+    """A cable base -> mass -> base has two segments: they share the mass anchor (exempt),
+    and another cable crossing the second segment is flagged on that segment's pair."""
+    inertia = ((0.0, 0.0, 0.0),) * 3
+    mass = Link("mass", "T_XYZ", mass=1.0, inertia=inertia)
+    loop = Cable(
+        "loop",
+        (
+            Attachment(0, (0.0, 0.0, 1.0)),
+            Attachment(1, (0.0, 0.0, 0.0)),
+            Attachment(0, (1.0, 0.0, 1.0)),
+        ),
+        diameter=0.002,
+    )
+    # Runs along y at x = 0.75, z = 0.75: under the loop's second segment at q = (0.5, 0, 0.5).
+    cross = Cable(
+        "cross",
+        (Attachment(0, (0.75, -1.0, 0.75)), Attachment(1, (0.25, 0.0, 0.25))),
+        diameter=0.002,
+    )
+    robot = Robot("loop", (mass,), (loop, cross))
+    names = [str(p) for p in pairs(robot)]
+    assert "cable 'loop' segment 0 / cable 'loop' segment 1" not in names
+    assert names == [
+        "cable 'loop' segment 0 / cable 'cross' segment 0",
+        "cable 'loop' segment 1 / cable 'cross' segment 0",
+    ]
+    got = cablecap.clearances(robot, np.array([0.5, 0.0, 0.5])).values
+    # cross: (0.75, -1, 0.75) -> (0.75, 0, 0.75); loop segment 1: (0.5, 0, 0.5) -> (1, 0, 1)
+    # passes through (0.75, 0, 0.75): they meet, 0 minus two radii.
+    assert got[1] == pytest.approx(-0.002, abs=1e-12)
+    assert got[0] == pytest.approx(
+        ref_segment_segment(
+            np.array([0, 0, 1.0]),
+            np.array([0.5, 0, 0.5]),
+            np.array([0.75, -1, 0.75]),
+            np.array([0.75, 0, 0.75]),
+        )
+        - 0.002,
+        abs=1e-9,
+    )

@@ -1,0 +1,586 @@
+"""Cable interference: the signed clearance between cables, links and obstacles, by pose.
+
+For every pair that can interfere, :func:`clearances` gives a signed clearance (m): the
+distance between the two bodies when apart, negative when they interpenetrate (minus the
+depth of the deepest point). Cables are straight segments between consecutive
+attachments (a cable with a base pulley: its straight run from the pulley's tangent
+point; the arc on the pulley is not checked), thickened by half their
+:attr:`~cablecap.Cable.diameter`. Links carry :attr:`~cablecap.Link.shapes` in their
+joint frame and the robot :attr:`~cablecap.Robot.obstacles` in the world frame
+(:mod:`cablecap.shapes`). The pairs, built once per robot:
+
+- ``"cable-cable"``: every two segments (of two cables, or two non-consecutive segments
+  of one): their distance minus both radii. Two segments that **share an endpoint** (the
+  consecutive segments of a cable, two cables on one anchor) are exempt: they touch
+  there by design, and a distance cannot say whether they cross.
+- ``"cable-link"``: every segment and every link shape: the least signed distance of the
+  shape over the segment, minus the cable's radius. A segment **attached** to the
+  shape's link leaves from the link, usually from the shape's surface, so it always
+  touches it: that pair interferes only when the segment enters the shape's interior
+  deeper than :data:`ATTACHED_TOLERANCE`; its value is ``ATTACHED_TOLERANCE`` plus the
+  least signed distance (cable radius not counted), negative by how deep the segment
+  goes beyond the tolerance.
+- ``"cable-obstacle"``: every segment and every obstacle, as for a link shape; a
+  segment whose base anchor lies on the obstacle's surface (an anchor on a wall) is
+  attached to it, as above.
+- ``"link-obstacle"``: every link shape and every obstacle: their distance, or minus
+  their penetration depth.
+
+:func:`clearance` is the minimum over the pairs (``+inf`` for a robot with no pair),
+:func:`interference_free` where it is not negative (touching is not interfering).
+
+Every value is exact up to rounding, differentiable almost everywhere in q (JAX, float64;
+the kernels of :mod:`cablecap._distance`), except for two combinations computed by a
+golden-section search with a proven stop (segments against cylinders and convex meshes,
+error below 4e-13 of the segment's length). A link shape and an obstacle that are both
+among Cylinder, Box and ConvexMesh (a box with a box excepted) have no kernel yet: such a
+robot is refused by :func:`clearances` with a :class:`~cablecap.ModelError`. The
+derivative is exact wherever the value is smooth, but for a segment inside a cylinder or
+a mesh, where it is one-sided (:mod:`cablecap._distance`). Not checked: two links'
+shapes against each other, springs, and the wrapped arc on a pulley.
+
+:func:`traced_clearances` is the same computation as a JAX function of q, to
+differentiate or to fold into a caller's program; :func:`pairs` lists a robot's pairs.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from numpy.typing import ArrayLike
+
+from . import _distance as g
+from . import _soa as s
+from ._batch import batched, check_q
+from ._errors import ModelError
+from ._jax import float64
+from .model import Robot
+from .multibody import frames, point
+from .shapes import Box, Capsule, ConvexMesh, Cylinder, HalfSpace, Shape, Sphere, signed_distance
+
+__all__ = [
+    "ATTACHED_TOLERANCE",
+    "Clearances",
+    "Pair",
+    "Part",
+    "clearance",
+    "clearances",
+    "interference_free",
+    "pairs",
+    "traced_clearances",
+]
+
+Array = jax.Array
+
+#: How deep (m) a segment may enter a shape it is attached to before it interferes: the
+#: attachment itself lies on the shape's surface up to rounding.
+ATTACHED_TOLERANCE = 1e-6
+
+
+class Part(NamedTuple):
+    """One side of a pair: ``kind`` ``"segment"`` (``owner`` the cable's name, ``number``
+    the segment's, 0 the first, a pulley's run included), ``"shape"`` (``owner`` the
+    link's name, ``number`` the shape's in :attr:`Link.shapes`) or ``"obstacle"``
+    (``owner`` empty, ``number`` in :attr:`Robot.obstacles`)."""
+
+    kind: str
+    owner: str
+    number: int
+
+    def __str__(self) -> str:
+        if self.kind == "segment":
+            return f"cable {self.owner!r} segment {self.number}"
+        if self.kind == "shape":
+            return f"link {self.owner!r} shape {self.number}"
+        return f"obstacle {self.number}"
+
+
+class Pair(NamedTuple):
+    """A pair that can interfere: ``kind`` is ``"cable-cable"``, ``"cable-link"``,
+    ``"cable-obstacle"`` or ``"link-obstacle"``, ``a`` and ``b`` its :class:`Part` s."""
+
+    kind: str
+    a: Part
+    b: Part
+
+    def __str__(self) -> str:
+        return f"{self.a} / {self.b}"
+
+
+@dataclass(frozen=True)
+class Clearances:
+    """Signed clearance of every pair at every pose (:func:`clearances`).
+
+    Attributes
+    ----------
+    values : array, shape (..., P) — per pose and pair, m; negative where they interfere.
+    pairs : the P pairs (:class:`Pair`), in the order of ``values``' last axis.
+    """
+
+    values: np.ndarray
+    pairs: tuple[Pair, ...]
+
+    @property
+    def clearance(self) -> np.ndarray:
+        """(...,) the least value per pose, ``+inf`` without pairs."""
+        if not self.pairs:
+            return np.full(self.values.shape[:-1], np.inf)
+        out: np.ndarray = self.values.min(axis=-1)
+        return out
+
+    def worst(self) -> np.ndarray:
+        """(...,) index into :attr:`pairs` of the least value per pose (-1 without pairs)."""
+        if not self.pairs:
+            return np.full(self.values.shape[:-1], -1)
+        out: np.ndarray = self.values.argmin(axis=-1)
+        return out
+
+
+# --------------------------------------------------------------------------- the plan
+
+
+class _Group(NamedTuple):
+    """Segments ``segments`` against one shape: shape ``number`` of link ``link``, or
+    obstacle ``number`` for link 0; per segment, whether it is attached to the shape, and
+    its radius."""
+
+    link: int
+    number: int
+    segments: tuple[int, ...]
+    attached: tuple[bool, ...]
+    radii: tuple[float, ...]
+
+
+class _Plan(NamedTuple):
+    """What a robot's clearance kernel computes: a compilation key made of numbers and
+    strings only (shapes named by index), so that its repr is the same in every process
+    and the compiled program can be kept on disk (:mod:`cablecap._programs`)."""
+
+    cable_pairs: tuple[tuple[int, int], ...]
+    cable_radii: tuple[tuple[float, float], ...]
+    groups: tuple[_Group, ...]
+    shape_pairs: tuple[tuple[int, int, int], ...]  # link, its shape's index, obstacle
+    names: tuple[Pair, ...]
+
+
+def _shape_of(robot: Robot, link: int, index: int) -> Shape:
+    return robot.links[link - 1].shapes[index] if link > 0 else robot.obstacles[index]
+
+
+_End = tuple[int, tuple[float, ...]]
+
+
+def _segment_ends(robot: Robot) -> list[tuple[int, tuple[_End, _End]]]:
+    """Per segment, in kernel order: its cable and its two ends as (link, joint-frame
+    location), a pulley's tangent point as (-1, ())."""
+    out: list[tuple[int, tuple[_End, _End]]] = []
+    for c, (cable, path) in enumerate(zip(robot.cables, robot.attachment_points(), strict=True)):
+        ends: list[_End] = [(k, tuple(loc)) for k, loc in path]
+        if cable.pulley is not None:
+            ends.insert(0, (-1, ()))
+        for a, b in zip(ends, ends[1:], strict=False):
+            out.append((c, (a, b)))
+    return out
+
+
+def _same(a: _End, b: _End) -> bool:
+    return a[0] == b[0] >= 0 and bool(np.allclose(a[1], b[1], rtol=0.0, atol=1e-12))
+
+
+def _kernel_exists(shape: Shape, obstacle: Shape) -> bool:
+    """Whether a link shape and an obstacle have a kernel: all pairs but a cylinder
+    against a box, a cylinder or a mesh."""
+    return not (
+        isinstance(shape, Cylinder)
+        and isinstance(obstacle, Cylinder | Box | ConvexMesh)
+        or isinstance(obstacle, Cylinder)
+        and isinstance(shape, Box | ConvexMesh)
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def _plan(robot: Robot) -> _Plan:
+    segs = _segment_ends(robot)
+    counts: dict[int, int] = {}
+    parts = []
+    for c, _ in segs:
+        parts.append(Part("segment", robot.cables[c].name, counts.get(c, 0)))
+        counts[c] = counts.get(c, 0) + 1
+    radius = [robot.cables[c].diameter / 2 for c, _ in segs]
+    names: list[Pair] = []
+    cable_pairs, cable_radii = [], []
+    for i in range(len(segs)):
+        for j in range(i + 1, len(segs)):
+            if any(_same(x, y) for x in segs[i][1] for y in segs[j][1]):
+                continue
+            cable_pairs.append((i, j))
+            cable_radii.append((radius[i], radius[j]))
+            names.append(Pair("cable-cable", parts[i], parts[j]))
+    groups = []
+    owners: list[tuple[int, Shape, Part]] = [
+        (k, sh, Part("shape", lk.name, n))
+        for k, lk in enumerate(robot.links, start=1)
+        for n, sh in enumerate(lk.shapes)
+    ]
+    owners += [(0, ob, Part("obstacle", "", n)) for n, ob in enumerate(robot.obstacles)]
+    for k, sh, part in owners:
+        if not segs:
+            break
+        if k > 0:
+            attached = tuple(any(e[0] == k for e in ends) for _, ends in segs)
+        else:  # a base anchor on the obstacle's surface
+            attached = tuple(
+                any(
+                    e[0] == 0 and abs(float(signed_distance(sh, e[1]))) <= ATTACHED_TOLERANCE
+                    for e in ends
+                )
+                for _, ends in segs
+            )
+        kind = "cable-link" if k > 0 else "cable-obstacle"
+        groups.append(_Group(k, part.number, tuple(range(len(segs))), attached, tuple(radius)))
+        names += [Pair(kind, p, part) for p in parts]
+    shape_pairs = []
+    for k, sh, part in owners:
+        if k == 0:
+            continue
+        for n, ob in enumerate(robot.obstacles):
+            if not _kernel_exists(sh, ob):
+                raise ModelError(
+                    f"robot {robot.name!r}: no clearance kernel for a {type(sh).__name__} "
+                    f"(link {robot.links[k - 1].name!r} shape {part.number}) against a "
+                    f"{type(ob).__name__} obstacle ({n}) yet; model one of them as a Sphere, "
+                    f"Capsule or HalfSpace (or both as boxes)"
+                )
+            shape_pairs.append((k, part.number, n))
+            names.append(Pair("link-obstacle", part, Part("obstacle", "", n)))
+    return _Plan(
+        tuple(cable_pairs), tuple(cable_radii), tuple(groups), tuple(shape_pairs), tuple(names)
+    )
+
+
+def pairs(robot: Robot) -> tuple[Pair, ...]:
+    """The pairs of ``robot`` that can interfere, in the order of :attr:`Clearances.values`."""
+    return _plan(robot).names
+
+
+# --------------------------------------------------------------------------- the kernels
+
+
+def _col(v: object, ndim: int) -> Array:
+    """A constant 3-vector (or 3x3 matrix) shaped to broadcast against (3, ...) arrays."""
+    arr = jnp.asarray(np.asarray(v, dtype=float))
+    return arr.reshape(arr.shape + (1,) * (ndim - 1))
+
+
+def _axis_frame(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[np.ndarray, float]:
+    """A rotation whose third column is the unit axis a->b, and the axis' length."""
+    u = np.subtract(b, a)
+    length = float(np.linalg.norm(u))
+    u = u / length
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]
+    e1 = np.cross(u, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(u, e1), u]), length
+
+
+def _local(rot: np.ndarray, origin: object, x: Array) -> Array:
+    """Points x (3, ...) in the frame of constant rotation ``rot`` and ``origin``."""
+    diff = x - _col(origin, x.ndim)
+    if np.allclose(rot, np.eye(3), rtol=0.0, atol=0.0):  # most shapes: no product at all
+        return diff
+    # Products and a sum, not an einsum (see _to_link).
+    return jnp.sum(_col(rot, x.ndim) * diff[:, None], axis=0)
+
+
+def point_sd(shape: Shape, p: Array) -> Array:
+    """The shape's signed distance at points p (3, ...), in the shape's frame."""
+    n = p.ndim
+    if isinstance(shape, Sphere):
+        return g.norm(p - _col(shape.center, n)) - shape.radius
+    if isinstance(shape, Capsule):
+        return g.point_segment(p, _col(shape.a, n), _col(shape.b, n)) - shape.radius
+    if isinstance(shape, HalfSpace):
+        unit = np.asarray(shape.normal) / np.linalg.norm(shape.normal)
+        return g.dot(p - _col(shape.point, n), _col(unit, n))
+    if isinstance(shape, Cylinder):
+        rot, length = _axis_frame(shape.a, shape.b)
+        return g.cylinder_sd(_local(rot, shape.a, p), length, shape.radius)
+    if isinstance(shape, Box):
+        h = _col(np.asarray(shape.size) / 2, n)
+        return g.box_sd(_local(shape.matrix, shape.center, p), h)
+    tris = shape.triangles
+    normals, offsets = shape.planes
+    return g.mesh_sd(p, tris, normals, offsets)
+
+
+def segment_sd(shape: Shape, a: Array, b: Array) -> Array:
+    """The least signed distance of the shape over the segments a-b (3, ...)."""
+    n = a.ndim
+    if isinstance(shape, Sphere):
+        return g.point_segment(_col(shape.center, n), a, b) - shape.radius
+    if isinstance(shape, Capsule):
+        return g.segment_segment(a, b, _col(shape.a, n), _col(shape.b, n)) - shape.radius
+    if isinstance(shape, HalfSpace):
+        return jnp.minimum(point_sd(shape, a), point_sd(shape, b))
+    if isinstance(shape, Box):
+        h = _col(np.asarray(shape.size) / 2, n)
+        la, lb = (_local(shape.matrix, shape.center, x) for x in (a, b))
+        return g.segment_box(la, lb, h)
+    return g.golden_min(functools.partial(point_sd, shape), a, b)
+
+
+def _to_link(rot: Array, origin: Array, x: Array) -> Array:
+    """World points x (3, n, B) in a link frame (rot (3, 3, B), origin (3, B)).
+
+    Written out on materialized inputs, not an einsum: XLA's CPU backend runs a dot with a
+    trailing batch axis as thousands of 3x3 products, and its fusion recomputes a fused
+    producer for each slice taken of it (see :func:`cablecap._distance.segment_box`)."""
+    diff, rot = jax.lax.optimization_barrier((x - origin[:, None], rot))
+    return jnp.stack([sum(rot[j, i][None] * diff[j] for j in range(3)) for i in range(3)])
+
+
+def _to_world(rot: Array, origin: Array, x: Array) -> Array:
+    """Link-frame points x (3, n, B) or constants (3, n, 1) in the world frame."""
+    return jnp.sum(rot[:, :, None, :] * x[None], axis=1) + origin[:, None]
+
+
+def _shape_obstacle(shape: Shape, rot: Array, origin: Array, ob: Shape) -> Array:
+    """Signed clearance (B,) of a link shape (link frame rot, origin) and an obstacle."""
+    B = origin.shape[-1]
+
+    def world(v: object) -> Array:
+        return _to_world(rot, origin, _col(v, 3).reshape(3, 1, 1) + jnp.zeros((3, 1, B)))[:, 0]
+
+    if isinstance(ob, HalfSpace):  # the shape's deepest point along -normal, exactly
+        unit = _col(np.asarray(ob.normal) / np.linalg.norm(ob.normal), 2)
+        height = functools.partial(lambda u, x: g.dot(x - _col(ob.point, 2), u), unit)
+        if isinstance(shape, Sphere):
+            return height(world(shape.center)) - shape.radius
+        if isinstance(shape, Capsule):
+            return jnp.minimum(height(world(shape.a)), height(world(shape.b))) - shape.radius
+        if isinstance(shape, Cylinder):
+            wa, wb = world(shape.a), world(shape.b)
+            u = (wb - wa) / float(np.linalg.norm(np.subtract(shape.b, shape.a)))
+            across = g.norm(unit - g.dot(unit, u) * u)
+            return jnp.minimum(height(wa), height(wb)) - shape.radius * across
+        if isinstance(shape, Box):
+            axes = jnp.sum(rot[:, :, None, :] * jnp.asarray(shape.matrix)[None, :, :, None], axis=1)
+            reach = sum(shape.size[i] / 2 * jnp.abs(g.dot(unit, axes[:, i])) for i in range(3))
+            return height(world(shape.center)) - reach
+        assert isinstance(shape, ConvexMesh)
+        verts = _to_world(rot, origin, jnp.asarray(np.asarray(shape.vertices).T)[:, :, None])
+        return jnp.min(g.dot(verts - _col(ob.point, 3), unit[:, None]), axis=0)
+    if isinstance(shape, Sphere):
+        return point_sd(ob, world(shape.center)) - shape.radius
+    if isinstance(shape, Capsule):
+        return segment_sd(ob, world(shape.a), world(shape.b)) - shape.radius
+    if isinstance(ob, Sphere | Capsule):  # the obstacle's core in the link frame
+        core = (ob.center,) if isinstance(ob, Sphere) else (ob.a, ob.b)
+        ends = [_to_link(rot, origin, _col(c, 3) + jnp.zeros((3, 1, B)))[:, 0] for c in core]
+        got = point_sd(shape, ends[0]) if len(ends) == 1 else segment_sd(shape, *ends)
+        return got - ob.radius
+    assert isinstance(shape, Box | ConvexMesh) and isinstance(ob, Box | ConvexMesh)
+    if isinstance(shape, Box) and isinstance(ob, Box):
+        return _box_box(shape, rot, origin, ob)
+    return _polytopes(shape, rot, origin, ob)
+
+
+def _polytope(shape: Box | ConvexMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A box's or a mesh's vertices (n, 3), edges as vertex index pairs (k, 2) and face
+    normals (f, 3), in the frame the shape is given in."""
+    if isinstance(shape, Box):
+        h = np.asarray(shape.size) / 2
+        verts = np.asarray(shape.center) + g.box_corners(h) @ shape.matrix.T
+        return verts, g.BOX_EDGES, shape.matrix.T
+    verts = np.asarray(shape.vertices)
+    index = {tuple(v): k for k, v in enumerate(shape.vertices)}
+    edges = set()
+    for tri in shape.triangles:
+        ids = [index[tuple(float(x) for x in v)] for v in tri]
+        edges |= {tuple(sorted((ids[k], ids[(k + 1) % 3]))) for k in range(3)}
+    return verts, np.array(sorted(edges)), shape.planes[0]
+
+
+def _polytopes(shape: Box | ConvexMesh, rot: Array, origin: Array, ob: Box | ConvexMesh) -> Array:
+    """Signed clearance (B,) of a convex polytope on a link and a polytope obstacle (a
+    mesh among them). Apart, a closest pair can be taken on an edge of the first or at a
+    vertex of the second (as for two boxes); overlapping, the separating axis theorem
+    over both shapes' face normals and the cross products of their edge directions gives
+    the penetration depth exactly."""
+    B = origin.shape[-1]
+    va, ea, na = _polytope(shape)
+    vb, eb, nb = _polytope(ob)
+    world_a = _to_world(rot, origin, jnp.asarray(va.T)[:, :, None] + jnp.zeros((3, 1, B)))
+    i, j = ea[:, 0], ea[:, 1]
+    edges = jnp.min(segment_sd(ob, world_a[:, i], world_a[:, j]), axis=0)
+    vb_link = _to_link(rot, origin, jnp.asarray(vb.T)[:, :, None] + jnp.zeros((3, 1, B)))
+    corners = jnp.min(point_sd(shape, vb_link), axis=0)
+    apart = jnp.minimum(edges, corners)
+    # Candidate axes in the world frame: A's turn with the link, B's are constants.
+    dirs_a = va[ea[:, 1]] - va[ea[:, 0]]
+    dirs_b = vb[eb[:, 1]] - vb[eb[:, 0]]
+    axes_a = jnp.sum(
+        rot[:, :, None, :] * jnp.asarray(np.concatenate([na, dirs_a]).T)[None, :, :, None], axis=1
+    )
+    n_faces = len(na)
+    faces_a, edge_a = axes_a[:, :n_faces], axes_a[:, n_faces:]
+    const_b = jnp.asarray(nb.T)[:, :, None] + jnp.zeros((3, 1, B))
+    crosses = jnp.cross(edge_a[:, :, None], jnp.asarray(dirs_b.T)[:, None, :, None], axis=0)
+    axes = jnp.concatenate([faces_a, const_b, crosses.reshape(3, -1, B)], axis=1)
+    length = g.norm(axes)
+    ok = length > 1e-9 * jnp.max(length, axis=0)
+    unit = axes / jnp.where(ok, length, 1.0)
+    proj_a = jnp.einsum("knb,kvb->nvb", unit, world_a)
+    proj_b = jnp.einsum("knb,vk->nvb", unit, jnp.asarray(vb))
+    sep = jnp.maximum(
+        jnp.min(proj_b, axis=1) - jnp.max(proj_a, axis=1),
+        jnp.min(proj_a, axis=1) - jnp.max(proj_b, axis=1),
+    )
+    sat = jnp.max(jnp.where(ok, sep, -jnp.inf), axis=0)
+    return jnp.where(sat > 0.0, apart, sat)
+
+
+def _box_box(box: Box, rot: Array, origin: Array, ob: Box) -> Array:
+    """Signed clearance (B,) of a box on a link and a box obstacle: A's edges and B's
+    corners against the other box apart, the 15 separating axes overlapping."""
+    B = origin.shape[-1]
+    ha, hb = np.asarray(box.size) / 2, np.asarray(ob.size) / 2
+    ca = np.asarray(box.center)[:, None] + box.matrix @ g.box_corners(ha).T  # link frame
+    corners_a = _to_world(rot, origin, jnp.asarray(ca)[:, :, None] + jnp.zeros((3, 8, B)))
+    in_b = _local(ob.matrix, ob.center, corners_a)
+    cb = jnp.asarray(np.asarray(ob.center)[:, None] + ob.matrix @ g.box_corners(hb).T)
+    in_a = _local(box.matrix, box.center, _to_link(rot, origin, cb[:, :, None] + 0.0 * in_b))
+    i, j = g.BOX_EDGES[:, 0], g.BOX_EDGES[:, 1]
+    # Only read where the boxes are apart (sat > 0): the closest pair of two polytopes
+    # can then be taken on an edge of A or at a vertex of B (face-vertex, edge-edge and
+    # every degenerate case included), so A's 12 edges against B and B's 8 corners
+    # against A give the distance exactly.
+    edges = jnp.min(g.segment_box(in_b[:, i], in_b[:, j], _col(hb, 3), inside=False), axis=0)
+    corners = jnp.min(g.norm(in_a - jnp.clip(in_a, -_col(ha, 3), _col(ha, 3))), axis=0)
+    apart = jnp.minimum(edges, corners)
+    axes_a = jnp.sum(rot[:, :, None, :] * jnp.asarray(box.matrix)[None, :, :, None], axis=1)
+    centre_a = _to_world(rot, origin, _col(box.center, 3) + jnp.zeros((3, 1, B)))[:, 0]
+    delta = _col(ob.center, 2) - centre_a
+    axes_b = jnp.asarray(ob.matrix)[:, :, None] + jnp.zeros((3, 3, B))
+    sat = g.sat_depth(axes_a, _col(ha, 2), axes_b, _col(hb, 2), delta)
+    return jnp.where(sat > 0.0, apart, sat)
+
+
+def _pulley_tangent(robot: Robot, c: int, b: Array) -> Array:
+    """Where cable c's straight run leaves its base pulley, (3, B), for its first
+    attachment at b (3, B) (the geometry of :func:`cablecap.multibody.pulley_length`)."""
+    pulley = robot.cables[c].pulley
+    assert pulley is not None
+    axis = np.asarray(pulley.axis) / np.linalg.norm(pulley.axis)
+    r = pulley.radius
+    d = b - _col(pulley.location, 2)
+    along = g.dot(d, _col(axis, 2))
+    perp = d - along * _col(axis, 2)
+    rho = g.norm(perp)
+    u = perp / jnp.where(rho > 0.0, rho, 1.0)
+    x, y = rho - r, along
+    t = jnp.sqrt(jnp.maximum(x * x + y * y - r * r, 0.0))
+    theta = jnp.arctan2(y, x) + jnp.arctan2(t, r)
+    centre = _col(pulley.location, 2) + r * u
+    return centre + r * (jnp.cos(theta) * u + jnp.sin(theta) * _col(axis, 2))
+
+
+def _kernel(robot: Robot, q: Array, plan: _Plan) -> Array:
+    """Clearances (P, B) at poses q (d, B), batch last.
+
+    The poses and the result are materialized (``optimization_barrier``): callers hand q
+    in and take the result out batch first, and XLA fused those transposes into the
+    kernel's loops, striding every access (measured 2.3x slower)."""
+    qs = list(jax.lax.optimization_barrier(q))
+    rots, origins = frames(robot, qs)
+    like = qs[0]
+    rot = [s.stack_mat(r, like) for r in rots]
+    org = [s.stack(o, like) for o in origins]
+    starts, ends = [], []
+    for c, path in enumerate(robot.attachment_points()):
+        pts = [s.stack(point(rots[k], origins[k], loc), like) for k, loc in path]
+        if robot.cables[c].pulley is not None:
+            pts.insert(0, _pulley_tangent(robot, c, pts[0]))
+        starts += pts[:-1]
+        ends += pts[1:]
+    out = []
+    if plan.cable_pairs:
+        a, b = jnp.stack(starts, axis=1), jnp.stack(ends, axis=1)  # (3, S, B)
+        i, j = (np.array(ix) for ix in zip(*plan.cable_pairs, strict=True))
+        radii = np.asarray(plan.cable_radii).sum(axis=1)[:, None]
+        out.append(g.segment_segment(a[:, i], b[:, i], a[:, j], b[:, j]) - radii)
+    for grp in plan.groups:
+        idx = list(grp.segments)
+        a = jnp.stack([starts[k] for k in idx], axis=1)
+        b = jnp.stack([ends[k] for k in idx], axis=1)
+        if grp.link > 0:
+            a, b = (_to_link(rot[grp.link], org[grp.link], x) for x in (a, b))
+        value = segment_sd(_shape_of(robot, grp.link, grp.number), a, b)
+        attached = np.asarray(grp.attached)[:, None]
+        radius = np.asarray(grp.radii)[:, None]
+        out.append(jnp.where(attached, ATTACHED_TOLERANCE + value, value - radius))
+    for k, n_shape, n_obstacle in plan.shape_pairs:
+        sh, ob = _shape_of(robot, k, n_shape), _shape_of(robot, 0, n_obstacle)
+        out.append(_shape_obstacle(sh, rot[k], org[k], ob)[None])
+    done: Array = jax.lax.optimization_barrier(jnp.concatenate(out, axis=0))
+    return done
+
+
+# --------------------------------------------------------------------------- the API
+
+
+@float64
+def clearances(robot: Robot, q: ArrayLike) -> Clearances:
+    """Signed clearance of every pair that can interfere (module docstring), by pose.
+
+    Parameters
+    ----------
+    robot : the robot (cable diameters, link shapes, obstacles).
+    q : array, shape (..., d) — poses.
+
+    Returns
+    -------
+    :class:`Clearances` — ``values (..., P)`` in m, negative where a pair interferes,
+    and the P ``pairs``.
+
+    Raises
+    ------
+    ModelError : a link shape and an obstacle of a combination without a kernel.
+    """
+    qa = check_q(robot, q)
+    plan = _plan(robot)
+    if not plan.names:
+        return Clearances(np.zeros((*qa.shape[:-1], 0)), ())
+    values: np.ndarray = batched(robot, _kernel, qa, static=(plan,))
+    return Clearances(values, plan.names)
+
+
+def traced_clearances(robot: Robot, q: Array) -> Array:
+    """:func:`clearances`' values as a JAX function of q (..., d) -> (..., P), to trace,
+    differentiate (``jax.grad``, ``jax.jacfwd``) or jit inside a caller's program (float64
+    must be enabled by the caller). A robot without pairs gives (..., 0)."""
+    plan = _plan(robot)
+    q = jnp.asarray(q)
+    batch = q.shape[:-1]
+    if not plan.names:
+        return jnp.zeros((*batch, 0), q.dtype)
+    flat = q.reshape((-1, q.shape[-1])).T
+    values = _kernel(robot, flat, plan)
+    return values.T.reshape((*batch, len(plan.names)))
+
+
+def clearance(robot: Robot, q: ArrayLike) -> np.ndarray:
+    """The least signed clearance over every pair (m), shape (...,) for q (..., d):
+    negative where something interferes, ``+inf`` for a robot without pairs."""
+    return clearances(robot, q).clearance
+
+
+def interference_free(robot: Robot, q: ArrayLike) -> np.ndarray:
+    """bool (...,): no pair interferes (the clearance is not negative)."""
+    out: np.ndarray = clearance(robot, q) >= 0.0
+    return out

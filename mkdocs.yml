@@ -33,6 +33,7 @@ nav:
       - api/index.md
       - cablecap (package, errors): api/cablecap.md
       - model: api/model.md
+      - shapes: api/shapes.md
       - robots: api/robots.md
       - modelfile: api/modelfile.md
       - caspr: api/caspr.md
@@ -40,6 +41,7 @@ nav:
       - joints: api/joints.md
       - multibody: api/multibody.md
       - kinematics: api/kinematics.md
+      - interference: api/interference.md
       - sets: api/sets.md
       - bounds: api/bounds.md
       - metrics: api/metrics.md

@@ -61,19 +61,22 @@ SHAPES = {
 
 
 def ref_segment_segment(p1, q1, p2, q2) -> float:
-    """Dense 101 x 101 sampling of both parameters, refined by L-BFGS-B from the best."""
+    """Over 2001 samples of the first segment's parameter, the distance to the second
+    segment by clamped projection (exact for one point), then a bounded Brent search of
+    that convex function of the parameter around the best sample."""
+    d2 = q2 - p2
 
-    def f(x: np.ndarray) -> float:
-        return float(np.linalg.norm(p1 + x[0] * (q1 - p1) - p2 - x[1] * (q2 - p2)))
+    def f(s: float) -> float:
+        a = p1 + s * (q1 - p1)
+        t = np.clip(np.dot(a - p2, d2) / np.dot(d2, d2), 0.0, 1.0)
+        return float(np.linalg.norm(a - p2 - t * d2))
 
-    grid = np.linspace(0.0, 1.0, 101)
-    s, t = np.meshgrid(grid, grid, indexing="ij")
-    pts = p1 + s[..., None] * (q1 - p1) - p2 - t[..., None] * (q2 - p2)
-    dist = np.linalg.norm(pts, axis=-1)
-    k = np.unravel_index(np.argmin(dist), dist.shape)
-    x0 = np.array([grid[k[0]], grid[k[1]]])
-    sq = minimize(lambda x: f(x) ** 2, x0, bounds=[(0, 1), (0, 1)], method="L-BFGS-B", tol=1e-15)
-    return min(float(dist.min()), f(sq.x))
+    grid = np.linspace(0.0, 1.0, 2001)
+    values = np.array([f(s) for s in grid])
+    k = int(np.argmin(values))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    res = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-14})
+    return min(float(values.min()), float(res.fun))
 
 
 def ref_segment_shape(shape, a, b) -> float:

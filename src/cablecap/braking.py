@@ -6,8 +6,8 @@ MCS) such that the robot starting at q with qdot = v u can come to rest along th
 straight line q + s u (s >= 0) with every cable force (and a hybrid robot's joint
 actuator forces) within bounds at every state, stopping at a pose where it can be held
 at rest (G in W) inside the bounds (the robot's joint limits or the caller's box; periodic
-coordinates have none). A pose outside the static workspace, or outside the bounds, has
-braking speed 0.
+coordinates have none) and within :data:`MAX_DISTANCE` of it. A pose outside the static
+workspace, or outside the bounds, has braking speed 0.
 
 Along the line q' = u and q'' = 0, so with x = sd^2 and u_s = sdd the needed wrench is
 
@@ -72,7 +72,10 @@ from .multibody import dynamics
 from .tension_distribution import joint_columns, tensions, wrench_generators
 
 __all__ = [
+    "DIRECTIONS",
     "FEASIBILITY_RTOL",
+    "MAX_DISTANCE",
+    "POINTS",
     "BrakingMCS",
     "BrakingProfile",
     "BrakingSpeed",
@@ -297,6 +300,12 @@ def _held(rows: Rows, tol: np.ndarray) -> np.ndarray:
 #: the accuracy is first order in the step (see the module docstring).
 POINTS = 32
 
+#: The longest way to rest considered, in joint-space units (a turn of a revolute joint;
+#: as many metres of a prismatic one): where no bound comes sooner, the robot must stop
+#: within it. Without it a line where the speed is bounded only by rounding (no Coriolis
+#: term at the pose, e.g. the planar arm at q2 = 0) would get a horizon of 1e16 rad.
+MAX_DISTANCE = 2 * math.pi
+
 #: Relative slack of the forward pass's stop test (rounding of a one-point interval).
 _ROUNDING = 1e-7
 
@@ -426,8 +435,8 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
         guess = np.where(np.isfinite(decel) & (decel < 0), x_top / -decel, 1.0)
     # Nothing bounds the speed at the start (no Coriolis term along the line): the way to
     # the bound, where there is one, is the horizon that allows the most.
-    reach = np.maximum(lines.reach, 0.0)
-    guess = np.where(~np.isfinite(x_hi) & np.isfinite(reach), reach, guess)
+    reach = np.minimum(np.maximum(lines.reach, 0.0), MAX_DISTANCE)
+    guess = np.where(~np.isfinite(x_hi), reach, guess)
     horizon = np.minimum(guess, reach)
     speed, dist = np.zeros(p), np.zeros(p)
     nodes = {k: np.zeros((p, n + 1)) for k in ("s", "x", "u")}
@@ -451,11 +460,11 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
         # Needed the whole horizon (or did not stop) below the limit curve's speed at the
         # start, which no horizon exceeds: a longer one may allow more speed.
         longer = (stop >= n) & (x0 > 0) & (x0 < (1 - _ROUNDING) * x_hi[todo])
-        longer &= horizon[todo] < lines.reach[todo]
+        longer &= horizon[todo] < reach[todo]
         # No speed at all from a held pose: the steps were too long to stop within
         # (the sets on a coarse grid are empty); a shorter horizon refines them.
         shorter = x0 == 0
-        horizon[todo[longer]] = np.minimum(2.0 * horizon[todo[longer]], lines.reach[todo[longer]])
+        horizon[todo[longer]] = np.minimum(2.0 * horizon[todo[longer]], reach[todo[longer]])
         horizon[todo[shorter]] *= 0.25
         todo = todo[longer | shorter]
     return speed, dist, nodes

@@ -152,8 +152,7 @@ _TABLE = (
     ),
     Metric(
         "braking_mcs",
-        "Certified braking MCS: least speed, over the directions, from which the robot "
-        "brakes to rest along a straight line",
+        "Certified braking MCS (least braking speed over the directions)",
         "speed",
         "braking",
     ),

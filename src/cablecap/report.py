@@ -290,7 +290,9 @@ def _braking(robot: Robot, ds: xr.Dataset, progress: Stages | None) -> xr.Datase
         braking_directions=BRAKING_DIRECTIONS,
         progress=counter(progress, "planar braking speeds", grid.size),
     )
-    got["mcs"] = ds.mcs.sel(q1=got.q1, q2=got.q2, method="nearest")
+    # The 1 degree grid's values at these poses (nearest: the same angles up to rounding).
+    at = ds.mcs.sel(q1=got.q1.values, q2=got.q2.values, method="nearest")
+    got["mcs"] = (got.braking_mcs.dims, at.values, dict(ds.mcs.attrs))
     return got
 
 
@@ -318,7 +320,7 @@ def _braking_figure(ds: xr.Dataset, k: int, f: Figure) -> None:
     plot.metric_map(
         ds.braking_mcs,
         ax=axes[1],
-        title=f"certified braking MCS ({k} directions), max {float(ds.braking_mcs.max()):.2f}",
+        title=f"braking MCS ({k} directions), max {float(ds.braking_mcs.max()):.2f}",
     )
     ratio = (ds.braking_mcs / ds.mcs).where(ds.mcs > 0).rename("ratio")
     ratio.attrs = {"long_name": "braking MCS / Algorithm 1 MCS", "units": "1"}

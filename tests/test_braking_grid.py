@@ -101,3 +101,18 @@ def test_too_few_directions_is_one_line(tmp_path: Path) -> None:
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "--directions" in lines[0] and "4" in lines[0], result.stderr
     assert not (tmp_path / "x.nc").exists()
+
+
+def test_a_pose_with_a_zero_length_cable_is_flagged_not_fatal() -> None:
+    """A point mass whose third cable has zero length at z = -1 m: that pose's braking MCS
+    is NaN and flagged invalid; the others are computed (lines crossing it cannot pass)."""
+    from test_cli import _point_mass
+
+    robot = _point_mass()
+    grid = make_grid(robot, {"x": (-0.5, 0.5, 0.5), "z": (-1.0, 0.0, 0.5)})
+    ds = evaluate_grid(robot, grid, ("braking_mcs", "sw"), braking_directions=4)
+    at = {"x": 0.0, "z": -1.0}
+    assert np.isnan(float(ds.braking_mcs.sel(at))) and not bool(ds.valid.sel(at))
+    others = ds.braking_mcs.values[ds.valid.values]
+    assert others.size == grid.size - 1 and np.all(np.isfinite(others))
+    assert np.any(others > 0)

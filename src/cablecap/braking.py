@@ -280,15 +280,28 @@ def _rows(lines: _Lines, index: np.ndarray, s: np.ndarray) -> tuple[Rows, np.nda
     u = lines.u[index]
     dyn = dynamics(lines.robot, q)
     gens, lo, hi = wrench_generators(dyn, joint_columns(lines.robot))
-    # Two compiled sizes: a small batch (bisection's last problems) is not padded to a
-    # large block.
+    # A cable without direction (zero length, an undefined pulley): no wrench set there.
+    # Its rows are made infeasible (0 u + 0 x <= -1), so no motion passes the point.
+    bad = ~np.all(np.isfinite(gens), axis=(-2, -1)) | ~np.all(np.isfinite(dyn.G), axis=-1)
+    gens = np.where(bad[:, None, None], np.eye(*gens.shape[-2:]), gens)
+    # Two compiled sizes: a small batch is not padded to a large block.
     block = _FACET_BLOCK if q.shape[0] > 4 * _SMALL_BLOCK else _SMALL_BLOCK
     hrep = wrench_facets(gens, lo, hi, block)
     wa = np.einsum("nij,nj->ni", dyn.M, u)
     rows = point_rows(hrep, wa, dyn.coriolis(u), dyn.G + lines.w_ext)
+    if bad.any():
+        keep = ~bad[:, None, None]
+        rows = Rows(
+            np.where(keep, rows.a, 0.0), np.where(keep, rows.b, 0.0), np.where(keep, rows.c, -1.0)
+        )
     size = np.sum(np.linalg.norm(gens, axis=-2) * np.maximum(np.abs(lo), np.abs(hi)), axis=-1)
-    bad = ~np.isfinite(size)  # a cable without direction: nothing is certified there
     return rows, np.where(bad, -np.inf, FEASIBILITY_RTOL * size)
+
+
+def _degenerate(lines: _Lines) -> np.ndarray:
+    """Lines ``(p,)`` whose start pose has no wrench set (a cable without direction)."""
+    dyn = dynamics(lines.robot, lines.q)
+    return ~np.all(np.isfinite(dyn.L), axis=(-2, -1)) | ~np.all(np.isfinite(dyn.G), axis=-1)
 
 
 def _held(rows: Rows, tol: np.ndarray) -> np.ndarray:
@@ -526,6 +539,9 @@ def braking_speed(
         lines = _Lines(robot, qs, us, ext, _reach(qs, us, low, high))
         part = slice(start, start + ids.size)
         speed[part], dist[part], nodes = _solve(lines, n)
+        # Undefined where the pose itself is (NaN: flagged in a grid, not a speed of 0).
+        undefined = _degenerate(lines)
+        speed[part][undefined], dist[part][undefined] = np.nan, np.nan
         if profile:
             for key, val in _profile(lines, nodes).items():
                 prof.setdefault(key, []).append(val)

@@ -192,11 +192,7 @@ def phase_plane(
     ax.set_ylim(0.0, top)
     ax.set_xlabel(f"path parameter s [{units_text(s_units)}]" if s_units else "path parameter s")
     ax.set_ylabel(r"path speed $\dot s$" + (f" [{s_units}/s]" if s_units else ""))
-    ax.grid(True, alpha=0.3)
-    legend_below(ax, list(ax.get_legend_handles_labels()[0]))
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return _finish(ax, title)
 
 
 def tension_profiles(
@@ -226,10 +222,7 @@ def tension_profiles(
     The Axes: one solid line per cable and its bounds (f_min dotted, f_max dashed) in the
     same colour; bounds shared by every cable are drawn once, in black.
     """
-    t_arr = np.asarray(t, dtype=float)
-    f = np.asarray(forces, dtype=float)
-    if t_arr.ndim != 1 or f.ndim != 2 or f.shape[0] != t_arr.size:
-        raise InputError(f"t (n,) and forces (n, m) do not match: {t_arr.shape}, {f.shape}")
+    t_arr, f = _series(t, forces, "forces (n, m)")
     try:
         lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), f.shape) for b in (f_min, f_max))
     except ValueError:
@@ -261,11 +254,7 @@ def tension_profiles(
         ax.set_xlim(t_arr[0], t_arr[-1])
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("cable force [N]")
-    ax.grid(True, alpha=0.3)
-    legend_below(ax, list(ax.get_legend_handles_labels()[0]))
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return _finish(ax, title)
 
 
 def tracking_error(
@@ -292,10 +281,7 @@ def tracking_error(
     -------
     The Axes: one line per coordinate and the error's 2-norm dashed in black.
     """
-    t_arr = np.asarray(t, dtype=float)
-    e = np.asarray(error, dtype=float)
-    if t_arr.ndim != 1 or e.ndim != 2 or e.shape[0] != t_arr.size:
-        raise InputError(f"t (n,) and error (n, d) do not match: {t_arr.shape}, {e.shape}")
+    t_arr, e = _series(t, error, "error (n, d)")
     if len(coordinates) != e.shape[1]:
         raise InputError(f"coordinates: {e.shape[1]} names needed, got {len(coordinates)}")
     ax = new_ax(ax, (6.4, 4.8))
@@ -304,8 +290,22 @@ def tracking_error(
     ax.plot(t_arr, np.linalg.norm(e, axis=1), "k--", lw=1.2, label="||error||")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"tracking error q - q_ref [{units_text(unit)}]")
+    return _finish(ax, title)
+
+
+def _series(t: Any, values: Any, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """``t (n,)`` and ``values (n, k)`` as float arrays, or :class:`InputError` saying
+    that they do not match (``what`` names the values and their shape)."""
+    t_arr, v = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
+    if t_arr.ndim != 1 or v.ndim != 2 or v.shape[0] != t_arr.size:
+        raise InputError(f"t (n,) and {what} do not match: {t_arr.shape}, {v.shape}")
+    return t_arr, v
+
+
+def _finish(ax: Axes, title: str | None) -> Axes:
+    """A light grid, the legend below the plot, the title."""
     ax.grid(True, alpha=0.3)
-    ax.legend()
+    legend_below(ax, list(ax.get_legend_handles_labels()[0]))
     if title is not None:
         ax.set_title(title)
     return ax

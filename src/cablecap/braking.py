@@ -44,11 +44,12 @@ misses such speeds.
 
 What is certified. The profile satisfies every facet of W (within
 :data:`FEASIBILITY_RTOL` of W's size) at both ends of each of its steps and ends held
-within the bounds; between the points the wrench is exact to second order in the step.
-The speed converges to the continuous problem's at first order in the step (``n``):
-measured on the planar robot (30 poses x 8 directions, n = 1,024 as reference) the median
-relative difference is 0.3 % at n = 32 (90th percentile 3 %), 0.06 % at n = 128. Raise
-``n`` for a closer value; the cost is linear in it.
+within the bounds; between the points it may leave W by an amount of second order in the
+step (``tests/test_braking.py`` replays a profile by an LP over the forces). The speed
+converges to the continuous problem's at first order in the step (``n``): measured on
+the planar robot (30 poses x 8 directions, n = 1,024 as reference) the median relative
+difference is 0.4 % at n = 32 (90th percentile 3.9 %), 0.09 % at n = 128. Raise ``n`` for
+a closer value; the cost is linear in it.
 
 Cost. Each line costs n + 1 batched evaluations of the dynamics and of the facets of W
 (:func:`cablecap.sets.facets`, the dominant cost) and two eliminations per step: see

@@ -62,7 +62,7 @@ SHAPES = {
 
 def ref_segment_segment(p1, q1, p2, q2) -> float:
     """Over 2001 samples of the first segment's parameter, the distance to the second
-    segment by clamped projection (exact for one point), then a bounded Brent search of
+    segment by clamped projection (exact for one point), then a golden-section search of
     that convex function of the parameter around the best sample."""
     d2 = q2 - p2
 
@@ -75,8 +75,13 @@ def ref_segment_segment(p1, q1, p2, q2) -> float:
     values = np.array([f(s) for s in grid])
     k = int(np.argmin(values))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-    res = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-14})
-    return min(float(values.min()), float(res.fun))
+    # Golden-section search to the resolution of floats: f is convex, and V-shaped where the
+    # segments cross, where scipy's bounded Brent stops at sqrt(eps) relative in s.
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(120):
+        a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+        lo, hi = (lo, b) if f(a) <= f(b) else (a, hi)
+    return min(float(values.min()), f(0.5 * (lo + hi)))
 
 
 def ref_segment_shape(shape, a, b) -> float:

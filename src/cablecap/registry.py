@@ -15,6 +15,8 @@ Scopes:
   and kappa.
 - ``"desired"``: conditions that take a desired set (wrenches, accelerations and a speed),
   with a margin variable ``<name>_margin`` beside the boolean.
+- ``"clearance"``: the signed clearance of :mod:`cablecap.interference` (cables, links'
+  collision shapes, obstacles), pose by pose, and the interference-free condition on it.
 - ``"braking"``: the certified braking speed of :mod:`cablecap.braking`, pose by pose from
   the dynamics along straight lines through it (not from the fused kernel), with the
   index of the direction that gave it (``<name>_direction``) beside it.
@@ -32,9 +34,9 @@ from typing import Literal
 
 import numpy as np
 
-Scope = Literal["pose", "grid", "desired", "braking"]
+Scope = Literal["pose", "grid", "desired", "clearance", "braking"]
 #: Unit kinds, resolved per robot by :func:`units` (coordinates in m, rad or both).
-UnitKind = Literal["accel", "speed", "1/unit", "wrench", "1"]
+UnitKind = Literal["accel", "speed", "1/unit", "wrench", "m", "1"]
 Raw = Mapping[str, np.ndarray]
 
 
@@ -47,8 +49,8 @@ class Metric:
     name : its variable name (CLI, Dataset, :func:`cablecap.evaluate`).
     long_name : what it is, with the paper's equation.
     unit : its unit kind (see :func:`units`).
-    scope : ``"pose"``, ``"grid"``, ``"desired"`` or ``"braking"`` (see the module
-        docstring).
+    scope : ``"pose"``, ``"grid"``, ``"desired"``, ``"clearance"`` or ``"braking"`` (see
+        the module docstring).
     boolean : a condition (stored as bool; False where the pose is not valid).
     parts : pose scope: the fused kernel's parts it needs (``"sets"``, ``"kappa"``); grid
         scope: the pose metrics it is computed from.
@@ -151,6 +153,19 @@ _TABLE = (
         neighbourhood="ball",
     ),
     Metric(
+        "clearance",
+        "Least signed clearance of cables, links and obstacles (negative: interference)",
+        "m",
+        "clearance",
+    ),
+    Metric(
+        "ifw",
+        "Interference-free workspace: clearance >= 0",
+        "1",
+        "clearance",
+        boolean=True,
+    ),
+    Metric(
         "braking_mcs",
         "Certified braking MCS (least braking speed over the directions)",
         "speed",
@@ -214,6 +229,7 @@ def units(kinds_of_coordinates: Sequence[str]) -> dict[str, str]:
         "speed": per("/s"),
         "1/unit": per("", True),
         "wrench": "N | N m" if len(kinds) > 1 else ("N" if kinds == ["m"] else "N m"),
+        "m": "m",
         "1": "1",
     }
 
@@ -231,7 +247,7 @@ def readable(unit: str) -> str:
 
 
 #: Every scope a grid evaluates (:func:`cablecap.evaluate_grid`, the store, the CLI).
-GRID_SCOPES: tuple[Scope, ...] = ("pose", "grid", "desired", "braking")
+GRID_SCOPES: tuple[Scope, ...] = ("pose", "grid", "desired", "clearance", "braking")
 
 
 def unknown(requested: Sequence[str], scopes: tuple[Scope, ...]) -> str | None:

@@ -303,7 +303,8 @@ def _inputs(metrics: Sequence[str]) -> tuple[str, ...]:
     """What a block evaluates for ``metrics``: the pose metrics (those the grid metrics are
     computed from among them), the conditions on desired sets (``wfw``, ``dw``) and the
     braking speed."""
-    desired = (n for n in metrics if registry.METRICS[n].scope in ("desired", "braking"))
+    own = ("desired", "clearance", "braking")
+    desired = (n for n in metrics if registry.METRICS[n].scope in own)
     return (*registry.pose_inputs(metrics), *desired)
 
 

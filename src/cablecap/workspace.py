@@ -45,6 +45,7 @@ from .grid import (
     make_grid,
     reduction,
 )
+from .interference import clearance
 from .metrics import dynamic_margin, evaluate, work_estimate, wrench_feasibility
 from .model import Robot
 
@@ -139,6 +140,10 @@ def evaluate_grid(
     (dynamic: every vertex of ``desired_accelerations (P, d)`` available at every velocity
     with ||qdot|| <= ``desired_speed``, by the bound of eq. (12); margin ``dw_margin``).
 
+    ``clearance`` is the least signed clearance over every pair that can interfere
+    (:func:`cablecap.clearance`, m, ``inf`` for a robot without such pairs) and ``ifw``
+    whether it is >= 0 (the interference-free workspace).
+
     ``braking_mcs`` is the certified braking speed (:func:`cablecap.braking_mcs`): the least,
     over ``braking_directions`` (a count K, or an array ``(K, d)``), of the speed from which
     the robot brakes to rest along a straight line within its joint limits;
@@ -228,6 +233,14 @@ def _pose_variables(
         margins["dw"] = dynamic_margin(
             robot, q, sets["desired_accelerations"], speed=sets["desired_speed"]
         )
+    if "clearance" in metrics or "ifw" in metrics:
+        # A pose where some pair cannot be judged is NaN: not valid, and not free.
+        least = clearance(robot, q)
+        for name in ("clearance", "ifw"):
+            if name in metrics:
+                spec = registry.METRICS[name]
+                value = ~np.isnan(least) & (least >= 0.0) if spec.boolean else least
+                data[name] = (value, {"long_name": spec.long_name, "units": munits[spec.unit]})
     if "braking_mcs" in metrics:
         got = braking_speed(robot, q, sets["braking_directions"])
         spec = registry.METRICS["braking_mcs"]

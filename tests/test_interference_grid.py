@@ -1,0 +1,62 @@
+"""Clearance and the interference-free workspace as grid metrics: evaluate_grid, the Zarr
+store, reductions and ``cablecap workspace --metrics ifw,clearance``, each against
+:func:`cablecap.clearance` itself on a robot whose two cables cross at y = 0."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+from typer.testing import CliRunner
+
+from cablecap import clearance, evaluate_grid, make_grid, save
+from cablecap.cli import app
+from cablecap.store import run_grid
+from test_interference import crossing_robot
+
+
+def _grid():
+    robot = crossing_robot()
+    ranges = {"x": (0.4, 0.6, 0.1), "y": (-0.2, 0.2, 0.05), "z": (0.5, 0.5, 0.1)}
+    return robot, make_grid(robot, ranges)
+
+
+def test_grid_metrics_are_the_clearance_and_its_sign() -> None:
+    robot, grid = _grid()
+    ds = evaluate_grid(robot, grid, ("clearance", "ifw"))
+    least = clearance(robot, grid.points())
+    np.testing.assert_array_equal(ds.clearance.values, least)
+    np.testing.assert_array_equal(ds.ifw.values, least >= 0)
+    assert ds.clearance.attrs["units"] == "m" and ds.ifw.dtype == bool
+    # The cables cross in the plane y = 0 only.
+    assert not ds.ifw.sel(y=0.0, method="nearest").any()
+    assert ds.ifw.sel(y=0.2, method="nearest").all()
+
+
+def test_store_and_reduction_agree_with_the_whole_grid(tmp_path: Path) -> None:
+    robot, grid = _grid()
+    whole = evaluate_grid(robot, grid, ("clearance", "ifw"))
+    stored = run_grid(robot, grid, ("clearance", "ifw"), tmp_path / "c.zarr", chunk_poses=5)
+    for name in ("clearance", "ifw"):
+        np.testing.assert_array_equal(stored[name].values, whole[name].values)
+    folded = evaluate_grid(robot, grid, ("clearance", "ifw"), reduce={"x": "min"})
+    np.testing.assert_array_equal(folded.clearance.values, whole.clearance.min("x").values)
+    np.testing.assert_array_equal(folded.ifw.values, whole.ifw.all("x").values)
+
+
+def test_workspace_command(tmp_path: Path) -> None:
+    model, out = tmp_path / "crossing.toml", tmp_path / "ifw.nc"
+    robot, grid = _grid()
+    save(robot, model)
+    result = CliRunner().invoke(
+        app,
+        ["workspace", str(model), "--axis", "x=0.4:0.6:0.1", "--axis", "y=-0.2:0.2:0.05"]
+        + ["--fix", "z=0.5", "--metrics", "sw,ifw,clearance", "--out", str(out), "--quiet"],
+    )
+    assert result.exit_code == 0, result.output
+    with xr.open_dataset(out) as ds:
+        np.testing.assert_allclose(
+            ds.clearance.values.reshape(-1), clearance(robot, grid.points()).reshape(-1)
+        )
+        assert ds.ifw.dtype == bool

@@ -165,11 +165,15 @@ class BrakingMCS:
     speed : array, shape (...,) — min over the K directions evaluated.
     direction : array, shape (..., d) — the direction attaining it (the first on ties).
     distance : array, shape (...,) — the stopping distance along it.
+    index : array of int, shape (...,) — its row in ``directions``.
+    directions : array, shape (K, d) — the directions evaluated.
     """
 
     speed: np.ndarray
     direction: np.ndarray
     distance: np.ndarray
+    index: np.ndarray
+    directions: np.ndarray
 
 
 def braking_directions(d: int, k: int = 26) -> np.ndarray:
@@ -617,4 +621,4 @@ def braking_mcs(
     arg = np.argmin(got.speed, axis=-1)
     speed = np.take_along_axis(got.speed, arg[..., None], axis=-1)[..., 0]
     dist = np.take_along_axis(got.distance, arg[..., None], axis=-1)[..., 0]
-    return BrakingMCS(speed, got.directions[arg], dist)
+    return BrakingMCS(speed, got.directions[arg], dist, arg, got.directions)

@@ -32,7 +32,7 @@ from . import registry
 from ._batch import FIXED_BATCH, compiled_size, fixed_batch
 from ._errors import InputError
 from ._version import __version__
-from .braking import braking_speed
+from .braking import braking_mcs
 from .controllable_speed import mcs_dataset
 from .grid import (
     MAX_POSES,
@@ -242,14 +242,12 @@ def _pose_variables(
                 value = ~np.isnan(least) & (least >= 0.0) if spec.boolean else least
                 data[name] = (value, {"long_name": spec.long_name, "units": munits[spec.unit]})
     if "braking_mcs" in metrics:
-        got = braking_speed(robot, q, sets["braking_directions"])
+        got = braking_mcs(robot, q, sets["braking_directions"])
         spec = registry.METRICS["braking_mcs"]
-        speed = got.speed.min(axis=-1)  # NaN where a direction's braking could not be judged
-        valid &= ~np.isnan(speed)
-        data["braking_mcs"] = (speed, {"long_name": spec.long_name, "units": munits[spec.unit]})
-        index = np.argmin(np.nan_to_num(got.speed, nan=np.inf), axis=-1).astype(np.int32)
+        valid &= ~np.isnan(got.speed)  # NaN where the pose has no wrench set
+        data["braking_mcs"] = (got.speed, {"long_name": spec.long_name, "units": munits[spec.unit]})
         data["braking_mcs_direction"] = (
-            index,
+            got.index.astype(np.int32),
             {
                 "long_name": "index of the direction of braking_mcs in the attribute directions",
                 "units": "1",

@@ -31,7 +31,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
         "model",
         frozenset(
             {"joints", "model", "_structure", "_choices", "_curve", "_design_space", "robots"}
-            | {"shapes"}
+            | {"shapes", "_values"}
         ),
     ),
     ("model files", frozenset({"_xml", "caspr", "wirex", "modelfile", "_shapefile"})),

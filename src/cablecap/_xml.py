@@ -137,18 +137,19 @@ class XmlFile:
         return text, found
 
     def number(self, el: Element, tag: str, what: str) -> float:
-        text, found = self.text(el, tag, what)
-        try:
-            return float(text)
-        except ValueError:
-            raise self.error(found, f"{what}: <{tag}> is not a number: {text!r}") from None
+        return self._converted(el, tag, what, float, "a number")
 
     def integer(self, el: Element, tag: str, what: str) -> int:
+        return self._converted(el, tag, what, int, "an integer")
+
+    def _converted[T](
+        self, el: Element, tag: str, what: str, convert: Callable[[str], T], noun: str
+    ) -> T:
         text, found = self.text(el, tag, what)
         try:
-            return int(text)
+            return convert(text)
         except ValueError:
-            raise self.error(found, f"{what}: <{tag}> is not an integer: {text!r}") from None
+            raise self.error(found, f"{what}: <{tag}> is not {noun}: {text!r}") from None
 
     def numbers(self, el: Element, text: str, n: int | None, what: str) -> tuple[float, ...]:
         try:

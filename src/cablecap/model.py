@@ -7,7 +7,6 @@ construction; a bad value raises :class:`~cablecap.ModelError` naming the link o
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -16,37 +15,15 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from ._errors import InertiaWarning, ModelError
+from ._values import Vec3, finite, vec3
 from .joints import JointType, joint_type
 from .shapes import SHAPE_TYPES, HalfSpace, Shape, describe, signed_distance
 
-Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 Reference = Literal["joint", "com"]
 
 #: How deep (m) inside an obstacle a base anchor may lie and count as on its surface.
 ANCHOR_TOLERANCE = 1e-9
-
-
-def _vec3(value: object, what: str) -> Vec3:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ModelError(f"{what}: expected 3 numbers, got {value!r}") from None
-    if arr.shape != (3,):
-        raise ModelError(f"{what}: expected 3 numbers, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ModelError(f"{what}: not finite: {arr.tolist()}")
-    return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-def _finite(value: object, what: str) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ModelError(f"{what}: expected a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ModelError(f"{what}: not finite: {x}")
-    return x
 
 
 @dataclass(frozen=True)
@@ -104,11 +81,11 @@ class Link:
                 )
         object.__setattr__(self, "shapes", shapes)
         if self.axis is not None:
-            object.__setattr__(self, "axis", _vec3(self.axis, f"{what} joint axis"))
+            object.__setattr__(self, "axis", vec3(self.axis, f"{what} joint axis"))
         jt = joint_type(self.joint, self.axis, where=f"{what}: ")
-        object.__setattr__(self, "location", _vec3(self.location, f"{what} location"))
-        object.__setattr__(self, "com", _vec3(self.com, f"{what} centre of mass"))
-        mass = _finite(self.mass, f"{what} mass")
+        object.__setattr__(self, "location", vec3(self.location, f"{what} location"))
+        object.__setattr__(self, "com", vec3(self.com, f"{what} centre of mass"))
+        mass = finite(self.mass, f"{what} mass")
         if mass <= 0.0:
             raise ModelError(f"{what}: mass must be positive, got {mass}")
         object.__setattr__(self, "mass", mass)
@@ -188,7 +165,7 @@ def _checked_attachments(atts: Sequence[object], what: str) -> tuple[Attachment,
             raise ModelError(f"{what}: attachment {k} is not an Attachment: {a!r}")
         if a.reference not in ("joint", "com"):
             raise ModelError(f"{what}: attachment {k} has unknown reference {a.reference!r}")
-        loc = _vec3(a.location, f"{what} attachment {k} location")
+        loc = vec3(a.location, f"{what} attachment {k} location")
         if isinstance(a.link, bool) or int(a.link) != a.link:
             raise ModelError(f"{what}: attachment {k} link must be an integer, got {a.link!r}")
         fixed.append(Attachment(int(a.link), loc, a.reference))
@@ -219,12 +196,12 @@ class Pulley:
     radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "location", _vec3(self.location, "pulley location"))
-        axis = _vec3(self.axis, "pulley axis")
+        object.__setattr__(self, "location", vec3(self.location, "pulley location"))
+        axis = vec3(self.axis, "pulley axis")
         if not any(axis):
             raise ModelError("pulley axis: must be non-zero, got (0, 0, 0)")
         object.__setattr__(self, "axis", axis)
-        radius = _finite(self.radius, "pulley radius")
+        radius = finite(self.radius, "pulley radius")
         if radius <= 0.0:
             raise ModelError(f"pulley radius: must be positive, got {radius}")
         object.__setattr__(self, "radius", radius)
@@ -261,15 +238,15 @@ class Cable:
                 f"{'s' if need > 1 else ''}, got {len(atts)}"
             )
         object.__setattr__(self, "attachments", _checked_attachments(atts, what))
-        lo = _finite(self.f_min, f"{what} f_min")
-        hi = _finite(self.f_max, f"{what} f_max")
+        lo = finite(self.f_min, f"{what} f_min")
+        hi = finite(self.f_max, f"{what} f_max")
         if lo < 0.0:
             raise ModelError(f"{what}: f_min must be >= 0 (cables only pull), got {lo}")
         if lo > hi:
             raise ModelError(f"{what}: f_min {lo} exceeds f_max {hi}")
         object.__setattr__(self, "f_min", lo)
         object.__setattr__(self, "f_max", hi)
-        diameter = _finite(self.diameter, f"{what} diameter")
+        diameter = finite(self.diameter, f"{what} diameter")
         if diameter < 0.0:
             raise ModelError(f"{what}: diameter must be >= 0, got {diameter}")
         object.__setattr__(self, "diameter", diameter)
@@ -303,8 +280,8 @@ class Spring:
         if len(atts) < 2:
             raise ModelError(f"{what}: needs at least 2 attachments, got {len(atts)}")
         object.__setattr__(self, "attachments", _checked_attachments(atts, what))
-        k = _finite(self.stiffness, f"{what} stiffness")
-        l0 = _finite(self.rest_length, f"{what} rest_length")
+        k = finite(self.stiffness, f"{what} stiffness")
+        l0 = finite(self.rest_length, f"{what} rest_length")
         if k < 0.0:
             raise ModelError(f"{what}: stiffness must be >= 0, got {k}")
         if l0 < 0.0:
@@ -379,22 +356,13 @@ class Robot:
         for k, c in enumerate(cables, start=1):
             if not isinstance(c, Cable):
                 raise ModelError(f"robot {self.name!r}: cable {k} is not a Cable: {c!r}")
-        names = [lk.name for lk in links]
-        dup = {n for n in names if names.count(n) > 1}
-        if dup:
-            raise ModelError(f"robot {self.name!r}: duplicate link names {sorted(dup)}")
-        cnames = [c.name for c in cables]
-        cdup = {n for n in cnames if cnames.count(n) > 1}
-        if cdup:
-            raise ModelError(f"robot {self.name!r}: duplicate cable names {sorted(cdup)}")
+        self._unique("link", [lk.name for lk in links])
+        self._unique("cable", [c.name for c in cables])
         springs = tuple(self.springs)
         for k, sp in enumerate(springs, start=1):
             if not isinstance(sp, Spring):
                 raise ModelError(f"robot {self.name!r}: spring {k} is not a Spring: {sp!r}")
-        snames = [sp.name for sp in springs]
-        sdup = {n for n in snames if snames.count(n) > 1}
-        if sdup:
-            raise ModelError(f"robot {self.name!r}: duplicate spring names {sorted(sdup)}")
+        self._unique("spring", [sp.name for sp in springs])
         paths = [("cable", c.name, c.attachments) for c in cables]
         paths += [("spring", sp.name, sp.attachments) for sp in springs]
         for kind, name, atts in paths:
@@ -416,7 +384,7 @@ class Robot:
         object.__setattr__(self, "links", links)
         object.__setattr__(self, "cables", cables)
         object.__setattr__(self, "springs", springs)
-        object.__setattr__(self, "gravity", _vec3(self.gravity, f"robot {self.name!r} gravity"))
+        object.__setattr__(self, "gravity", vec3(self.gravity, f"robot {self.name!r} gravity"))
         d = self.dof
         coords = tuple(self.coordinates) or self._default_coordinates()
         if len(coords) != d or len(set(coords)) != d:
@@ -431,6 +399,11 @@ class Robot:
             raise ModelError(f"robot {self.name!r}: periodic needs {d} flags, got {len(per)}")
         object.__setattr__(self, "periodic", per)
         object.__setattr__(self, "obstacles", self._checked_obstacles(paths))
+
+    def _unique(self, kind: str, names: list[str]) -> None:
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ModelError(f"robot {self.name!r}: duplicate {kind} names {sorted(dup)}")
 
     def _checked_obstacles(
         self, paths: list[tuple[str, str, tuple[Attachment, ...]]]
@@ -553,4 +526,4 @@ class Robot:
 
     def with_gravity(self, gravity: Sequence[float]) -> Robot:
         """A copy with another gravity vector."""
-        return replace(self, gravity=_vec3(gravity, "gravity"))
+        return replace(self, gravity=vec3(gravity, "gravity"))

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._errors import ModelError
+from ._values import Vec3, positive, vec3
 
 __all__ = [
     "Box",
@@ -42,7 +43,6 @@ __all__ = [
     "signed_distance",
 ]
 
-Vec3 = tuple[float, float, float]
 
 #: How far from orthonormal (entries of R^T R - I) a Box rotation may be: a matrix typed
 #: with 9-digit entries (cos 30 deg = 0.866025404) passes, a shear or a scale does not.
@@ -51,29 +51,14 @@ ROTATION_TOLERANCE = 1e-8
 IDENTITY: tuple[Vec3, Vec3, Vec3] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
-def _vector(value: object, what: str) -> Vec3:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ModelError(f"{what}: expected 3 numbers, got {value!r}") from None
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ModelError(f"{what}: expected 3 finite numbers, got {value!r}")
-    return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-def _positive(value: object, what: str) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ModelError(f"{what}: expected a number, got {value!r}") from None
-    if not math.isfinite(x) or x <= 0.0:
-        raise ModelError(f"{what}: must be positive and finite, got {x}")
-    return x
-
-
-def _distinct(a: Vec3, b: Vec3, what: str) -> None:
+def _check_axis(shape: Capsule | Cylinder, kind: str) -> None:
+    """Check and store a capsule's or a cylinder's axis ends and radius."""
+    a, b = vec3(shape.a, f"{kind} a"), vec3(shape.b, f"{kind} b")
     if math.dist(a, b) <= 1e-12:
-        raise ModelError(f"{what}: its axis ends a and b coincide ({a}), a degenerate shape")
+        raise ModelError(f"{kind}: its axis ends a and b coincide ({a}), a degenerate shape")
+    object.__setattr__(shape, "a", a)
+    object.__setattr__(shape, "b", b)
+    object.__setattr__(shape, "radius", positive(shape.radius, f"{kind} radius"))
 
 
 @dataclass(frozen=True)
@@ -84,8 +69,8 @@ class Sphere:
     radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _vector(self.center, "Sphere center"))
-        object.__setattr__(self, "radius", _positive(self.radius, "Sphere radius"))
+        object.__setattr__(self, "center", vec3(self.center, "Sphere center"))
+        object.__setattr__(self, "radius", positive(self.radius, "Sphere radius"))
 
 
 @dataclass(frozen=True)
@@ -97,10 +82,7 @@ class Capsule:
     radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "a", _vector(self.a, "Capsule a"))
-        object.__setattr__(self, "b", _vector(self.b, "Capsule b"))
-        _distinct(self.a, self.b, "Capsule")
-        object.__setattr__(self, "radius", _positive(self.radius, "Capsule radius"))
+        _check_axis(self, "Capsule")
 
 
 @dataclass(frozen=True)
@@ -113,10 +95,7 @@ class Cylinder:
     radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "a", _vector(self.a, "Cylinder a"))
-        object.__setattr__(self, "b", _vector(self.b, "Cylinder b"))
-        _distinct(self.a, self.b, "Cylinder")
-        object.__setattr__(self, "radius", _positive(self.radius, "Cylinder radius"))
+        _check_axis(self, "Cylinder")
 
 
 @dataclass(frozen=True)
@@ -130,8 +109,8 @@ class Box:
     rotation: tuple[Vec3, Vec3, Vec3] | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _vector(self.center, "Box center"))
-        size = _vector(self.size, "Box size")
+        object.__setattr__(self, "center", vec3(self.center, "Box center"))
+        size = vec3(self.size, "Box size")
         if min(size) <= 0.0:
             raise ModelError(f"Box size: every edge length must be positive, got {size}")
         object.__setattr__(self, "size", size)
@@ -174,7 +153,7 @@ class ConvexMesh:
                 f"ConvexMesh vertices: expected at least 4 finite points (n, 3), got shape "
                 f"{v.shape}"
             )
-        object.__setattr__(self, "vertices", tuple(_vector(x, "ConvexMesh vertex") for x in v))
+        object.__setattr__(self, "vertices", tuple(vec3(x, "ConvexMesh vertex") for x in v))
         hull = _hull(self.vertices)
         if len(hull[0]) != len(v):
             raise ModelError(
@@ -226,8 +205,8 @@ class HalfSpace:
     normal: Vec3
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "point", _vector(self.point, "HalfSpace point"))
-        normal = _vector(self.normal, "HalfSpace normal")
+        object.__setattr__(self, "point", vec3(self.point, "HalfSpace point"))
+        normal = vec3(self.normal, "HalfSpace normal")
         if math.hypot(*normal) <= 1e-12:
             raise ModelError(f"HalfSpace normal: must be non-zero, got {normal}")
         object.__setattr__(self, "normal", normal)

@@ -150,15 +150,23 @@ def unique_names(doc: XmlFile, set_el: Element, cables: tuple[Cable, ...]) -> tu
     return tuple(out)
 
 
+def _read_common(
+    doc: XmlFile, el: Element, default: str, n_links: int
+) -> tuple[str, str, Element, list[Attachment], Pulley | None]:
+    """What every cable-like element has: its description for messages, its name
+    (``default`` when it has none), its ``<properties>`` and its path."""
+    what = describe(el)
+    props = doc.child(el, "properties", what)
+    atts, pulley = _read_path(doc, el, what, n_links)
+    return what, el.get("name") or default, props, atts, pulley
+
+
 def _read_spring(doc: XmlFile, el: Element, k: int, n_links: int) -> Spring:
     """A ``<cable_passive_linear_spring>``: stiffness ``<K>`` (N/m) and rest length
     ``<l0>`` (m) with its attachments (pulleys are not read for springs)."""
-    what = describe(el)
-    name = el.get("name") or f"spring {k}"
-    props = doc.child(el, "properties", what)
+    what, name, props, atts, pulley = _read_common(doc, el, f"spring {k}", n_links)
     stiffness = doc.number(props, "K", f"{what} <properties>")
     rest = doc.number(props, "l0", f"{what} <properties>")
-    atts, pulley = _read_path(doc, el, what, n_links)
     if pulley is not None:
         raise doc.error(el, f"{what}: a passive spring over a pulley is not supported")
     spring: Spring = doc.build(el, lambda: Spring(name, tuple(atts), stiffness, rest))
@@ -166,12 +174,9 @@ def _read_spring(doc: XmlFile, el: Element, k: int, n_links: int) -> Spring:
 
 
 def _read_cable(doc: XmlFile, el: Element, k: int, n_links: int) -> Cable:
-    what = describe(el)
-    name = el.get("name") or f"cable {k}"
-    props = doc.child(el, "properties", what)
+    what, name, props, atts, pulley = _read_common(doc, el, f"cable {k}", n_links)
     f_min = doc.number(props, "force_min", f"{what} <properties>")
     f_max = doc.number(props, "force_max", f"{what} <properties>")
-    atts, pulley = _read_path(doc, el, what, n_links)
     cable: Cable = doc.build(el, lambda: Cable(name, tuple(atts), f_min, f_max, pulley))
     return cable
 

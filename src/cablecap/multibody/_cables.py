@@ -84,20 +84,14 @@ def lengths_last(robot: Robot, q: Array) -> Array:
 
 @float64
 def cable_lengths(robot: Robot, q: ArrayLike) -> np.ndarray:
-    """Cable lengths at poses ``q``: the inverse kinematics alone, no derivatives.
+    """Cable lengths ``(..., m)`` of ``robot`` at poses ``q (..., d)`` (its coordinates, m
+    and rad): the inverse kinematics alone, no derivatives.
 
-    Parameters
-    ----------
-    robot : the robot.
-    q : array, shape (..., d) — poses, in the robot's coordinates (m and rad).
-
-    Returns
-    -------
-    array, shape (..., m) — per cable the sum of its segments' lengths (m), the straight
-    runs between attachment points and, for a cable with a base pulley, the arc it wraps
-    plus the tangent run (:attr:`Dynamics.lengths`, without the Jacobian). A pulley whose
-    geometry is undefined at a pose (the next attachment on its swivel axis or inside its
-    circle) counts 0 for its segment there, as in :attr:`Dynamics.lengths`.
+    Per cable the sum of its segments' lengths (m), the straight runs between attachment
+    points and, for a cable with a base pulley, the arc it wraps plus the tangent run
+    (:attr:`Dynamics.lengths`, without the Jacobian). A pulley whose geometry is undefined
+    at a pose (the next attachment on its swivel axis or inside its circle) counts 0 for
+    its segment there, as in :attr:`Dynamics.lengths`.
     """
     qa = check_q(robot, q)
     lengths: np.ndarray = batched(robot, lengths_last, qa)

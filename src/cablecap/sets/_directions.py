@@ -64,24 +64,19 @@ def unit_rows(components: Array, rtol: float | Array) -> tuple[Array, Array]:
     return jnp.where(valid, unit, 0.0), valid
 
 
-def cross_normals_of(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
+def cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
     """Unit normals of the hyperplanes spanned by every (d-1)-subset of generators, from all
     (d-1) x (d-1) minors of the generators scaled to unit length.
 
     Unit columns make the cross product's length the sine-volume of the subset, in [0, 1],
     so one relative threshold serves every scale; zero columns stay zero and so make every
-    subset containing them degenerate.
+    subset containing them degenerate. Batch-first and without the SVD of
+    :func:`directions_kernel`, so differentiable: :mod:`cablecap.design` optimises sets
+    that are not flat with it.
 
-    Parameters
-    ----------
-    extents : Array, shape (..., d, m)
-    rtol : float
-
-    Returns
-    -------
-    normals : Array, shape (..., C, d)
-        Zero where the subset is degenerate; subsets in ``itertools.combinations`` order.
-    valid : Array of bool, shape (..., C)
+    ``extents (..., d, m)`` and a relative threshold ``rtol`` give ``normals (..., C, d)``
+    (zero where the subset is degenerate; subsets in ``itertools.combinations`` order) and
+    ``valid (..., C)``.
     """
     d, m = extents.shape[-2:]
     batch = extents.shape[:-2]
@@ -96,14 +91,6 @@ def cross_normals_of(extents: Array, rtol: float | Array) -> tuple[Array, Array]
     signs = jnp.where(jnp.arange(d) % 2 == 0, 1.0, -1.0)[:, None]
     normals, valid = unit_rows(jnp.moveaxis(signs * minors[..., ::-1, :], -2, 0), rtol)
     return jnp.moveaxis(normals, 0, -1), valid
-
-
-def cross_normals(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
-    """The cross-product facet normals of every (d-1)-subset, batch-first, without the SVD
-    of :func:`directions_kernel`: differentiable, for :mod:`cablecap.design`, which
-    optimises sets that are not flat. Shapes as :func:`cross_normals_of`: extents
-    ``(..., d, m)`` -> normals ``(..., C, d)``, valid ``(..., C)``."""
-    return cross_normals_of(extents, rtol)
 
 
 def null_directions(extents: Array, rtol: float | Array) -> tuple[Array, Array]:
@@ -164,7 +151,7 @@ def directions_kernel(extents: Array, rtol: float | Array) -> Directions:
     rtol : float
     """
     extents = normalized(extents)  # directions do not depend on the scale: remove it
-    cross, cross_valid = cross_normals_of(extents, rtol)
+    cross, cross_valid = cross_normals(extents, rtol)
     null, null_valid = null_directions(extents, rtol)
     # A set where no (d-1)-subset spans a hyperplane is at most (d-2)-dimensional, even when
     # its two weakest singular values sit just above the threshold (thin in two directions):

@@ -13,7 +13,7 @@ from jax import Array
 
 from cablecap import _soa as soa
 
-from ._directions import TRUST_MARGIN, Directions, cross_normals_of, normalized, pow2_factor
+from ._directions import TRUST_MARGIN, Directions, cross_normals, normalized, pow2_factor
 from ._zonotope import generator_subsets
 
 
@@ -130,7 +130,7 @@ def householder_facets(
     the normal ``n = z_k p_j - z_j p_k``, with ``n.u_j = z_k``, ``n.u_k = -z_j`` and
     ``n.u_l = 0`` on the subset; by Jacobi's complementary-minor theorem the generalized
     cross product of the subset's unit columns is ``|det R| n``, so validity is decided
-    exactly as in :func:`cross_normals_of` (``|det R| |n| > rtol``). For ``m = d`` the
+    exactly as in :func:`cross_normals` (``|det R| |n| > rtol``). For ``m = d`` the
     subset leaving out ``k`` has ``p_k`` (``p_k . u_l = delta_kl``). For ``m > d + 1`` the
     QR only certifies the set (no normals: see :func:`scan_margins`).
 
@@ -217,7 +217,7 @@ def fast_directions(extents: Array, rtol: float | Array) -> tuple[Directions, Ar
     extents = normalized(extents)
     rows = householder_facets([[extents[:, a, i] for i in range(m)] for a in range(d)], rtol)
     if m > d + 1:
-        cross, valid = cross_normals_of(extents, rtol)
+        cross, valid = cross_normals(extents, rtol)
         trusted = rows.trusted & valid.any(axis=-1)
     else:
         cross = jnp.stack([jnp.stack(n, axis=-1) for n in rows.normals], axis=1)

@@ -33,7 +33,7 @@ def scan_margins(x: soa.Mat, c0: soa.Vec, g: soa.Mat, rtol: float | Array) -> tu
     A subset's unit normal is the last column of Q in a Householder QR of its unit columns
     (orthogonal to all of them), and the generalized cross product's length is
     ``|det R|``, the (d-1)-volume of the subset: valid when above ``rtol``, as in
-    :func:`cross_normals_of`. Both margins are ``inf`` where no subset is valid.
+    :func:`cross_normals`. Both margins are ``inf`` where no subset is valid.
     """
     d, m = len(x), len(x[0])
     like = next(e for row in x for e in row if not isinstance(e, float))

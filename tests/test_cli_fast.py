@@ -68,6 +68,11 @@ CASES: list[tuple[str, list[str], list[str]]] = [
     ("q too short", ["pose", "paper-spatial", "--q", "0.5,0.5,0.5,0,0"], ["--q", "6 values"]),
     ("q not a number", ["pose", "paper-planar", "--q", "1,abc"], ["--q", "'1,abc'"]),
     ("q not finite", ["pose", "paper-planar", "--q", "0,nan"], ["--q"]),
+    (
+        "pose figure suffix",
+        ["pose", "paper-planar", "--q", "0,0", "--figure", "pose.jpg"],
+        ["--figure", "pose.jpg"],
+    ),
     # grids and the workspace's other options
     (
         "zero step",

@@ -308,9 +308,13 @@ def test_attached_shape_interferes_only_when_entered() -> None:
     # Mass at the origin: the cable arrives from -x at the face x = +0.1, through the box.
     # Deepest point: the box centre's x... the segment passes (0, 0, 0), 0.1 deep.
     q = np.array([[0.0, 0.0, 0.0], [-2.0, 0.0, 0.0]])
-    got = cablecap.clearance(robot, q)
-    assert got[0] == pytest.approx(ATTACHED_TOLERANCE - 0.1, abs=1e-12)
-    assert got[1] == pytest.approx(ATTACHED_TOLERANCE, abs=1e-12)  # leaves outwards
+    got = cablecap.clearances(robot, q)
+    assert got.values[0, 0] == pytest.approx(ATTACHED_TOLERANCE - 0.1, abs=1e-12)
+    assert got.values[1, 0] == pytest.approx(ATTACHED_TOLERANCE, abs=1e-12)  # leaves outwards
+    # The attached pair counts in the least clearance only where it interferes.
+    assert pair.attached and got.clearance[0] == got.values[0, 0]
+    assert got.clearance[1] == np.inf and list(got.worst()) == [0, -1]
+    assert list(cablecap.interference_free(robot, q)) == [False, True]
 
 
 def spatial(platform: tuple = (), obstacles: tuple = (), diameter: float = 0.004) -> Robot:

@@ -19,7 +19,7 @@ from ._design_space import planar_axes
 from .design import DesignResult, RegionObjective
 from .model import Robot
 from .multibody import frames, point
-from .plot import save, units_text
+from .plot import pose_text, save, units_text
 from .workspace import Grid
 
 if TYPE_CHECKING:
@@ -121,17 +121,6 @@ def _maps(
         extra = f", min over {', '.join(dims[2:])}" if len(dims) > 2 else ""
         ax.set_title(f"SEACM {title}{extra}\n(white: SEACM = 0)")
     return mesh
-
-
-def pose_text(robot: Robot, q: np.ndarray, deg: bool) -> str:
-    """``q1 = 0 deg, q2 = 150 deg``: a pose with its units, angles in degrees when the user
-    gave degrees (``q`` holds radians for angles)."""
-    parts = []
-    for name, unit, v in zip(robot.coordinates, robot.units, np.asarray(q).tolist(), strict=True):
-        if deg and unit == "rad":
-            v, unit = float(np.rad2deg(v)), "deg"
-        parts.append(f"{name} = {float(np.round(v, 4)) + 0.0:g} {unit}")
-    return ", ".join(parts)
 
 
 def _layout(ax: Any, before: Robot, after: Robot, q: np.ndarray, plane: str, deg: bool) -> None:

@@ -13,7 +13,7 @@ import defusedxml.ElementTree as _defused_et
 from defusedxml import DefusedXmlException
 
 from ._errors import LoadError, ModelError, ModelWarning
-from .model import Vec3
+from ._values import Vec3
 
 
 class _Refused(Exception):

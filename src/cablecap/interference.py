@@ -26,8 +26,12 @@ joint frame and the robot :attr:`~cablecap.Robot.obstacles` in the world frame
 - ``"link-obstacle"``: every link shape and every obstacle: their distance, or minus
   their penetration depth.
 
-:func:`clearance` is the minimum over the pairs (``+inf`` for a robot with no pair),
-:func:`interference_free` where it is not negative (touching is not interfering).
+:func:`clearance` is the minimum over the pairs (``+inf`` for a robot with no pair), an
+attached pair counting only where it interferes: elsewhere its value (at most the
+tolerance) says the cable touches its own anchor's body, not how much room there is, and
+would pin the minimum of every robot with a platform shape near 0.
+:func:`interference_free` is where the clearance is not negative (touching is not
+interfering).
 
 Every value is exact up to rounding, differentiable almost everywhere in q (JAX, float64;
 the kernels of :mod:`cablecap._distance`), except for two combinations computed by a
@@ -57,7 +61,7 @@ from numpy.typing import ArrayLike
 from . import _distance as g
 from . import _soa as s
 from ._batch import batched, check_q
-from ._errors import ModelError
+from ._errors import InputError, ModelError
 from ._jax import float64
 from .model import Robot
 from .multibody import frames, point
@@ -102,11 +106,13 @@ class Part(NamedTuple):
 
 class Pair(NamedTuple):
     """A pair that can interfere: ``kind`` is ``"cable-cable"``, ``"cable-link"``,
-    ``"cable-obstacle"`` or ``"link-obstacle"``, ``a`` and ``b`` its :class:`Part` s."""
+    ``"cable-obstacle"`` or ``"link-obstacle"``, ``a`` and ``b`` its :class:`Part` s;
+    ``attached``: a segment and the shape or obstacle it leaves from (module docstring)."""
 
     kind: str
     a: Part
     b: Part
+    attached: bool = False
 
     def __str__(self) -> str:
         return f"{self.a} / {self.b}"
@@ -125,19 +131,28 @@ class Clearances:
     values: np.ndarray
     pairs: tuple[Pair, ...]
 
+    def _counted(self) -> np.ndarray:
+        """``values`` where they measure a margin: an attached pair touches by design, so
+        its value (at most :data:`ATTACHED_TOLERANCE`) counts only where it interferes."""
+        attached = np.array([p.attached for p in self.pairs], dtype=bool)
+        return np.where(attached & (self.values >= 0.0), np.inf, self.values)
+
     @property
     def clearance(self) -> np.ndarray:
-        """(...,) the least value per pose, ``+inf`` without pairs."""
+        """(...,) the least value per pose over the pairs, attached pairs only where they
+        interfere; ``+inf`` where nothing counts (no pairs, or attached ones only)."""
         if not self.pairs:
             return np.full(self.values.shape[:-1], np.inf)
-        out: np.ndarray = self.values.min(axis=-1)
+        out: np.ndarray = self._counted().min(axis=-1)
         return out
 
     def worst(self) -> np.ndarray:
-        """(...,) index into :attr:`pairs` of the least value per pose (-1 without pairs)."""
+        """(...,) index into :attr:`pairs` of the pair giving :attr:`clearance` per pose
+        (-1 where nothing counts)."""
         if not self.pairs:
             return np.full(self.values.shape[:-1], -1)
-        out: np.ndarray = self.values.argmin(axis=-1)
+        counted = self._counted()
+        out: np.ndarray = np.where(np.isinf(counted.min(axis=-1)), -1, counted.argmin(axis=-1))
         return out
 
 
@@ -188,6 +203,16 @@ def _segment_ends(robot: Robot) -> list[tuple[int, tuple[_End, _End]]]:
     return out
 
 
+def _segment_parts(robot: Robot, segs: list[tuple[int, tuple[_End, _End]]]) -> tuple[Part, ...]:
+    """The :class:`Part` of every segment of ``segs`` (numbered within its cable)."""
+    counts: dict[int, int] = {}
+    parts = []
+    for c, _ in segs:
+        parts.append(Part("segment", robot.cables[c].name, counts.get(c, 0)))
+        counts[c] = counts.get(c, 0) + 1
+    return tuple(parts)
+
+
 def _same(a: _End, b: _End) -> bool:
     return a[0] == b[0] >= 0 and bool(np.allclose(a[1], b[1], rtol=0.0, atol=1e-12))
 
@@ -206,11 +231,7 @@ def _kernel_exists(shape: Shape, obstacle: Shape) -> bool:
 @functools.lru_cache(maxsize=64)
 def _plan(robot: Robot) -> _Plan:
     segs = _segment_ends(robot)
-    counts: dict[int, int] = {}
-    parts = []
-    for c, _ in segs:
-        parts.append(Part("segment", robot.cables[c].name, counts.get(c, 0)))
-        counts[c] = counts.get(c, 0) + 1
+    parts = _segment_parts(robot, segs)
     radius = [robot.cables[c].diameter / 2 for c, _ in segs]
     names: list[Pair] = []
     cable_pairs, cable_radii = [], []
@@ -243,7 +264,7 @@ def _plan(robot: Robot) -> _Plan:
             )
         kind = "cable-link" if k > 0 else "cable-obstacle"
         groups.append(_Group(k, part.number, tuple(range(len(segs))), attached, tuple(radius)))
-        names += [Pair(kind, p, part) for p in parts]
+        names += [Pair(kind, p, part, att) for p, att in zip(parts, attached, strict=True)]
     shape_pairs = []
     for k, sh, part in owners:
         if k == 0:
@@ -490,13 +511,12 @@ def _pulley_tangent(robot: Robot, c: int, b: Array) -> Array:
     return centre + r * (jnp.cos(theta) * u + jnp.sin(theta) * _col(axis, 2))
 
 
-def _kernel(robot: Robot, q: Array, plan: _Plan) -> Array:
-    """Clearances (P, B) at poses q (d, B), batch last.
-
-    The poses and the result are materialized (``optimization_barrier``): callers hand q
-    in and take the result out batch first, and XLA fused those transposes into the
-    kernel's loops, striding every access (measured 2.3x slower)."""
-    qs = list(jax.lax.optimization_barrier(q))
+def _placed(
+    robot: Robot, qs: list[Array]
+) -> tuple[list[Array], list[Array], list[Array], list[Array]]:
+    """The bodies in the world at poses ``qs`` (d arrays (B,)): every link's joint-frame
+    rotation (3, 3, B) and origin (3, B), base first, and every segment's start and end
+    (3, B), in :func:`_segment_ends`' order (a pulley's run from its tangent point)."""
     rots, origins = frames(robot, qs)
     like = qs[0]
     rot = [s.stack_mat(r, like) for r in rots]
@@ -508,6 +528,16 @@ def _kernel(robot: Robot, q: Array, plan: _Plan) -> Array:
             pts.insert(0, _pulley_tangent(robot, c, pts[0]))
         starts += pts[:-1]
         ends += pts[1:]
+    return rot, org, starts, ends
+
+
+def _kernel(robot: Robot, q: Array, plan: _Plan) -> Array:
+    """Clearances (P, B) at poses q (d, B), batch last.
+
+    The poses and the result are materialized (``optimization_barrier``): callers hand q
+    in and take the result out batch first, and XLA fused those transposes into the
+    kernel's loops, striding every access (measured 2.3x slower)."""
+    rot, org, starts, ends = _placed(robot, list(jax.lax.optimization_barrier(q)))
     out = []
     if plan.cable_pairs:
         a, b = jnp.stack(starts, axis=1), jnp.stack(ends, axis=1)  # (3, S, B)
@@ -572,6 +602,46 @@ def traced_clearances(robot: Robot, q: Array) -> Array:
     flat = q.reshape((-1, q.shape[-1])).T
     values = _kernel(robot, flat, plan)
     return values.T.reshape((*batch, len(plan.names)))
+
+
+class Placement(NamedTuple):
+    """The robot's bodies in the world at one pose (:func:`placement`), as the clearance
+    kernel sees them.
+
+    Attributes
+    ----------
+    segments : array, shape (S, 2, 3) — every cable segment's start and end, m (a
+        pulley's straight run from its tangent point).
+    parts : the S segments' :class:`Part` s, in the order of ``segments``.
+    rotations : array, shape (n + 1, 3, 3) — every link's joint frame in the world, the
+        base (identity) first: a link shape's points x are at ``origins[k] +
+        rotations[k] @ x``.
+    origins : array, shape (n + 1, 3) — those frames' origins, m.
+    """
+
+    segments: np.ndarray
+    parts: tuple[Part, ...]
+    rotations: np.ndarray
+    origins: np.ndarray
+
+
+@float64
+def placement(robot: Robot, q: ArrayLike) -> Placement:
+    """Where the cable segments and the links' frames are at one pose ``q (d,)``: what
+    :func:`clearances` measures, for drawing it (:func:`cablecap.plot.robot`)."""
+    qa = check_q(robot, q)
+    if qa.shape != (robot.dof,):
+        raise InputError(f"q: expected one pose ({robot.dof},), got shape {qa.shape}")
+    qs = [jnp.asarray(qa[i : i + 1]) for i in range(robot.dof)]
+    rot, org, starts, ends = _placed(robot, qs)
+    segments = np.stack([np.stack([a[:, 0], b[:, 0]]) for a, b in zip(starts, ends, strict=True)])
+    parts = _segment_parts(robot, _segment_ends(robot))
+    return Placement(
+        segments.reshape(-1, 2, 3),
+        tuple(parts),
+        np.stack([np.asarray(r)[..., 0] for r in rot]),
+        np.stack([np.asarray(o)[:, 0] for o in org]),
+    )
 
 
 def clearance(robot: Robot, q: ArrayLike) -> np.ndarray:

@@ -86,8 +86,9 @@ from xml.etree.ElementTree import Element
 import numpy as np
 
 from ._errors import CablecapWarning, LoadError, ModelError
+from ._values import Vec3
 from ._xml import XmlFile
-from .model import Attachment, Cable, Link, Mat3, Pulley, Robot, Vec3
+from .model import Attachment, Cable, Link, Mat3, Pulley, Robot
 
 __all__ = [
     "MOTION_PATTERNS",

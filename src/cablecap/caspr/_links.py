@@ -11,9 +11,10 @@ from xml.etree.ElementTree import Element
 import numpy as np
 
 from .._errors import InertiaWarning, ModelError
+from .._values import Vec3
 from .._xml import XmlFile, describe
 from ..joints import JOINT_TYPES, OWN_AXIS, JointType, joint_type
-from ..model import Link, Mat3, Vec3
+from ..model import Link, Mat3
 from ._vocabulary import (
     AXIS_NORM_TOLERANCE,
     INERTIA_TAGS,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 
 from .._errors import CablecapWarning
-from ..model import Vec3
+from .._values import Vec3
 
 #: CASPR models have gravity along -z implicitly, m/s^2.
 CASPR_GRAVITY: Vec3 = (0.0, 0.0, -9.81)

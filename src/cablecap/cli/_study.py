@@ -50,12 +50,23 @@ def pose(
             help="comma-separated: " + ",".join(registry.names("pose")) + " (default all)"
         ),
     ] = None,
+    figure: Annotated[
+        Path | None,
+        typer.Option(
+            help="also draw the robot at the pose (cables, shapes, obstacles, the closest "
+            "pair) to this file: .png, .pdf or .svg"
+        ),
+    ] = None,
     overrides: ModelOptions = ModelOptions(),
 ) -> None:
     """Every metric at one pose (or those of --metrics), with its unit.
 
     Also the SEACM's method: exact (facets) or bounds.
     """
+    if figure is not None and figure.suffix.lower() not in FIGURE_SUFFIXES:
+        raise InputError(
+            f"--figure {str(figure)!r}: the file name must end in " + ", ".join(FIGURE_SUFFIXES)
+        )
     names = metric_names(metrics, ("pose",)) if metrics is not None else registry.names("pose")
     robot = overrides.load(model)
     values = np.asarray(numbers(q, "--q"))
@@ -86,6 +97,8 @@ def pose(
         result["seacm_lower"] = lower = float(seacm_bounds(robot, values).lower)
         if not math.isnan(result["seacm"]) and not math.isnan(lower):
             method_line = method_line[:-1] + f", gap {result['seacm'] - lower:.6g})"
+    if figure is not None:
+        _pose_figure(robot, values, deg, figure)
     if as_json:
         typer.echo(_json.dumps(result, notes=_pose_notes(result)))
         return
@@ -96,6 +109,26 @@ def pose(
     if "seacm_lower" in result:
         typer.echo(_pose_line("seacm_lower", result["seacm_lower"], units["accel"]))
     typer.echo(f"  method: {method_line}")
+    if figure is not None:
+        typer.echo(f"  figure: {figure}")
+
+
+#: What ``cablecap pose --figure`` writes.
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def _pose_figure(robot: Robot, q: np.ndarray, deg: bool, path: Path) -> None:
+    """:func:`cablecap.plot.robot` at pose ``q``, its title giving angles as the user did."""
+    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
+
+    from .. import plot
+
+    ax = plot.robot(robot, q, deg=deg)
+    fig = ax.get_figure()
+    assert isinstance(fig, Figure)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
 
 
 def _pose_header(robot: Robot, q: np.ndarray, deg: bool) -> str:

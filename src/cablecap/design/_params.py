@@ -15,7 +15,8 @@ import numpy as np
 from .._design_space import AXES as _AXES
 from .._design_space import GROUPS, check_vary
 from .._errors import InputError
-from ..model import Attachment, ForceBoundsFn, Mat3, Robot, Vec3
+from .._values import Vec3
+from ..model import Attachment, ForceBoundsFn, Mat3, Robot
 
 Array = jax.Array
 

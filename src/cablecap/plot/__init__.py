@@ -13,8 +13,9 @@ prints or changes global settings, so callers and tests choose the backend.
 - :func:`phase_plane`: path speed over the path, the exact limit curve and profiles.
 - :func:`tension_profiles`: cable forces over time with their bounds.
 - :func:`tracking_error`: a closed-loop motion's tracking error over time.
+- :func:`robot`: the robot at a pose, its shapes, obstacles and closest pair.
 - :func:`slices`: x-y slices of a 3-D result at several heights (Figs. 13-15).
-- :func:`save`: PNG and PDF side by side.
+- :func:`save`: PNG and PDF side by side; :func:`units_text`, :func:`pose_text`: labels.
 
 Coordinates whose ``units`` attribute is ``"rad"`` are shown in degrees.
 """
@@ -29,6 +30,7 @@ from ._motion import (
     tension_profiles,
     tracking_error,
 )
+from ._robot import robot
 from ._sets import acceleration_set
 from ._style import (
     BLANK_COLOR,
@@ -37,6 +39,7 @@ from ._style import (
     NEGATIVE_LABEL,
     PATH_COLORS,
     STARTS,
+    pose_text,
     save,
     units_text,
 )
@@ -55,6 +58,8 @@ __all__ = [
     "overlay_profile",
     "path_profiles",
     "phase_plane",
+    "pose_text",
+    "robot",
     "save",
     "slices",
     "tension_profiles",

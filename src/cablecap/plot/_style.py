@@ -17,6 +17,9 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.colors import Colormap
     from matplotlib.figure import Figure
+    from numpy.typing import ArrayLike
+
+    from ..model import Robot
 
 
 #: Colours of a boolean condition: outside, inside.
@@ -137,3 +140,14 @@ def save(fig: Figure, path_without_suffix: str | Path) -> tuple[Path, Path]:
     fig.savefig(png, dpi=150, bbox_inches="tight")
     fig.savefig(pdf, bbox_inches="tight")
     return png, pdf
+
+
+def pose_text(robot: Robot, q: ArrayLike, deg: bool = True) -> str:
+    """``q1 = 0 deg, q2 = 150 deg``: a pose with its units, angles in degrees when the user
+    gave degrees (``q`` holds radians for angles)."""
+    parts = []
+    for name, unit, v in zip(robot.coordinates, robot.units, np.asarray(q).tolist(), strict=True):
+        if deg and unit == "rad":
+            v, unit = float(np.rad2deg(v)), "deg"
+        parts.append(f"{name} = {float(np.round(v, 4)) + 0.0:g} {unit}")
+    return ", ".join(parts)

@@ -69,6 +69,11 @@ CASES: list[tuple[str, list[str], list[str]]] = [
     ("q not a number", ["pose", "paper-planar", "--q", "1,abc"], ["--q", "'1,abc'"]),
     ("q not finite", ["pose", "paper-planar", "--q", "0,nan"], ["--q"]),
     (
+        "negative cable diameter",
+        ["pose", "paper-planar", "--q", "0,0", "--cable-diameter", "-0.01"],
+        ["--cable-diameter", "-0.01"],
+    ),
+    (
         "pose figure suffix",
         ["pose", "paper-planar", "--q", "0,0", "--figure", "pose.jpg"],
         ["--figure", "pose.jpg"],

@@ -60,3 +60,26 @@ def test_workspace_command(tmp_path: Path) -> None:
             ds.clearance.values.reshape(-1), clearance(robot, grid.points()).reshape(-1)
         )
         assert ds.ifw.dtype == bool
+
+
+def test_cable_diameter_override(tmp_path: Path) -> None:
+    """--cable-diameter D: the clearance of the crossing cables (10 mm each in the file)
+    becomes that of cables of diameter D, by the library's own with_cable_diameters: two
+    1 mm cables have 9 mm more room between them (half of each diameter, twice)."""
+    model, out = tmp_path / "crossing.toml", tmp_path / "thin.nc"
+    robot, grid = _grid()
+    save(robot, model)
+    result = CliRunner().invoke(
+        app,
+        ["workspace", str(model), "--axis", "x=0.4:0.6:0.1", "--axis", "y=-0.2:0.2:0.05"]
+        + ["--fix", "z=0.5", "--metrics", "clearance", "--out", str(out), "--quiet"]
+        + ["--cable-diameter", "0.001"],
+    )
+    assert result.exit_code == 0, result.output
+    thin = robot.with_cable_diameters(0.001)
+    assert [c.diameter for c in thin.cables] == [0.001, 0.001]
+    with xr.open_dataset(out) as ds:
+        got = ds.clearance.values.reshape(-1)
+    np.testing.assert_allclose(got, clearance(thin, grid.points()).reshape(-1), rtol=1e-14)
+    before = clearance(robot, grid.points()).reshape(-1)
+    np.testing.assert_allclose(got - before, 0.01 - 0.001, atol=1e-14)

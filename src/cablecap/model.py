@@ -502,27 +502,33 @@ class Robot:
         f_max: float | Sequence[float] | None = None,
     ) -> Robot:
         """A copy with new constant force bounds (a number for all cables or one per cable)."""
-        m = self.n_cables
-
-        def expand(v: float | Sequence[float] | None, old: np.ndarray, what: str) -> np.ndarray:
-            if v is None:
-                return old
-            arr = (
-                np.broadcast_to(np.asarray(v, dtype=float), (m,))
-                if np.ndim(v) == 0
-                else (np.asarray(v, dtype=float))
-            )
-            if arr.shape != (m,):
-                raise ModelError(f"robot {self.name!r}: {what} needs 1 or {m} values, got {v!r}")
-            return arr
-
-        lo = expand(f_min, self.f_min, "f_min")
-        hi = expand(f_max, self.f_max, "f_max")
+        lo = self._per_cable(f_min, self.f_min, "f_min")
+        hi = self._per_cable(f_max, self.f_max, "f_max")
         cables = tuple(
             replace(c, f_min=float(a), f_max=float(b))
             for c, a, b in zip(self.cables, lo, hi, strict=True)
         )
         return replace(self, cables=cables, force_bounds=None)
+
+    def with_cable_diameters(self, diameter: float | Sequence[float]) -> Robot:
+        """A copy whose cables have this diameter (m, >= 0; a number for all cables or one
+        per cable), for :func:`cablecap.clearance`."""
+        d = self._per_cable(diameter, np.zeros(self.n_cables), "diameter")
+        cables = tuple(replace(c, diameter=float(x)) for c, x in zip(self.cables, d, strict=True))
+        return replace(self, cables=cables)
+
+    def _per_cable(
+        self, v: float | Sequence[float] | None, old: np.ndarray, what: str
+    ) -> np.ndarray:
+        """``v`` as one value per cable ``(m,)`` (a number broadcast), ``old`` for None."""
+        if v is None:
+            return old
+        m = self.n_cables
+        arr = np.asarray(v, dtype=float)
+        arr = np.broadcast_to(arr, (m,)) if arr.ndim == 0 else arr
+        if arr.shape != (m,):
+            raise ModelError(f"robot {self.name!r}: {what} needs 1 or {m} values, got {v!r}")
+        return arr
 
     def with_gravity(self, gravity: Sequence[float]) -> Robot:
         """A copy with another gravity vector."""

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import registry
-from .._errors import InputError
+from .._errors import InputError, ModelError
 from ..grid import Grid, make_grid
 from ..model import Robot
 from ..robots import BUILTIN
@@ -33,6 +33,7 @@ def load_model(
     gravity: str | None = None,
     cable_set: str | None = None,
     tau_max: str | None = None,
+    cable_diameter: str | None = None,
 ) -> Robot:
     """A built-in robot by name or a model file, with optional overrides."""
     lo = numbers(f_min, "--f-min") if f_min is not None else None
@@ -63,6 +64,12 @@ def load_model(
         )
     if gravity is not None:
         robot = robot.with_gravity(numbers(gravity, "--gravity"))
+    if cable_diameter is not None:
+        d = numbers(cable_diameter, "--cable-diameter")
+        try:
+            robot = robot.with_cable_diameters(d[0] if len(d) == 1 else d)
+        except ModelError as exc:
+            raise InputError(f"--cable-diameter {cable_diameter!r}: {exc}") from None
     return robot
 
 

@@ -29,7 +29,7 @@ FixOpt = Annotated[list[str] | None, typer.Option("--fix", help="NAME=VALUE (rep
 
 class ModelOptions(NamedTuple):
     """What a command may change of the model it reads: force bounds, gravity, the CASPR
-    cable set and a hybrid robot's joint actuator bounds."""
+    cable set, a hybrid robot's joint actuator bounds and the cables' diameters."""
 
     f_min: Annotated[
         str | None,
@@ -48,6 +48,10 @@ class ModelOptions(NamedTuple):
             help="joint actuator bounds of a hybrid robot (+-value, N m or N): one value or "
             "one per actuated coordinate",
         ),
+    ] = None
+    cable_diameter: Annotated[
+        str | None,
+        typer.Option(help="cable diameter, m (clearance, ifw): one value or one per cable"),
     ] = None
 
     def load(self, model: str) -> Robot:

@@ -4,10 +4,11 @@ Cables in space: the interference-free workspace
 
 The paper's spatial robot with a box platform (0.3 x 0.2 x 0.1 m: its corners are the
 cable attachments) and 2 mm cables, in a room with a floor and a pillar (a box obstacle,
-0.12 m square, from the floor to 0.8 m high). `cablecap.clearance` gives the least signed distance between cables,
-platform and obstacles (negative where they interfere); ``ifw`` is where it is not
-negative. On the z = 0.5 m slice at zero rotation, the wrench-closure workspace (WCW) is
-cut by the pillar: where a cable would run through it, or the platform hit it.
+0.12 m square, from the floor to 0.8 m high). `cablecap.clearance` gives the least
+signed distance between cables, platform and obstacles (negative where they interfere);
+`ifw` is where it is not negative. On the z = 0.5 m slice at zero rotation, the
+wrench-closure workspace (WCW) is cut by the pillar: where a cable would run through it,
+or the platform hit it.
 """
 
 import dataclasses

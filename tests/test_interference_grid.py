@@ -7,9 +7,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
+import strict_json
 from cablecap import clearance, evaluate_grid, make_grid, save
 from cablecap.cli import app
 from cablecap.store import run_grid
@@ -83,3 +85,27 @@ def test_cable_diameter_override(tmp_path: Path) -> None:
     np.testing.assert_allclose(got, clearance(thin, grid.points()).reshape(-1), rtol=1e-14)
     before = clearance(robot, grid.points()).reshape(-1)
     np.testing.assert_allclose(got - before, 0.01 - 0.001, atol=1e-14)
+
+
+def test_evaluate_and_pose_take_the_clearance_metrics(tmp_path: Path) -> None:
+    """cablecap.evaluate (the pose-level entry) and ``cablecap pose --metrics`` give the
+    clearance of cablecap.clearance and ifw as a condition (1.0 / 0.0)."""
+    from cablecap import evaluate
+
+    robot, grid = _grid()
+    q = grid.points().reshape(-1, robot.dof)
+    got = evaluate(robot, q, ("clearance", "ifw", "sw"))
+    least = clearance(robot, q)
+    np.testing.assert_array_equal(got["clearance"], least)
+    np.testing.assert_array_equal(got["ifw"], (least >= 0).astype(float))
+    assert set(got) == {"clearance", "ifw", "sw"} and 0.0 in got["ifw"]
+    crossing, model = q[np.argmin(least)], tmp_path / "crossing.toml"
+    save(robot, model)
+    result = CliRunner().invoke(
+        app,
+        ["pose", str(model), "--q", ",".join(map(repr, crossing.tolist()))]
+        + ["--metrics", "ifw,clearance", "--json"],
+    )
+    assert result.exit_code == 0, result.output
+    out = strict_json.loads(result.stdout)
+    assert out["ifw"] is False and out["clearance"] == pytest.approx(float(least.min()), abs=1e-12)

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _soa as s
-from . import bounds, registry, sets
+from . import bounds, interference, registry, sets
 from ._batch import batched, check_q
 from ._errors import InputError
 from ._jax import float64
@@ -503,21 +503,27 @@ def evaluate(
 ) -> dict[str, np.ndarray]:
     """Several metrics at once at poses ``q (..., d)``: a dict of ``(...,)`` arrays.
 
-    ``names`` from :data:`METRICS`. Conditions (sw, pcw, wcw) come back as float arrays
-    with NaN where the pose could not be evaluated (e.g. a zero-length cable).
-    ``progress`` is called with the number of poses done after every chunk.
+    ``names`` from :data:`METRICS`, and the clearance metrics ``clearance`` (m) and ``ifw``
+    (:func:`cablecap.clearance`, a kernel of its own). Conditions (sw, pcw, wcw, ifw) come
+    back as float arrays with NaN where the pose could not be evaluated (e.g. a
+    zero-length cable). ``progress`` is called with the number of poses done after every
+    chunk of the fused kernel.
 
     Where an exact SEACM would visit more than :data:`cablecap.bounds.ENUMERATION_LIMIT`
     facet subsets per pose (:func:`work_estimate`), ``seacm`` is the upper bound of
     :func:`seacm_bounds` (the lowest facet its local search finds) and ``wcw`` comes from an
     LP; :func:`seacm_bounds` gives the certified lower bound too.
     """
-    problem = registry.unknown(names, ("pose",))
+    problem = registry.unknown(names, ("pose", "clearance"))
     if problem:
         raise InputError(problem)
     qa = check_q(robot, q)
     parts = registry.parts(names)
-    out = _evaluate_sets(robot, qa, parts, chunk, progress)
+    out = _evaluate_sets(robot, qa, parts, chunk, progress) if parts else {}
+    if any(registry.METRICS[n].scope == "clearance" for n in names):
+        least = interference.clearance(robot, qa)
+        out["clearance"] = least
+        out["ifw"] = np.where(np.isnan(least), np.nan, (least >= 0.0).astype(float))
     for name in names:
         derive = registry.METRICS[name].derive
         if derive is not None:

@@ -47,7 +47,9 @@ def pose(
     metrics: Annotated[
         str | None,
         typer.Option(
-            help="comma-separated: " + ",".join(registry.names("pose")) + " (default all)"
+            help="comma-separated: "
+            + ",".join(registry.names("pose") + registry.names("clearance"))
+            + " (default all but the clearance ones)"
         ),
     ] = None,
     figure: Annotated[
@@ -67,7 +69,11 @@ def pose(
         raise InputError(
             f"--figure {str(figure)!r}: the file name must end in " + ", ".join(FIGURE_SUFFIXES)
         )
-    names = metric_names(metrics, ("pose",)) if metrics is not None else registry.names("pose")
+    names = (
+        metric_names(metrics, ("pose", "clearance"))
+        if metrics is not None
+        else registry.names("pose")
+    )
     robot = overrides.load(model)
     values = np.asarray(numbers(q, "--q"))
     if values.shape != (robot.dof,):

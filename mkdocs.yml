@@ -42,6 +42,7 @@ nav:
       - multibody: api/multibody.md
       - kinematics: api/kinematics.md
       - interference: api/interference.md
+      - stiffness: api/stiffness.md
       - sets: api/sets.md
       - bounds: api/bounds.md
       - metrics: api/metrics.md

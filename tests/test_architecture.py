@@ -31,7 +31,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
         "model",
         frozenset(
             {"joints", "model", "_structure", "_choices", "_curve", "_design_space", "robots"}
-            | {"shapes", "_values"}
+            | {"shapes", "_values", "_stiffness"}
         ),
     ),
     ("model files", frozenset({"_xml", "caspr", "wirex", "modelfile", "_shapefile"})),
@@ -40,7 +40,10 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
     ("sets", frozenset({"sets", "bounds"})),
     (
         "metrics",
-        frozenset({"metrics", "tension_distribution", "controllable_speed", "interference"}),
+        frozenset(
+            {"metrics", "tension_distribution", "controllable_speed", "interference"}
+            | {"stiffness"}
+        ),
     ),
     (
         "studies",

@@ -148,24 +148,20 @@ def test_caspr_multi_segment_cable_set() -> None:
 
 
 @needs_caspr
-def test_caspr_vsd_cable_set_loads_as_ideal_cables(tmp_path: Path) -> None:
-    """Example_spherical's VSD_6_cables set (<cable_vsd_flexure_linear>) loads as ideal
-    cables with the file's force bounds, one warning naming what is ignored: the same
-    robot as the file rewritten with <cable_ideal> and only the force bounds."""
+def test_caspr_vsd_cable_set_loads_with_its_law(tmp_path: Path) -> None:
+    """Example_spherical's VSD_6_cables set (<cable_vsd_flexure_linear>) loads with the
+    file's force bounds and its flexure law, without a warning: apart from the law, the
+    same robot as the file rewritten with <cable_ideal> and only the force bounds."""
     cables = _cables_of(SPHERICAL)
     assert load(SPHERICAL).n_cables == 4  # the default set holds ideal cables only
     ids, default = cable_set_ids(cables)
     assert default == "basic_4_cables"
     assert ids == ("basic_4_cables", "VSD_6_cables", "VSD_6_cables_2")
     text = cables.read_text()
-    line = _line_of(text, '<cable_set id="VSD_6_cables"')
-    with pytest.warns(CasprWarning) as caught:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         robot = load(SPHERICAL, cable_set="VSD_6_cables")
-    assert len(caught) == 1
-    msg = str(caught[0].message)
-    assert f"{cables}:{line}:" in msg and "'VSD_6_cables'" in msg
-    assert "6 <cable_vsd_flexure_linear> cables" in msg
-    assert "ignored: K_cable, vsd_force_deformation_relation" in msg
+    assert {type(c.stiffness) for c in robot.cables} == {cablecap.FlexureVSD}
     # The same set written as ideal cables, found independently by regular expressions.
     ideal = re.sub(r"\s*<K_cable>[^<]*</K_cable>", "", text)
     ideal = re.sub(
@@ -176,7 +172,9 @@ def test_caspr_vsd_cable_set_loads_as_ideal_cables(tmp_path: Path) -> None:
     (tmp_path / cables.name).write_text(ideal)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert robot == load(tmp_path / SPHERICAL.name, cable_set="VSD_6_cables")
+        rigid = load(tmp_path / SPHERICAL.name, cable_set="VSD_6_cables")
+    cables_only = tuple(dataclasses.replace(c, stiffness=None) for c in robot.cables)
+    assert dataclasses.replace(robot, cables=cables_only) == rigid
     first = text.index('id="VSD_6_cables"')
     in_set = re.findall(
         r"<force_min>([^<]*)</force_min>\s*<force_max>([^<]*)</force_max>",
@@ -224,8 +222,9 @@ def test_caspr_spatial_matches_builtin() -> None:
     builtin = robots.paper_spatial()
     loaded = load(SPATIAL7, f_min=0.0, f_max=1000.0)  # the paper: 0..1000 N on all cables
     # The cable geometry (attachments, references, order, names) and, after the
-    # override, the bounds are identical to the built-in's.
-    assert loaded.cables == builtin.cables
+    # override, the bounds are identical to the built-in's; the file gives 30 mm cables.
+    assert {c.diameter for c in loaded.cables} == {0.03}
+    assert loaded.with_cable_diameters(0.0).cables == builtin.cables
     assert loaded.attachment_points() == builtin.attachment_points()
     lf, lb = loaded.links[0], builtin.links[0]
     assert (lf.joint, lf.parent, lf.location, lf.mass, lf.com) == (
@@ -244,7 +243,9 @@ def test_caspr_spatial_matches_builtin() -> None:
     q = np.concatenate([rng.uniform(0.2, 0.8, (20, 3)), rng.uniform(-0.3, 0.3, (20, 3))], axis=-1)
     # Compared (1): the loaded cables on the built-in's link (box inertia) against
     # robots.paper_spatial() itself; this robot equals the built-in but for its name.
-    hybrid = Robot(loaded.name, builtin.links, loaded.cables, loaded.gravity)
+    hybrid = Robot(
+        loaded.name, builtin.links, loaded.with_cable_diameters(0).cables, loaded.gravity
+    )
     assert dataclasses.replace(hybrid, name=builtin.name) == builtin
     # Compared (2): the loaded robot as it is (unit inertia) against the built-in with
     # its inertia replaced by diag(1, 1, 1).
@@ -661,13 +662,12 @@ def test_unknown_cable_set(tmp_path: Path) -> None:
     _raises(path, "t_cables.xml:3:", "'nope' not found", "ideal, springy, other", cable_set="nope")
 
 
-def test_vsd_cable_set_loads_synthetic(tmp_path: Path) -> None:
+def test_vsd_cable_without_its_law_refused(tmp_path: Path) -> None:
+    """A <cable_vsd_flexure_linear> giving force bounds only: CASPR's reader needs its
+    K_cable and force-deformation law, and so does cablecap's (file, line, element)."""
     path = _write(tmp_path, _good_bodies())
-    with pytest.warns(CasprWarning, match="4 <cable_vsd_flexure_linear> cables") as caught:
-        springy = load(path, cable_set="springy")
-    assert f"t_cables.xml:{_line_of(CABLES, 'id="springy"')}:" in str(caught[0].message)
-    assert "ignored: nothing" in str(caught[0].message)  # these give force bounds only
-    assert springy == load(path)
+    line = _line_of(CABLES, "<properties>", CABLES.index('id="springy"'))
+    _raises(path, f"t_cables.xml:{line}:", "missing <K_cable>", cable_set="springy")
 
 
 def test_passive_spring_without_stiffness_and_unknown_kinds_refused(tmp_path: Path) -> None:

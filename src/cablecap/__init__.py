@@ -29,6 +29,7 @@ from ._errors import (
     ModelWarning,
     SolverError,
 )
+from ._stiffness import FlexureVSD, SeriesSpring, TorsionVSD
 from ._version import __version__ as __version__
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 from .shapes import Box, Capsule, ConvexMesh, Cylinder, HalfSpace, Sphere, load_mesh
@@ -67,6 +68,7 @@ if TYPE_CHECKING:
     from .multibody import Dynamics, cable_lengths, dynamics
     from .paths import capability_map, profile, resample, task_scaling
     from .simulation import Trajectory, simulate
+    from .stiffness import cable_stiffness
     from .tension_distribution import Tensions, tensions
     from .timeopt import TimeOptimal, time_optimal
     from .tracking import Gains, perturbed, robustness, track
@@ -99,6 +101,7 @@ _LAZY: dict[str, str] = {
     ),
     "Dynamics": "multibody",
     "cable_lengths": "multibody",
+    "cable_stiffness": "stiffness",
     "dynamics": "multibody",
     "mcs": "controllable_speed",
     "mcs_dataset": "controllable_speed",
@@ -173,6 +176,10 @@ __all__ = [
     "clearances",
     "clearance",
     "Sphere",
+    "SeriesSpring",
+    "FlexureVSD",
+    "TorsionVSD",
+    "cable_stiffness",
     "HalfSpace",
     "Cylinder",
     "ConvexMesh",

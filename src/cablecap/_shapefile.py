@@ -1,12 +1,14 @@
-"""Shapes in model files: a shape's TOML table (``type`` and the type's fields, see
-:mod:`cablecap.modelfile`) read and written."""
+"""Typed tables in model files: a shape's or a cable stiffness law's TOML table (``type``
+and the type's fields, see :mod:`cablecap.modelfile`) read and written."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any, Protocol
 
 from ._errors import LoadError, ModelError
+from ._stiffness import STIFFNESS_TYPES, CableStiffness
 from .shapes import Box, Capsule, ConvexMesh, Cylinder, HalfSpace, Shape, Sphere
 
 #: Per shape type name: its class, its fields in order, the optional ones.
@@ -79,3 +81,28 @@ def shape_table(shape: object) -> dict[str, Any]:
                 else (list(v) if isinstance(v, tuple) else v)
             )
     return t
+
+
+def read_stiffness(reader: Reader, table: object, label: str) -> CableStiffness:
+    """The stiffness law a table describes (``type`` a :data:`STIFFNESS_TYPES` name and
+    the law's fields, numbers), or the reader's error naming ``label``."""
+    kind = table.get("type") if isinstance(table, Mapping) else None
+    if kind not in STIFFNESS_TYPES:
+        raise reader.error(
+            f"{label}: expected a table with type one of "
+            f"{', '.join(map(repr, STIFFNESS_TYPES))}, got {table!r}"
+        )
+    cls = STIFFNESS_TYPES[kind]
+    fields = tuple(f.name for f in dataclasses.fields(cls))
+    t = reader.check_keys(table, ("type", *fields), ("type", *fields), label)
+    try:
+        law: CableStiffness = cls(*(reader.number(t[f], f"{label} {f}") for f in fields))
+    except ModelError as e:
+        raise reader.error(f"{label}: {e}") from None
+    return law
+
+
+def stiffness_table(law: CableStiffness) -> dict[str, Any]:
+    """A stiffness law as its table's data."""
+    names = {cls: name for name, cls in STIFFNESS_TYPES.items()}
+    return {"type": names[type(law)], **dataclasses.asdict(law)}

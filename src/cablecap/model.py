@@ -15,6 +15,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from ._errors import InertiaWarning, ModelError
+from ._stiffness import STIFFNESS_TYPES, CableStiffness
 from ._values import Vec3, finite, vec3
 from .joints import JointType, joint_type
 from .shapes import SHAPE_TYPES, HalfSpace, Shape, describe, signed_distance
@@ -216,6 +217,9 @@ class Cable:
     wraps the pulley, then runs straight to its first attachment (so one attachment is
     enough); its length adds the wrapped arc and that straight run. ``diameter`` (m,
     >= 0, default 0) is the cable's thickness, for :func:`cablecap.clearance`.
+    ``stiffness``: how the cable stretches (:mod:`cablecap.stiffness`: CASPR's series
+    spring and variable-stiffness devices), ``None`` for an ideal (rigid) cable; no
+    capability metric depends on it (the wrench set depends on the force bounds only).
     """
 
     name: str
@@ -224,12 +228,16 @@ class Cable:
     f_max: float = 1.0
     pulley: Pulley | None = None
     diameter: float = 0.0
+    stiffness: CableStiffness | None = None
 
     def __post_init__(self) -> None:
         what = f"cable {self.name!r}"
         atts = tuple(self.attachments)
         if self.pulley is not None and not isinstance(self.pulley, Pulley):
             raise ModelError(f"{what}: pulley is not a Pulley: {self.pulley!r}")
+        laws = tuple(STIFFNESS_TYPES.values())
+        if self.stiffness is not None and not isinstance(self.stiffness, laws):
+            raise ModelError(f"{what}: stiffness is not a stiffness law: {self.stiffness!r}")
         need = 1 if self.pulley is not None else 2
         if len(atts) < need:
             kind = "with a pulley " if self.pulley is not None else ""

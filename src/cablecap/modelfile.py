@@ -40,6 +40,7 @@ explains every key)::
         { link = 1, location = [-0.1, 0.0, 0.3], reference = "com" },
     ]
     # diameter = 0.004           # optional (default 0): the cable's thickness, m
+    # stiffness = { type = "series_spring", k = 2.0e4 }  # optional (cablecap.stiffness)
     # pulley = { location = [...], axis = [...], radius = 0.02 }  # optional: the cable
     #   enters a swivelling base pulley at location along axis, wraps it, then runs to
     #   its first attachment (cablecap.model.Pulley); one attachment is then enough
@@ -87,7 +88,7 @@ import numpy as np
 import tomli_w
 
 from ._errors import InputError, LoadError, ModelError, ModelWarning
-from ._shapefile import read_shape, shape_table
+from ._shapefile import read_shape, read_stiffness, shape_table, stiffness_table
 from .caspr import load_caspr
 from .model import Attachment, Cable, Link, Pulley, Robot, Spring
 from .wirex import load_wirex
@@ -123,7 +124,7 @@ _LINK_KEYS = (
     "shapes",
 )
 _LINK_REQUIRED = ("name", "joint", "parent", "location", "mass", "com", "inertia")
-_CABLE_KEYS = ("name", "f_min", "f_max", "attachments", "pulley", "diameter")
+_CABLE_KEYS = ("name", "f_min", "f_max", "attachments", "pulley", "diameter", "stiffness")
 _CABLE_REQUIRED = ("name", "f_min", "f_max", "attachments")
 _PULLEY_KEYS = ("location", "axis", "radius")
 _SPRING_KEYS = ("name", "stiffness", "rest_length", "attachments")
@@ -508,6 +509,9 @@ class _Reader:
                 )
             except ModelError as e:
                 raise self.error(f"{label}: {e}") from None
+        law = (
+            read_stiffness(self, t["stiffness"], f"{label} stiffness") if "stiffness" in t else None
+        )
         try:
             return Cable(
                 self.string(t["name"], f"{label} name"),
@@ -516,6 +520,7 @@ class _Reader:
                 self.number(t["f_max"], f"{label} f_max"),
                 pulley,
                 self.number(t.get("diameter", 0.0), f"{label} diameter"),
+                law,
             )
         except ModelError as e:
             raise self.error(f"{label}: {e}") from None
@@ -578,6 +583,8 @@ def _document(robot: Robot) -> dict[str, Any]:
         ct: dict[str, Any] = {"name": c.name, "f_min": c.f_min, "f_max": c.f_max}
         if c.diameter:
             ct["diameter"] = c.diameter
+        if c.stiffness is not None:
+            ct["stiffness"] = stiffness_table(c.stiffness)
         if c.pulley is not None:
             p = c.pulley
             ct["pulley"] = {
@@ -646,6 +653,8 @@ def dumps(robot: Robot) -> str:
         out.append(f"f_max = {_lit(c['f_max'])}\n")
         if "diameter" in c:
             out.append(f"diameter = {_lit(c['diameter'])}\n")
+        if "stiffness" in c:
+            out.append(f"stiffness = {_inline(c['stiffness'])}\n")
         if "pulley" in c:
             out.append(f"pulley = {_inline(c['pulley'])}\n")
         rows = "".join(f"    {_inline(a)},\n" for a in c["attachments"])

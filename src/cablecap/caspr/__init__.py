@@ -23,11 +23,13 @@ What is read, and how:
   the base to the link turns about one axis, only that moment enters the dynamics, and
   the link gets the thin-lamina inertia with that moment (a
   :class:`CasprInertiaWarning` says so); otherwise the file is refused;
-- ``cable_ideal`` cables, and the actuated cable kinds whose force bounds are all that
-  a capability analysis needs (:data:`IDEAL_LIKE`: variable-stiffness and series-spring
-  cables), which load as ideal cables with their ``force_min`` / ``force_max`` and one
-  :class:`CasprWarning` per cable set naming the properties ignored (stiffness changes
-  how a force is reached, not which forces are available); passive springs
+- ``cable_ideal`` cables with their ``force_min`` / ``force_max`` and, where given, their
+  ``diameter``; the stiff actuated kinds (:data:`IDEAL_LIKE`: series-spring and
+  variable-stiffness cables) with their stiffness law too (CASPR's, kept as
+  :attr:`~cablecap.Cable.stiffness`, :mod:`cablecap.stiffness`; no capability metric
+  reads it: stiffness changes how a force is reached, not which forces are available);
+  a property cablecap does not read gives one :class:`CasprWarning` per cable set;
+  passive springs
   (``cable_passive_linear_spring``: ``K``, ``l0``) become the robot's
   :class:`~cablecap.model.Spring`\\ s, whose force ``K (l - l0)`` enters the dynamics
   with gravity; any other kind in the *selected* cable set is refused (other sets of the
@@ -43,8 +45,8 @@ What is read, and how:
   reading that the file does not hold; it moves a few mm per metre of cable);
 - ``attachment_reference`` (``"com"`` or ``"joint"``) is kept on every attachment;
 - ``q_min`` / ``q_max`` joint attributes become the link's limits; ``q_initial`` is read
-  by :func:`initial_pose`; ``end_location``, display settings, operational spaces and
-  extra cable properties (e.g. ``<diameter>``) are ignored;
+  by :func:`initial_pose`; ``end_location``, display settings and operational spaces
+  are ignored;
 - gravity is CASPR's implicit ``(0, 0, -9.81)`` m/s^2.
 
 Files are parsed with :mod:`defusedxml`: a DOCTYPE is allowed (CASPR files name a DTD)

@@ -8,6 +8,7 @@ import warnings
 from dataclasses import replace
 from xml.etree.ElementTree import Element
 
+from .._stiffness import CableStiffness, FlexureVSD, SeriesSpring, TorsionVSD
 from .._xml import XmlFile, describe
 from ..model import Attachment, Cable, Pulley, Spring
 from ._vocabulary import (
@@ -15,6 +16,7 @@ from ._vocabulary import (
     IDEAL_PROPERTIES,
     PASSIVE,
     PULLEYS,
+    STIFFNESS_PROPERTIES,
     CasprWarning,
 )
 
@@ -78,11 +80,12 @@ def read_cables(
                 f"(cable_set=...)",
             )
         cable = _read_cable(doc, el, k, n_links)
-        if el.tag in IDEAL_LIKE:
-            props = doc.child(el, "properties", what)
-            count, ignored = simplified.get(el.tag, (0, set()))
-            ignored |= {p.tag for p in props if p.tag not in IDEAL_PROPERTIES}
-            simplified[el.tag] = (count + 1, ignored)
+        props = doc.child(el, "properties", what)
+        read = IDEAL_PROPERTIES + STIFFNESS_PROPERTIES.get(el.tag, ())
+        ignored = {p.tag for p in props if p.tag not in read}
+        if ignored:
+            count, before = simplified.get(el.tag, (0, set()))
+            simplified[el.tag] = (count + 1, before | ignored)
         cables.append(cable)
     if not cables:
         raise doc.error(set_el, f"cable set {set_id!r} holds no cable")
@@ -111,9 +114,8 @@ def read_cables(
         plural = "s" if count > 1 else ""
         warnings.warn(
             f"{doc.path}:{doc.line(set_el)}: cable set {set_id!r}: {count} <{tag}> "
-            f"cable{plural} loaded as ideal cable{plural} with their force bounds; ignored: "
-            f"{', '.join(sorted(ignored)) or 'nothing'} (stiffness does not change which "
-            f"cable forces are available)",
+            f"cable{plural} with properties cablecap does not read, ignored: "
+            f"{', '.join(sorted(ignored))}",
             CasprWarning,
             stacklevel=3,
         )
@@ -175,10 +177,34 @@ def _read_spring(doc: XmlFile, el: Element, k: int, n_links: int) -> Spring:
 
 def _read_cable(doc: XmlFile, el: Element, k: int, n_links: int) -> Cable:
     what, name, props, atts, pulley = _read_common(doc, el, f"cable {k}", n_links)
-    f_min = doc.number(props, "force_min", f"{what} <properties>")
-    f_max = doc.number(props, "force_max", f"{what} <properties>")
-    cable: Cable = doc.build(el, lambda: Cable(name, tuple(atts), f_min, f_max, pulley))
+    where = f"{what} <properties>"
+    f_min = doc.number(props, "force_min", where)
+    f_max = doc.number(props, "force_max", where)
+    diameter = doc.number(props, "diameter", where) if props.find("diameter") is not None else 0.0
+    law = _read_stiffness(doc, el, props, where)
+    cable: Cable = doc.build(
+        el, lambda: Cable(name, tuple(atts), f_min, f_max, pulley, diameter, law)
+    )
     return cable
+
+
+def _read_stiffness(doc: XmlFile, el: Element, props: Element, where: str) -> CableStiffness | None:
+    """The stiffness law of a stiff cable kind from its properties (CASPR's names), None
+    for an ideal cable."""
+    if el.tag == "cable_linear_spring":
+        k = doc.number(props, "K", where)
+        return doc.build(el, lambda: SeriesSpring(k))
+    if el.tag not in ("cable_vsd_flexure_linear", "cable_vsd_torsion_spring"):
+        return None
+    k_cable = doc.number(props, "K_cable", where)
+    if el.tag == "cable_vsd_flexure_linear":
+        text, found = doc.text(props, "vsd_force_deformation_relation", where)
+        a, b, c = doc.numbers(found, text, 3, f"{where} <vsd_force_deformation_relation>")
+        return doc.build(el, lambda: FlexureVSD(k_cable, a, b, c))
+    n = doc.number(props, "num_torsion_springs", where)
+    k = doc.number(props, "torsion_spring_stiffness", where)
+    d = doc.number(props, "torsion_spring_length", where)
+    return doc.build(el, lambda: TorsionVSD(k_cable, n, k, d))
 
 
 def _read_path(

@@ -16,10 +16,10 @@ INERTIA_TAGS = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
 PathLike = str | os.PathLike[str]
 
 
-#: CASPR cable kinds loaded as ideal cables with their force bounds. Each is an actuated
-#: cable (its force is commanded within ``force_min..force_max``) whose extra properties
-#: describe a stiffness: a series spring (``cable_linear_spring``: ``K``) or a
-#: variable-stiffness device (``cable_vsd_*``). A capability analysis asks which cable
+#: CASPR's stiff cable kinds. Each is an actuated cable (its force is commanded within
+#: ``force_min..force_max``) whose extra properties describe a stiffness: a series spring
+#: (``cable_linear_spring``: ``K``) or a variable-stiffness device (``cable_vsd_*``),
+#: read into :attr:`~cablecap.Cable.stiffness`. A capability analysis asks which cable
 #: forces are available at a pose, and those bounds say it; how stiff the cable is while
 #: it gets there does not enter eq. (1).
 IDEAL_LIKE = (
@@ -32,8 +32,22 @@ IDEAL_LIKE = (
 #: first attachment.
 PULLEYS = ("base_rotating_pulley", "screw_base_rotating_pulley")
 
-#: The properties every ideal cable reads; the rest of an IDEAL_LIKE cable's are ignored.
-IDEAL_PROPERTIES = ("force_min", "force_max")
+#: The properties every cable reads (``diameter`` optional, as in CASPR); an IDEAL_LIKE
+#: cable's stiffness properties are read too (:data:`STIFFNESS_PROPERTIES`), any other is
+#: ignored with a warning.
+IDEAL_PROPERTIES = ("force_min", "force_max", "diameter")
+
+#: Per IDEAL_LIKE kind, its stiffness law's properties (:mod:`cablecap.stiffness`).
+STIFFNESS_PROPERTIES: dict[str, tuple[str, ...]] = {
+    "cable_linear_spring": ("K",),
+    "cable_vsd_flexure_linear": ("K_cable", "vsd_force_deformation_relation"),
+    "cable_vsd_torsion_spring": (
+        "K_cable",
+        "num_torsion_springs",
+        "torsion_spring_stiffness",
+        "torsion_spring_length",
+    ),
+}
 
 #: CASPR's passive springs (:class:`~cablecap.model.Spring`): a force K (l - l0) set by
 #: the pose, not commanded.

@@ -1,0 +1,124 @@
+"""How stiff a cable is: the laws of CASPR's stiff cable kinds, kept on the model.
+
+A capability analysis does not need them (the available wrench set depends on the force
+bounds only, eq. 3), but a model read from CASPR keeps them, so that a stiffness study can
+use them and a converted file loses nothing. Each law gives the cable's axial stiffness K
+(N/m) at its force f (N) and length l (m), as CASPR's ``CableModel*`` classes define it:
+
+- :class:`SeriesSpring` (``cable_linear_spring``, property ``K``, N): the cable as a
+  linear spring of stiffness per unit length, ``K = k / l``.
+- :class:`FlexureVSD` (``cable_vsd_flexure_linear``): a variable-stiffness device whose
+  force grows with its deformation x as ``f = a x^2 + b x + c``
+  (``vsd_force_deformation_relation``), so ``K_vsd = df/dx = sqrt(4 a f + b^2 - 4 a c)``,
+  in series with the cable's ``K_cable`` (N/m): ``1/K = 1/K_cable + 1/K_vsd``.
+- :class:`TorsionVSD` (``cable_vsd_torsion_spring``): ``n`` torsion springs of stiffness
+  ``k_theta`` (N m/rad) and arm ``d`` (m) (Yeo, Yang and Lim, Mech. Mach. Theory 69,
+  2013), the spring angle theta from CASPR's rational fit in ``C = f d / (2 n k_theta)``,
+  ``L = 2 d sin(theta)`` and ``K_vsd = 4 n k_theta / (4 d^2 - L^2) (1 + L asin(L / 2d) /
+  sqrt(4 d^2 - L^2))``, in series with the cable ``K_cable / l``:
+  ``1/K = l/K_cable + 1/K_vsd``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._errors import ModelError
+from ._values import finite, positive
+
+
+def _broadcast(force: ArrayLike, length: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    f, ell = np.broadcast_arrays(np.asarray(force, dtype=float), np.asarray(length, dtype=float))
+    return f, ell
+
+
+@dataclass(frozen=True)
+class SeriesSpring:
+    """A cable that stretches linearly: ``k`` (N, > 0) per unit length, K = k / l."""
+
+    k: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k", positive(self.k, "SeriesSpring k"))
+
+    def stiffness(self, force: ArrayLike, length: ArrayLike) -> np.ndarray:
+        """K (N/m) at forces and lengths (broadcast)."""
+        _, ell = _broadcast(force, length)
+        out: np.ndarray = self.k / ell
+        return out
+
+
+@dataclass(frozen=True)
+class FlexureVSD:
+    """A flexure VSD with the force-deformation law ``f = a x^2 + b x + c`` in series with
+    the cable's ``k_cable`` (N/m, > 0)."""
+
+    k_cable: float
+    a: float
+    b: float
+    c: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k_cable", positive(self.k_cable, "FlexureVSD k_cable"))
+        for name in ("a", "b", "c"):
+            object.__setattr__(self, name, finite(getattr(self, name), f"FlexureVSD {name}"))
+
+    def stiffness(self, force: ArrayLike, length: ArrayLike) -> np.ndarray:
+        """K (N/m) at forces and lengths (broadcast); NaN where the law has no deformation
+        for the force (4 a f + b^2 - 4 a c < 0)."""
+        f, _ = _broadcast(force, length)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            k_vsd = np.sqrt(4 * self.a * f + self.b**2 - 4 * self.a * self.c)
+            out: np.ndarray = 1.0 / (1.0 / self.k_cable + 1.0 / k_vsd)
+        return out
+
+
+@dataclass(frozen=True)
+class TorsionVSD:
+    """A torsion-spring VSD: ``springs`` springs (a whole number, kept as an int) of
+    stiffness ``spring_stiffness`` (N m/rad, > 0) and arm ``spring_length`` (m, > 0), in
+    series with the cable ``k_cable / l`` (``k_cable`` in N, > 0)."""
+
+    k_cable: float
+    springs: float
+    spring_stiffness: float
+    spring_length: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k_cable", positive(self.k_cable, "TorsionVSD k_cable"))
+        n = positive(self.springs, "TorsionVSD springs")
+        if n != int(n):
+            raise ModelError(f"TorsionVSD springs: must be a whole number, got {n}")
+        object.__setattr__(self, "springs", int(n))
+        for name in ("spring_stiffness", "spring_length"):
+            object.__setattr__(self, name, positive(getattr(self, name), f"TorsionVSD {name}"))
+
+    def stiffness(self, force: ArrayLike, length: ArrayLike) -> np.ndarray:
+        """K (N/m) at forces and lengths (broadcast), CASPR's law (module docstring)."""
+        f, ell = _broadcast(force, length)
+        n, k, d = self.springs, self.spring_stiffness, self.spring_length
+        c = f * d / (2 * n * k)
+        # CASPR's rational fit of the spring angle theta(C).
+        theta = (1.571 * c**3 + 1.251 * c**2 + 0.696 * c - 0.0000158) / (
+            c**3 + 1.793 * c**2 + 1.271 * c + 0.695
+        )
+        chord = 2 * d * np.sin(theta)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            room = 4 * d**2 - chord**2
+            k_vsd = 4 * n * k / room * (1 + chord * np.arcsin(chord / (2 * d)) / np.sqrt(room))
+            out: np.ndarray = 1.0 / (ell / self.k_cable + 1.0 / k_vsd)
+        return out
+
+
+#: A cable's stiffness law.
+CableStiffness = SeriesSpring | FlexureVSD | TorsionVSD
+
+#: The law types, for isinstance checks and the model file's ``type`` names.
+STIFFNESS_TYPES: dict[str, type] = {
+    "series_spring": SeriesSpring,
+    "vsd_flexure_linear": FlexureVSD,
+    "vsd_torsion_spring": TorsionVSD,
+}

@@ -604,6 +604,77 @@ def traced_clearances(robot: Robot, q: Array) -> Array:
     return values.T.reshape((*batch, len(plan.names)))
 
 
+class PathClearance(NamedTuple):
+    """The clearance along a sampled path (:func:`along_path`).
+
+    Attributes
+    ----------
+    s : array, shape (n,) — the path parameter at the samples.
+    clearance : array, shape (n,) — the least clearance at each sample (m).
+    worst : array of int, shape (n,) — its pair's index in ``pairs`` (-1: none counts).
+    between : array, shape (n-1,) — per step, a first-order lower estimate of the least
+        clearance between its two samples (m): per pair, ``(c_i + c_i+1 - L h) / 2`` with
+        ``h`` the step and ``L`` the larger of the pair's |dc/ds| at the two samples (the
+        least a clearance changing no faster than ``L`` can reach), capped by the
+        samples' values (and, for two cables, by minus their radii: segments are never
+        closer than touching). An estimate, not a bound: the rate may exceed ``L`` inside
+        the step; it converges to the least clearance as the steps shrink.
+    between_worst : array of int, shape (n-1,) — the pair giving ``between`` per step.
+    pairs : the pairs.
+    """
+
+    s: np.ndarray
+    clearance: np.ndarray
+    worst: np.ndarray
+    between: np.ndarray
+    between_worst: np.ndarray
+    pairs: tuple[Pair, ...]
+
+    def first_interference(self) -> tuple[float, Pair, float] | None:
+        """The first sample where a pair interferes: ``(s, pair, clearance)``, or None.
+        (``between`` is an estimate and decides nothing.)"""
+        at = np.flatnonzero(self.clearance < 0.0)
+        if not at.size:
+            return None
+        k = int(at[0])
+        return float(self.s[k]), self.pairs[int(self.worst[k])], float(self.clearance[k])
+
+
+@float64
+def along_path(robot: Robot, s: ArrayLike, q: ArrayLike, dq: ArrayLike) -> PathClearance:
+    """The clearance along a path sampled at ``s (n,)``: poses ``q (n, d)`` and their
+    derivatives ``dq = q'(s) (n, d)`` (the rate of change of every pair is its gradient in
+    q, by forward-mode autodiff of :func:`traced_clearances`, times q')."""
+    qa = check_q(robot, q)
+    sa, dqa = np.asarray(s, dtype=float), np.asarray(dq, dtype=float)
+    n = qa.shape[0]
+    if qa.ndim != 2 or sa.shape != (n,) or dqa.shape != qa.shape:
+        raise InputError(
+            f"along_path: expected s (n,), q and dq (n, d), got {sa.shape}, "
+            f"{qa.shape} and {dqa.shape}"
+        )
+    got = clearances(robot, qa)
+    if not got.pairs:
+        inf, none = np.full(n, np.inf), np.full(n, -1)
+        return PathClearance(sa, inf, none, inf[:-1], none[:-1], ())
+    grad = np.asarray(jax.vmap(jax.jacfwd(lambda x: traced_clearances(robot, x)))(qa))
+    rate = np.abs(np.einsum("npd,nd->np", grad, dqa))  # |dc/ds| per sample and pair
+    v, h = got.values, np.diff(sa)[:, None]
+    fastest = np.maximum(rate[:-1], rate[1:])
+    low = np.minimum(0.5 * (v[:-1] + v[1:] - fastest * h), np.minimum(v[:-1], v[1:]))
+    # Two segments are never closer than 0: a cable pair's clearance is at least minus
+    # their radii (where they cross, the rate jumps and the estimate alone would overshoot).
+    plan = _plan(robot)
+    floor = np.full(len(got.pairs), -np.inf)
+    floor[: len(plan.cable_pairs)] = -np.sum(np.reshape(plan.cable_radii, (-1, 2)), axis=1)
+    low = np.maximum(low, floor)
+    attached = np.array([p.attached for p in got.pairs], dtype=bool)
+    low = np.where(attached & (low >= 0.0), np.inf, low)  # as in Clearances.clearance
+    return PathClearance(
+        sa, got.clearance, got.worst(), low.min(axis=1), low.argmin(axis=1), got.pairs
+    )
+
+
 class Placement(NamedTuple):
     """The robot's bodies in the world at one pose (:func:`placement`), as the clearance
     kernel sees them.

@@ -20,6 +20,7 @@ from ._choices import check_actuated_method
 from ._curve import check_waypoint_path
 from ._errors import InputError
 from ._progress import Progress, tell
+from .interference import along_path
 from .metrics import evaluate
 from .model import Robot
 from .multibody import dynamics
@@ -105,6 +106,7 @@ def trajectory(
     *,
     n: int = 301,
     method: str = "min_norm",
+    allow_interference: bool = False,
     progress: Progress | None = None,
 ) -> xr.Dataset:
     """The time-optimal motion along the waypoints' path and the conservative profile beside
@@ -128,6 +130,10 @@ def trajectory(
         (radians for angles), k >= 2.
     n : grid points along the path, at least 2.
     method : the tension method, one of :data:`cablecap.tension_distribution.METHODS`.
+    allow_interference : go on where a pair interferes at a sample of the path; by default
+        such a path is refused, naming the first sample and pair. Between samples the
+        clearance is estimated (:func:`cablecap.interference.along_path`) and reported,
+        not judged.
     progress : called as ``progress(stage, done, total)`` as each stage starts: the
         time-optimal profile, the forces (other methods than ``"min_norm"``) and the
         conservative profile (see :mod:`cablecap._progress`).
@@ -140,14 +146,16 @@ def trajectory(
         ``sdd``, ``sd_max``, ``speed``), the forces (``forces``, ``residual``, ``f_min``,
         ``f_max``; ``tau``, ``tau_min``, ``tau_max``), ``seacm`` and ``kappa``, the
         conservative profile (``conservative_sd``, ``conservative_speed``,
-        ``conservative_t``) and the attributes ``duration_s`` and
-        ``conservative_duration_s``.
+        ``conservative_t``), the least ``clearance`` (m) at each sample and the
+        attributes ``duration_s``, ``conservative_duration_s``, ``min_clearance_m`` and
+        ``min_clearance_between_m`` (the estimate between samples).
 
     Raises
     ------
     InputError
         On a bad method or n, a path that turns back (q' = 0 inside it: split it there),
-        or one that :func:`cablecap.timeopt.time_optimal` refuses.
+        one that :func:`cablecap.timeopt.time_optimal` refuses, or one that interferes
+        (without ``allow_interference``).
     """
     if method not in METHODS:
         raise InputError(f"trajectory: method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -162,6 +170,15 @@ def trajectory(
         got = tensions(robot, best.q, best.qdot, best.qddot, method=method)
         forces, tau, residual = got.forces, got.tau, got.residual
     bounds = dynamics(robot, best.q)
+    tell(progress, "clearance along the path")
+    room = along_path(robot, best.s, best.q, best.dq)
+    hit = room.first_interference()
+    if hit is not None and not allow_interference:
+        where, pair, value = hit
+        raise InputError(
+            f"trajectory: the path interferes at s = {where:.4g} ({pair}: clearance "
+            f"{value:.3g} m); allow_interference=True (--allow-interference) to go on"
+        )
 
     gain = np.linalg.norm(best.dq, axis=1)
     tell(progress, "conservative profile")
@@ -211,6 +228,7 @@ def trajectory(
                 S, cons.speed, f"{joint}/s", "||qdot||, conservative (eq. 21)"
             ),
             "conservative_t": var(S, cons.time, "s", "time, conservative (eq. 21)"),
+            "clearance": var(S, room.clearance, "m", "least clearance (negative: interference)"),
         },
         coords={
             "s": ("s", best.s, {"units": joint, "long_name": "path parameter"}),
@@ -229,5 +247,7 @@ def trajectory(
             "profile": "exact: time-optimal in the available wrench set (TOPP-RA, "
             "interpolation scheme), rest to rest",
             "conservative_profile": "task scaling of eq. (21) on the same path, no MCS cap",
+            "min_clearance_m": float(np.min(room.clearance)),
+            "min_clearance_between_m": float(np.min(room.between, initial=np.inf)) + 0.0,
         },
     )

@@ -33,6 +33,13 @@ def trajectory(
         Path | None,
         typer.Option(help="folder for the figures (phase plane, tensions; PNG and PDF)"),
     ] = None,
+    allow_interference: Annotated[
+        bool,
+        typer.Option(
+            "--allow-interference",
+            help="go on where cables, links or obstacles interfere along the path",
+        ),
+    ] = False,
     quiet: QuietOpt = False,
     overrides: ModelOptions = ModelOptions(),
 ) -> None:
@@ -60,12 +67,17 @@ def trajectory(
     from ..motion import trajectory as motion
 
     with Bar(f"{robot.name}: trajectory", quiet=quiet) as bar:
-        ds = motion(robot, w, n=n, method=method, progress=bar)
+        ds = motion(
+            robot, w, n=n, method=method, allow_interference=allow_interference, progress=bar
+        )
         bar("writing", 0, 1)
         ds.to_netcdf(out)
+        room = ds.attrs["min_clearance_m"]
         bar.note(
             f"{robot.name}: time-optimal {ds.attrs['duration_s']:.4g} s, conservative "
-            f"(eq. 21) {ds.attrs['conservative_duration_s']:.4g} s; wrote {out}"
+            f"(eq. 21) {ds.attrs['conservative_duration_s']:.4g} s"
+            + (f"; least clearance {room:.3g} m" if math.isfinite(room) else "")
+            + f"; wrote {out}"
         )
         if figures is not None:
             bar("figures", 0, 1)

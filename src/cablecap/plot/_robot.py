@@ -185,10 +185,13 @@ def robot(
     pad = 0.1 * max(float(np.max(hi - lo)), 0.1)
     lo, hi = lo - pad, hi + pad
 
-    def draw(points: np.ndarray, color: str, alpha: float) -> None:
+    drawn_kinds: set[str] = set()
+
+    def draw(points: np.ndarray, color: str, alpha: float, kind: str) -> None:
         faces = _hull_faces(points, picks)
         if not faces:
             return
+        drawn_kinds.add(kind)
         if len(picks) == 3:
             from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
@@ -201,12 +204,12 @@ def robot(
     for number, ob in enumerate(robot.obstacles):
         if isinstance(ob, HalfSpace):
             hit = Part("obstacle", "", number) in closest
-            draw(_half_space(ob, lo, hi), CLOSEST_COLOR if hit else OBSTACLE_COLOR, 0.15)
+            color = CLOSEST_COLOR if hit else OBSTACLE_COLOR
+            draw(_half_space(ob, lo, hi), color, 0.15, "obstacle")
+    base = {"obstacle": OBSTACLE_COLOR, "shape": SHAPE_COLOR, "anchors": PLATFORM_COLOR}
     for part, points in bodies:
-        base = OBSTACLE_COLOR if part.kind == "obstacle" else SHAPE_COLOR
-        if part.number < 0:
-            base = PLATFORM_COLOR
-        draw(points, CLOSEST_COLOR if part in closest else base, 0.35)
+        kind = "anchors" if part.number < 0 else part.kind
+        draw(points, CLOSEST_COLOR if part in closest else base[kind], 0.35, kind)
     for k, lk in enumerate(robot.links, start=1):
         far = where.origins[k] + where.rotations[k] @ (2 * np.asarray(lk.com))
         rod = np.stack([where.origins[k], far])
@@ -238,12 +241,12 @@ def robot(
         Line2D([], [], color="k", marker="^", ls="none", label="base anchor"),
         Line2D([], [], color="k", lw=3, alpha=0.5, label="link: rod to 2x its CoM"),
     ]
-    if any(p.number >= 0 for p, _ in bodies if p.kind == "shape"):
-        handles.append(Patch(color=SHAPE_COLOR, alpha=0.35, label="link shape"))
-    if any(p.number < 0 for p, _ in bodies):
-        handles.append(Patch(color=PLATFORM_COLOR, alpha=0.35, label="link by its anchors"))
-    if robot.obstacles:
-        handles.append(Patch(color=OBSTACLE_COLOR, alpha=0.35, label="obstacle"))
+    texts = {"shape": "link shape", "anchors": "link by its anchors", "obstacle": "obstacle"}
+    handles += [
+        Patch(color=base[kind], alpha=0.35, label=text)
+        for kind, text in texts.items()
+        if kind in drawn_kinds
+    ]
     if index >= 0:
         handles.append(Line2D([], [], color=CLOSEST_COLOR, lw=2.2, label="closest pair"))
     figure_of(ax).legend(handles=handles, loc="outside lower center", ncol=3, fontsize="small")

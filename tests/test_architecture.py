@@ -36,7 +36,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
     ),
     ("model files", frozenset({"_xml", "caspr", "wirex", "modelfile", "_shapefile"})),
     ("compiled programs", frozenset({"_programs", "_batch"})),
-    ("dynamics", frozenset({"multibody", "kinematics", "_distance"})),
+    ("dynamics", frozenset({"multibody", "kinematics", "_distance", "_shape_distance"})),
     ("sets", frozenset({"sets", "bounds"})),
     (
         "metrics",

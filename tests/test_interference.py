@@ -32,7 +32,8 @@ from cablecap import (
     Sphere,
 )
 from cablecap import _distance as g
-from cablecap.interference import pairs, point_sd, segment_sd, traced_clearances
+from cablecap._shape_distance import point_sd, segment_sd
+from cablecap.interference import pairs, traced_clearances
 from cablecap.shapes import signed_distance
 
 jax.config.update("jax_enable_x64", True)

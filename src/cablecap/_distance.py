@@ -281,7 +281,7 @@ def sat_depth(ra: Array, ha: Array, rb: Array, hb: Array, delta: Array) -> Array
     by the same with the cross product's projections, divided by its length
     sqrt(1 - C_ij^2) (a degenerate one, parallel edges, separates nothing the faces miss).
     """
-    # Products and sums, not einsums (see cablecap.interference._to_link).
+    # Products and sums, not einsums (see cablecap._shape_distance.to_link).
     c = jnp.sum(ra[:, :, None] * rb[:, None, :], axis=0)
     ac = jnp.abs(c)
     t = jnp.sum(ra * delta[:, None], axis=0)

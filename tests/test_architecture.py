@@ -46,7 +46,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
         "studies",
         frozenset(
             {"grid", "workspace", "store", "paths", "timeopt", "simulation", "validate"}
-            | {"motion", "design", "tracking", "braking", "_phase_plane"}
+            | {"motion", "design", "tracking", "braking", "_phase_plane", "_line_drive"}
         ),
     ),
     ("output", frozenset({"plot", "report", "_design_report"})),

@@ -71,9 +71,12 @@ if TYPE_CHECKING:
     from .timeopt import TimeOptimal, time_optimal
     from .tracking import Gains, perturbed, robustness, track
     from .validate import (
+        BrakingValidation,
         ControllabilityCheck,
         MCSValidation,
+        check_braking,
         positive_controllability,
+        validate_braking,
         validate_mcs,
     )
     from .workspace import (
@@ -134,7 +137,15 @@ _LAZY: dict[str, str] = {
     "time_optimal": "timeopt",
     **dict.fromkeys(("Gains", "perturbed", "robustness", "track"), "tracking"),
     **dict.fromkeys(
-        ("ControllabilityCheck", "MCSValidation", "positive_controllability", "validate_mcs"),
+        (
+            "BrakingValidation",
+            "ControllabilityCheck",
+            "MCSValidation",
+            "check_braking",
+            "positive_controllability",
+            "validate_braking",
+            "validate_mcs",
+        ),
         "validate",
     ),
     **dict.fromkeys(("Grid", "make_grid"), "grid"),
@@ -183,6 +194,7 @@ __all__ = [
     "BrakingMCS",
     "BrakingProfile",
     "BrakingSpeed",
+    "BrakingValidation",
     "Cable",
     "ControllabilityCheck",
     "CablecapError",
@@ -215,6 +227,7 @@ __all__ = [
     "capability_map",
     "capability_radius",
     "capacity_margin",
+    "check_braking",
     "components",
     "dynamic_margin",
     "dynamics",
@@ -247,6 +260,7 @@ __all__ = [
     "time_optimal",
     "track",
     "trajectory",
+    "validate_braking",
     "validate_mcs",
     "volume_fraction",
     "wrench_closure",

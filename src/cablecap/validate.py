@@ -8,19 +8,28 @@ exactly V_max^2 = 2 a r, so the robot should stop within r, with every requested
 acceleration inside the available set (the bounded least-squares forces then have zero
 residual). A violation is a state where the forces could not produce the braking
 acceleration, or where the robot left the neighbourhood before stopping.
+
+:func:`validate_braking` (and :func:`check_braking`, which takes the speeds to check)
+does the same for the certified braking speeds of :mod:`cablecap.braking`, from both
+sides of each speed: see :func:`check_braking` for what each of its checks shows.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
+from numpy.typing import ArrayLike
 
-from ._errors import InputError
-from ._progress import Progress, within
+from ._batch import check_q
+from ._errors import InputError, SolverError
+from ._line_drive import STOPPED, VIOLATED, Lines, drive, stop_box
+from ._progress import Progress, tell, within
+from .braking import BrakingSpeed, braking_directions, braking_speed
 from .controllable_speed import box_extreme, grid_axes, mcs_steps
 from .model import Robot
 from .simulation import simulate
@@ -69,6 +78,15 @@ def _box_extreme(
     return float(op(a[np.ix_(*sl)]))
 
 
+def _draw(mask: np.ndarray, samples: int, rng: np.random.Generator, empty: str) -> np.ndarray:
+    """``samples`` grid cells ``(samples, mask.ndim)`` drawn with replacement among those
+    where ``mask`` holds; InputError ``empty`` where it holds nowhere."""
+    candidates = np.argwhere(mask)
+    if candidates.size == 0:
+        raise InputError(empty)
+    return candidates[rng.integers(0, len(candidates), samples)]
+
+
 def _grid_poses(
     robot: Robot, ds: xr.Dataset, dims: list[str], picks: np.ndarray
 ) -> tuple[np.ndarray, list[int]]:
@@ -112,11 +130,8 @@ def validate_mcs(
     v_max, best_i = mcs_steps(seacm, kappa, step, periodic, shape="box")
     rho = np.where(np.isnan(seacm), 0.0, np.maximum(seacm, 0.0))
     kap = np.where(np.isnan(kappa), np.inf, kappa)
-    candidates = np.argwhere(v_max > 0)
-    if candidates.size == 0:
-        raise InputError("validate_mcs: the grid has no pose with a positive MCS")
     rng = np.random.default_rng(seed)
-    picks = candidates[rng.integers(0, len(candidates), samples)]
+    picks = _draw(v_max > 0, samples, rng, "validate_mcs: the grid has no pose with a positive MCS")
     q0, coord_index = _grid_poses(robot, ds, dims, picks)
     v0 = np.zeros_like(q0)
     decel = np.empty(samples)
@@ -225,11 +240,10 @@ def positive_controllability(
     # every pose of the motion (offset_cells around the start; the PD path stays in it).
     reach = int(np.ceil(offset_cells))
     floor = box_extreme(seacm, reach, periodic)
-    starts = np.argwhere(floor > 0)
-    if starts.size == 0:
-        raise InputError("positive_controllability: no grid pose has SEACM > 0 around it")
     rng = np.random.default_rng(seed)
-    picks = starts[rng.integers(0, len(starts), samples)]
+    picks = _draw(
+        floor > 0, samples, rng, "positive_controllability: no grid pose has SEACM > 0 around it"
+    )
     q0, index = _grid_poses(robot, ds, dims, picks)
     u = rng.normal(size=(samples, len(dims)))
     offset = np.zeros_like(q0)
@@ -258,3 +272,311 @@ def positive_controllability(
     speed = np.linalg.norm(traj.qdot[-1], axis=1) / (omega * size)
     ok = (rel_res <= RESIDUAL_RTOL) & (error <= tol) & (speed <= tol)
     return ControllabilityCheck(samples, int(ok.sum()), float(ok.mean()), float(rel_res.max()))
+
+
+#: The braking check's margin: the robot must come to rest from (1 - margin) v and must
+#: not from (1 + margin) v.
+BRAKING_MARGIN = 0.01
+
+#: Points per line of the speeds checked (``braking_speed``'s n). The speed is first order
+#: in 1 / n: at its default 32 a tenth of the planar robot's lines are 4 % slower than the
+#: continuous speed (:mod:`cablecap.braking`), which a 1 % margin counts as not tight.
+BRAKING_POINTS = 256
+
+#: The reference speed of the tightness check has this many times the points per line.
+REFINE = 4
+
+#: A simulated braking counts as on its line while its distance from the line stays below
+#: this fraction of the distance travelled (the LP's forces keep it there to its tolerance).
+LINE_RTOL = 1e-6
+
+
+@dataclass(frozen=True)
+class BrakingValidation:
+    """Outcome of :func:`check_braking` (and :func:`validate_braking`).
+
+    Attributes
+    ----------
+    pairs : (pose, direction) pairs checked.
+    skipped : pairs left out: their certified speed is 0 (nothing brakes), NaN or inf.
+    violations : pairs failing a check: ``below_failed + not_tight + above_stopped``.
+    below_stopped, below_failed : (a) from (1 - margin) v the simulated robot came to rest
+        at a held pose within the bounds, on the line, every force within its bounds; or
+        not.
+    below_violated : (a) of the failures, those where no forces within bounds could keep
+        the robot on the line.
+    worst_deviation : (a) largest |sdd - sdd_profile| over the largest |sdd_profile| of the
+        pair: how far the forces had to depart from the profile to stay within bounds.
+    worst_line_error : (a) largest distance from the line over the distance travelled.
+    worst_final_speed : (a) largest speed at the stop over the start speed (the overshoot
+        of the step that crosses zero speed).
+    tight, not_tight : (b) the braking speed of the line at ``refine`` times the points is
+        below (1 + margin) v, or not.
+    worst_ratio : (b) largest (that reference speed) / v.
+    above_failed, above_stopped : (b) the maximum-deceleration simulation from
+        (1 + margin) v failed, as it must; or came to rest at a held pose within the
+        bounds (a counterexample to the speed).
+    above_violated : (b) of the failures, those where no forces within bounds could keep
+        the robot on the line (the others stopped where it cannot be held, left the bounds
+        or did not stop within the horizon).
+    least_excess : (b) over those, the least amount (N; N m for a hybrid robot's joint
+        actuators) by which some force had to exceed its bounds to keep the robot on the
+        line at the state that failed: how clear the failures are (inf where none).
+    """
+
+    pairs: int
+    skipped: int
+    violations: int
+    below_stopped: int
+    below_failed: int
+    below_violated: int
+    worst_deviation: float
+    worst_line_error: float
+    worst_final_speed: float
+    tight: int
+    not_tight: int
+    worst_ratio: float
+    above_failed: int
+    above_stopped: int
+    above_violated: int
+    least_excess: float
+
+
+def validate_braking(
+    robot: Robot,
+    ds: xr.Dataset,
+    *,
+    samples: int = 50,
+    directions: int | None = None,
+    seed: int = 0,
+    margin: float = BRAKING_MARGIN,
+    n: int = BRAKING_POINTS,
+    refine: int = REFINE,
+    steps: int = 100,
+    progress: Progress | None = None,
+) -> BrakingValidation:
+    """Check certified braking speeds by simulation at random (pose, direction) pairs.
+
+    The poses are drawn (``seed``) from the grid poses of ``ds`` (a workspace Dataset with
+    ``seacm``) where SEACM > 0: inside the static workspace. The directions are uniform on
+    the unit sphere of joint space (``directions=None``) or drawn from
+    :func:`cablecap.braking_directions` ``(d, K)`` for ``directions=K``, the set that
+    ``braking_mcs`` evaluates. Each pair's speed is ``braking_speed(..., n=n)``, checked
+    by :func:`check_braking` (which has the other options).
+    """
+    if "seacm" not in ds:
+        raise InputError("validate_braking needs the 'seacm' variable in the dataset")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise InputError(f"validate_braking: samples must be an integer >= 1, got {samples!r}")
+    dims, _, _ = grid_axes(ds["seacm"])
+    rng = np.random.default_rng(seed)
+    empty = "validate_braking: no grid pose has SEACM > 0"
+    q, _ = _grid_poses(robot, ds, dims, _draw(ds["seacm"].values > 0, samples, rng, empty))
+    d = robot.dof
+    if directions is None:
+        u = rng.normal(size=(samples, d))
+    else:
+        table = braking_directions(d, directions)
+        u = table[rng.integers(0, len(table), samples)]
+    return check_braking(
+        robot, q, u, margin=margin, n=n, refine=refine, steps=steps, progress=progress
+    )
+
+
+def check_braking(
+    robot: Robot,
+    q: ArrayLike,
+    directions: ArrayLike,
+    *,
+    speed: ArrayLike | None = None,
+    margin: float = BRAKING_MARGIN,
+    n: int = BRAKING_POINTS,
+    refine: int = REFINE,
+    steps: int = 100,
+    bounds: tuple[ArrayLike, ArrayLike] | None = None,
+    progress: Progress | None = None,
+) -> BrakingValidation:
+    """Check braking speeds from both sides, by simulation and by a finer certificate.
+
+    Each pair i is a pose ``q[i]`` and a direction ``directions[i]`` (normalised here);
+    ``speed[i]`` is the speed v claimed for it, by default its certified braking speed
+    (:func:`cablecap.braking_speed` with ``n`` points per line and the profile, within
+    ``bounds``, default the joint limits). Pass another ``speed`` to check that claim:
+    one too high fails (a), one too low fails (b). No external wrench.
+
+    Both simulations integrate the forward dynamics, qdd = M^-1 (-L^T f + S tau - C - G),
+    by RK4 in time from q[i] at speed along the line, with forces from an LP over them
+    (HiGHS) at every stage: forces within their bounds that keep the robot on the line
+    (qdd = sdd u) with the sdd the LP picks. A run fails where no such forces exist (the
+    least excess over the bounds that would do is kept), where it comes to rest (its speed
+    along the line reaches 0) at a pose that forces within bounds cannot hold (an LP), or
+    outside the bounds or :data:`cablecap.braking.MAX_DISTANCE`, or where it has not
+    stopped within the horizon. The checks use the forces and the dynamics, not the facets
+    of W that the certificate comes from.
+
+    (a) Below: from (1 - margin) v, the LP picks the sdd nearest the certified profile's,
+        replayed slower: c^2 sdd(s) at distance s, c = (1 - margin) v / v_certified (the
+        profile has sd^2 = x(s); this one c^2 x(s), the same stop). Horizon: twice the
+        replay's duration, in steps of its ``1 / steps``. A pair passes when it comes to
+        rest held within the bounds, on the line (:data:`LINE_RTOL`). This is a proof by
+        construction, at the integrator's stages (the forces are not checked between
+        them), that a braking from (1 - margin) v with every force within bounds exists.
+        The profile alone would not do: it is certified at its nodes, and between them it
+        may leave W by more than the margin gives (seen: 3 N of the planar robot's 250 at
+        n = 256, where a cable meets a bound mid-step); the LP then departs from it
+        (``worst_deviation``) and the run must still stop.
+    (b) Above: from (1 + margin) v. First, the braking speed of the same line with
+        ``refine * n`` points is below (1 + margin) v: the phase-plane test, exact as the
+        step goes to 0 and monotone (no speed above its value brakes), says no braking
+        exists, so far as the finer grid resolves it: the certificate is tight to the
+        margin. It is the same method, finer, not an independent one. Then a best-effort
+        simulation: the LP picks the least sdd (the most deceleration) at every stage,
+        horizon 3 times the certified profile's duration. Its failure shows only that this
+        greedy policy fails (braking hardest now is not always best: a profile may need to
+        speed up first); the finer certificate is the test of existence.
+
+    Parameters
+    ----------
+    robot : the robot.
+    q : array, shape (p, d) — poses.
+    directions : array, shape (p, d) — one direction per pose.
+    speed : array, shape (p,), optional — the speeds to check (> 0, finite).
+    margin : in (0, 0.5) — the relative margin either side of v.
+    n, refine : points per line of the certified speeds, and the factor of the reference's.
+    steps : RK4 steps of the simulations per duration of the braking (>= 10).
+    bounds : (lo, hi), each (d,) — where the robot must stop (see ``braking_speed``).
+    progress : gets stages "speeds: lines", "reference speeds: lines", "below: steps" and
+        "above: steps".
+
+    Returns
+    -------
+    BrakingValidation. Pairs whose certified speed is 0, NaN or inf are skipped.
+    """
+    qa = check_q(robot, q)
+    d = robot.dof
+    if qa.ndim != 2:
+        raise InputError(f"check_braking: q must be (p, {d}), got {qa.shape}")
+    p = qa.shape[0]
+    u = np.asarray(directions, dtype=float)
+    if u.shape != (p, d) or not np.all(np.isfinite(u)) or np.any(np.linalg.norm(u, axis=1) == 0):
+        raise InputError(f"check_braking: directions must be ({p}, {d}), finite and nonzero")
+    u = u / np.linalg.norm(u, axis=1, keepdims=True)
+    if not 0 < margin < 0.5:
+        raise InputError(f"check_braking: margin must be in (0, 0.5), got {margin!r}")
+    for name, value, least in (("refine", refine, 2), ("steps", steps, 10), ("n", n, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+            raise InputError(f"check_braking: {name} must be an integer >= {least}, got {value!r}")
+    claimed = None
+    if speed is not None:
+        claimed = np.asarray(speed, dtype=float)
+        if claimed.shape != (p,) or not np.all(np.isfinite(claimed) & (claimed > 0)):
+            raise InputError(f"check_braking: speed must be ({p},), finite and > 0")
+    cert = _certified(robot, qa, u, n, bounds, within(progress, "speeds"))
+    keep = np.flatnonzero(np.isfinite(cert.speed) & (cert.speed > 0))
+    if not keep.size:
+        raise InputError("check_braking: no pair has a finite positive braking speed")
+    cert = _Certified(*(a[keep] for a in cert))
+    lines = Lines(robot, qa[keep], u[keep], *stop_box(robot, bounds))
+    v = cert.speed if claimed is None else claimed[keep]
+    ratio = _reference(lines, refine * n, bounds, within(progress, "reference speeds")) / v
+    tight = ratio < 1 + margin
+    c = (1 - margin) * v / cert.speed
+    rows = np.arange(keep.size)
+    # The last braking step of each profile (the node before the first at rest), continued
+    # past the stop: the integration's rounding must not leave a robot coasting at a crawl.
+    last = np.max(np.where(cert.sd > 0, np.arange(n + 1), 0), axis=1)
+
+    def replay(live: np.ndarray, s: np.ndarray) -> np.ndarray:
+        step = np.clip(np.sum(cert.s[live] <= s[:, None], axis=1) - 1, 0, last[live])
+        return c[live] ** 2 * cert.sdd[rows[live], step]
+
+    duration = cert.t[:, -1]
+    below = drive(
+        lines, c * cert.speed, duration / c / steps, 2 * steps, replay, within(progress, "below")
+    )
+    above = drive(
+        lines, (1 + margin) * v, duration / steps, 3 * steps, None, within(progress, "above")
+    )
+    deviation = below.deviation / np.max(np.abs(c[:, None] ** 2 * cert.sdd), axis=1)
+    ok = (below.kind == STOPPED) & (below.line_error <= LINE_RTOL)
+    violated = above.kind == VIOLATED
+    return BrakingValidation(
+        pairs=int(keep.size),
+        skipped=p - int(keep.size),
+        violations=int(np.sum(~ok) + np.sum(~tight) + np.sum(above.kind == STOPPED)),
+        below_stopped=int(ok.sum()),
+        below_failed=int(np.sum(~ok)),
+        below_violated=int(np.sum(below.kind == VIOLATED)),
+        worst_deviation=float(deviation.max()),
+        worst_line_error=float(below.line_error.max()),
+        worst_final_speed=float(below.final_speed.max()),
+        tight=int(tight.sum()),
+        not_tight=int(np.sum(~tight)),
+        worst_ratio=float(ratio.max()),
+        above_failed=int(np.sum(above.kind != STOPPED)),
+        above_stopped=int(np.sum(above.kind == STOPPED)),
+        above_violated=int(violated.sum()),
+        least_excess=float(above.excess[violated].min()) if violated.any() else math.inf,
+    )
+
+
+class _Certified(NamedTuple):
+    """Certified braking speeds ``(p,)`` and profiles ``(p, n+1)`` of pairs."""
+
+    speed: np.ndarray
+    s: np.ndarray
+    sd: np.ndarray
+    sdd: np.ndarray
+    t: np.ndarray
+
+
+def _pairs(
+    robot: Robot,
+    q: np.ndarray,
+    u: np.ndarray,
+    n: int,
+    bounds: tuple[ArrayLike, ArrayLike] | None,
+    profile: bool,
+    progress: Progress | None,
+) -> Iterator[tuple[np.ndarray, BrakingSpeed]]:
+    """Per distinct direction, the pairs ``rows`` along it and their ``braking_speed``
+    (arrays ``(len(rows), 1, ...)``): one call each, since ``braking_speed`` evaluates
+    every pose it gets along every direction it gets."""
+    distinct, which = np.unique(u, axis=0, return_inverse=True)
+    which = which.reshape(-1)
+    for g, direction in enumerate(distinct):
+        tell(progress, "lines", g, len(distinct))
+        rows = np.flatnonzero(which == g)
+        got = braking_speed(robot, q[rows], direction[None], bounds=bounds, profile=profile, n=n)
+        yield rows, got
+    tell(progress, "lines", len(distinct), len(distinct))
+
+
+def _certified(
+    robot: Robot,
+    q: np.ndarray,
+    u: np.ndarray,
+    n: int,
+    bounds: tuple[ArrayLike, ArrayLike] | None,
+    progress: Progress | None,
+) -> _Certified:
+    """The certified speed and profile of each pair (pose i, direction i)."""
+    p = q.shape[0]
+    out = _Certified(np.empty(p), *(np.empty((p, n + 1)) for _ in range(4)))
+    for rows, got in _pairs(robot, q, u, n, bounds, True, progress):
+        if got.profile is None:
+            raise SolverError("braking_speed returned no profile")
+        out.speed[rows] = got.speed[:, 0]
+        for name in ("s", "sd", "sdd", "t"):
+            getattr(out, name)[rows] = getattr(got.profile, name)[:, 0]
+    return out
+
+
+def _reference(
+    lines: Lines, n: int, bounds: tuple[ArrayLike, ArrayLike] | None, progress: Progress | None
+) -> np.ndarray:
+    """The braking speed ``(p,)`` of each pair with ``n`` points per line."""
+    speed = np.empty(lines.q.shape[0])
+    for rows, got in _pairs(lines.robot, lines.q, lines.u, n, bounds, False, progress):
+        speed[rows] = got.speed[:, 0]
+    return speed

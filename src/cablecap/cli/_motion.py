@@ -127,57 +127,119 @@ _VALIDATION_GRIDS = {
 def validate_mcs_command(
     ctx: typer.Context,
     model: ModelArg,
-    samples: Annotated[int, typer.Option(help="number of simulated states")] = 1000,
+    samples: Annotated[
+        int | None,
+        typer.Option(
+            help="number of simulated states (default 1000); with --braking, of (pose, "
+            "direction) pairs (default 50)"
+        ),
+    ] = None,
     grid_options: GridOptions = GridOptions(),
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
     controllability: Annotated[
         bool, typer.Option(help="also reach random nearby poses from rest (Theorem 2)")
     ] = False,
+    braking: Annotated[
+        bool,
+        typer.Option(
+            help="check the certified braking speeds v instead of Algorithm 1's MCS: from "
+            "0.99 v the robot must stop, from 1.01 v not"
+        ),
+    ] = False,
+    directions: Annotated[
+        int | None,
+        typer.Option(
+            help="with --braking: directions drawn from the K of braking_directions "
+            "(default: uniform on the sphere)"
+        ),
+    ] = None,
     quiet: QuietOpt = False,
     overrides: ModelOptions = ModelOptions(),
 ) -> None:
     """Check the MCS by braking simulations.
 
     Each brakes from V_max(q); the failures are counted.
+
+    --braking checks the certified braking speeds v (cablecap.braking_speed) instead, at
+    random grid poses with SEACM > 0 and random directions
+    (cablecap.validate.validate_braking): from 0.99 v a simulation with forces from an LP
+    (within bounds, on the line, nearest the certified profile) must come to rest at a
+    held pose; from 1.01 v a finer certificate of the line must be below 1.01 v and the
+    simulation with the most decelerating forces must fail. --controllability still adds
+    its check.
     """
     robot = overrides.load(model)
-    if samples < 1:
+    if samples is not None and samples < 1:
         raise InputError(f"--samples must be at least 1, got {samples}")
+    if directions is not None:
+        if not braking:
+            raise InputError("--directions is an option of --braking")
+        if directions < 2 * robot.dof:
+            raise InputError(
+                f"--directions must be at least 2 d = {2 * robot.dof} (the +-e_i), got {directions}"
+            )
     if grid_options.axis:
         grid = grid_options.grid(robot)
     elif model in _VALIDATION_GRIDS:
         grid = make_grid(robot, *_VALIDATION_GRIDS[model])
     else:
         raise InputError(f"MODEL {model!r}: give the grid with --axis (and --fix)")
+    count = samples if samples is not None else (50 if braking else 1000)
     t0 = time.perf_counter()
     kernels(ctx)
     from dataclasses import asdict
 
-    from ..validate import positive_controllability, validate_mcs
+    from ..validate import positive_controllability, validate_braking, validate_mcs
     from ..workspace import evaluate_grid
 
+    needs = ("seacm",) if braking else ("seacm", "kappa")
     with Bar(f"{robot.name}: validate-mcs", quiet=quiet) as bar:
-        ds = evaluate_grid(
-            robot, grid, ("seacm", "kappa"), progress=counter(bar, "grid", grid.size)
-        )
-        out = asdict(validate_mcs(robot, ds, samples=samples, seed=seed, progress=bar))
+        ds = evaluate_grid(robot, grid, needs, progress=counter(bar, "grid", grid.size))
+        if braking:
+            got: Any = validate_braking(
+                robot, ds, samples=count, directions=directions, seed=seed, progress=bar
+            )
+        else:
+            got = validate_mcs(robot, ds, samples=count, seed=seed, progress=bar)
+        out = asdict(got)
         if controllability:
-            check = positive_controllability(robot, ds, samples=samples, seed=seed, progress=bar)
+            check = positive_controllability(robot, ds, samples=count, seed=seed, progress=bar)
             out["controllability_success_rate"] = check.success_rate
             out["controllability_worst_residual"] = check.worst_residual
     out.update(robot=robot.name, grid_poses=grid.size, wall_time_s=time.perf_counter() - t0)
     if as_json:
         typer.echo(_json.dumps(out))
     else:
-        typer.echo(
-            f"{robot.name}: {out['violations']} violations in {samples} braking manoeuvres "
-            f"from V_max (residual {out['residual_violations']}, excursion "
-            f"{out['excursion_violations']}); worst residual {out['worst_residual']:.2e}, "
-            f"worst excursion {out['worst_excursion']:.4f} of the radius"
-        )
+        typer.echo(_braking_summary(robot.name, out) if braking else _mcs_summary(robot.name, out))
         if controllability:
             typer.echo(
                 f"{robot.name}: nearby poses reached from rest (Theorem 2) in "
-                f"{100 * out['controllability_success_rate']:.1f} % of {samples} trials"
+                f"{100 * out['controllability_success_rate']:.1f} % of {count} trials"
             )
+
+
+def _mcs_summary(name: str, out: dict[str, Any]) -> str:
+    """The line of :func:`cablecap.validate.validate_mcs`'s result."""
+    return (
+        f"{name}: {out['violations']} violations in {out['samples']} braking manoeuvres "
+        f"from V_max (residual {out['residual_violations']}, excursion "
+        f"{out['excursion_violations']}); worst residual {out['worst_residual']:.2e}, "
+        f"worst excursion {out['worst_excursion']:.4f} of the radius"
+    )
+
+
+def _braking_summary(name: str, out: dict[str, Any]) -> str:
+    """The paragraph of :func:`cablecap.validate.validate_braking`'s result."""
+    skipped = f" ({out['skipped']} skipped: no finite positive v)" if out["skipped"] else ""
+    return (
+        f"{name}: {out['violations']} violations in {out['pairs']} (pose, direction) pairs "
+        f"at their certified braking speed v{skipped}. From 0.99 v, {out['below_stopped']} "
+        f"came to rest held with every force within bounds, {out['below_failed']} did not "
+        f"({out['below_violated']} found no forces); worst deviation from the profile "
+        f"{out['worst_deviation']:.2e}, worst line error {out['worst_line_error']:.1e}. From "
+        f"1.01 v, the finer certificate is below 1.01 v for {out['tight']} "
+        f"({out['not_tight']} not tight, worst ratio {out['worst_ratio']:.4f}) and the "
+        f"most decelerating forces failed for {out['above_failed']} "
+        f"({out['above_stopped']} stopped)."
+    )

@@ -263,6 +263,12 @@ CASES: list[tuple[str, list[str], list[str]]] = [
     ),
     # the MCS check and the paper
     ("samples", ["validate-mcs", "paper-planar", "--samples", "0"], ["--samples"]),
+    (
+        "braking directions",
+        ["validate-mcs", "paper-planar", "--braking", "--directions", "3"],
+        ["--directions", "2 d = 4"],
+    ),
+    ("directions alone", ["validate-mcs", "paper-planar", "--directions", "8"], ["--braking"]),
     ("validation grid", ["validate-mcs", "planar.toml"], ["--axis"]),
     ("spatial step", ["paper", "--spatial-step", "0"], ["--spatial-step"]),
     ("paper folder", ["paper", "--out", "words.csv"], ["--out"]),

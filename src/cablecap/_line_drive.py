@@ -34,8 +34,9 @@ HELD_RTOL = 1e-6
 # (or past MAX_DISTANCE), or not at rest when the steps ran out.
 _RUNNING, STOPPED, VIOLATED, UNHELD, OUTSIDE, TIMEOUT = range(6)
 
-#: sdd targets of the lines ``pairs (k,)`` at distances ``s (k,)`` along them, ``(k,)``.
-Target = Callable[[np.ndarray, np.ndarray], np.ndarray]
+#: sdd targets of the lines ``pairs (k,)`` at distances ``s (k,)`` along them and speeds
+#: ``sd (k,)``, ``(k,)``.
+Target = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
 class Lines(NamedTuple):
@@ -215,7 +216,8 @@ def drive(
         mu = np.einsum("nij,nj->ni", dyn.M, u[live])
         want = None
         if target is not None:
-            want = target(live, np.einsum("nd,nd->n", qq - q0[live], u[live]))
+            along = np.einsum("nd,nd->n", qq - q0[live], u[live])
+            want = target(live, along, np.einsum("nd,nd->n", vv, u[live]))
         acc = np.zeros_like(qq)
         for j, k in enumerate(live):
             got = lp.line(gens[j], lo[j], hi[j], mu[j], rhs[j], None if want is None else want[j])
@@ -263,3 +265,27 @@ def drive(
     kind[kind == _RUNNING] = TIMEOUT
     line_error = off / np.maximum(along, np.finfo(float).tiny)
     return Run(kind, excess, deviation, line_error, np.linalg.norm(v, axis=1) / v0)
+
+
+def first_stop(
+    lines: Lines,
+    v0: np.ndarray,
+    dt: np.ndarray,
+    steps: int,
+    targets: list[Target | None],
+    progress: Progress | None = None,
+) -> Run:
+    """:func:`drive` with each of ``targets`` in turn on the lines not yet at rest where
+    they can be held: a line passes when one of them brings it there. The kind, excess
+    and final speed are the last run's of each line; the deviation and the line error the
+    first run's (the others have no target to deviate from, or follow another)."""
+    first = drive(lines, v0, dt, steps, targets[0], progress)
+    kind, excess, speed = first.kind.copy(), first.excess.copy(), first.final_speed.copy()
+    for target in targets[1:]:
+        todo = np.flatnonzero(kind != STOPPED)
+        if not todo.size:
+            break
+        part = Lines(lines.robot, lines.q[todo], lines.u[todo], lines.low, lines.high)
+        run = drive(part, v0[todo], dt[todo], steps, target, progress)
+        kind[todo], excess[todo], speed[todo] = run.kind, run.excess, run.final_speed
+    return Run(kind, excess, first.deviation, first.line_error, speed)

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 
 from ._batch import check_q
 from ._errors import InputError, SolverError
-from ._line_drive import STOPPED, VIOLATED, Lines, drive, stop_box
+from ._line_drive import STOPPED, VIOLATED, Lines, drive, first_stop, stop_box
 from ._progress import Progress, tell, within
 from .braking import BrakingSpeed, braking_directions, braking_speed
 from .controllable_speed import box_extreme, grid_axes, mcs_steps
@@ -286,6 +286,10 @@ BRAKING_POINTS = 256
 #: The reference speed of the tightness check has this many times the points per line.
 REFINE = 4
 
+#: The braking from below the speed is steered onto the certified profile's sd^2(s)
+#: within this fraction of its stopping distance.
+MERGE = 0.05
+
 #: A simulated braking counts as on its line while its distance from the line stays below
 #: this fraction of the distance travelled (the LP's forces keep it there to its tolerance).
 LINE_RTOL = 1e-6
@@ -308,8 +312,8 @@ class BrakingValidation:
     worst_deviation : (a) largest |sdd - sdd_profile| over the largest |sdd_profile| of the
         pair: how far the forces had to depart from the profile to stay within bounds.
     worst_line_error : (a) largest distance from the line over the distance travelled.
-    worst_final_speed : (a) largest speed at the stop over the start speed (the overshoot
-        of the step that crosses zero speed).
+    worst_final_speed : (a) over the pairs that passed, the largest speed at the stop over
+        the start speed (the overshoot of the step that crosses zero speed; NaN if none).
     tight, not_tight : (b) the braking speed of the line at ``refine`` times the points is
         below (1 + margin) v, or not.
     worst_ratio : (b) largest (that reference speed) / v.
@@ -414,17 +418,21 @@ def check_braking(
     stopped within the horizon. The checks use the forces and the dynamics, not the facets
     of W that the certificate comes from.
 
-    (a) Below: from (1 - margin) v, the LP picks the sdd nearest the certified profile's,
-        replayed slower: c^2 sdd(s) at distance s, c = (1 - margin) v / v_certified (the
-        profile has sd^2 = x(s); this one c^2 x(s), the same stop). Horizon: twice the
-        replay's duration, in steps of its ``1 / steps``. A pair passes when it comes to
-        rest held within the bounds, on the line (:data:`LINE_RTOL`). This is a proof by
-        construction, at the integrator's stages (the forces are not checked between
-        them), that a braking from (1 - margin) v with every force within bounds exists.
-        The profile alone would not do: it is certified at its nodes, and between them it
-        may leave W by more than the margin gives (seen: 3 N of the planar robot's 250 at
-        n = 256, where a cable meets a bound mid-step); the LP then departs from it
-        (``worst_deviation``) and the run must still stop.
+    (a) Below: from (1 - margin) v, up to three controllers in turn, a pair passing when
+        one brings the robot to rest held within the bounds, on the line
+        (:data:`LINE_RTOL`): the LP's sdd nearest (1) the certified profile replayed
+        slower, c^2 sdd(s) with c = (1 - margin) v / v_certified, plus a pull of sd^2 onto
+        c^2 x(s) (the profile's sd^2 = x(s)) within :data:`MERGE` of its stopping
+        distance (the same stop, reached later); (2) the least (the most deceleration);
+        (3) the profile's own sdd(s), pulled onto x(s). Horizon: twice the profile's
+        duration, in steps of its ``1 / steps``. A pass is a proof by construction, at the
+        integrator's stages (the forces are not checked between them), that a braking
+        from (1 - margin) v with every force within bounds exists. A failure of all three
+        does not show that none exists, but it says the certificate is fragile there:
+        seen where the profile crosses poses that cannot be held and must reach the held
+        one beyond them at the very speed of its nodes (between its nodes a profile may
+        leave W by more than the margin gives: 3 N of the planar robot's 250 at n = 256,
+        where a cable meets a bound mid-step; ``worst_deviation`` is how far (1) departs).
     (b) Above: from (1 + margin) v. First, the braking speed of the same line with
         ``refine * n`` points is below (1 + margin) v: the phase-plane test, exact as the
         step goes to 0 and monotone (no speed above its value brakes), says no braking
@@ -480,24 +488,39 @@ def check_braking(
     v = cert.speed if claimed is None else claimed[keep]
     ratio = _reference(lines, refine * n, bounds, within(progress, "reference speeds")) / v
     tight = ratio < 1 + margin
-    c = (1 - margin) * v / cert.speed
-    rows = np.arange(keep.size)
     # The last braking step of each profile (the node before the first at rest), continued
     # past the stop: the integration's rounding must not leave a robot coasting at a crawl.
     last = np.max(np.where(cert.sd > 0, np.arange(n + 1), 0), axis=1)
+    merge = MERGE * cert.s[:, -1]
+    c = (1 - margin) * v / cert.speed
 
-    def replay(live: np.ndarray, s: np.ndarray) -> np.ndarray:
+    def profile(live: np.ndarray, s: np.ndarray, sd: np.ndarray, scale: np.ndarray) -> np.ndarray:
+        # The profile's step at s, where its sd^2 is linear in s: its sdd times scale, plus
+        # what brings sd^2 to scale times the profile's within the distance ``merge``.
         step = np.clip(np.sum(cert.s[live] <= s[:, None], axis=1) - 1, 0, last[live])
-        return c[live] ** 2 * cert.sdd[rows[live], step]
+        start, sdd = cert.s[live, step], cert.sdd[live, step]
+        x = np.maximum(cert.sd[live, step] ** 2 + 2 * sdd * (s - start), 0.0)
+        return scale * sdd + (scale * x - sd * sd) / (2 * merge[live])
+
+    def slower(live: np.ndarray, s: np.ndarray, sd: np.ndarray) -> np.ndarray:
+        return profile(live, s, sd, c[live] ** 2)
+
+    def onto(live: np.ndarray, s: np.ndarray, sd: np.ndarray) -> np.ndarray:
+        return profile(live, s, sd, np.ones_like(s))
 
     duration = cert.t[:, -1]
-    below = drive(
-        lines, c * cert.speed, duration / c / steps, 2 * steps, replay, within(progress, "below")
+    below = first_stop(
+        lines,
+        (1 - margin) * v,
+        duration / steps,
+        2 * steps,
+        [slower, None, onto],
+        within(progress, "below"),
     )
     above = drive(
         lines, (1 + margin) * v, duration / steps, 3 * steps, None, within(progress, "above")
     )
-    deviation = below.deviation / np.max(np.abs(c[:, None] ** 2 * cert.sdd), axis=1)
+    deviation = below.deviation / np.max(np.abs(cert.sdd), axis=1)
     ok = (below.kind == STOPPED) & (below.line_error <= LINE_RTOL)
     violated = above.kind == VIOLATED
     return BrakingValidation(
@@ -509,7 +532,7 @@ def check_braking(
         below_violated=int(np.sum(below.kind == VIOLATED)),
         worst_deviation=float(deviation.max()),
         worst_line_error=float(below.line_error.max()),
-        worst_final_speed=float(below.final_speed.max()),
+        worst_final_speed=float(below.final_speed[ok].max()) if ok.any() else math.nan,
         tight=int(tight.sum()),
         not_tight=int(np.sum(~tight)),
         worst_ratio=float(ratio.max()),

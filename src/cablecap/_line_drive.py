@@ -256,10 +256,20 @@ def drive(
         along[ok] = np.maximum(along[ok], np.abs(s))
         inside = np.all((q[ok] >= lines.low) & (q[ok] <= lines.high), axis=1)
         inside &= s <= MAX_DISTANCE
-        rest = np.einsum("nd,nd->n", v[ok], u[ok]) <= 0
+        sd = np.einsum("nd,nd->n", v[ok], u[ok])
+        rest = sd <= 0
         if rest.any():
-            held = _held(lp, robot, q[ok[rest]], scale[ok[rest]])
-            kind[ok[rest]] = np.where(inside[rest], np.where(held, STOPPED, UNHELD), OUTSIDE)
+            # Where the robot comes to rest within the step, its speed along the line taken
+            # linear in time there: from the step's start, half that speed times the time to
+            # 0. Not the step's end, past it.
+            stop = ok[rest]
+            before = np.einsum("nd,nd->n", k1q[go][rest], u[stop])
+            to_rest = before / np.maximum(before - sd[rest], np.finfo(float).tiny) * dt[stop]
+            at = ql[go][rest] + (0.5 * before * to_rest)[:, None] * u[stop]
+            inside[rest] = np.all((at >= lines.low) & (at <= lines.high), axis=1)
+            inside[rest] &= np.einsum("nd,nd->n", at - q0[stop], u[stop]) <= MAX_DISTANCE
+            held = _held(lp, robot, at, scale[stop])
+            kind[stop] = np.where(inside[rest], np.where(held, STOPPED, UNHELD), OUTSIDE)
         kind[ok[~rest & ~inside]] = OUTSIDE
         tell(progress, "steps", step + 1, steps)
     kind[kind == _RUNNING] = TIMEOUT

@@ -383,6 +383,7 @@ def test_trajectory_progress_is_plain_text_when_piped(tmp_path: Path) -> None:
     stages = [ln for ln in lines if ln.startswith("paper-planar: trajectory: ")]
     assert [s.split(": ")[-1] for s in stages] == [
         "time-optimal profile",
+        "clearance along the path",
         "conservative profile",
         "writing",
     ], lines

@@ -8,12 +8,18 @@ the available wrench set W (:func:`cablecap.sets.facets`) turn into linear const
 polygon; its projection on x is found by Fourier-Motzkin elimination of u
 (:func:`x_range`), its cut at a given x is an interval of u (:func:`u_range`), exactly,
 with no LP solver and no tolerance.
+
+Each function takes numpy arrays or JAX arrays (traced inside ``jit`` too) and computes
+with the library of its input, so :mod:`cablecap.braking` runs the same code compiled.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from types import ModuleType
+from typing import Any, NamedTuple
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .sets import Facets, facets
@@ -29,6 +35,11 @@ FACET_BLOCK = 256
 FREE = 1e300
 
 
+def _xp(*arrays: Any) -> ModuleType:
+    """jax.numpy where any input is a JAX array (or a tracer), else numpy."""
+    return jnp if any(isinstance(a, jax.Array) for a in arrays) else np
+
+
 class Rows(NamedTuple):
     """Constraints ``a u + b x <= c`` in mirrored pairs, arrays of shape (..., 2, H): row
     ``[0, k]`` and row ``[1, k]`` come from the facet normals n and -n of one direction
@@ -41,13 +52,15 @@ class Rows(NamedTuple):
 
     def join(self, other: Rows) -> Rows:
         """Both sets of rows, side by side."""
-        return Rows(*(np.concatenate([x, y], axis=-1) for x, y in zip(self, other, strict=True)))
+        xp = _xp(*self, *other)
+        return Rows(*(xp.concatenate([x, y], axis=-1) for x, y in zip(self, other, strict=True)))
 
 
 def mirrored(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> Rows:
     """Rows ``(..., 2, H)`` ordered so that the first of each pair has ``a >= 0``."""
+    xp = _xp(a, b, c)
     flip = a[..., 0, :] < 0
-    return Rows(*(np.where(flip[..., None, :], x[..., ::-1, :], x) for x in (a, b, c)))
+    return Rows(*(xp.where(flip[..., None, :], x[..., ::-1, :], x) for x in (a, b, c)))
 
 
 def x_range(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
@@ -67,25 +80,26 @@ def x_range(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     -------
     lo, hi : array, shape (...,) — ``lo > hi`` where the polygon is empty.
     """
+    xp = _xp(*rows)
     alpha, beta = rows.a[..., 0, :, None], -rows.a[..., 1, None, :]
     b_up, b_down = rows.b[..., 0, :, None], rows.b[..., 1, None, :]
     c_up, c_down = rows.c[..., 0, :, None], rows.c[..., 1, None, :]
     flat = (*rows.a.shape[:-2], -1)
     free = rows.a == 0
-    coef = np.concatenate(
-        [(beta * b_up + alpha * b_down).reshape(flat), np.where(free, rows.b, 0.0).reshape(flat)],
+    coef = xp.concatenate(
+        [(beta * b_up + alpha * b_down).reshape(flat), xp.where(free, rows.b, 0.0).reshape(flat)],
         axis=-1,
     )
-    rhs = np.concatenate(
-        [(beta * c_up + alpha * c_down).reshape(flat), np.where(free, rows.c, 0.0).reshape(flat)],
+    rhs = xp.concatenate(
+        [(beta * c_up + alpha * c_down).reshape(flat), xp.where(free, rows.c, 0.0).reshape(flat)],
         axis=-1,
     )
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ratio = rhs / coef
-    hi = np.min(ratio, axis=-1, where=coef > 0, initial=np.inf)
-    lo = np.max(ratio, axis=-1, where=coef < 0, initial=-np.inf)
-    broken = np.any((coef == 0) & (rhs < 0), axis=-1)
-    return np.where(broken, np.inf, lo), np.where(broken, -np.inf, hi)
+    hi = xp.min(ratio, axis=-1, where=coef > 0, initial=np.inf)
+    lo = xp.max(ratio, axis=-1, where=coef < 0, initial=-np.inf)
+    broken = xp.any((coef == 0) & (rhs < 0), axis=-1)
+    return xp.where(broken, np.inf, lo), xp.where(broken, -np.inf, hi)
 
 
 def u_range(rows: Rows, x: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
@@ -101,12 +115,13 @@ def u_range(rows: Rows, x: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     -------
     lo, hi : array, shape (...,) — ``-inf`` / ``inf`` where no row bounds that side.
     """
-    rest = rows.c - rows.b * np.asarray(x, dtype=float)[..., None, None]
+    xp = _xp(*rows, x)
+    rest = rows.c - rows.b * xp.asarray(x, dtype=float)[..., None, None]
     up, down = rows.a[..., 0, :] > 0, rows.a[..., 1, :] < 0
     with np.errstate(divide="ignore", invalid="ignore"):
         return (
-            np.max(rest[..., 1, :] / rows.a[..., 1, :], axis=-1, where=down, initial=-np.inf),
-            np.min(rest[..., 0, :] / rows.a[..., 0, :], axis=-1, where=up, initial=np.inf),
+            xp.max(rest[..., 1, :] / rows.a[..., 1, :], axis=-1, where=down, initial=-np.inf),
+            xp.min(rest[..., 0, :] / rows.a[..., 0, :], axis=-1, where=up, initial=np.inf),
         )
 
 
@@ -145,14 +160,15 @@ def point_rows(hrep: Facets, wa: np.ndarray, wb: np.ndarray, wc: np.ndarray) -> 
     -------
     Rows, arrays of shape (n, 2, H), H = F / 2.
     """
+    xp = _xp(hrep.normals, wa, wb, wc)
     f, d = hrep.normals.shape[-2:]
     cross = (f - 2 * d) // 2
     plus = np.r_[0:cross, 2 * cross : 2 * cross + d]
     minus = np.r_[cross : 2 * cross, 2 * cross + d : f]
     order = np.stack([plus, minus])  # (2, H)
-    normals = np.where(hrep.valid[..., None], hrep.normals, 0.0)[:, order]
+    normals = xp.where(hrep.valid[..., None], hrep.normals, 0.0)[:, order]
     valid = hrep.valid[:, order]
-    a = np.einsum("nkhd,nd->nkh", normals, wa)
-    b = np.einsum("nkhd,nd->nkh", normals, wb)
-    c = np.where(valid, hrep.offsets[:, order] - np.einsum("nkhd,nd->nkh", normals, wc), FREE)
+    a = xp.einsum("nkhd,nd->nkh", normals, wa)
+    b = xp.einsum("nkhd,nd->nkh", normals, wb)
+    c = xp.where(valid, hrep.offsets[:, order] - xp.einsum("nkhd,nd->nkh", normals, wc), FREE)
     return mirrored(a, b, c)

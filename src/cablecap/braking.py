@@ -58,18 +58,23 @@ Cost. Each line costs n + 1 batched evaluations of the dynamics and of the facet
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._batch import check_q
+from ._batch import batched, check_q
 from ._errors import InputError
-from ._phase_plane import Rows, mirrored, point_rows, u_range, wrench_facets, x_range
+from ._jax import float64
+from ._phase_plane import Rows, point_rows, u_range, wrench_facets, x_range
 from .model import Robot
 from .multibody import dynamics
+from .sets import Facets
 from .tension_distribution import joint_columns, tensions, wrench_generators
 
 __all__ = [
@@ -96,6 +101,10 @@ DIRECTIONS = 26
 #: Grid points (lines x points along them) per chunk: bounds the memory of the facet
 #: rows and of the eliminations.
 _POINTS_PER_CHUNK = 1 << 15
+
+#: Lines per compiled call of the two passes (:func:`_passes`), at most; fewer run at the
+#: sizes of :data:`cablecap._batch.LADDER`.
+_LINES = 512
 
 #: Poses per call of the facet kernel here (one compiled size per robot).
 _FACET_BLOCK = 2048
@@ -278,40 +287,68 @@ class _Lines:
     reach: np.ndarray
 
 
-def _rows(lines: _Lines, index: np.ndarray, s: np.ndarray) -> tuple[Rows, np.ndarray]:
-    """Facet rows ``(n, 2, H)`` of problems ``index`` at distances ``s (n,)`` along their
-    lines, and the tolerance of each (FEASIBILITY_RTOL times W's size), ``(n,)``."""
+class _Points(NamedTuple):
+    """What the phase plane needs at a batch of points ``(...)`` along the lines: the facets
+    of W (normals ``(..., F, d)``, offsets and valid ``(..., F)``), M ``(..., d, d)``, the
+    Christoffel symbols N ``(..., d, d, d)``, G + w_ext ``(..., d)``, the feasibility
+    tolerance ``(...)`` (FEASIBILITY_RTOL times W's size; -inf where W is undefined) and
+    whether W is undefined there (``bad (...)``: a cable without direction)."""
+
+    normals: Any
+    offsets: Any
+    valid: Any
+    mass: Any
+    christoffel: Any
+    load: Any
+    tol: Any
+    bad: Any
+
+
+def _points(lines: _Lines, index: np.ndarray, s: np.ndarray) -> _Points:
+    """:class:`_Points` ``(n,)`` of problems ``index`` at distances ``s (n,)`` along their
+    lines, from the compiled dynamics and facet kernels."""
     q = lines.q[index] + s[:, None] * lines.u[index]
-    u = lines.u[index]
     dyn = dynamics(lines.robot, q)
     gens, lo, hi = wrench_generators(dyn, joint_columns(lines.robot))
     # A cable without direction (zero length, an undefined pulley): no wrench set there.
-    # Its rows are made infeasible (0 u + 0 x <= -1), so no motion passes the point.
+    # Its rows are made infeasible (0 u + 0 x <= -1) in _point_rows, so no motion passes.
     bad = ~np.all(np.isfinite(gens), axis=(-2, -1)) | ~np.all(np.isfinite(dyn.G), axis=-1)
     gens = np.where(bad[:, None, None], np.eye(*gens.shape[-2:]), gens)
     # Two compiled sizes: a small batch is not padded to a large block.
     block = _FACET_BLOCK if q.shape[0] > 4 * _SMALL_BLOCK else _SMALL_BLOCK
     hrep = wrench_facets(gens, lo, hi, block)
-    wa = np.einsum("nij,nj->ni", dyn.M, u)
-    rows = point_rows(hrep, wa, dyn.coriolis(u), dyn.G + lines.w_ext)
-    if bad.any():
-        keep = ~bad[:, None, None]
-        rows = Rows(
-            np.where(keep, rows.a, 0.0), np.where(keep, rows.b, 0.0), np.where(keep, rows.c, -1.0)
-        )
     size = np.sum(np.linalg.norm(gens, axis=-2) * np.maximum(np.abs(lo), np.abs(hi)), axis=-1)
-    return rows, np.where(bad, -np.inf, FEASIBILITY_RTOL * size)
+    tol = np.where(bad, -np.inf, FEASIBILITY_RTOL * size)
+    return _Points(
+        hrep.normals, hrep.offsets, hrep.valid, dyn.M, dyn.N, dyn.G + lines.w_ext, tol, bad
+    )
+
+
+def _point_rows(pts: _Points, u: Any) -> tuple[Rows, Any]:
+    """Facet rows ``(..., 2, H)`` of points ``pts (...)`` along directions ``u (..., d)``
+    and whether each point is held at rest ``(...)``; numpy or JAX arrays alike."""
+    xp = jnp if isinstance(pts.normals, jax.Array) else np
+    wa = xp.einsum("...ij,...j->...i", pts.mass, u)
+    wb = xp.einsum("...j,...ijk,...k->...i", u, pts.christoffel, u)
+    lead = pts.offsets.shape[:-1]
+    flat = [(-1, *x.shape[len(lead) :]) for x in (pts.normals, pts.offsets, pts.valid)]
+    hrep = Facets(*(x.reshape(f) for x, f in zip(pts[:3], flat, strict=True)))
+    d = u.shape[-1]
+    rows = point_rows(hrep, wa.reshape(-1, d), wb.reshape(-1, d), pts.load.reshape(-1, d))
+    rows = Rows(*(r.reshape(*lead, *r.shape[1:]) for r in rows))
+    keep = ~pts.bad[..., None, None]
+    rows = Rows(
+        xp.where(keep, rows.a, 0.0), xp.where(keep, rows.b, 0.0), xp.where(keep, rows.c, -1.0)
+    )
+    # (u, x) = (0, 0) satisfies every row: G (+ w_ext) in W.
+    held = xp.all(rows.c >= -pts.tol[..., None, None], axis=(-2, -1))
+    return rows, held
 
 
 def _degenerate(lines: _Lines) -> np.ndarray:
     """Lines ``(p,)`` whose start pose has no wrench set (a cable without direction)."""
     dyn = dynamics(lines.robot, lines.q)
     return ~np.all(np.isfinite(dyn.L), axis=(-2, -1)) | ~np.all(np.isfinite(dyn.G), axis=-1)
-
-
-def _held(rows: Rows, tol: np.ndarray) -> np.ndarray:
-    """Whether (u, x) = (0, 0) satisfies every row: G (+ w_ext) in W. ``(n,)``."""
-    return np.all(rows.c >= -tol[:, None, None], axis=(1, 2))
 
 
 #: Grid points along each line's horizon (the stopping distance it may use), by default:
@@ -332,108 +369,168 @@ _ROUNDING = 1e-7
 _GROWTHS = 6
 
 
-class _Sets(NamedTuple):
-    """The controllable sets along the lines, arrays ``(p, n+1)``: the interval
-    ``[lo, hi]`` of x = sd^2 from which the robot can still come to rest on the grid
-    (empty where ``lo > hi``) and whether rest itself (x = 0) is allowed there (``zero``:
-    the pose is held)."""
-
-    lo: np.ndarray
-    hi: np.ndarray
-    zero: np.ndarray
-
-
-def _along(lines: _Lines, horizon: np.ndarray, n: int) -> tuple[np.ndarray, Rows, np.ndarray]:
-    """The n+1 grid points ``s (p, n+1)`` of each line's horizon, the facet rows there
-    ``(p, n+1, 2, H)`` and whether each point is held at rest ``(p, n+1)``."""
-    p = horizon.size
-    s = horizon[:, None] * (np.arange(n + 1) / n)[None, :]
-    rows, tol = _rows(lines, np.repeat(np.arange(p), n + 1), s.reshape(-1))
-    rows = Rows(*(r.reshape(p, n + 1, *r.shape[1:]) for r in rows))
-    held = _held(Rows(*(r.reshape(-1, *r.shape[2:]) for r in rows)), tol).reshape(p, n + 1)
-    return s, rows, held
+def _fm(up: tuple[Any, Any, Any], down: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
+    """Fourier-Motzkin elimination of u between rows bounding it above (``up``: a, b, c,
+    each ``(R, p)``, a >= 0) and below (``down``: a <= 0), batch last: every pair gives
+    ``(beta b_p + alpha b_q) x <= beta c_p + alpha c_q`` (alpha = a_p, beta = -a_q), as in
+    :func:`~cablecap._phase_plane.x_range`. Returns the bounds ``lo, hi (p,)`` of x they
+    give and whether one reads ``0 x <= negative`` (``broken (p,)``)."""
+    alpha, beta = up[0][:, None], -down[0][None, :]
+    coef = beta * up[1][:, None] + alpha * down[1][None, :]
+    rhs = beta * up[2][:, None] + alpha * down[2][None, :]
+    return _interval(coef, rhs, (0, 1))
 
 
-def _point(rows: Rows, i: int) -> Rows:
-    return Rows(*(r[:, i] for r in rows))
+def _interval(coef: Any, rhs: Any, axes: tuple[int, ...]) -> tuple[Any, Any, Any]:
+    """The x-interval of ``coef x <= rhs`` over ``axes``, and whether one is broken."""
+    ratio = rhs / coef
+    hi = jnp.min(jnp.where(coef > 0, ratio, jnp.inf), axis=axes)
+    lo = jnp.max(jnp.where(coef < 0, ratio, -jnp.inf), axis=axes)
+    return lo, hi, jnp.any((coef == 0) & (rhs < 0), axis=axes)
 
 
-def _step(start: Rows, end: Rows, h: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Rows:
-    """The constraints of one step on (u, x) with x = x_i and u = sdd constant on it
-    (x_i+1 = x + h u, h = 2 ds): W at its start, W at its end (Pham & Pham's interpolation
-    scheme) and x_i+1 in [lo, hi]."""
-    at_end = mirrored(end.a + h[:, None, None] * end.b, end.b, end.c)
-    one = np.ones_like(h)
-    target = Rows(
-        np.stack([h, -h], axis=1)[..., None],
-        np.stack([one, -one], axis=1)[..., None],
-        np.stack([hi, -lo], axis=1)[..., None],
-    )
-    return start.join(at_end).join(target)
+def _join(*parts: tuple[Any, Any, Any]) -> tuple[Any, Any]:
+    """The intersection of x-intervals ``(lo, hi, broken)``: ``(inf, -inf)`` where empty
+    by a broken row (as :func:`~cablecap._phase_plane.x_range` returns it)."""
+    lo = functools.reduce(jnp.maximum, [p[0] for p in parts])
+    hi = functools.reduce(jnp.minimum, [p[1] for p in parts])
+    broken = functools.reduce(jnp.logical_or, [p[2] for p in parts])
+    return jnp.where(broken, jnp.inf, lo), jnp.where(broken, -jnp.inf, hi)
 
 
-def _controllable(rows: Rows, held: np.ndarray, h: np.ndarray) -> _Sets:
-    """The controllable sets, from the last grid point back to the first.
+class _Stop(NamedTuple):
+    """What :func:`_passes` returns for lines ``(p,)``: x = sd^2 at s = 0 (the braking
+    speed squared, 0 where none), x and u = sdd of the stop at the grid points
+    ``(p, n+1)`` (0 from the stop on) and the index of the point where it rests (n+1
+    where it does not)."""
 
-    At the last point only rest is allowed (where it is held). From point i the robot may
-    reach K_i+1's interval, or stop exactly at point i+1 where that is held: two
-    projections by Fourier-Motzkin (:func:`~cablecap._phase_plane.x_range`). Their union
-    is kept as one interval where they overlap, else the one reaching the higher speed
-    (so K_i may lose slow speeds it has: the sets stay inside the true ones).
+    x0: Any
+    x: Any
+    u: Any
+    stop: Any
+
+
+def _passes(robot: Robot, *arrays: Any) -> _Stop:
+    """Both passes over lines ``(p,)`` of n+1 points each, a batch-last kernel for
+    :func:`cablecap._batch.batched` (so compiled once per size and robot structure, and
+    kept on disk): the fields of :class:`_Points` ``(n+1, ..., p)``, the directions
+    ``u (d, p)``, the steps ``h = 2 ds (p,)`` and, static, ``columns``, the row pairs to
+    eliminate (the others are no facet at any point, see :func:`_columns`). It builds the
+    facet rows at every point, the controllable sets from the last point back
+    (``lax.scan``), then the quickest stop forward (another scan), with the lines on the
+    last axis (XLA vectorises along it). The robot's numbers are not used.
+
+    A step's constraints on (u, x), x = x_i and u = sdd constant on it (x_i+1 = x + h u):
+    W at its start and at its end (Pham & Pham's interpolation scheme), ``S`` below, and
+    x_i+1 in a target [lo, hi], ``T``: the rows h u + x <= hi and -h u - x <= -lo. The
+    projection on x by Fourier-Motzkin takes every pair of an upper and a lower bound on u;
+    the pairs within S do not depend on the target, and those with a row of T are affine
+    in it, so each step eliminates S once (not once per target, as two calls of
+    :func:`~cablecap._phase_plane.x_range` would: the same numbers, half the work).
+
+    Backward: at the last point only rest is allowed (where it is held). From point i the
+    robot may reach K_i+1's interval, or stop exactly at point i+1 where that is held: two
+    projections. Their union is kept as one interval where they overlap, else the one
+    reaching the higher speed (so K_i may lose slow speeds it has: the sets stay inside
+    the true ones).
+
+    Forward: from x0 = max K_0, at each step rest at the next point where the step allows
+    it, else the most deceleration that keeps x_i+1 in K_i+1.
     """
-    p, points = held.shape
-    lo, hi = np.full((p, points), np.inf), np.full((p, points), -np.inf)
-    zero = held.copy()
-    rest = np.zeros(p)
-    for i in range(points - 2, -1, -1):
-        start, end = _point(rows, i), _point(rows, i + 1)
-        with np.errstate(invalid="ignore", over="ignore"):
-            a_lo, a_hi = x_range(_step(start, end, h, lo[:, i + 1], hi[:, i + 1]))
-            b_lo, b_hi = x_range(_step(start, end, h, rest, rest))
-        a_ok = (lo[:, i + 1] <= hi[:, i + 1]) & (np.maximum(a_lo, 0.0) <= a_hi)
-        b_ok = zero[:, i + 1] & (np.maximum(b_lo, 0.0) <= b_hi)
-        a_lo, b_lo = np.maximum(a_lo, 0.0), np.maximum(b_lo, 0.0)
+    *fields, u, h, columns = arrays
+    pts = _Points(*(jnp.moveaxis(x, -1, 0) for x in fields))
+    points = pts.offsets.shape[1]
+    rows, held = _point_rows(pts, jnp.broadcast_to(u.T[:, None, :], pts.load.shape))
+    # (steps, 2, R, lines): W at the start of each step beside W at its end, with the
+    # end's u-coefficient a + h b (x_i+1 = x_i + h u there).
+    pick = np.asarray(columns)
+    a, b, c = (jnp.moveaxis(r[..., pick], 0, -1) for r in rows)
+    end_a = a[1:] + h * b[1:]
+    flip = end_a[:, 0] < 0
+    end = [jnp.where(flip[:, None], x[:, ::-1], x) for x in (end_a, b[1:], c[1:])]
+    sa, sb, sc = (jnp.concatenate([x[:-1], e], axis=2) for x, e in zip((a, b, c), end, strict=True))
+    held = held.T
+    zero = jnp.zeros_like(h)
+
+    def own(i: jax.Array) -> tuple[Any, Any, Any]:
+        """The x-bounds of the pairs within S of step i, its free rows' among them."""
+        free = sa[i] == 0
+        alone = _interval(jnp.where(free, sb[i], 0.0), jnp.where(free, sc[i], 0.0), (0, 1))
+        pairs = _fm((sa[i, 0], sb[i, 0], sc[i, 0]), (sa[i, 1], sb[i, 1], sc[i, 1]))
+        return _join(alone, pairs) + (jnp.zeros_like(h, dtype=bool),)
+
+    def target(i: jax.Array, lo: jax.Array, hi: jax.Array) -> tuple[Any, Any]:
+        """The x-interval of step i's polygon with x_i+1 in [lo, hi]."""
+        alpha, beta = sa[i, 0], -sa[i, 1]
+        # T's upper row (h, 1, hi) with S's lower rows, S's upper rows with T's lower row
+        # (-h, -1, -lo), and T's two rows together (0 x <= h hi - h lo).
+        first = _interval(beta + h * sb[i, 1], beta * hi + h * sc[i, 1], (0,))
+        second = _interval(h * sb[i, 0] - alpha, h * sc[i, 0] + alpha * -lo, (0,))
+        both = (jnp.full_like(h, -jnp.inf), jnp.full_like(h, jnp.inf), h * hi + h * -lo < 0)
+        return _join(own(i), first, second, both)
+
+    def back(nxt: tuple[jax.Array, jax.Array], i: jax.Array) -> Any:
+        lo1, hi1 = nxt
+        a_lo, a_hi = target(i, lo1, hi1)
+        b_lo, b_hi = target(i, zero, zero)
+        a_ok = (lo1 <= hi1) & (jnp.maximum(a_lo, 0.0) <= a_hi)
+        b_ok = held[i + 1] & (jnp.maximum(b_lo, 0.0) <= b_hi)
+        a_lo, b_lo = jnp.maximum(a_lo, 0.0), jnp.maximum(b_lo, 0.0)
         merge = a_ok & b_ok & (a_lo <= b_hi) & (b_lo <= a_hi)
         use_b = b_ok & ~merge & (~a_ok | (b_hi > a_hi))
-        lo[:, i] = np.where(merge, np.minimum(a_lo, b_lo), np.where(use_b, b_lo, a_lo))
-        hi[:, i] = np.where(merge, np.maximum(a_hi, b_hi), np.where(use_b, b_hi, a_hi))
+        lo = jnp.where(merge, jnp.minimum(a_lo, b_lo), jnp.where(use_b, b_lo, a_lo))
+        hi = jnp.where(merge, jnp.maximum(a_hi, b_hi), jnp.where(use_b, b_hi, a_hi))
         empty = ~(a_ok | b_ok)
-        lo[empty, i], hi[empty, i] = np.inf, -np.inf
-    return _Sets(lo, hi, zero)
+        lo, hi = jnp.where(empty, jnp.inf, lo), jnp.where(empty, -jnp.inf, hi)
+        return (lo, hi), (lo, hi)
 
+    last = (jnp.full_like(h, jnp.inf), jnp.full_like(h, -jnp.inf))
+    _, (lo, hi) = jax.lax.scan(back, last, jnp.arange(points - 1), reverse=True)
+    lo, hi = jnp.concatenate([lo, last[0][None]]), jnp.concatenate([hi, last[1][None]])
+    x0 = jnp.where(held[0] & (lo[0] <= hi[0]), hi[0], 0.0)
 
-def _stop(
-    rows: Rows, sets: _Sets, h: np.ndarray, x0: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The quickest stop from x0 on the grid: at each step rest at the next point where
-    the step allows it, else the most deceleration that keeps x_i+1 in K_i+1.
+    def u_range(i: jax.Array, x: jax.Array, lo: jax.Array, hi: jax.Array) -> tuple[Any, Any]:
+        """The interval of u of step i at x with x_i+1 in [lo, hi], as
+        :func:`~cablecap._phase_plane.u_range` gives it."""
+        up, down = sa[i, 0] > 0, sa[i, 1] < 0
+        top = jnp.where(up, (sc[i, 0] - sb[i, 0] * x) / sa[i, 0], jnp.inf)
+        bottom = jnp.where(down, (sc[i, 1] - sb[i, 1] * x) / sa[i, 1], -jnp.inf)
+        top = jnp.minimum(jnp.min(top, axis=0), (hi - 1.0 * x) / h)
+        bottom = jnp.maximum(jnp.max(bottom, axis=0), (-lo - -1.0 * x) / -h)
+        return bottom, top
 
-    Returns x ``(p, n+1)`` and u ``(p, n+1)`` at the grid points (0 from the stop on) and
-    the index of the point where each line comes to rest (n+1 where it does not).
-    """
-    p, points = sets.zero.shape
-    x, u = np.zeros((p, points)), np.zeros((p, points))
-    x[:, 0] = x0
-    stop = np.where(x0 > 0, points, 0)
-    rest = np.zeros(p)
-    for i in range(points - 1):
-        live = np.flatnonzero(stop == points)
-        if not live.size:
-            break
-        start, end = (Rows(*(r[live] for r in _point(rows, j))) for j in (i, i + 1))
-        hh, xi = h[live], x[live, i]
-        r_lo, r_hi = u_range(_step(start, end, hh, rest[live], rest[live]), xi)
+    def forward(now: tuple[jax.Array, jax.Array], i: jax.Array) -> Any:
+        xi, stop = now
+        live = stop == points
+        r_lo, r_hi = u_range(i, xi, zero, zero)
         # Rounding may leave the one-point interval of a stop that K_i+1 promised empty.
-        ends = sets.zero[live, i + 1] & (r_lo - r_hi <= _ROUNDING * (1.0 + np.abs(r_lo)))
-        g_lo, _ = u_range(_step(start, end, hh, sets.lo[live, i + 1], sets.hi[live, i + 1]), xi)
-        step_u = np.where(ends, -xi / hh, g_lo)
-        nxt = np.where(
-            ends, 0.0, np.clip(xi + hh * step_u, sets.lo[live, i + 1], sets.hi[live, i + 1])
-        )
-        u[live, i] = np.where(ends, step_u, (nxt - xi) / hh)
-        x[live, i + 1] = nxt
-        stop[live[ends]] = i + 1
-    return x, u, stop
+        ends = held[i + 1] & (r_lo - r_hi <= _ROUNDING * (1.0 + jnp.abs(r_lo)))
+        g_lo, _ = u_range(i, xi, lo[i + 1], hi[i + 1])
+        step_u = jnp.where(ends, -xi / h, g_lo)
+        nxt = jnp.minimum(jnp.maximum(xi + h * step_u, lo[i + 1]), hi[i + 1])
+        nxt = jnp.where(ends, 0.0, nxt)
+        ui = jnp.where(ends, step_u, (nxt - xi) / h)
+        stop = jnp.where(live & ends, i + 1, stop)
+        nxt, ui = jnp.where(live, nxt, 0.0), jnp.where(live, ui, 0.0)
+        return (nxt, stop), (ui, nxt)
+
+    first = (x0, jnp.where(x0 > 0, points, 0))
+    (_, stop), (us, xs) = jax.lax.scan(forward, first, jnp.arange(points - 1))
+    x = jnp.concatenate([x0[None], xs])
+    u_s = jnp.concatenate([us, zero[None]])
+    return _Stop(x0, x, u_s, stop)
+
+
+def _columns(valid: np.ndarray, d: int) -> tuple[int, ...]:
+    """The row pairs of :func:`~cablecap._phase_plane.point_rows` that are a facet at some
+    point of ``valid (..., F)``: the others bound nothing (0 u + 0 x <= FREE), so the
+    eliminations leave them out (where W is full-dimensional, its d null directions).
+    The first pair is always kept: it carries a point's 0 u + 0 x <= -1 where W is
+    undefined."""
+    cross = (valid.shape[-1] - 2 * d) // 2
+    keep = valid[..., np.r_[0:cross, 2 * cross : 2 * cross + d]].reshape(-1, cross + d).any(0)
+    keep[0] = True
+    return tuple(int(k) for k in np.flatnonzero(keep))
 
 
 def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -442,9 +539,9 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
     doubles (up to :data:`_GROWTHS` times, within the bounds) where the stop needs all
     of it, and shrinks where it allows no speed."""
     p = lines.q.shape[0]
-    rows0, tol0 = _rows(lines, np.arange(p), np.zeros(p))
+    rows0, held0 = _point_rows(_points(lines, np.arange(p), np.zeros(p)), lines.u)
     _, x_hi = x_range(rows0)
-    held0 = _held(rows0, tol0) & (lines.reach >= 0)
+    held0 &= lines.reach >= 0
     # A first horizon: the distance a constant deceleration u_min(0, x/2) stops in from
     # the limit curve's x, twice over.
     x_top = np.where(np.isfinite(x_hi) & (x_hi > 0), x_hi, 1.0)
@@ -462,13 +559,22 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
     for _ in range(_GROWTHS + 1):
         if not todo.size:
             break
-        sub = _Lines(lines.robot, lines.q[todo], lines.u[todo], lines.w_ext, lines.reach[todo])
-        s, rows, held = _along(sub, horizon[todo], n)
+        s = horizon[todo, None] * (np.arange(n + 1) / n)[None, :]
+        pts = _points(lines, np.repeat(todo, n + 1), s.reshape(-1))
+        pts = _Points(*(x.reshape(todo.size, n + 1, *x.shape[1:]) for x in pts))
         h = 2.0 * horizon[todo] / n
-        sets = _controllable(rows, held, h)
-        ok = sets.zero[:, 0] & (sets.lo[:, 0] <= sets.hi[:, 0])
-        x0 = np.where(ok, sets.hi[:, 0], 0.0)
-        x, u, stop = _stop(rows, sets, h, x0)
+        columns = _columns(pts.valid, lines.u.shape[1])
+        got = batched(
+            lines.robot,
+            _passes,
+            *pts,
+            lines.u[todo],
+            h,
+            static=(columns,),
+            batch_ndim=1,
+            chunk=_LINES,
+        )
+        x0, x, u, stop = got
         speed[todo] = np.sqrt(x0)
         dist[todo] = s[np.arange(todo.size), np.minimum(stop, n)]
         # At rest from the stop on.
@@ -488,6 +594,7 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
     return speed, dist, nodes
 
 
+@float64
 def braking_speed(
     robot: Robot,
     q: ArrayLike,

@@ -58,8 +58,11 @@ Cost. Each line costs n + 1 batched evaluations of the dynamics and of the facet
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -68,7 +71,7 @@ import jax.numpy as jnp
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._batch import batched, check_q
+from ._batch import WORKERS, batched, check_q
 from ._errors import InputError
 from ._jax import float64
 from ._phase_plane import Rows, point_rows, u_range, wrench_facets, x_range
@@ -645,17 +648,32 @@ def braking_speed(
     speed, dist = np.zeros(total), np.zeros(total)
     prof: dict[str, list[np.ndarray]] = {}
     chunk = max(16, _POINTS_PER_CHUNK // (n + 1))
-    for start in range(0, total, chunk):
-        ids = np.arange(start, min(start + chunk, total))
-        qs, us = flat[ids // k], u[ids % k]
-        lines = _Lines(robot, qs, us, ext, _reach(qs, us, low, high))
-        part = slice(start, start + ids.size)
-        speed[part], dist[part], nodes = _solve(lines, n)
-        # Undefined where the pose itself is (NaN: flagged in a grid, not a speed of 0).
-        undefined = _degenerate(lines)
-        speed[part][undefined], dist[part][undefined] = np.nan, np.nan
-        if profile:
-            for key, val in _profile(lines, nodes).items():
+    # JAX's float64 switch and default device are thread-local: carried into the workers.
+    x64, device = jax.config.jax_enable_x64, jax.config.jax_default_device
+
+    def run(start: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        with jax.enable_x64(x64), jax.default_device(device):
+            ids = np.arange(start, min(start + chunk, total))
+            qs, us = flat[ids // k], u[ids % k]
+            lines = _Lines(robot, qs, us, ext, _reach(qs, us, low, high))
+            got_speed, got_dist, nodes = _solve(lines, n)
+            # Undefined where the pose itself is (NaN: flagged in a grid, not a speed of 0).
+            undefined = _degenerate(lines)
+            got_speed[undefined], got_dist[undefined] = np.nan, np.nan
+            return got_speed, got_dist, _profile(lines, nodes) if profile else {}
+
+    starts = range(0, total, chunk)
+    # Chunks in flight on WORKERS threads (each runs its compiled programs one at a time):
+    # every part of a chunk (the facets, the numpy around them, the passes) then keeps a
+    # core busy. A caller's own threads (dask) already do; results do not depend on it.
+    parallel = WORKERS > 1 and len(starts) > 1
+    parallel = parallel and threading.current_thread() is threading.main_thread()
+    with ThreadPoolExecutor(WORKERS) if parallel else contextlib.nullcontext() as pool:
+        done = pool.map(run, starts) if pool is not None else map(run, starts)
+        for start, (got_speed, got_dist, nodes) in zip(starts, done, strict=True):
+            speed[start : start + got_speed.size] = got_speed
+            dist[start : start + got_speed.size] = got_dist
+            for key, val in nodes.items():
                 prof.setdefault(key, []).append(val)
     shape = (*lead, k)
     out_profile = None

@@ -51,9 +51,22 @@ the planar robot (30 poses x 8 directions, n = 1,024 as reference) the median re
 difference is 0.4 % at n = 32 (90th percentile 3.9 %), 0.09 % at n = 128. Raise ``n`` for
 a closer value; the cost is linear in it.
 
-Cost. Each line costs n + 1 batched evaluations of the dynamics and of the facets of W
-(:func:`cablecap.sets.facets`, the dominant cost) and two eliminations per step: see
-``benchmarks/bench_braking.py``.
+Execution. The n + 1 points of a chunk of lines get their dynamics and the facets of W
+from the compiled kernels (:func:`cablecap.dynamics`, :func:`cablecap.sets.facets`); the
+rest, the facet rows and both passes, is one compiled program per size (a ``lax.scan``
+over the steps, the lines on the last axis), run through :func:`cablecap._batch.batched`,
+so it is compiled once per robot structure and kept on disk like every kernel. A step's
+rows are W at its two ends and the target's two rows: the Fourier-Motzkin pairs within
+W's rows do not depend on the target and those with a target row are affine in it, so a
+step eliminates W's rows once for both of its targets (K_i+1 and rest), the same numbers
+as two full eliminations; row pairs that are a facet at no point of the chunk (the null
+directions of a full-dimensional W) bound nothing and are left out. Chunks of lines run
+on two threads.
+
+Cost. Each line costs n + 1 evaluations of the dynamics and of W's facets (more where the
+horizon grows: 40 points a line on average on the planar robot's grid at n = 32) and the
+two passes: on the planar robot the facets take about a third of the time, the dynamics a
+fifth and the passes a third; see ``benchmarks/bench_braking.py`` and the performance page.
 """
 
 from __future__ import annotations
@@ -462,20 +475,24 @@ def _passes(robot: Robot, *arrays: Any) -> _Stop:
         pairs = _fm((sa[i, 0], sb[i, 0], sc[i, 0]), (sa[i, 1], sb[i, 1], sc[i, 1]))
         return _join(alone, pairs) + (jnp.zeros_like(h, dtype=bool),)
 
-    def target(i: jax.Array, lo: jax.Array, hi: jax.Array) -> tuple[Any, Any]:
-        """The x-interval of step i's polygon with x_i+1 in [lo, hi]."""
+    def target(
+        i: jax.Array, base: tuple[Any, Any, Any], lo: jax.Array, hi: jax.Array
+    ) -> tuple[Any, Any]:
+        """The x-interval of step i's polygon with x_i+1 in [lo, hi], S's own bounds
+        ``base`` (:func:`own`) given."""
         alpha, beta = sa[i, 0], -sa[i, 1]
         # T's upper row (h, 1, hi) with S's lower rows, S's upper rows with T's lower row
         # (-h, -1, -lo), and T's two rows together (0 x <= h hi - h lo).
         first = _interval(beta + h * sb[i, 1], beta * hi + h * sc[i, 1], (0,))
         second = _interval(h * sb[i, 0] - alpha, h * sc[i, 0] + alpha * -lo, (0,))
         both = (jnp.full_like(h, -jnp.inf), jnp.full_like(h, jnp.inf), h * hi + h * -lo < 0)
-        return _join(own(i), first, second, both)
+        return _join(base, first, second, both)
 
     def back(nxt: tuple[jax.Array, jax.Array], i: jax.Array) -> Any:
         lo1, hi1 = nxt
-        a_lo, a_hi = target(i, lo1, hi1)
-        b_lo, b_hi = target(i, zero, zero)
+        base = own(i)
+        a_lo, a_hi = target(i, base, lo1, hi1)
+        b_lo, b_hi = target(i, base, zero, zero)
         a_ok = (lo1 <= hi1) & (jnp.maximum(a_lo, 0.0) <= a_hi)
         b_ok = held[i + 1] & (jnp.maximum(b_lo, 0.0) <= b_hi)
         a_lo, b_lo = jnp.maximum(a_lo, 0.0), jnp.maximum(b_lo, 0.0)

@@ -7,8 +7,8 @@ neighbours in (x, y, z) with no rotation (the grid's own directions), bounds the
 box (the robot's joint limits on the rotations). Prints, per robot, the poses timed, seconds,
 poses/s and lines (pose x direction) /s, the share of lines at speed 0, and the
 extrapolated time for the whole grid where ``--poses`` takes a subset (evenly spaced
-poses of the grid, so the mix of easy and hard poses is the grid's). An untimed pass on a
-few poses compiles the programs first.
+poses of the grid, so the mix of easy and hard poses is the grid's). An untimed pass on
+40 poses (a full chunk of lines) compiles the programs first, or loads them from disk.
 
     python benchmarks/bench_braking.py [--poses 2000] [--spatial-poses 500] [--n 32]
         [--robot both|planar|spatial]
@@ -62,7 +62,9 @@ def bench(robot: cablecap.Robot, k: int, poses: int | None, n_steps: int) -> Non
     dirs = directions(robot, k)
     total = q.shape[0]
     pick = q if poses is None or poses >= total else q[np.linspace(0, total - 1, poses).astype(int)]
-    braking_speed(robot, pick[:4], dirs, bounds=box, n=n_steps)  # compile
+    t = time.perf_counter()
+    braking_speed(robot, pick[:40], dirs, bounds=box, n=n_steps)  # compile
+    print(f"{robot.name}: untimed first pass on 40 poses {time.perf_counter() - t:.1f} s")
     t, c = time.perf_counter(), time.process_time()
     got = braking_speed(robot, pick, dirs, bounds=box, n=n_steps)
     dt, cpu = time.perf_counter() - t, time.process_time() - c

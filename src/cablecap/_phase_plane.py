@@ -9,8 +9,9 @@ polygon; its projection on x is found by Fourier-Motzkin elimination of u
 (:func:`x_range`), its cut at a given x is an interval of u (:func:`u_range`), exactly,
 with no LP solver and no tolerance.
 
-Each function takes numpy arrays or JAX arrays (traced inside ``jit`` too) and computes
-with the library of its input, so :mod:`cablecap.braking` runs the same code compiled.
+:func:`point_rows` and :func:`mirrored` take numpy or JAX arrays (traced inside ``jit``
+too) and compute with the library of their input: :mod:`cablecap.braking` builds its rows
+in a compiled program with them.
 """
 
 from __future__ import annotations
@@ -52,8 +53,7 @@ class Rows(NamedTuple):
 
     def join(self, other: Rows) -> Rows:
         """Both sets of rows, side by side."""
-        xp = _xp(*self, *other)
-        return Rows(*(xp.concatenate([x, y], axis=-1) for x, y in zip(self, other, strict=True)))
+        return Rows(*(np.concatenate([x, y], axis=-1) for x, y in zip(self, other, strict=True)))
 
 
 def mirrored(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> Rows:
@@ -80,26 +80,25 @@ def x_range(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     -------
     lo, hi : array, shape (...,) — ``lo > hi`` where the polygon is empty.
     """
-    xp = _xp(*rows)
     alpha, beta = rows.a[..., 0, :, None], -rows.a[..., 1, None, :]
     b_up, b_down = rows.b[..., 0, :, None], rows.b[..., 1, None, :]
     c_up, c_down = rows.c[..., 0, :, None], rows.c[..., 1, None, :]
     flat = (*rows.a.shape[:-2], -1)
     free = rows.a == 0
-    coef = xp.concatenate(
-        [(beta * b_up + alpha * b_down).reshape(flat), xp.where(free, rows.b, 0.0).reshape(flat)],
+    coef = np.concatenate(
+        [(beta * b_up + alpha * b_down).reshape(flat), np.where(free, rows.b, 0.0).reshape(flat)],
         axis=-1,
     )
-    rhs = xp.concatenate(
-        [(beta * c_up + alpha * c_down).reshape(flat), xp.where(free, rows.c, 0.0).reshape(flat)],
+    rhs = np.concatenate(
+        [(beta * c_up + alpha * c_down).reshape(flat), np.where(free, rows.c, 0.0).reshape(flat)],
         axis=-1,
     )
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ratio = rhs / coef
-    hi = xp.min(ratio, axis=-1, where=coef > 0, initial=np.inf)
-    lo = xp.max(ratio, axis=-1, where=coef < 0, initial=-np.inf)
-    broken = xp.any((coef == 0) & (rhs < 0), axis=-1)
-    return xp.where(broken, np.inf, lo), xp.where(broken, -np.inf, hi)
+    hi = np.min(ratio, axis=-1, where=coef > 0, initial=np.inf)
+    lo = np.max(ratio, axis=-1, where=coef < 0, initial=-np.inf)
+    broken = np.any((coef == 0) & (rhs < 0), axis=-1)
+    return np.where(broken, np.inf, lo), np.where(broken, -np.inf, hi)
 
 
 def u_range(rows: Rows, x: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
@@ -115,13 +114,12 @@ def u_range(rows: Rows, x: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     -------
     lo, hi : array, shape (...,) — ``-inf`` / ``inf`` where no row bounds that side.
     """
-    xp = _xp(*rows, x)
-    rest = rows.c - rows.b * xp.asarray(x, dtype=float)[..., None, None]
+    rest = rows.c - rows.b * np.asarray(x, dtype=float)[..., None, None]
     up, down = rows.a[..., 0, :] > 0, rows.a[..., 1, :] < 0
     with np.errstate(divide="ignore", invalid="ignore"):
         return (
-            xp.max(rest[..., 1, :] / rows.a[..., 1, :], axis=-1, where=down, initial=-np.inf),
-            xp.min(rest[..., 0, :] / rows.a[..., 0, :], axis=-1, where=up, initial=np.inf),
+            np.max(rest[..., 1, :] / rows.a[..., 1, :], axis=-1, where=down, initial=-np.inf),
+            np.min(rest[..., 0, :] / rows.a[..., 0, :], axis=-1, where=up, initial=np.inf),
         )
 
 

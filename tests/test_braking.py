@@ -249,3 +249,29 @@ def test_a_hybrid_robots_joint_actuators_brake_too() -> None:
     assert ok.all()
     tau = prof.tau[ok]
     assert np.all(tau >= TAU_MIN - 1e-6) and np.all(tau <= TAU_MAX + 1e-6)
+
+
+def test_chunks_on_threads_give_the_serial_results_bit_for_bit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Lines beyond one chunk run on worker threads from the main thread, in order; from any
+    other thread (a caller's own, e.g. dask's) they run one chunk after the other. Each
+    chunk is computed the same way either way, so the results are equal bit for bit."""
+    import threading
+
+    import cablecap.braking
+
+    # Chunks of 16 lines at n = 8 (so a few poses make several, at small compiled sizes).
+    monkeypatch.setattr(cablecap.braking, "_POINTS_PER_CHUNK", 16 * 9)
+    robot = robots.paper_planar()
+    q = np.random.default_rng(3).uniform(-np.pi, np.pi, (6, 2))
+    threaded = braking_speed(robot, q, 8, n=8)  # 48 lines: three chunks
+    got: dict[str, object] = {}
+    worker = threading.Thread(target=lambda: got.update(serial=braking_speed(robot, q, 8, n=8)))
+    worker.start()
+    worker.join()
+    serial = got["serial"]
+    assert isinstance(serial, cablecap.BrakingSpeed)
+    assert np.any(threaded.speed > 0)
+    np.testing.assert_array_equal(threaded.speed, serial.speed)
+    np.testing.assert_array_equal(threaded.distance, serial.distance)

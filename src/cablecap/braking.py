@@ -72,9 +72,11 @@ fifth and the passes a third; see ``benchmarks/bench_braking.py`` and the perfor
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import functools
 import math
 import threading
+from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -686,7 +688,11 @@ def braking_speed(
     parallel = WORKERS > 1 and len(starts) > 1
     parallel = parallel and threading.current_thread() is threading.main_thread()
     with ThreadPoolExecutor(WORKERS) if parallel else contextlib.nullcontext() as pool:
-        done = pool.map(run, starts) if pool is not None else map(run, starts)
+        done: Iterable[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = map(run, starts)
+        if pool is not None:
+            # Each task in a copy of this thread's context: cablecap._batch.fixed_batch holds.
+            tasks = [pool.submit(contextvars.copy_context().run, run, st) for st in starts]
+            done = (task.result() for task in tasks)
         for start, (got_speed, got_dist, nodes) in zip(starts, done, strict=True):
             speed[start : start + got_speed.size] = got_speed
             dist[start : start + got_speed.size] = got_dist

@@ -8,12 +8,19 @@ the available wrench set W (:func:`cablecap.sets.facets`) turn into linear const
 polygon; its projection on x is found by Fourier-Motzkin elimination of u
 (:func:`x_range`), its cut at a given x is an interval of u (:func:`u_range`), exactly,
 with no LP solver and no tolerance.
+
+:func:`point_rows` and :func:`mirrored` take numpy or JAX arrays (traced inside ``jit``
+too) and compute with the library of their input: :mod:`cablecap.braking` builds its rows
+in a compiled program with them.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from types import ModuleType
+from typing import Any, NamedTuple
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .sets import Facets, facets
@@ -27,6 +34,11 @@ FACET_BLOCK = 256
 #: The right side of a constraint that is not a facet (0 u + 0 x <= FREE): finite, so
 #: that weights of 0 times it stay 0 in the elimination.
 FREE = 1e300
+
+
+def _xp(*arrays: Any) -> ModuleType:
+    """jax.numpy where any input is a JAX array (or a tracer), else numpy."""
+    return jnp if any(isinstance(a, jax.Array) for a in arrays) else np
 
 
 class Rows(NamedTuple):
@@ -46,8 +58,9 @@ class Rows(NamedTuple):
 
 def mirrored(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> Rows:
     """Rows ``(..., 2, H)`` ordered so that the first of each pair has ``a >= 0``."""
+    xp = _xp(a, b, c)
     flip = a[..., 0, :] < 0
-    return Rows(*(np.where(flip[..., None, :], x[..., ::-1, :], x) for x in (a, b, c)))
+    return Rows(*(xp.where(flip[..., None, :], x[..., ::-1, :], x) for x in (a, b, c)))
 
 
 def x_range(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
@@ -145,14 +158,15 @@ def point_rows(hrep: Facets, wa: np.ndarray, wb: np.ndarray, wc: np.ndarray) -> 
     -------
     Rows, arrays of shape (n, 2, H), H = F / 2.
     """
+    xp = _xp(hrep.normals, wa, wb, wc)
     f, d = hrep.normals.shape[-2:]
     cross = (f - 2 * d) // 2
     plus = np.r_[0:cross, 2 * cross : 2 * cross + d]
     minus = np.r_[cross : 2 * cross, 2 * cross + d : f]
     order = np.stack([plus, minus])  # (2, H)
-    normals = np.where(hrep.valid[..., None], hrep.normals, 0.0)[:, order]
+    normals = xp.where(hrep.valid[..., None], hrep.normals, 0.0)[:, order]
     valid = hrep.valid[:, order]
-    a = np.einsum("nkhd,nd->nkh", normals, wa)
-    b = np.einsum("nkhd,nd->nkh", normals, wb)
-    c = np.where(valid, hrep.offsets[:, order] - np.einsum("nkhd,nd->nkh", normals, wc), FREE)
+    a = xp.einsum("nkhd,nd->nkh", normals, wa)
+    b = xp.einsum("nkhd,nd->nkh", normals, wb)
+    c = xp.where(valid, hrep.offsets[:, order] - xp.einsum("nkhd,nd->nkh", normals, wc), FREE)
     return mirrored(a, b, c)

@@ -251,6 +251,7 @@ def test_a_hybrid_robots_joint_actuators_brake_too() -> None:
     assert np.all(tau >= TAU_MIN - 1e-6) and np.all(tau <= TAU_MAX + 1e-6)
 
 
+@pytest.mark.timeout(300)  # the pool must not hang: fail here, not at the suite's limit
 def test_chunks_on_threads_give_the_serial_results_bit_for_bit(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
@@ -269,7 +270,8 @@ def test_chunks_on_threads_give_the_serial_results_bit_for_bit(
     got: dict[str, object] = {}
     worker = threading.Thread(target=lambda: got.update(serial=braking_speed(robot, q, 8, n=8)))
     worker.start()
-    worker.join()
+    worker.join(timeout=240)
+    assert not worker.is_alive(), "braking_speed from a second thread did not finish"
     serial = got["serial"]
     assert isinstance(serial, cablecap.BrakingSpeed)
     assert np.any(threaded.speed > 0)

@@ -20,12 +20,13 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
+import cablecap
 import strict_json
 from cablecap import Attachment, Cable, Link, Robot, save
 from cablecap.cli import app
 from cablecap.metrics import METRICS
 from cablecap.report import PATHS_DEG
-from cablecap.robots import paper_planar
+from cablecap.robots import paper_planar, paper_spatial
 from cablecap.timeopt import time_optimal
 from test_mcs import coarse_planar_grid
 
@@ -196,6 +197,8 @@ SUMMARY_KEYS = (
     "braking_mcs_ratio_median",
     "spatial_sw_fraction",
     "spatial_wcw_fraction",
+    "spatial_ifw_wcw_fraction",
+    "spatial_ifw_wcw_components",
     "path_1_time_s",
     "path_2_time_s",
     "path_1_time_optimal_s",
@@ -235,6 +238,18 @@ def test_paper_end_to_end(tmp_path: Path) -> None:
     assert "Certified braking MCS" in (out / "report.md").read_text()
     # Published qualitatively (Section 5.3): the spatial SW is larger than its WCW.
     assert summary["spatial_sw_fraction"] > summary["spatial_wcw_fraction"]
+    # Not in the paper: the WCW where no two cables cross, against cablecap.clearance.
+    with xr.open_dataset(out / "spatial.nc") as spatial:
+        free = spatial.wcw & spatial.ifw
+        assert summary["spatial_ifw_wcw_fraction"] == pytest.approx(float(free.mean()))
+        assert summary["spatial_ifw_wcw_fraction"] <= summary["spatial_wcw_fraction"]
+        q = np.stack(np.meshgrid(spatial.x, spatial.y, spatial.z, indexing="ij"), axis=-1).reshape(
+            -1, 3
+        )[::97]
+        poses = np.concatenate([q, np.zeros_like(q)], axis=-1)
+        ifw = spatial.ifw.values.reshape(-1)[::97]
+        np.testing.assert_array_equal(ifw, cablecap.clearance(paper_spatial(), poses) >= 0)
+    assert "interference-free" in (out / "report.md").read_text()
     # The exact profile uses all of W; the task scaling a ball inside it (eq. 21).
     for k in (1, 2):
         exact, conservative = summary[f"path_{k}_time_optimal_s"], summary[f"path_{k}_time_s"]

@@ -341,15 +341,21 @@ def _spatial(
     ds = evaluate_grid(
         robot,
         grid,
-        ("seacm", "kappa", "sw", "wcw", "mcs"),
+        ("seacm", "kappa", "sw", "wcw", "mcs", "ifw"),
         progress=counter(progress, "spatial grid", grid.size),
     )
+    # Where the WCW's cables also stay clear of each other (the paper's cables have no
+    # diameter: touching is not interfering).
+    free_wcw = ds.wcw & ds.ifw
     tell(progress, "spatial figures")
     summary = {
         "spatial_step_m": step,
         "spatial_poses": grid.size,
         "spatial_sw_fraction": volume_fraction(ds.sw),
         "spatial_wcw_fraction": volume_fraction(ds.wcw),
+        "spatial_ifw_fraction": volume_fraction(ds.ifw),
+        "spatial_ifw_wcw_fraction": volume_fraction(free_wcw),
+        "spatial_ifw_wcw_components": components(free_wcw),
         "spatial_invalid_poses": int((~ds.valid).sum()),
         "spatial_seacm_max": float(ds.seacm.max()),
         "spatial_mcs_max": float(ds.mcs.max()),
@@ -473,6 +479,10 @@ def _report_md(summary: dict[str, Any], files: list[Path], out: Path) -> Path:
         "|---|---|",
         f"| SW volume fraction | {pct(summary['spatial_sw_fraction'])} |",
         f"| WCW volume fraction | {pct(summary['spatial_wcw_fraction'])} |",
+        f"| interference-free volume fraction (cables apart) | "
+        f"{pct(summary['spatial_ifw_fraction'])} |",
+        f"| WCW and interference-free | {pct(summary['spatial_ifw_wcw_fraction'])} in "
+        f"{summary['spatial_ifw_wcw_components']} connected region(s) |",
         f"| SEACM maximum | {summary['spatial_seacm_max']:.2f} {accel} |",
         f"| MCS maximum | {summary['spatial_mcs_max']:.3f} {speed} |",
         "",

@@ -386,6 +386,10 @@ _ROUNDING = 1e-7
 #: quartered where it allows no speed at all).
 _GROWTHS = 6
 
+#: A doubling of the horizon that raised the speed by more than this fraction is followed
+#: by another (within :data:`_GROWTHS`).
+_GAIN = 1e-3
+
 
 def _fm(up: tuple[Any, Any, Any], down: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
     """Fourier-Motzkin elimination of u between rows bounding it above (``up``: a, b, c,
@@ -577,8 +581,10 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
     horizon = np.minimum(guess, reach)
     speed, dist = np.zeros(p), np.zeros(p)
     nodes = {k: np.zeros((p, n + 1)) for k in ("s", "x", "u")}
+    # Whether a line's last horizon was a doubling, and whether it was already refined.
+    grew, refined = np.zeros(p, dtype=bool), np.zeros(p, dtype=bool)
     todo = np.flatnonzero(held0 & (horizon > 0))
-    for _ in range(_GROWTHS + 1):
+    for _ in range(_GROWTHS + 2):
         if not todo.size:
             break
         s = horizon[todo, None] * (np.arange(n + 1) / n)[None, :]
@@ -597,22 +603,37 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
             chunk=_LINES,
         )
         x0, x, u, stop = got
-        speed[todo] = np.sqrt(x0)
-        dist[todo] = s[np.arange(todo.size), np.minimum(stop, n)]
+        # Every horizon's stop is certified: the fastest is kept.
+        before = speed[todo]
+        better = np.sqrt(x0) > before
+        at = todo[better]
+        speed[at] = np.sqrt(x0[better])
+        stop_s = s[np.arange(todo.size), np.minimum(stop, n)]
+        dist[at] = stop_s[better]
         # At rest from the stop on.
-        s = np.where(np.arange(n + 1)[None, :] > stop[:, None], dist[todo][:, None], s)
+        s = np.where(np.arange(n + 1)[None, :] > stop[:, None], stop_s[:, None], s)
         for key, val in (("s", s), ("x", x), ("u", u)):
-            nodes[key][todo] = val
+            nodes[key][at] = val[better]
+        room = (horizon[todo] < reach[todo]) & (x0 > 0) & (x0 < (1 - _ROUNDING) * x_hi[todo])
         # Needed the whole horizon (or did not stop) below the limit curve's speed at the
-        # start, which no horizon exceeds: a longer one may allow more speed.
-        longer = (stop >= n) & (x0 > 0) & (x0 < (1 - _ROUNDING) * x_hi[todo])
-        longer &= horizon[todo] < reach[todo]
+        # start, which no horizon exceeds: a longer one may allow more speed. So may one
+        # where the stop needed more than half of it, or the next doubling where this one
+        # raised the speed: a faster stop may rest further on, beyond the horizon.
+        raised = x0 > (1 + _GAIN) ** 2 * before**2
+        late = np.where(grew[todo], raised, 2 * stop > n)
+        longer = room & ((stop >= n) | late)
+        # A stop within the first quarter of the horizon had steps too long for it (the
+        # error is first order in them): once, a horizon twice the stop's distance.
+        finer = ~longer & ~refined[todo] & (x0 > 0) & (4 * stop < n)
         # No speed at all from a held pose: the steps were too long to stop within
         # (the sets on a coarse grid are empty); a shorter horizon refines them.
-        shorter = x0 == 0
+        shorter = (x0 == 0) & (before == 0)
         horizon[todo[longer]] = np.minimum(2.0 * horizon[todo[longer]], reach[todo[longer]])
+        horizon[todo[finer]] = 2.0 * stop_s[finer]
         horizon[todo[shorter]] *= 0.25
-        todo = todo[longer | shorter]
+        grew[todo] = longer
+        refined[todo[finer]] = True
+        todo = todo[longer | finer | shorter]
     return speed, dist, nodes
 
 

@@ -277,3 +277,36 @@ def test_chunks_on_threads_give_the_serial_results_bit_for_bit(
     assert np.any(threaded.speed > 0)
     np.testing.assert_array_equal(threaded.speed, serial.speed)
     np.testing.assert_array_equal(threaded.distance, serial.distance)
+
+
+def test_the_horizon_grows_past_a_late_stop_and_shrinks_to_an_early_one() -> None:
+    """Two lines of the simulation check's random sample (measured at n = 64). Planar: a
+    stop 2 rad on allowed 14.5 rad/s before, when the horizon grew only where the stop
+    needed all of it; a faster braking rests 5.9 rad on (25.4 rad/s), and its profile
+    replays. Spatial: the stop is 7 mm and the horizon's steps were too long for it (1.0
+    m/s at n = 64, 1.6 at n = 4,096 before); a horizon refined to the stop gets 1.64."""
+    planar = robots.paper_planar()
+    q, u = np.array([-3.05432619, -1.98967535]), np.array([0.76454803, -0.64456676])
+    got = braking_speed(planar, q, u[None], profile=True, n=64)
+    prof = got.profile
+    assert prof is not None and prof.feasible.all()
+    assert got.speed[0] > 25 and got.distance[0] > np.pi
+    s, sd, sdd = prof.s[0], prof.sd[0], prof.sdd[0]
+    step = np.flatnonzero(np.diff(s) > 0)
+    # The planar robot's bounds are 0..250 N: a few newtons between the nodes.
+    worst = min(
+        _slack(
+            planar,
+            q + (s[i] + 0.5 * (s[i + 1] - s[i])) * u,
+            u,
+            sdd[i],
+            sd[i] ** 2 + sdd[i] * (s[i + 1] - s[i]),
+        )
+        for i in step[::4]
+    )
+    assert worst > -5.0, worst
+    spatial = robots.paper_spatial()
+    q = np.array([0.46, 0.86, 0.06, 0.0, 0.0, 0.0])
+    u = np.array([0.22858342, -0.18175189, -0.05530795, -0.42171211, -0.24633121, 0.8204491])
+    speed = braking_speed(spatial, q, u[None], n=64).speed[0]
+    assert speed > 1.62, speed

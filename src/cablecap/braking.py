@@ -31,10 +31,13 @@ Fourier-Motzkin projections, batched over every line: no LP solver, no bisection
 integration tolerance. The braking speed is sqrt(max K_0); a forward pass then brakes as
 hard as K_i+1 allows (resting at the first point it can) for the distance and the
 profile. S starts at twice the distance a constant deceleration stops in from the limit
-curve's speed at s = 0 (the way to the bound where nothing bounds that speed), doubles
-(up to :data:`_GROWTHS` times, within the bounds) where the stop needs all of it, so a
-longer way to rest is found where one helps, and shrinks where its steps are too long to
-allow any speed from a held pose.
+curve's speed at s = 0 (the way to the bound where nothing bounds that speed) and is
+tried again, the fastest stop of every horizon tried kept (each is certified): doubled
+(within the bounds) where the stop needs more than half of it, and again while a doubling
+raises the speed (a faster braking may rest further on, beyond the horizon); halved to
+twice the stop's distance, once, where the stop needs less than a quarter of it (its
+steps were too long for it); quartered where its steps are too long to allow any speed
+from a held pose. At most :data:`_GROWTHS` + 2 horizons a line.
 
 The profile may speed up before it slows down: at a high speed the Coriolis term can only
 be balanced with an acceleration along the line, and the robot comes to rest further on.
@@ -46,10 +49,13 @@ What is certified. The profile satisfies every facet of W (within
 :data:`FEASIBILITY_RTOL` of W's size) at both ends of each of its steps and ends held
 within the bounds; between the points it may leave W by an amount of second order in the
 step (``tests/test_braking.py`` replays a profile by an LP over the forces). The speed
-converges to the continuous problem's at first order in the step (``n``): measured on
-the planar robot (30 poses x 8 directions, n = 1,024 as reference) the median relative
-difference is 0.4 % at n = 32 (90th percentile 3.9 %), 0.09 % at n = 128. Raise ``n`` for
-a closer value; the cost is linear in it.
+converges to the continuous problem's at first order in the step (``n``). Measured on
+the 50 random lines of each paper robot that :func:`cablecap.validate.validate_braking`
+draws (seed 0), against the fastest certificate found at n = 2,048 (planar) or 1,024 and
+4,096 (spatial): the median shortfall is 1.1 % at n = 32 (90th percentile 5.7 %), 0.3 %
+at n = 128, and 50 of 50 lines are within 1 % at n = 256 (planar); 2.8 % (7.5 %), 0.7 %,
+and 47 of 50 (the worst 3.8 % short, 50 within 1 % at n = 1,024) on the spatial robot.
+Raise ``n`` for a closer value; the cost is linear in it.
 
 Execution. The n + 1 points of a chunk of lines get their dynamics and the facets of W
 from the compiled kernels (:func:`cablecap.dynamics`, :func:`cablecap.sets.facets`); the
@@ -64,7 +70,7 @@ directions of a full-dimensional W) bound nothing and are left out. Chunks of li
 on two threads.
 
 Cost. Each line costs n + 1 evaluations of the dynamics and of W's facets (more where the
-horizon grows: 40 points a line on average on the planar robot's grid at n = 32) and the
+horizon changes: 51 points a line on average on the planar robot's grid at n = 32) and the
 two passes: on the planar robot the facets take about a third of the time, the dynamics a
 fifth and the passes a third; see ``benchmarks/bench_braking.py`` and the performance page.
 """
@@ -382,8 +388,8 @@ MAX_DISTANCE = 2 * math.pi
 #: Relative slack of the forward pass's stop test (rounding of a one-point interval).
 _ROUNDING = 1e-7
 
-#: How many times the horizon of a line is doubled where its stop needs all of it (or
-#: quartered where it allows no speed at all).
+#: How many times, at most, the horizon of a line is doubled where a longer one may allow
+#: more speed (or quartered where it allows no speed at all), beside one refinement.
 _GROWTHS = 6
 
 #: A doubling of the horizon that raised the speed by more than this fraction is followed
@@ -561,9 +567,9 @@ def _columns(valid: np.ndarray, d: int) -> tuple[int, ...]:
 
 def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """Braking speed ``(p,)``, stopping distance ``(p,)`` and the stop's nodes (s, x, u,
-    each ``(p, n+1)``) of the lines: controllable sets on n+1 points of a horizon that
-    doubles (up to :data:`_GROWTHS` times, within the bounds) where the stop needs all
-    of it, and shrinks where it allows no speed."""
+    each ``(p, n+1)``) of the lines: controllable sets on n+1 points of up to
+    :data:`_GROWTHS` + 2 horizons a line (the module docstring says which), the fastest
+    stop kept."""
     p = lines.q.shape[0]
     rows0, held0 = _point_rows(_points(lines, np.arange(p), np.zeros(p)), lines.u)
     _, x_hi = x_range(rows0)

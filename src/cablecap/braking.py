@@ -34,7 +34,7 @@ profile. S starts at twice the distance a constant deceleration stops in from th
 curve's speed at s = 0 (the way to the bound where nothing bounds that speed) and is
 tried again, the fastest stop of every horizon tried kept (each is certified): doubled
 (within the bounds) where the stop needs more than half of it, and again while a doubling
-raises the speed (a faster braking may rest further on, beyond the horizon); halved to
+raises the speed (a faster braking may rest further on, beyond the horizon); cut to
 twice the stop's distance, once, where the stop needs less than a quarter of it (its
 steps were too long for it); quartered where its steps are too long to allow any speed
 from a held pose. At most :data:`_GROWTHS` + 2 horizons a line.

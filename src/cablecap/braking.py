@@ -79,26 +79,24 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
-import functools
 import math
 import threading
 from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import _braking_passes as bp
 from ._batch import WORKERS, batched, check_q
 from ._errors import InputError
 from ._jax import float64
-from ._phase_plane import Rows, point_rows, u_range, wrench_facets, x_range
+from ._phase_plane import u_range, wrench_facets, x_range
 from .model import Robot
 from .multibody import dynamics
-from .sets import Facets
 from .tension_distribution import joint_columns, tensions, wrench_generators
 
 __all__ = [
@@ -126,8 +124,8 @@ DIRECTIONS = 26
 #: rows and of the eliminations.
 _POINTS_PER_CHUNK = 1 << 15
 
-#: Lines per compiled call of the two passes (:func:`_passes`), at most; fewer run at the
-#: sizes of :data:`cablecap._batch.LADDER`.
+#: Lines per compiled call of the two passes (``_braking_passes.passes``), at most; fewer
+#: run at the sizes of :data:`cablecap._batch.LADDER`.
 _LINES = 512
 
 #: Poses per call of the facet kernel here (one compiled size per robot).
@@ -311,31 +309,14 @@ class _Lines:
     reach: np.ndarray
 
 
-class _Points(NamedTuple):
-    """What the phase plane needs at a batch of points ``(...)`` along the lines: the facets
-    of W (normals ``(..., F, d)``, offsets and valid ``(..., F)``), M ``(..., d, d)``, the
-    Christoffel symbols N ``(..., d, d, d)``, G + w_ext ``(..., d)``, the feasibility
-    tolerance ``(...)`` (FEASIBILITY_RTOL times W's size; -inf where W is undefined) and
-    whether W is undefined there (``bad (...)``: a cable without direction)."""
-
-    normals: Any
-    offsets: Any
-    valid: Any
-    mass: Any
-    christoffel: Any
-    load: Any
-    tol: Any
-    bad: Any
-
-
-def _points(lines: _Lines, index: np.ndarray, s: np.ndarray) -> _Points:
-    """:class:`_Points` ``(n,)`` of problems ``index`` at distances ``s (n,)`` along their
-    lines, from the compiled dynamics and facet kernels."""
+def _points(lines: _Lines, index: np.ndarray, s: np.ndarray) -> bp.Points:
+    """The phase plane's inputs (``_braking_passes.Points``) ``(n,)`` of problems ``index``
+    at distances ``s (n,)`` along their lines, from the compiled dynamics and facets."""
     q = lines.q[index] + s[:, None] * lines.u[index]
     dyn = dynamics(lines.robot, q)
     gens, lo, hi = wrench_generators(dyn, joint_columns(lines.robot))
     # A cable without direction (zero length, an undefined pulley): no wrench set there.
-    # Its rows are made infeasible (0 u + 0 x <= -1) in _point_rows, so no motion passes.
+    # Its rows are made infeasible (0 u + 0 x <= -1) in bp.facet_rows, so no motion passes.
     bad = ~np.all(np.isfinite(gens), axis=(-2, -1)) | ~np.all(np.isfinite(dyn.G), axis=-1)
     gens = np.where(bad[:, None, None], np.eye(*gens.shape[-2:]), gens)
     # Two compiled sizes: a small batch is not padded to a large block.
@@ -343,30 +324,9 @@ def _points(lines: _Lines, index: np.ndarray, s: np.ndarray) -> _Points:
     hrep = wrench_facets(gens, lo, hi, block)
     size = np.sum(np.linalg.norm(gens, axis=-2) * np.maximum(np.abs(lo), np.abs(hi)), axis=-1)
     tol = np.where(bad, -np.inf, FEASIBILITY_RTOL * size)
-    return _Points(
+    return bp.Points(
         hrep.normals, hrep.offsets, hrep.valid, dyn.M, dyn.N, dyn.G + lines.w_ext, tol, bad
     )
-
-
-def _point_rows(pts: _Points, u: Any) -> tuple[Rows, Any]:
-    """Facet rows ``(..., 2, H)`` of points ``pts (...)`` along directions ``u (..., d)``
-    and whether each point is held at rest ``(...)``; numpy or JAX arrays alike."""
-    xp = jnp if isinstance(pts.normals, jax.Array) else np
-    wa = xp.einsum("...ij,...j->...i", pts.mass, u)
-    wb = xp.einsum("...j,...ijk,...k->...i", u, pts.christoffel, u)
-    lead = pts.offsets.shape[:-1]
-    flat = [(-1, *x.shape[len(lead) :]) for x in (pts.normals, pts.offsets, pts.valid)]
-    hrep = Facets(*(x.reshape(f) for x, f in zip(pts[:3], flat, strict=True)))
-    d = u.shape[-1]
-    rows = point_rows(hrep, wa.reshape(-1, d), wb.reshape(-1, d), pts.load.reshape(-1, d))
-    rows = Rows(*(r.reshape(*lead, *r.shape[1:]) for r in rows))
-    keep = ~pts.bad[..., None, None]
-    rows = Rows(
-        xp.where(keep, rows.a, 0.0), xp.where(keep, rows.b, 0.0), xp.where(keep, rows.c, -1.0)
-    )
-    # (u, x) = (0, 0) satisfies every row: G (+ w_ext) in W.
-    held = xp.all(rows.c >= -pts.tol[..., None, None], axis=(-2, -1))
-    return rows, held
 
 
 def _degenerate(lines: _Lines) -> np.ndarray:
@@ -385,9 +345,6 @@ POINTS = 32
 #: term at the pose, e.g. the planar arm at q2 = 0) would get a horizon of 1e16 rad.
 MAX_DISTANCE = 2 * math.pi
 
-#: Relative slack of the forward pass's stop test (rounding of a one-point interval).
-_ROUNDING = 1e-7
-
 #: How many times, at most, the horizon of a line is doubled where a longer one may allow
 #: more speed (or quartered where it allows no speed at all), beside one refinement.
 _GROWTHS = 6
@@ -397,181 +354,13 @@ _GROWTHS = 6
 _GAIN = 1e-3
 
 
-def _fm(up: tuple[Any, Any, Any], down: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
-    """Fourier-Motzkin elimination of u between rows bounding it above (``up``: a, b, c,
-    each ``(R, p)``, a >= 0) and below (``down``: a <= 0), batch last: every pair gives
-    ``(beta b_p + alpha b_q) x <= beta c_p + alpha c_q`` (alpha = a_p, beta = -a_q), as in
-    :func:`~cablecap._phase_plane.x_range`. Returns the bounds ``lo, hi (p,)`` of x they
-    give and whether one reads ``0 x <= negative`` (``broken (p,)``)."""
-    alpha, beta = up[0][:, None], -down[0][None, :]
-    coef = beta * up[1][:, None] + alpha * down[1][None, :]
-    rhs = beta * up[2][:, None] + alpha * down[2][None, :]
-    return _interval(coef, rhs, (0, 1))
-
-
-def _interval(coef: Any, rhs: Any, axes: tuple[int, ...]) -> tuple[Any, Any, Any]:
-    """The x-interval of ``coef x <= rhs`` over ``axes``, and whether one is broken."""
-    ratio = rhs / coef
-    hi = jnp.min(jnp.where(coef > 0, ratio, jnp.inf), axis=axes)
-    lo = jnp.max(jnp.where(coef < 0, ratio, -jnp.inf), axis=axes)
-    return lo, hi, jnp.any((coef == 0) & (rhs < 0), axis=axes)
-
-
-def _join(*parts: tuple[Any, Any, Any]) -> tuple[Any, Any]:
-    """The intersection of x-intervals ``(lo, hi, broken)``: ``(inf, -inf)`` where empty
-    by a broken row (as :func:`~cablecap._phase_plane.x_range` returns it)."""
-    lo = functools.reduce(jnp.maximum, [p[0] for p in parts])
-    hi = functools.reduce(jnp.minimum, [p[1] for p in parts])
-    broken = functools.reduce(jnp.logical_or, [p[2] for p in parts])
-    return jnp.where(broken, jnp.inf, lo), jnp.where(broken, -jnp.inf, hi)
-
-
-class _Stop(NamedTuple):
-    """What :func:`_passes` returns for lines ``(p,)``: x = sd^2 at s = 0 (the braking
-    speed squared, 0 where none), x and u = sdd of the stop at the grid points
-    ``(p, n+1)`` (0 from the stop on) and the index of the point where it rests (n+1
-    where it does not)."""
-
-    x0: Any
-    x: Any
-    u: Any
-    stop: Any
-
-
-def _passes(robot: Robot, *arrays: Any) -> _Stop:
-    """Both passes over lines ``(p,)`` of n+1 points each, a batch-last kernel for
-    :func:`cablecap._batch.batched` (so compiled once per size and robot structure, and
-    kept on disk): the fields of :class:`_Points` ``(n+1, ..., p)``, the directions
-    ``u (d, p)``, the steps ``h = 2 ds (p,)`` and, static, ``columns``, the row pairs to
-    eliminate (the others are no facet at any point, see :func:`_columns`). It builds the
-    facet rows at every point, the controllable sets from the last point back
-    (``lax.scan``), then the quickest stop forward (another scan), with the lines on the
-    last axis (XLA vectorises along it). The robot's numbers are not used.
-
-    A step's constraints on (u, x), x = x_i and u = sdd constant on it (x_i+1 = x + h u):
-    W at its start and at its end (Pham & Pham's interpolation scheme), ``S`` below, and
-    x_i+1 in a target [lo, hi], ``T``: the rows h u + x <= hi and -h u - x <= -lo. The
-    projection on x by Fourier-Motzkin takes every pair of an upper and a lower bound on u;
-    the pairs within S do not depend on the target, and those with a row of T are affine
-    in it, so each step eliminates S once (not once per target, as two calls of
-    :func:`~cablecap._phase_plane.x_range` would: the same numbers, half the work).
-
-    Backward: at the last point only rest is allowed (where it is held). From point i the
-    robot may reach K_i+1's interval, or stop exactly at point i+1 where that is held: two
-    projections. Their union is kept as one interval where they overlap, else the one
-    reaching the higher speed (so K_i may lose slow speeds it has: the sets stay inside
-    the true ones).
-
-    Forward: from x0 = max K_0, at each step rest at the next point where the step allows
-    it, else the most deceleration that keeps x_i+1 in K_i+1.
-    """
-    *fields, u, h, columns = arrays
-    pts = _Points(*(jnp.moveaxis(x, -1, 0) for x in fields))
-    points = pts.offsets.shape[1]
-    rows, held = _point_rows(pts, jnp.broadcast_to(u.T[:, None, :], pts.load.shape))
-    # (steps, 2, R, lines): W at the start of each step beside W at its end, with the
-    # end's u-coefficient a + h b (x_i+1 = x_i + h u there).
-    pick = np.asarray(columns)
-    a, b, c = (jnp.moveaxis(r[..., pick], 0, -1) for r in rows)
-    end_a = a[1:] + h * b[1:]
-    flip = end_a[:, 0] < 0
-    end = [jnp.where(flip[:, None], x[:, ::-1], x) for x in (end_a, b[1:], c[1:])]
-    sa, sb, sc = (jnp.concatenate([x[:-1], e], axis=2) for x, e in zip((a, b, c), end, strict=True))
-    held = held.T
-    zero = jnp.zeros_like(h)
-
-    def own(i: jax.Array) -> tuple[Any, Any, Any]:
-        """The x-bounds of the pairs within S of step i, its free rows' among them."""
-        free = sa[i] == 0
-        alone = _interval(jnp.where(free, sb[i], 0.0), jnp.where(free, sc[i], 0.0), (0, 1))
-        pairs = _fm((sa[i, 0], sb[i, 0], sc[i, 0]), (sa[i, 1], sb[i, 1], sc[i, 1]))
-        return _join(alone, pairs) + (jnp.zeros_like(h, dtype=bool),)
-
-    def target(
-        i: jax.Array, base: tuple[Any, Any, Any], lo: jax.Array, hi: jax.Array
-    ) -> tuple[Any, Any]:
-        """The x-interval of step i's polygon with x_i+1 in [lo, hi], S's own bounds
-        ``base`` (:func:`own`) given."""
-        alpha, beta = sa[i, 0], -sa[i, 1]
-        # T's upper row (h, 1, hi) with S's lower rows, S's upper rows with T's lower row
-        # (-h, -1, -lo), and T's two rows together (0 x <= h hi - h lo).
-        first = _interval(beta + h * sb[i, 1], beta * hi + h * sc[i, 1], (0,))
-        second = _interval(h * sb[i, 0] - alpha, h * sc[i, 0] + alpha * -lo, (0,))
-        both = (jnp.full_like(h, -jnp.inf), jnp.full_like(h, jnp.inf), h * hi + h * -lo < 0)
-        return _join(base, first, second, both)
-
-    def back(nxt: tuple[jax.Array, jax.Array], i: jax.Array) -> Any:
-        lo1, hi1 = nxt
-        base = own(i)
-        a_lo, a_hi = target(i, base, lo1, hi1)
-        b_lo, b_hi = target(i, base, zero, zero)
-        a_ok = (lo1 <= hi1) & (jnp.maximum(a_lo, 0.0) <= a_hi)
-        b_ok = held[i + 1] & (jnp.maximum(b_lo, 0.0) <= b_hi)
-        a_lo, b_lo = jnp.maximum(a_lo, 0.0), jnp.maximum(b_lo, 0.0)
-        merge = a_ok & b_ok & (a_lo <= b_hi) & (b_lo <= a_hi)
-        use_b = b_ok & ~merge & (~a_ok | (b_hi > a_hi))
-        lo = jnp.where(merge, jnp.minimum(a_lo, b_lo), jnp.where(use_b, b_lo, a_lo))
-        hi = jnp.where(merge, jnp.maximum(a_hi, b_hi), jnp.where(use_b, b_hi, a_hi))
-        empty = ~(a_ok | b_ok)
-        lo, hi = jnp.where(empty, jnp.inf, lo), jnp.where(empty, -jnp.inf, hi)
-        return (lo, hi), (lo, hi)
-
-    last = (jnp.full_like(h, jnp.inf), jnp.full_like(h, -jnp.inf))
-    _, (lo, hi) = jax.lax.scan(back, last, jnp.arange(points - 1), reverse=True)
-    lo, hi = jnp.concatenate([lo, last[0][None]]), jnp.concatenate([hi, last[1][None]])
-    x0 = jnp.where(held[0] & (lo[0] <= hi[0]), hi[0], 0.0)
-
-    def u_range(i: jax.Array, x: jax.Array, lo: jax.Array, hi: jax.Array) -> tuple[Any, Any]:
-        """The interval of u of step i at x with x_i+1 in [lo, hi], as
-        :func:`~cablecap._phase_plane.u_range` gives it."""
-        up, down = sa[i, 0] > 0, sa[i, 1] < 0
-        top = jnp.where(up, (sc[i, 0] - sb[i, 0] * x) / sa[i, 0], jnp.inf)
-        bottom = jnp.where(down, (sc[i, 1] - sb[i, 1] * x) / sa[i, 1], -jnp.inf)
-        top = jnp.minimum(jnp.min(top, axis=0), (hi - 1.0 * x) / h)
-        bottom = jnp.maximum(jnp.max(bottom, axis=0), (-lo - -1.0 * x) / -h)
-        return bottom, top
-
-    def forward(now: tuple[jax.Array, jax.Array], i: jax.Array) -> Any:
-        xi, stop = now
-        live = stop == points
-        r_lo, r_hi = u_range(i, xi, zero, zero)
-        # Rounding may leave the one-point interval of a stop that K_i+1 promised empty.
-        ends = held[i + 1] & (r_lo - r_hi <= _ROUNDING * (1.0 + jnp.abs(r_lo)))
-        g_lo, _ = u_range(i, xi, lo[i + 1], hi[i + 1])
-        step_u = jnp.where(ends, -xi / h, g_lo)
-        nxt = jnp.minimum(jnp.maximum(xi + h * step_u, lo[i + 1]), hi[i + 1])
-        nxt = jnp.where(ends, 0.0, nxt)
-        ui = jnp.where(ends, step_u, (nxt - xi) / h)
-        stop = jnp.where(live & ends, i + 1, stop)
-        nxt, ui = jnp.where(live, nxt, 0.0), jnp.where(live, ui, 0.0)
-        return (nxt, stop), (ui, nxt)
-
-    first = (x0, jnp.where(x0 > 0, points, 0))
-    (_, stop), (us, xs) = jax.lax.scan(forward, first, jnp.arange(points - 1))
-    x = jnp.concatenate([x0[None], xs])
-    u_s = jnp.concatenate([us, zero[None]])
-    return _Stop(x0, x, u_s, stop)
-
-
-def _columns(valid: np.ndarray, d: int) -> tuple[int, ...]:
-    """The row pairs of :func:`~cablecap._phase_plane.point_rows` that are a facet at some
-    point of ``valid (..., F)``: the others bound nothing (0 u + 0 x <= FREE), so the
-    eliminations leave them out (where W is full-dimensional, its d null directions).
-    The first pair is always kept: it carries a point's 0 u + 0 x <= -1 where W is
-    undefined."""
-    cross = (valid.shape[-1] - 2 * d) // 2
-    keep = valid[..., np.r_[0:cross, 2 * cross : 2 * cross + d]].reshape(-1, cross + d).any(0)
-    keep[0] = True
-    return tuple(int(k) for k in np.flatnonzero(keep))
-
-
 def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """Braking speed ``(p,)``, stopping distance ``(p,)`` and the stop's nodes (s, x, u,
     each ``(p, n+1)``) of the lines: controllable sets on n+1 points of up to
     :data:`_GROWTHS` + 2 horizons a line (the module docstring says which), the fastest
     stop kept."""
     p = lines.q.shape[0]
-    rows0, held0 = _point_rows(_points(lines, np.arange(p), np.zeros(p)), lines.u)
+    rows0, held0 = bp.facet_rows(_points(lines, np.arange(p), np.zeros(p)), lines.u)
     _, x_hi = x_range(rows0)
     held0 &= lines.reach >= 0
     # A first horizon: the distance a constant deceleration u_min(0, x/2) stops in from
@@ -595,12 +384,12 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
             break
         s = horizon[todo, None] * (np.arange(n + 1) / n)[None, :]
         pts = _points(lines, np.repeat(todo, n + 1), s.reshape(-1))
-        pts = _Points(*(x.reshape(todo.size, n + 1, *x.shape[1:]) for x in pts))
+        pts = bp.Points(*(x.reshape(todo.size, n + 1, *x.shape[1:]) for x in pts))
         h = 2.0 * horizon[todo] / n
-        columns = _columns(pts.valid, lines.u.shape[1])
+        columns = bp.columns(pts.valid, lines.u.shape[1])
         got = batched(
             lines.robot,
-            _passes,
+            bp.passes,
             *pts,
             lines.u[todo],
             h,
@@ -620,7 +409,7 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
         s = np.where(np.arange(n + 1)[None, :] > stop[:, None], stop_s[:, None], s)
         for key, val in (("s", s), ("x", x), ("u", u)):
             nodes[key][at] = val[better]
-        room = (horizon[todo] < reach[todo]) & (x0 > 0) & (x0 < (1 - _ROUNDING) * x_hi[todo])
+        room = (horizon[todo] < reach[todo]) & (x0 > 0) & (x0 < (1 - bp.ROUNDING) * x_hi[todo])
         # Needed the whole horizon (or did not stop) below the limit curve's speed at the
         # start, which no horizon exceeds: a longer one may allow more speed. So may one
         # where the stop needed more than half of it, or the next doubling where this one

@@ -47,16 +47,21 @@ def test_store_and_reduction_agree_with_the_whole_grid(tmp_path: Path) -> None:
     np.testing.assert_array_equal(folded.ifw.values, whole.ifw.all("x").values)
 
 
+def _workspace(model: Path, out: Path, metrics: str, *extra: str) -> None:
+    """``cablecap workspace`` on :func:`_grid`'s grid of the model file."""
+    result = CliRunner().invoke(
+        app,
+        ["workspace", str(model), "--axis", "x=0.4:0.6:0.1", "--axis", "y=-0.2:0.2:0.05"]
+        + ["--fix", "z=0.5", "--metrics", metrics, "--out", str(out), "--quiet", *extra],
+    )
+    assert result.exit_code == 0, result.output
+
+
 def test_workspace_command(tmp_path: Path) -> None:
     model, out = tmp_path / "crossing.toml", tmp_path / "ifw.nc"
     robot, grid = _grid()
     save(robot, model)
-    result = CliRunner().invoke(
-        app,
-        ["workspace", str(model), "--axis", "x=0.4:0.6:0.1", "--axis", "y=-0.2:0.2:0.05"]
-        + ["--fix", "z=0.5", "--metrics", "sw,ifw,clearance", "--out", str(out), "--quiet"],
-    )
-    assert result.exit_code == 0, result.output
+    _workspace(model, out, "sw,ifw,clearance")
     with xr.open_dataset(out) as ds:
         np.testing.assert_allclose(
             ds.clearance.values.reshape(-1), clearance(robot, grid.points()).reshape(-1)
@@ -71,13 +76,7 @@ def test_cable_diameter_override(tmp_path: Path) -> None:
     model, out = tmp_path / "crossing.toml", tmp_path / "thin.nc"
     robot, grid = _grid()
     save(robot, model)
-    result = CliRunner().invoke(
-        app,
-        ["workspace", str(model), "--axis", "x=0.4:0.6:0.1", "--axis", "y=-0.2:0.2:0.05"]
-        + ["--fix", "z=0.5", "--metrics", "clearance", "--out", str(out), "--quiet"]
-        + ["--cable-diameter", "0.001"],
-    )
-    assert result.exit_code == 0, result.output
+    _workspace(model, out, "clearance", "--cable-diameter", "0.001")
     thin = robot.with_cable_diameters(0.001)
     assert [c.diameter for c in thin.cables] == [0.001, 0.001]
     with xr.open_dataset(out) as ds:

@@ -3,10 +3,11 @@
 ``cablecap validate-mcs --braking`` reports it.
 
 The pairs are fixed lines whose certified speed at n = 60 points is within 1 % of the
-finer certificate's at 4 x 60 (measured: at most 0.6 % below it). Not every line is: at
-n = 60 most random spatial lines are 2 to 10 % short of it, and the check counts them as
-not tight (that is what it is for). n = 60 keeps both certificates at most 256 points a
-line: one compiled batch size of the dynamics (compiling is most of this file's time).
+finer certificate's at 4 x 60 (measured: at most 0.6 % below it). Not every line is
+(measured before the horizon search changed: at n = 60 most random spatial lines were 2
+to 10 % short of it), and the check counts those as not tight (that is what it is for).
+n = 60 keeps both certificates at most 256 points a line: one compiled batch size of the
+dynamics (compiling is most of this file's time).
 """
 
 from __future__ import annotations

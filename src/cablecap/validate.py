@@ -442,10 +442,10 @@ def check_braking(
         horizon 3 times the certified profile's duration. Its failure shows only that this
         greedy policy fails (braking hardest now is not always best: a profile may need to
         speed up first). Its success is a counterexample, a braking from (1 + margin) v,
-        which the finer certificate can miss too: seen on the planar robot, a stop at
-        2.66 rad along the line from 1.02 v where both certificates (n = 256 and 4,096)
-        stop at 1.28 rad and say 1.002 v at most (the longer way to rest lay beyond the
-        horizon that ``braking_speed`` searched).
+        which the finer certificate can miss too: seen on the planar robot, before
+        ``braking_speed`` searched longer horizons, a stop at 2.66 rad along the line from
+        1.02 v where both certificates (n = 256 and 4,096) stopped at 1.28 rad and said
+        1.002 v at most (the longer way to rest lay beyond the horizon searched).
 
     Parameters
     ----------

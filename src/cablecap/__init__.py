@@ -88,74 +88,38 @@ if TYPE_CHECKING:
         volume_fraction,
     )
 
-#: Public name -> the submodule defining it, imported when the name is first looked up.
+#: Submodule -> the public names it defines, imported when a name is first looked up.
+_EXPORTS: dict[str, str] = {
+    "bounds": "SeacmBounds",
+    "braking": (
+        "BrakingMCS BrakingProfile BrakingSpeed braking_directions braking_mcs braking_speed"
+    ),
+    "multibody": "Dynamics cable_lengths dynamics",
+    "stiffness": "cable_stiffness",
+    "controllable_speed": "mcs mcs_dataset",
+    "kinematics": "ForwardKinematics forward_kinematics",
+    "metrics": (
+        "acm box capability_radius capacity_margin dynamic_margin evaluate kappa seacm "
+        "seacm_bounds speed_bound static_equilibrium wrench_closure wrench_feasibility"
+    ),
+    "modelfile": "load save",
+    "motion": "trajectory",
+    "paths": "capability_map profile resample task_scaling",
+    "simulation": "Trajectory simulate",
+    "tension_distribution": "Tensions tensions",
+    "timeopt": "TimeOptimal time_optimal",
+    "tracking": "Gains perturbed robustness track",
+    "validate": (
+        "BrakingValidation ControllabilityCheck MCSValidation check_braking "
+        "positive_controllability validate_braking validate_mcs"
+    ),
+    "grid": "Grid make_grid",
+    "interference": "Clearances clearance clearances interference_free",
+    "workspace": "components evaluate_grid label_components volume_fraction",
+}
+#: Public name -> the submodule defining it.
 _LAZY: dict[str, str] = {
-    "SeacmBounds": "bounds",
-    **dict.fromkeys(
-        (
-            "BrakingMCS",
-            "BrakingProfile",
-            "BrakingSpeed",
-            "braking_directions",
-            "braking_mcs",
-            "braking_speed",
-        ),
-        "braking",
-    ),
-    "Dynamics": "multibody",
-    "cable_lengths": "multibody",
-    "cable_stiffness": "stiffness",
-    "dynamics": "multibody",
-    "mcs": "controllable_speed",
-    "mcs_dataset": "controllable_speed",
-    "ForwardKinematics": "kinematics",
-    "forward_kinematics": "kinematics",
-    **dict.fromkeys(
-        (
-            "acm",
-            "box",
-            "capability_radius",
-            "capacity_margin",
-            "dynamic_margin",
-            "evaluate",
-            "kappa",
-            "seacm",
-            "seacm_bounds",
-            "speed_bound",
-            "static_equilibrium",
-            "wrench_closure",
-            "wrench_feasibility",
-        ),
-        "metrics",
-    ),
-    "load": "modelfile",
-    "save": "modelfile",
-    "trajectory": "motion",
-    **dict.fromkeys(("capability_map", "profile", "resample", "task_scaling"), "paths"),
-    "Trajectory": "simulation",
-    "simulate": "simulation",
-    "Tensions": "tension_distribution",
-    "tensions": "tension_distribution",
-    "TimeOptimal": "timeopt",
-    "time_optimal": "timeopt",
-    **dict.fromkeys(("Gains", "perturbed", "robustness", "track"), "tracking"),
-    **dict.fromkeys(
-        (
-            "BrakingValidation",
-            "ControllabilityCheck",
-            "MCSValidation",
-            "check_braking",
-            "positive_controllability",
-            "validate_braking",
-            "validate_mcs",
-        ),
-        "validate",
-    ),
-    **dict.fromkeys(("Grid", "make_grid"), "grid"),
-    **dict.fromkeys(("Clearances", "clearance", "clearances", "interference_free"), "interference"),
-    **dict.fromkeys(
-        ("components", "evaluate_grid", "label_components", "volume_fraction"), "workspace"
-    ),
+    name: module for module, names in _EXPORTS.items() for name in names.split()
 }
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._errors import ModelError
-from ._values import finite, positive
+from ._values import check_fields, finite, positive
 
 
 def _broadcast(force: ArrayLike, length: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -24,7 +24,7 @@ class SeriesSpring:
     k: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "k", positive(self.k, "SeriesSpring k"))
+        check_fields(self, positive, "k")
 
     def stiffness(self, force: ArrayLike, length: ArrayLike) -> np.ndarray:
         """K (N/m) at forces and lengths (broadcast)."""
@@ -44,9 +44,8 @@ class FlexureVSD:
     c: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "k_cable", positive(self.k_cable, "FlexureVSD k_cable"))
-        for name in ("a", "b", "c"):
-            object.__setattr__(self, name, finite(getattr(self, name), f"FlexureVSD {name}"))
+        check_fields(self, positive, "k_cable")
+        check_fields(self, finite, "a", "b", "c")
 
     def stiffness(self, force: ArrayLike, length: ArrayLike) -> np.ndarray:
         """K (N/m) at forces and lengths (broadcast); NaN where the law has no deformation
@@ -70,13 +69,10 @@ class TorsionVSD:
     spring_length: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "k_cable", positive(self.k_cable, "TorsionVSD k_cable"))
-        n = positive(self.springs, "TorsionVSD springs")
-        if n != int(n):
-            raise ModelError(f"TorsionVSD springs: must be a whole number, got {n}")
-        object.__setattr__(self, "springs", int(n))
-        for name in ("spring_stiffness", "spring_length"):
-            object.__setattr__(self, name, positive(getattr(self, name), f"TorsionVSD {name}"))
+        check_fields(self, positive, "k_cable", "springs", "spring_stiffness", "spring_length")
+        if self.springs != int(self.springs):
+            raise ModelError(f"TorsionVSD springs: must be a whole number, got {self.springs}")
+        object.__setattr__(self, "springs", int(self.springs))
 
     def stiffness(self, force: ArrayLike, length: ArrayLike) -> np.ndarray:
         """K (N/m) at forces and lengths (broadcast), CASPR's law (module docstring)."""

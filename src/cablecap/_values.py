@@ -5,6 +5,7 @@ read."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -44,3 +45,11 @@ def positive(value: object, what: str) -> float:
     if x <= 0.0:
         raise ModelError(f"{what}: must be positive, got {x}")
     return x
+
+
+def check_fields(obj: object, check: Callable[[object, str], object], *names: str) -> None:
+    """Replace each named field of the frozen dataclass ``obj`` by ``check(value, what)``,
+    ``what`` naming the type and the field (``"Sphere radius"``)."""
+    for name in names:
+        value = check(getattr(obj, name), f"{type(obj).__name__} {name}")
+        object.__setattr__(obj, name, value)

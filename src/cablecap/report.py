@@ -24,6 +24,7 @@ from ._batch import compiled_size, fixed_batch
 from ._progress import Progress as Stages
 from ._progress import counter, tell
 from .controllable_speed import mcs_dataset
+from .grid import Grid
 from .metrics import evaluate
 from .model import Robot
 from .multibody import dynamics
@@ -152,6 +153,20 @@ class _Background:
         return done
 
 
+def _study(
+    robot: Robot,
+    grid: Grid,
+    metrics: tuple[str, ...],
+    what: str,
+    progress: Stages | None,
+    **options: Any,
+) -> xr.Dataset:
+    """:func:`evaluate_grid` of ``metrics``, its progress counted under ``what``."""
+    return evaluate_grid(
+        robot, grid, metrics, progress=counter(progress, what, grid.size), **options
+    )
+
+
 def _planar(
     out: Path, log: Progress, bg: _Background, progress: Stages | None
 ) -> tuple[dict[str, Any], list[Path]]:
@@ -171,12 +186,7 @@ def _planar(
     step = np.deg2rad(1.0)
     grid = make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
     log(f"planar: {grid.size} poses (1 deg periodic grid)")
-    ds = evaluate_grid(
-        robot,
-        grid,
-        ("seacm", "kappa", "sw", "pcw", "wcw", "mcs"),
-        progress=counter(progress, "planar grid", grid.size),
-    )
+    ds = _study(robot, grid, ("seacm", "kappa", "sw", "pcw", "wcw", "mcs"), "planar grid", progress)
     tell(progress, "planar paths and figures")
     # The ball MCS (not a published number) in the background too: numpy, ~1.5 s.
     ball = bg.submit(functools.partial(mcs_dataset, ds, "ball"))
@@ -283,12 +293,13 @@ def _braking(robot: Robot, ds: xr.Dataset, progress: Stages | None) -> xr.Datase
     Algorithm 1's MCS of the 1 degree grid ``ds`` at the same poses."""
     step = np.deg2rad(BRAKING_STEP_DEG)
     grid = make_grid(robot, {"q1": (-np.pi, np.pi, step), "q2": (-np.pi, np.pi, step)})
-    got = evaluate_grid(
+    got = _study(
         robot,
         grid,
         ("braking_mcs",),
+        "planar braking speeds",
+        progress,
         braking_directions=BRAKING_DIRECTIONS,
-        progress=counter(progress, "planar braking speeds", grid.size),
     )
     # The 1 degree grid's values at these poses (nearest: the same angles up to rounding).
     at = ds.mcs.sel(q1=got.q1.values, q2=got.q2.values, method="nearest")
@@ -338,11 +349,8 @@ def _spatial(
         fixed={"a": 0.0, "b": 0.0, "c": 0.0},
     )
     log(f"spatial: {grid.size} poses ({step} m grid, zero rotation)")
-    ds = evaluate_grid(
-        robot,
-        grid,
-        ("seacm", "kappa", "sw", "wcw", "mcs", "ifw"),
-        progress=counter(progress, "spatial grid", grid.size),
+    ds = _study(
+        robot, grid, ("seacm", "kappa", "sw", "wcw", "mcs", "ifw"), "spatial grid", progress
     )
     # Where the WCW's cables also stay clear of each other (the paper's cables have no
     # diameter: touching is not interfering).

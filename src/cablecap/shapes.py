@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._errors import ModelError
-from ._values import Vec3, positive, vec3
+from ._values import Vec3, check_fields, positive, vec3
 
 __all__ = [
     "Box",
@@ -51,16 +51,6 @@ ROTATION_TOLERANCE = 1e-8
 IDENTITY: tuple[Vec3, Vec3, Vec3] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
-def _check_axis(shape: Capsule | Cylinder, kind: str) -> None:
-    """Check and store a capsule's or a cylinder's axis ends and radius."""
-    a, b = vec3(shape.a, f"{kind} a"), vec3(shape.b, f"{kind} b")
-    if math.dist(a, b) <= 1e-12:
-        raise ModelError(f"{kind}: its axis ends a and b coincide ({a}), a degenerate shape")
-    object.__setattr__(shape, "a", a)
-    object.__setattr__(shape, "b", b)
-    object.__setattr__(shape, "radius", positive(shape.radius, f"{kind} radius"))
-
-
 @dataclass(frozen=True)
 class Sphere:
     """A solid ball. ``center`` (m), ``radius`` (m, > 0)."""
@@ -69,33 +59,38 @@ class Sphere:
     radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", vec3(self.center, "Sphere center"))
-        object.__setattr__(self, "radius", positive(self.radius, "Sphere radius"))
+        check_fields(self, vec3, "center")
+        check_fields(self, positive, "radius")
 
 
 @dataclass(frozen=True)
-class Capsule:
+class _Axial:
+    """A shape around the segment ``a``-``b`` (m, distinct) of ``radius`` (m, > 0): the
+    fields and checks :class:`Capsule` and :class:`Cylinder` share."""
+
+    a: Vec3
+    b: Vec3
+    radius: float
+
+    def __post_init__(self) -> None:
+        check_fields(self, vec3, "a", "b")
+        if math.dist(self.a, self.b) <= 1e-12:
+            raise ModelError(
+                f"{type(self).__name__}: its axis ends a and b coincide ({self.a}), a "
+                "degenerate shape"
+            )
+        check_fields(self, positive, "radius")
+
+
+@dataclass(frozen=True)
+class Capsule(_Axial):
     """The points within ``radius`` (m, > 0) of the segment ``a``-``b`` (m, distinct)."""
 
-    a: Vec3
-    b: Vec3
-    radius: float
-
-    def __post_init__(self) -> None:
-        _check_axis(self, "Capsule")
-
 
 @dataclass(frozen=True)
-class Cylinder:
+class Cylinder(_Axial):
     """A solid cylinder with flat ends: axis from ``a`` to ``b`` (m, distinct), ``radius``
     (m, > 0)."""
-
-    a: Vec3
-    b: Vec3
-    radius: float
-
-    def __post_init__(self) -> None:
-        _check_axis(self, "Cylinder")
 
 
 @dataclass(frozen=True)
@@ -109,7 +104,7 @@ class Box:
     rotation: tuple[Vec3, Vec3, Vec3] | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", vec3(self.center, "Box center"))
+        check_fields(self, vec3, "center")
         size = vec3(self.size, "Box size")
         if min(size) <= 0.0:
             raise ModelError(f"Box size: every edge length must be positive, got {size}")
@@ -205,7 +200,7 @@ class HalfSpace:
     normal: Vec3
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "point", vec3(self.point, "HalfSpace point"))
+        check_fields(self, vec3, "point")
         normal = vec3(self.normal, "HalfSpace normal")
         if math.hypot(*normal) <= 1e-12:
             raise ModelError(f"HalfSpace normal: must be non-zero, got {normal}")

@@ -226,6 +226,23 @@ class Bar:
             typer.echo(message, err=True)
 
 
+def forces_figure(ds: Any, time: Any, path: Path, title: str) -> tuple[Path, ...]:
+    """The cable forces of a motion dataset (``forces``, ``f_min``, ``f_max`` over
+    ``cable``) against ``time`` (s), saved to ``path`` as PNG and PDF."""
+    import matplotlib.pyplot as plt
+
+    from .. import plot
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    cables = [str(c) for c in ds.cable.values]
+    plot.tension_profiles(
+        time, ds.forces.values, ds.f_min.values, ds.f_max.values, ax=ax, cables=cables, title=title
+    )
+    written = plot.save(fig, path)
+    plt.close(fig)
+    return written
+
+
 def fail(message: str) -> NoReturn:
     """``cablecap: error: MESSAGE`` on standard error, on one line, and exit code 2."""
     typer.echo(f"cablecap: error: {' '.join(message.split())}", err=True)

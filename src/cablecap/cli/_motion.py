@@ -15,7 +15,7 @@ from .._curve import check_waypoint_path
 from .._errors import InputError
 from .._progress import counter
 from ..grid import make_grid
-from ._app import Bar, kernels
+from ._app import Bar, forces_figure, kernels
 from ._options import GridOptions, ModelArg, ModelOptions, QuietOpt, WaypointOptions, command
 
 
@@ -106,18 +106,8 @@ def _trajectory_figures(ds: Any, folder: Path) -> list[Path]:
     )
     written.extend(plot.save(fig, folder / "phase_plane"))
     plt.close(fig)
-    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
-    plot.tension_profiles(
-        ds.t.values,
-        ds.forces.values,
-        ds.f_min.values,
-        ds.f_max.values,
-        ax=ax,
-        cables=[str(c) for c in ds.cable.values],
-        title=f"{robot}: cable forces ({ds.attrs['tension_method']})",
-    )
-    written.extend(plot.save(fig, folder / "tensions"))
-    plt.close(fig)
+    title = f"{robot}: cable forces ({ds.attrs['tension_method']})"
+    written.extend(forces_figure(ds, ds.t.values, folder / "tensions", title))
     return written
 
 

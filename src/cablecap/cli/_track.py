@@ -11,7 +11,7 @@ import typer
 from .._choices import CONTROLLERS
 from .._curve import check_waypoint_path
 from .._errors import InputError
-from ._app import Bar, kernels
+from ._app import Bar, forces_figure, kernels
 from ._options import ModelArg, ModelOptions, QuietOpt, WaypointOptions, command
 
 
@@ -131,16 +131,6 @@ def _track_figures(ds: Any, folder: Path) -> list[Path]:
     ax.set_title(f"{title}: tracking error")
     written.extend(plot.save(fig, folder / "tracking_error"))
     plt.close(fig)
-    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
-    plot.tension_profiles(
-        ds.time.values,
-        ds.forces.values,
-        ds.f_min.values,
-        ds.f_max.values,
-        cables=[str(c) for c in ds.cable.values],
-        ax=ax,
-        title=f"{title}: commanded forces",
-    )
-    written.extend(plot.save(fig, folder / "tracking_forces"))
-    plt.close(fig)
+    title = f"{title}: commanded forces"
+    written.extend(forces_figure(ds, ds.time.values, folder / "tracking_forces", title))
     return written

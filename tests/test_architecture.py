@@ -50,7 +50,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
         frozenset(
             {"grid", "workspace", "store", "paths", "timeopt", "simulation", "validate"}
             | {"motion", "design", "tracking", "braking", "_phase_plane", "_line_drive"}
-            | {"_braking_passes"}
+            | {"_braking_passes", "_braking_polish"}
         ),
     ),
     ("output", frozenset({"plot", "report", "_design_report"})),

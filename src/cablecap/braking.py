@@ -55,7 +55,11 @@ draws (seed 0), against the fastest certificate found at n = 2,048 (planar) or 1
 4,096 (spatial): the median shortfall is 1.1 % at n = 32 (90th percentile 5.7 %), 0.3 %
 at n = 128, and 50 of 50 lines are within 1 % at n = 256 (planar); 2.8 % (7.5 %), 0.7 %,
 and 47 of 50 (the worst 3.8 % short, 50 within 1 % at n = 1,024) on the spatial robot.
-Raise ``n`` for a closer value; the cost is linear in it.
+Raise ``n`` for a closer value; the cost is linear in it. Or ask for ``polish=True``: where
+braking as hard as W allows is the line's fastest stop, the speed is refined to the
+continuous problem's by the maximum-deceleration curve on a fine grid of the line and
+bisection (:mod:`cablecap._braking_polish`; measured within 1e-5 relative of an
+independent integration on both paper robots, ``tests/test_braking_exact.py``).
 
 Execution. The n + 1 points of a chunk of lines get their dynamics and the facets of W
 from the compiled kernels (:func:`cablecap.dynamics`, :func:`cablecap.sets.facets`); the
@@ -91,6 +95,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _braking_passes as bp
+from . import _braking_polish as fine
 from ._batch import WORKERS, batched, check_q
 from ._errors import InputError
 from ._jax import float64
@@ -179,12 +184,15 @@ class BrakingSpeed:
     distance : array, shape (..., K) — the stopping distance s_end at that speed.
     directions : array, shape (K, d) — the unit directions.
     profile : the braking profiles (``profile=True``), else None.
+    polished : array of bool, shape (..., K) — with ``polish=True``, where the speed and
+        distance are the continuous problem's (:mod:`cablecap._braking_polish`); else None.
     """
 
     speed: np.ndarray
     distance: np.ndarray
     directions: np.ndarray
     profile: BrakingProfile | None = None
+    polished: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -442,6 +450,7 @@ def braking_speed(
     w_ext: ArrayLike | None = None,
     profile: bool = False,
     n: int = POINTS,
+    polish: bool = False,
 ) -> BrakingSpeed:
     """The largest speed at which the robot can still come to rest along each direction.
 
@@ -457,6 +466,15 @@ def braking_speed(
     profile : also return the certified braking profiles with their cable forces.
     n : steps along each line's horizon (n + 1 evaluations of the dynamics and of W's
         facets per line and horizon; the accuracy is first order in 1 / n).
+    polish : refine each speed to the continuous problem's, where braking as hard as W
+        allows is the line's fastest stop: the maximum-deceleration curve on a fine grid
+        of the line and bisection on the speed (:mod:`cablecap._braking_polish`; about
+        1e-8 relative). Used where that curve rests from 0.9 times the certificate's
+        speed and its threshold is not below the certificate's by more than
+        :data:`POLISH_SLACK`; elsewhere (the robot must first speed up, or passes where it
+        could not be held) the certificate stays. Costs about a second of numpy per chunk
+        of lines; for single poses and paths, not grids. ``profile`` keeps the
+        certificate's profile.
 
     Returns
     -------
@@ -481,6 +499,7 @@ def braking_speed(
     flat = qa.reshape(-1, d)
     total = flat.shape[0] * k
     speed, dist = np.zeros(total), np.zeros(total)
+    polished = np.zeros(total, dtype=bool)
     prof: dict[str, list[np.ndarray]] = {}
     chunk = max(16, _POINTS_PER_CHUNK // (n + 1))
     # JAX's float64 switch and default device are thread-local: carried into the workers.
@@ -492,6 +511,8 @@ def braking_speed(
             qs, us = flat[ids // k], u[ids % k]
             lines = _Lines(robot, qs, us, ext, _reach(qs, us, low, high))
             got_speed, got_dist, nodes = _solve(lines, n)
+            if polish:
+                polished[ids] = _polish(lines, got_speed, got_dist)
             # Undefined where the pose itself is (NaN: flagged in a grid, not a speed of 0).
             undefined = _degenerate(lines)
             got_speed[undefined], got_dist[undefined] = np.nan, np.nan
@@ -521,7 +542,53 @@ def braking_speed(
         out_profile = BrakingProfile(
             **{key: val.reshape(*shape, *val.shape[1:]) for key, val in joined.items()}
         )
-    return BrakingSpeed(speed.reshape(shape), dist.reshape(shape), u, out_profile)
+    return BrakingSpeed(
+        speed.reshape(shape),
+        dist.reshape(shape),
+        u,
+        out_profile,
+        polished.reshape(shape) if polish else None,
+    )
+
+
+#: With ``polish``, the continuous threshold replaces the certificate where it is at least
+#: (1 - POLISH_SLACK) times it: the certificate may exceed the continuous speed by the
+#: second-order amount it leaves W between its points, but not by more.
+POLISH_SLACK = 1e-3
+
+#: Bytes of fine-grid rows per batch of lines polished together.
+_POLISH_BYTES = 1 << 26
+
+
+def _polish(lines: _Lines, speed: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Replace, in place, the certificate's speeds and distances ``(p,)`` of the lines by
+    their continuous values where :mod:`cablecap._braking_polish` applies; where it did."""
+    todo = np.flatnonzero((speed > 0) & np.isfinite(speed))
+    done = np.zeros(speed.shape, dtype=bool)
+    if not todo.size:
+        return done
+    reach = np.minimum(np.maximum(lines.reach, 0.0), MAX_DISTANCE)
+
+    def rows_at(index: np.ndarray, s: np.ndarray) -> tuple[Any, np.ndarray]:
+        pts = _points(lines, index, s)
+        rows, _ = bp.facet_rows(pts, lines.u[index])
+        return rows, pts.tol
+
+    # Rows per point: 2 H of (a, b, c), H from the facets at one pose.
+    probe, _ = rows_at(todo[:1], np.zeros(1))
+    per_line = 3 * probe.a.size * 8 * (fine.FINE + 1)
+    batch = max(1, _POLISH_BYTES // per_line)
+    for part in np.array_split(todo, -(-todo.size // batch)):
+        horizon = np.minimum(2.0 * dist[part], reach[part])
+
+        def local(index: np.ndarray, s: np.ndarray, part: np.ndarray = part) -> Any:
+            return rows_at(part[index], s)
+
+        got = fine.polish(fine.fine_rows(local, horizon), speed[part])
+        take = got.used & (got.speed >= (1 - POLISH_SLACK) * speed[part])
+        speed[part[take]], dist[part[take]] = got.speed[take], got.distance[take]
+        done[part[take]] = True
+    return done
 
 
 def _reach(q: np.ndarray, u: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:

@@ -1,12 +1,12 @@
 """The polished braking speed (``braking_speed(..., polish=True)``) against an independent
-computation, to 1e-5 relative, on both paper robots.
+computation, to 1e-6 relative, on both paper robots.
 
 The reference integrates the maximum-deceleration ODE dx/ds = 2 sdd_min(s, x), x = sd^2,
 with scipy's ``solve_ivp`` (RK45, tight tolerances, small steps), sdd_min from one LP per
 evaluation over the cable forces themselves (``scipy.optimize.linprog``, HiGHS: no facets,
 no phase-plane rows), and asks whether the curve comes to rest at a pose the robot can
 hold. The speed v is the threshold of that test; the check is the bracket a bisection
-would end in: the curve from (1 - 1e-5) v rests, the one from (1 + 1e-5) v does not.
+would end in: the curve from (1 - 1e-6) v rests, the one from (1 + 1e-6) v does not.
 The lines are chosen where the threshold is not the limit curve at the start (an LP
 gives it: there the certificate is exact already) and the stop is well inside the bounds.
 """
@@ -21,7 +21,7 @@ from scipy.optimize import linprog
 import cablecap
 from cablecap import robots
 
-REL = 1e-5
+REL = 1e-6
 
 
 class _Infeasible(Exception):

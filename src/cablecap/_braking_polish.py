@@ -2,9 +2,9 @@
 deceleration curve, integrated finely, and bisection on the starting speed.
 
 The certificate of :mod:`cablecap.braking` is exact on its grid of the line but converges
-at first order in the step. Where the fastest way to rest is to decelerate as hard as the
-wrench set allows at every state (the common case: no stretch where the robot must first
-speed up), the continuous answer is the largest v for which the curve
+at first order in the step. Where the fastest way to rest is to take the least acceleration the
+wrench set allows at every state (a deceleration, or where the Coriolis term needs one,
+the least acceleration along the line), the continuous answer is the largest v for which the curve
 
     dx/ds = 2 u_min(s, x),   x(0) = v^2,   x = sd^2,
 
@@ -13,18 +13,28 @@ speed up), the continuous answer is the largest v for which the curve
 pose that can be held, within the line's bounds. Curves from larger v lie above those
 from smaller v (they cannot cross), so that is a threshold in v, found here by bisection.
 
-Integration. The rows are evaluated at :data:`FINE` + 1 points of the line (the compiled
-dynamics and facets, like the certificate's) and interpolated linearly between them, so
-the curve sees W to second order in the spacing (1e-8 relative at the default); each cell
-is one classical Runge-Kutta step, which is exact to fourth order where u_min is smooth,
-second order across a change of the active facet. Every stage's state must be feasible
-(every row within the tolerance of W's size); the crossing of x = 0 is placed linearly in
-the last cell and the pose there must be held (G + w_ext in W, within the tolerance).
+Integration. The rows are evaluated at the points of a grid of the line (the compiled
+dynamics and facets, like the certificate's) and interpolated linearly between them, each
+facet pair kept in the orientation of one normal along the line (the pairs are ordered by
+the sign of their u coefficient, which flips at the limit curve's tip; interpolating
+across the flip was an error of a whole cell). Each cell is one exponential step: with the
+row that bounds u from below at the cell's middle, dx/ds is linear in x and is solved
+exactly (second order, and stable where that row's u coefficient is small and the curve is
+pulled onto it fast). The states at both ends of a cell and the predicted one at its
+middle must be feasible (every row within the tolerance of W's size); the crossing of
+x = 0 is placed linearly in the last cell and the pose there must be held (G + w_ext in
+W, within the tolerance).
 
-Bisection. All lines and :data:`CANDIDATES` speeds a line at once, for :data:`ROUNDS`
-rounds: each round keeps the largest candidate that came to rest and the next above it,
-so the bracket shrinks (CANDIDATES + 1)-fold a round, to about 1e-8 of its start. The
-result is the lower end, a curve that was integrated to rest.
+Bisection, twice. All lines and :data:`CANDIDATES` speeds a line at once: each round keeps
+the largest candidate that came to rest and the next above it, so the bracket shrinks
+(CANDIDATES + 1)-fold a round. First on :data:`FINE` even cells from :data:`BRACKET`
+times the certificate's speed; then, within :data:`SECOND` of that speed, on a grid with
+half of its points near where the curve just above the threshold failed: the error of a
+fixed grid is first order there (the curve meets the limit within a cell), and this
+grid's spacing there is 1/64 of the first's. The result is the bracket's lower end, a
+curve that was integrated to rest. Measured on the planar robot's line of
+``tests/test_braking_exact.py`` against a bisection of its independent reference: 5.6e-7
+relative at the default, 3e-8 with 4 times the points.
 """
 
 from __future__ import annotations
@@ -36,14 +46,22 @@ import numpy as np
 
 from ._phase_plane import Rows, mirrored, u_range, x_range
 
-#: Intervals of the fine grid of a line (its rows interpolated linearly between points).
+#: Intervals of the fine grids of a line (its rows interpolated linearly between points).
 FINE = 4096
 
 #: Speeds tried per line and round of the bisection.
 CANDIDATES = 15
 
-#: Rounds of the bisection: the bracket shrinks (CANDIDATES + 1)^ROUNDS = 2^24-fold.
-ROUNDS = 6
+#: Rounds of the bisection on the first grid and on the second: the bracket shrinks
+#: (CANDIDATES + 1)-fold a round, from 0.35 to 1e-4 of the speed, then from 2e-3 to 2e-9.
+ROUNDS = (3, 5)
+
+#: The second pass's window: half of its points within this fraction of the horizon of
+#: where the first pass's curve failed.
+WINDOW = 1.0 / 64
+
+#: The second pass's bracket: the first pass's speed times 1 -+ this.
+SECOND = 1e-3
 
 #: The first bracket, as fractions of the certificate's speed (its first-order error is
 #: a few per cent at the default steps, and the certificate is below the continuous
@@ -52,12 +70,16 @@ BRACKET = (0.9, 1.25)
 
 
 class FineRows(NamedTuple):
-    """The phase-plane rows of lines ``(p,)`` at FINE + 1 points ``s (p, FINE+1)``:
-    ``rows`` with arrays ``(p, FINE+1, 2, H)``, the tolerance ``tol (p, FINE+1)``."""
+    """The phase-plane rows of lines ``(p,)`` at points ``s (p, N+1)`` (ascending):
+    ``rows`` with arrays ``(p, N+1, 2, H)``, the tolerance ``tol (p, N+1)``."""
 
     s: np.ndarray
     rows: Rows
     tol: np.ndarray
+
+    def take(self, index: np.ndarray) -> FineRows:
+        """The rows of lines ``index``."""
+        return FineRows(self.s[index], Rows(*(r[index] for r in self.rows)), self.tol[index])
 
 
 #: ``(index (P,), s (P,)) -> (rows (P, 2, H), tolerance (P,))`` of lines ``index`` at
@@ -67,20 +89,46 @@ RowsAt = Callable[[np.ndarray, np.ndarray], tuple[Rows, np.ndarray]]
 
 class Polished(NamedTuple):
     """What :func:`polish` returns for lines ``(p,)``: the speed and the distance at which
-    the maximum-deceleration curve from it rests, and whether that curve is the line's
-    (``used``: it came to rest from the bracket's lower end)."""
+    the maximum-deceleration curve from it rests, whether that curve is the line's
+    (``used``: it came to rest from the bracket's lower end), and where the curve from the
+    bracket's upper end failed (``fail``, NaN where it did not)."""
 
     speed: np.ndarray
     distance: np.ndarray
     used: np.ndarray
+    fail: np.ndarray
 
 
-def fine_rows(rows_at: RowsAt, horizon: np.ndarray) -> FineRows:
-    """The rows of lines ``(p,)`` on their horizons [0, horizon] at :data:`FINE` + 1 points."""
-    p, fine = horizon.shape[0], FINE
-    s = horizon[:, None] * (np.arange(fine + 1) / fine)[None, :]
-    rows, tol = rows_at(np.repeat(np.arange(p), fine + 1), s.reshape(-1))
-    a, b, c = (r.reshape(p, fine + 1, *r.shape[1:]) for r in rows)
+class Flight(NamedTuple):
+    """What :func:`integrate` returns for curves ``(p, J)``: whether each came to rest at a
+    held pose, where it rests and where it failed (NaN where it did not)."""
+
+    ok: np.ndarray
+    rest: np.ndarray
+    fail: np.ndarray
+
+
+def uniform(horizon: np.ndarray, cells: int) -> np.ndarray:
+    """``cells`` + 1 evenly spaced points ``(p, cells+1)`` of [0, horizon (p,)]."""
+    return horizon[:, None] * (np.arange(cells + 1) / cells)[None, :]
+
+
+def refined(horizon: np.ndarray, around: np.ndarray, cells: int) -> np.ndarray:
+    """``cells`` + 2 points ``(p, cells+2)`` of [0, horizon]: half of them evenly spaced,
+    half within :data:`WINDOW` times the horizon of ``around (p,)``."""
+    half = cells // 2
+    width = WINDOW * horizon
+    lo = np.clip(around - width, 0.0, horizon)
+    hi = np.clip(around + width, 0.0, horizon)
+    near = lo[:, None] + (hi - lo)[:, None] * (np.arange(half + 1) / half)[None, :]
+    return np.sort(np.concatenate([uniform(horizon, cells - half), near], axis=1), axis=1)
+
+
+def fine_rows(rows_at: RowsAt, s: np.ndarray) -> FineRows:
+    """The rows of lines ``(p,)`` at their points ``s (p, N+1)``."""
+    p, k = s.shape
+    rows, tol = rows_at(np.repeat(np.arange(p), k), s.reshape(-1))
+    a, b, c = (r.reshape(p, k, *r.shape[1:]) for r in rows)
     # The rows of a facet pair (normals n and -n) come ordered by the sign of a
     # (_phase_plane.mirrored), which flips where a crosses 0: that is where the limit
     # curve has its tip. Interpolating across a flip would mix a row with its mirror, an
@@ -92,7 +140,7 @@ def fine_rows(rows_at: RowsAt, horizon: np.ndarray) -> FineRows:
     parity = np.cumsum(cross < same, axis=1) % 2 == 1
     flip = np.concatenate([np.zeros_like(parity[:, :1]), parity], axis=1)[:, :, None, :]
     shaped = Rows(*(np.where(flip, r[:, :, ::-1, :], r) for r in (a, b, c)))
-    return FineRows(s, shaped, tol.reshape(p, fine + 1))
+    return FineRows(s, shaped, tol.reshape(p, k))
 
 
 def _lerp(grid: FineRows, i: int, w: float) -> tuple[Rows, np.ndarray]:
@@ -142,14 +190,15 @@ def _exponential_step(rows: Rows, x: np.ndarray, guess: np.ndarray, h: np.ndarra
     return np.where(np.any(down, axis=-1) & np.isfinite(step), step, -np.inf)
 
 
-def integrate(grid: FineRows, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Whether the maximum-deceleration curves from speeds ``v (p, J)`` come to rest at a
-    held pose within the grid's horizon, and where ``(p, J)`` (NaN where not)."""
+def integrate(grid: FineRows, v: np.ndarray) -> Flight:
+    """The maximum-deceleration curves from speeds ``v (p, J)`` on the grid's lines."""
     x = v**2
     alive = np.ones(v.shape, dtype=bool)
     rest = np.full(v.shape, np.nan)
+    fail = np.full(v.shape, np.nan)
     _, ok = _slope(*_lerp(grid, 0, 0.0), x)
     alive &= ok
+    fail[~ok] = 0.0
     for i in range(grid.s.shape[1] - 1):
         if not np.any(alive & np.isnan(rest)):
             break
@@ -162,7 +211,9 @@ def integrate(grid: FineRows, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         _, ok3 = _slope(*there, step)
         moving = np.isnan(rest)
         # A state below 0 is past the stop: feasibility is judged up to it.
-        alive &= ~moving | (ok1 & ((guess <= 0) | ok2) & ((step <= 0) | ok3))
+        good = ok1 & ((guess <= 0) | ok2) & ((step <= 0) | ok3)
+        fail = np.where(moving & alive & ~good, grid.s[:, i, None], fail)
+        alive &= ~moving | good
         crossed = moving & alive & (step <= 0)
         if np.any(crossed):
             with np.errstate(invalid="ignore", divide="ignore"):
@@ -174,42 +225,64 @@ def integrate(grid: FineRows, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                 held = np.max(-rows.c[j[0], 0]) <= tol[j[0], 0]
                 alive[j] &= held
                 rest[j] = at[j] if held else np.nan
+                fail[j] = np.nan if held else at[j]
         x = np.where(moving, np.maximum(step, 0.0), x)
-    return alive & ~np.isnan(rest), rest
+    return Flight(alive & ~np.isnan(rest), rest, fail)
 
 
-def polish(grid: FineRows, speed: np.ndarray) -> Polished:
+def polish(
+    grid: FineRows, speed: np.ndarray, bracket: tuple[float, float], rounds: int
+) -> Polished:
     """The maximum-deceleration threshold of lines ``(p,)`` with the certificate's speeds
-    ``speed (p,)`` (> 0), bracketed by :data:`BRACKET` and by the limit curve's speed at
-    s = 0 (no speed above it is feasible there)."""
+    ``speed (p,)`` (> 0), bracketed by ``bracket`` times them and by the limit curve's
+    speed at s = 0 (no speed above it is feasible there)."""
     _, x_top = x_range(Rows(*(r[:, 0] for r in grid.rows)))
     top = np.sqrt(np.maximum(x_top, 0.0))
-    lo = BRACKET[0] * speed
-    hi = np.minimum(BRACKET[1] * speed, top)
-    stopped, rest = integrate(grid, np.stack([lo, hi], axis=1))
-    used = stopped[:, 0]
-    best, dist = lo.copy(), rest[:, 0].copy()
+    lo = bracket[0] * speed
+    hi = np.minimum(bracket[1] * speed, top)
+    ends = integrate(grid, np.stack([lo, hi], axis=1))
+    used = ends.ok[:, 0]
+    best, dist, fail = lo.copy(), ends.rest[:, 0].copy(), ends.fail[:, 1].copy()
     # Where even the top of the bracket stops, the threshold is the top (the limit curve
     # at the start, or the bracket's end: the certificate was far too low).
-    whole = used & stopped[:, 1]
-    best[whole], dist[whole] = hi[whole], rest[whole, 1]
+    whole = used & ends.ok[:, 1]
+    best[whole], dist[whole] = hi[whole], ends.rest[whole, 1]
     open_ = used & ~whole
     frac = np.arange(1, CANDIDATES + 1) / (CANDIDATES + 1)
-    for _ in range(ROUNDS):
+    for _ in range(rounds):
         if not np.any(open_):
             break
         idx = np.flatnonzero(open_)
         v = best[idx, None] + (hi[idx] - best[idx])[:, None] * frac[None, :]
-        sub = FineRows(grid.s[idx], Rows(*(r[idx] for r in grid.rows)), grid.tol[idx])
-        ok, at = integrate(sub, v)
+        got = integrate(grid.take(idx), v)
         # The largest candidate that came to rest, and the next above it.
-        last = np.where(ok.any(axis=1), CANDIDATES - 1 - np.argmax(ok[:, ::-1], axis=1), -1)
-        some = last >= 0
-        rows_ = np.arange(idx.size)
-        new_lo = np.where(some, v[rows_, np.maximum(last, 0)], best[idx])
-        new_hi = np.where(
-            last + 1 < CANDIDATES, v[rows_, np.minimum(last + 1, CANDIDATES - 1)], hi[idx]
-        )
-        dist[idx[some]] = at[rows_[some], last[some]]
-        best[idx], hi[idx] = new_lo, new_hi
-    return Polished(best, dist, used)
+        last = np.where(got.ok.any(axis=1), CANDIDATES - 1 - np.argmax(got.ok[:, ::-1], axis=1), -1)
+        line = np.arange(idx.size)
+        some, inner = last >= 0, last + 1 < CANDIDATES
+        above = np.minimum(last + 1, CANDIDATES - 1)
+        dist[idx[some]] = got.rest[line[some], last[some]]
+        fail[idx[inner]] = got.fail[line[inner], above[inner]]
+        best[idx] = np.where(some, v[line, np.maximum(last, 0)], best[idx])
+        hi[idx] = np.where(inner, v[line, above], hi[idx])
+    return Polished(best, dist, used, fail)
+
+
+def refine(rows_at: RowsAt, horizon: np.ndarray, speed: np.ndarray) -> Polished:
+    """:func:`polish` of lines ``(p,)`` on horizons ``horizon (p,)`` from the certificate's
+    speeds ``speed (p,)``: on :data:`FINE` evenly spaced cells, then again, within
+    :data:`SECOND` of that, on a grid with half its points near where the curve just above
+    the threshold failed (the error is largest where the curve meets the limit)."""
+    first = polish(fine_rows(rows_at, uniform(horizon, FINE)), speed, BRACKET, ROUNDS[0])
+    again = np.flatnonzero(first.used & np.isfinite(first.fail))
+    if not again.size:
+        return first
+    grid = fine_rows(
+        lambda index, s: rows_at(again[index], s),
+        refined(horizon[again], first.fail[again], FINE),
+    )
+    second = polish(grid, first.speed[again], (1 - SECOND, 1 + SECOND), ROUNDS[1])
+    keep = second.used
+    out = Polished(*(x.copy() for x in first))
+    for mine, theirs in zip(out, second, strict=True):
+        mine[again[keep]] = theirs[keep]
+    return out

@@ -58,8 +58,8 @@ and 47 of 50 (the worst 3.8 % short, 50 within 1 % at n = 1,024) on the spatial 
 Raise ``n`` for a closer value; the cost is linear in it. Or ask for ``polish=True``: where
 braking as hard as W allows is the line's fastest stop, the speed is refined to the
 continuous problem's by the maximum-deceleration curve on a fine grid of the line and
-bisection (:mod:`cablecap._braking_polish`; measured within 1e-5 relative of an
-independent integration on both paper robots, ``tests/test_braking_exact.py``).
+bisection (:mod:`cablecap._braking_polish`; within 1e-6 relative of an independent
+integration on both paper robots, ``tests/test_braking_exact.py``).
 
 Execution. The n + 1 points of a chunk of lines get their dynamics and the facets of W
 from the compiled kernels (:func:`cablecap.dynamics`, :func:`cablecap.sets.facets`); the
@@ -468,13 +468,13 @@ def braking_speed(
         facets per line and horizon; the accuracy is first order in 1 / n).
     polish : refine each speed to the continuous problem's, where braking as hard as W
         allows is the line's fastest stop: the maximum-deceleration curve on a fine grid
-        of the line and bisection on the speed (:mod:`cablecap._braking_polish`; about
-        1e-8 relative). Used where that curve rests from 0.9 times the certificate's
+        of the line and bisection on the speed (:mod:`cablecap._braking_polish`; within
+        1e-6 relative). Used where that curve rests from 0.9 times the certificate's
         speed and its threshold is not below the certificate's by more than
-        :data:`POLISH_SLACK`; elsewhere (the robot must first speed up, or passes where it
-        could not be held) the certificate stays. Costs about a second of numpy per chunk
-        of lines; for single poses and paths, not grids. ``profile`` keeps the
-        certificate's profile.
+        :data:`POLISH_SLACK`; elsewhere (where braking less hard at first does better) the
+        certificate stays. Costs seconds of numpy per batch of lines (the performance
+        page): for poses and paths, not grids. ``profile`` keeps the certificate's
+        profile.
 
     Returns
     -------
@@ -584,7 +584,7 @@ def _polish(lines: _Lines, speed: np.ndarray, dist: np.ndarray) -> np.ndarray:
         def local(index: np.ndarray, s: np.ndarray, part: np.ndarray = part) -> Any:
             return rows_at(part[index], s)
 
-        got = fine.polish(fine.fine_rows(local, horizon), speed[part])
+        got = fine.refine(local, horizon, speed[part])
         take = got.used & (got.speed >= (1 - POLISH_SLACK) * speed[part])
         speed[part[take]], dist[part[take]] = got.speed[take], got.distance[take]
         done[part[take]] = True

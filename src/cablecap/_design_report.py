@@ -224,6 +224,9 @@ def write(
         else dict(
             zip((c.name for c in d.robot.cables), result.shortest_cables.tolist(), strict=True)
         ),
+        "min_clearance_m": result.min_clearance,
+        "clearance_before_m": result.clearance_before,
+        "clearance_after_m": result.clearance_after,
     }
     path = folder / "report.json"
     path.write_text(_json.dumps(summary, indent=1), encoding="utf-8")
@@ -237,6 +240,12 @@ def write(
         constraint = (
             f"Minimum cable length {result.min_cable_length:.6g} m; shortest cable over the "
             f"region after: {result.shortest_cables.min():.6g} m.\n\n"
+        )
+    if result.min_clearance is not None:
+        constraint += (
+            f"Minimum clearance {result.min_clearance:.6g} m; least clearance of any pair over "
+            f"the region: {result.clearance_before:.6g} m before, "
+            f"{result.clearance_after:.6g} m after.\n\n"
         )
     text = (
         f"# Design of {d.robot.name}: {obj.kind}\n\n"

@@ -391,11 +391,15 @@ def clearances(robot: Robot, q: ArrayLike) -> Clearances:
     return Clearances(values, plan.names)
 
 
-def traced_clearances(robot: Robot, q: Array) -> Array:
+def traced_clearances(robot: Robot, q: Array, *, like: Robot | None = None) -> Array:
     """:func:`clearances`' values as a JAX function of q (..., d) -> (..., P), to trace,
     differentiate (``jax.grad``, ``jax.jacfwd``) or jit inside a caller's program (float64
-    must be enabled by the caller). A robot without pairs gives (..., 0)."""
-    plan = _plan(robot)
+    must be enabled by the caller). A robot without pairs gives (..., 0).
+
+    ``like``: the validated robot whose pairs to measure, where ``robot`` is a copy of it
+    with traced numbers (:meth:`cablecap.design.Design.traced`: its attachments move with
+    the design, its structure is ``like``'s)."""
+    plan = _plan(robot if like is None else like)
     q = jnp.asarray(q)
     batch = q.shape[:-1]
     if not plan.names:

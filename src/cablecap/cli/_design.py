@@ -64,6 +64,13 @@ def design(
         float | None,
         typer.Option(help="every cable at least this long over the region, m (SLSQP)"),
     ] = None,
+    min_clearance: Annotated[
+        float | None,
+        typer.Option(
+            help="every pair that can interfere (cables, link shapes, obstacles) at least "
+            "this far apart over the region, m (SLSQP)"
+        ),
+    ] = None,
     report: Annotated[
         Path | None, typer.Option(help="report folder (default: OUT without .toml + '-report')")
     ] = None,
@@ -82,6 +89,8 @@ def design(
         raise InputError(f"--iterations must be at least 1, got {iterations}")
     if min_cable_length is not None and not (0 < min_cable_length < math.inf):
         raise InputError(f"--min-cable-length must be > 0 (m), got {min_cable_length}")
+    if min_clearance is not None and not math.isfinite(min_clearance):
+        raise InputError(f"--min-clearance must be a finite distance (m), got {min_clearance}")
     robot = overrides.load(model)
     pairs = []
     for v in vary:
@@ -103,6 +112,7 @@ def design(
     kernels(ctx)
     from .. import design as dsn
     from .._design_report import write
+    from ..interference import clearance
     from ..metrics import seacm
     from ..modelfile import load, save
 
@@ -115,17 +125,24 @@ def design(
             max_iter=iterations,
             force_budget=force_budget,
             min_cable_length=min_cable_length,
+            min_clearance=min_clearance,
             progress=bar,
         )
         bar("saving and checking the optimised model", 0, 1)
         save(replace(result.robot, name=optimised_name(robot.name)), out)
         # The saved file is the product: its objective is recomputed from it by the
         # engine's own SEACM kernel, not the design's differentiable one.
-        check = dsn.reduce_objective(objective, seacm(load(out), grid.points()), obj.threshold)
+        saved = load(out)
+        check = dsn.reduce_objective(objective, seacm(saved, grid.points()), obj.threshold)
+        room = ""
+        if result.clearance_before is not None:
+            # Recomputed from the saved file too, by the clearance kernel of the workspaces.
+            after = float(clearance(saved, grid.points()).min())
+            room = f"; least clearance {result.clearance_before:.4g} -> {after:.4g} m"
         bar("report", 0, 1)
         files = write(folder, obj, grid, result, out, deg)
     typer.echo(
-        f"{robot.name}: {objective} {result.before:.6g} -> {check:.6g} (recomputed from {out}) "
-        f"over {grid.size} poses; {len(result.history)} evaluations, "
+        f"{robot.name}: {objective} {result.before:.6g} -> {check:.6g}{room} (recomputed from "
+        f"{out}) over {grid.size} poses; {len(result.history)} evaluations, "
         f"{time.perf_counter() - t0:.1f} s; report: {len(files)} files in {folder}"
     )

@@ -16,6 +16,7 @@ from .. import sets
 from .._errors import InputError
 from .._jax import float64
 from .._soa import Mat
+from ..interference import traced_clearances
 from ..metrics import accel_set, kappa_kernel
 from ..model import Robot
 from ..multibody import cable_jacobian, force_bounds, mass_and_gravity
@@ -301,6 +302,27 @@ def _lengths_kernel(d: Design, x: Array, qs: Array, weight: Array) -> Array:
 
     per = jax.lax.map(chunk, qs)  # (K, m, C)
     return jnp.min(jnp.where(weight[:, None, :] > 0, per, jnp.inf), axis=(0, 2))
+
+
+def _clearances_kernel(d: Design, x: Array, qs: Array, weight: Array) -> Array:
+    """Per pair that can interfere (:func:`cablecap.interference.pairs` of the design's
+    robot), its least signed clearance (m) over the poses ``qs (K, d, C)`` of the robot of
+    ``x``: ``(P,)``."""
+    robot = d.traced(x)
+
+    def chunk(q: Array) -> Array:
+        return traced_clearances(robot, q.T, like=d.robot).T  # (P, C)
+
+    per = jax.lax.map(chunk, qs)  # (K, P, C)
+    return jnp.min(jnp.where(weight[:, None, :] > 0, per, jnp.inf), axis=(0, 2))
+
+
+@functools.cache
+def compiled_clearances(d: Design) -> Callable[..., Any]:
+    """The jitted least clearance per pair over a region and its Jacobian ``(P, n)`` in the
+    design (the closest pose's gradient: a minimum over poses), one per design."""
+    kernel = functools.partial(_clearances_kernel, d)
+    return jax.jit(lambda x, qs, w: (kernel(x, qs, w), jax.jacrev(kernel)(x, qs, w)))
 
 
 @functools.cache

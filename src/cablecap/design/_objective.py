@@ -15,6 +15,7 @@ from .._errors import InputError
 from .._jax import float64
 from ._kernels import (
     REGION_CHUNK,
+    compiled_clearances,
     compiled_lengths,
     compiled_poses,
     compiled_region,
@@ -74,6 +75,15 @@ class RegionObjective:
         qs, weight = self._chunked
         lengths, jac = compiled_lengths(self.design)(jnp.asarray(x, jnp.float64), qs, weight)
         return np.asarray(lengths), np.asarray(jac)
+
+    @float64
+    def least_clearances(self, x: object) -> tuple[np.ndarray, np.ndarray]:
+        """Per pair that can interfere (:func:`cablecap.interference.pairs`), its least
+        signed clearance over the region at ``x`` (m), ``(P,)``, and the Jacobian of those
+        values in the design, ``(P, n)``."""
+        qs, weight = self._chunked
+        got, jac = compiled_clearances(self.design)(jnp.asarray(x, jnp.float64), qs, weight)
+        return np.asarray(got), np.asarray(jac)
 
     def hard(self, x: object) -> float:
         """The exact (hard-min, indicator) objective at ``x``."""

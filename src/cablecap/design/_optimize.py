@@ -21,6 +21,11 @@ from ._params import INERTIA_RTOL, Design
 Array = jax.Array
 
 
+#: A design meets ``min_clearance`` where its least clearance is at most this far below
+#: it (m): SLSQP's constraints hold to its own tolerance, not exactly.
+CLEARANCE_TOLERANCE = 1e-9
+
+
 @dataclass(frozen=True)
 class Step:
     """One evaluation of the optimiser: ``hard`` and ``surrogate`` objective values at
@@ -46,6 +51,9 @@ class DesignResult:
     min_cable_length : the constraint's minimum length, m (None without it).
     shortest_cables : with it, per cable its shortest length over the region at ``x``
         (m), shape (m,).
+    min_clearance : the clearance constraint's minimum, m (None without it).
+    clearance_before, clearance_after : with it, the least signed clearance of any pair
+        over the region at ``x0`` and at ``x``, m.
     """
 
     x: np.ndarray
@@ -57,6 +65,9 @@ class DesignResult:
     message: str
     min_cable_length: float | None = None
     shortest_cables: np.ndarray | None = None
+    min_clearance: float | None = None
+    clearance_before: float | None = None
+    clearance_after: float | None = None
 
 
 def default_temperatures(obj: RegionObjective, x: object) -> tuple[float, ...]:
@@ -106,12 +117,14 @@ def optimize(
     max_iter: int = 40,
     force_budget: float | None = None,
     min_cable_length: float | None = None,
+    min_clearance: float | None = None,
     progress: Progress | None = None,
 ) -> DesignResult:
     """Maximise ``obj`` over the design's box by SciPy's L-BFGS-B on the surrogate, one
     run per temperature (warm-started), gradients by JAX; SciPy's SLSQP instead (L-BFGS-B
     takes bounds only) when there are constraints: a force budget, a minimum cable length,
-    or principal moments (``inertias``) whose box can break the triangle inequality.
+    a minimum clearance, or principal moments (``inertias``) whose box can break the
+    triangle inequality.
 
     Parameters
     ----------
@@ -127,6 +140,12 @@ def optimize(
         inequality per cable, its shortest length over the region minus the minimum; its
         Jacobian by JAX (the shortest pose's gradient). It holds at the region's poses,
         not between them; the start need not meet it.
+    min_clearance : m: every pair that can interfere (cables with each other, with the
+        links' shapes and the obstacles; :func:`cablecap.interference.pairs`) keeps at
+        least this signed clearance at every pose of the region. One inequality per pair,
+        its least clearance over the region minus the minimum; its Jacobian by JAX
+        through the traced attachments (the closest pose's gradient). At the region's
+        poses, not between them; the start need not meet it.
     progress : called as ``progress(stage, done, total)`` (:mod:`cablecap._progress`): the
         start's objective, then each stage's evaluations as they happen (their number is
         not known in advance: ``total`` is None).
@@ -147,6 +166,8 @@ def optimize(
     check_constraints(
         d.robot, [g for g, _ in d.vary], force_budget, min_cable_length, start[forces]
     )
+    if min_clearance is not None and not math.isfinite(min_clearance):
+        raise InputError(f"min_clearance must be a finite distance (m), got {min_clearance}")
     tell(progress, "start objective")
     stages = tuple(float(t) for t in (temperatures or default_temperatures(obj, start)))
     if not stages or not all(math.isfinite(t) and t > 0 for t in stages):
@@ -191,6 +212,27 @@ def optimize(
             }
         )
         checks.append(lambda x: bool(lengths(x)[0].min() >= shortest * (1 - FEASIBILITY_RTOL)))
+    clearance_before = None
+    if min_clearance is not None:
+        limit = float(min_clearance)
+        near: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+        def clear(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            key = np.asarray(x, dtype=float).tobytes()
+            if key not in near:
+                near.clear()
+                near[key] = obj.least_clearances(x)
+            return near[key]
+
+        if not clear(start)[0].size:
+            raise InputError(
+                f"min_clearance: robot {d.robot.name!r} has no pairs that can interfere"
+            )
+        clearance_before = float(clear(start)[0].min())
+        constraints.append(
+            {"type": "ineq", "fun": lambda x: clear(x)[0] - limit, "jac": lambda x: clear(x)[1]}
+        )
+        checks.append(lambda x: bool(clear(x)[0].min() >= limit - CLEARANCE_TOLERANCE))
     history: list[Step] = []
     best = (-math.inf, start)
     before = obj.hard(start)
@@ -244,4 +286,7 @@ def optimize(
         message,
         None if min_cable_length is None else float(min_cable_length),
         lengths_at,
+        None if min_clearance is None else float(min_clearance),
+        clearance_before,
+        None if min_clearance is None else float(obj.least_clearances(x_best)[0].min()),
     )

@@ -42,7 +42,7 @@ LAYERS: tuple[tuple[str, frozenset[str]], ...] = (
         "metrics",
         frozenset(
             {"metrics", "tension_distribution", "controllable_speed", "interference"}
-            | {"stiffness"}
+            | {"stiffness", "_acceleration_set"}
         ),
     ),
     (

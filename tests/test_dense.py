@@ -67,7 +67,7 @@ def test_acceleration_set_and_kappa_dense_equal_unrolled(
 
     def terms(x):
         like = x[0]
-        gens, lo, hi, centre, low, grav = metrics.accel_set(robot, x)
+        gens, lo, hi, centre, low, grav, _, _ = metrics.accel_set(robot, x)
         moving = metrics.accel_set(robot, x, qdot)
         return {
             "gens": s.stack_mat(gens, like),
@@ -76,7 +76,7 @@ def test_acceleration_set_and_kappa_dense_equal_unrolled(
             "centre_moving": s.stack(moving[3], like),
             "low": s.stack_mat(low, like),
             "grav": s.stack(grav, like),
-            "kappa": metrics.kappa_kernel(robot, x, low),
+            "kappa": metrics.kappa_kernel(robot, x, s.cho_inverse(low)),
         }
 
     dense, unrolled = _both(monkeypatch, terms, q)

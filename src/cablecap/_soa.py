@@ -144,12 +144,18 @@ def cholesky(a: Mat) -> Mat:
     return low
 
 
+def forward_solve(low: Mat, b: Sequence[Scalar]) -> Vec:
+    """``y`` with ``low y = b`` (``low`` lower triangular): forward substitution."""
+    y: Vec = [0.0] * len(low)
+    for i in range(len(low)):
+        y[i] = div(sub(b[i], total([mul(low[i][k], y[k]) for k in range(i)])), low[i][i])
+    return y
+
+
 def cho_solve(low: Mat, b: Sequence[Scalar]) -> Vec:
     """``x`` with ``(low low^T) x = b``: forward then back substitution."""
     n = len(low)
-    y: Vec = [0.0] * n
-    for i in range(n):
-        y[i] = div(sub(b[i], total([mul(low[i][k], y[k]) for k in range(i)])), low[i][i])
+    y = forward_solve(low, b)
     x: Vec = [0.0] * n
     for i in reversed(range(n)):
         x[i] = div(sub(y[i], total([mul(low[k][i], x[k]) for k in range(i + 1, n)])), low[i][i])

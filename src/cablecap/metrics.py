@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike
 
 from . import _soa as s
 from . import bounds, interference, registry, sets
+from ._acceleration_set import AccelSet, accel_map, accel_set, free_coordinates, project
 from ._batch import batched, check_q
 from ._errors import InputError
 from ._jax import float64
@@ -30,14 +31,12 @@ from ._soa import Mat, Scalar, Vec
 from .model import Robot
 from .multibody import (
     cable_jacobian,
-    cable_jacobian_array,
     christoffel,
     christoffel_array,
     force_bounds,
     is_dense,
     joint_actuation,
     mass_and_gravity,
-    mass_and_gravity_array,
 )
 
 Array = jax.Array
@@ -56,84 +55,6 @@ METRICS = registry.names("pose")
 # ---------------------------------------------------------------------------------------------
 # Batch-last kernels: q (d, B); see cablecap._soa
 # ---------------------------------------------------------------------------------------------
-
-
-class AccelSet(NamedTuple):
-    """A_a(q, qdot) as :func:`accel_set` gives it, batch last (entries ``(B,)`` arrays).
-
-    Attributes
-    ----------
-    generators : d x m entries, the columns of -M^-1 L^T (and M^-1 sign e_j per joint
-        actuator generator of a hybrid robot).
-    lower, upper : m entries, the generators' force bounds.
-    centre : d entries, -M^-1 (C + G).
-    cholesky : d x d entries, the lower Cholesky factor of M.
-    gravity : d entries, the gravity term G.
-    """
-
-    generators: Mat
-    lower: list[Array]
-    upper: list[Array]
-    centre: Vec
-    cholesky: Mat
-    gravity: Vec
-
-
-def accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
-    """A_a(q, qdot) (eq. 7): generators (d x m), bounds (m), (m), centre (d); also the
-    Cholesky factor of M and the gravity term G. Generators are the columns of -M^-1 L^T,
-    the centre -M^-1 (C + G): M is factorized once (unrolled, no LAPACK) and solved for
-    each column."""
-    qs = list(q)
-    if is_dense(len(qs)):
-        return _accel_set_dense(robot, q, qdot)
-    mass, grav = mass_and_gravity(robot, qs)
-    _, jac = cable_jacobian(robot, qs)
-    rhs = grav
-    if qdot is not None:
-        n = christoffel(robot, qs)
-        qd = list(qdot)
-        rhs = [s.add(g, s.dot(qd, s.apply(n_i, qd))) for g, n_i in zip(grav, n, strict=True)]
-    mass, rhs, jac = s.barrier((mass, rhs, jac))
-    low = s.barrier(s.cholesky(mass))
-    cols = [
-        [s.neg(x) for x in s.cho_solve(low, row)] for row in jac
-    ]  # row i of L = column i of L^T
-    centre = [s.neg(x) for x in s.cho_solve(low, rhs)]
-    return _with_actuators(robot, qs, cols, centre, low, grav)
-
-
-def _with_actuators(
-    robot: Robot, qs: list[Array], cols: Mat, centre: Vec, low: Mat, grav: Vec
-) -> AccelSet:
-    """The set from the cables' generator columns: the force bounds and, on a hybrid
-    robot, the joint actuators' generators beside the cables'."""
-    lo, hi = force_bounds(robot, qs)
-    # A hybrid robot's joint actuators: the generators M^-1 (sign e_j) beside the cables'.
-    for gen in joint_actuation(robot):
-        unit: Vec = [gen.sign if i == gen.coordinate else 0.0 for i in range(robot.dof)]
-        cols.append(s.cho_solve(low, unit))
-        lo, hi = [*lo, s.as_array(gen.lower, qs[0])], [*hi, s.as_array(gen.upper, qs[0])]
-    return AccelSet(*s.barrier((s.transpose(cols), lo, hi, centre, low, grav)))
-
-
-def _accel_set_dense(robot: Robot, q: Array, qdot: Array | None) -> AccelSet:
-    """:func:`accel_set` in the dense form (:data:`cablecap.multibody.DENSE_DOF`): M and N
-    as arrays, the Cholesky factor unrolled (d^3 / 6 entries) but each substitution solving
-    for every cable at once (entries ``(m, B)``), so the program grows as d^2, not d^2 m."""
-    qs = list(q)
-    mass_a, grav_a = mass_and_gravity_array(robot, qs)
-    _, jac_a = cable_jacobian_array(robot, qs)
-    rhs_a = grav_a
-    if qdot is not None:
-        n = christoffel_array(robot, qs)
-        rhs_a = rhs_a + jnp.einsum("j...,ijk...,k...->i...", qdot, n, qdot)
-    mass_a, rhs_a, jac_a = s.barrier((mass_a, rhs_a, jac_a))
-    low = s.barrier(s.cholesky([list(row) for row in mass_a]))
-    solved = s.cho_solve(low, list(jnp.swapaxes(jac_a, 0, 1)))  # d entries (m, B)
-    cols: Mat = [[-jnp.asarray(x)[c] for x in solved] for c in range(robot.n_cables)]
-    centre = [s.neg(x) for x in s.cho_solve(low, list(rhs_a))]
-    return _with_actuators(robot, qs, cols, centre, low, list(grav_a))
 
 
 def _min_valid(values: list[Scalar], valid: list[Array]) -> Array:
@@ -181,7 +102,10 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     recomputes the rest with the general kernel from the set it also returns)."""
     gens, lo, hi = accel.generators, accel.lower, accel.upper
     like = q[0]
-    d, m = len(gens), len(gens[0])
+    d, m = len(gens), len(gens[0]) if gens else 0
+    if d == 0:  # every coordinate has an unbounded actuator: A_a is all of R^d
+        inf = jnp.full(like.shape, jnp.inf, like.dtype)
+        return {"trusted": jnp.ones(like.shape, bool), "seacm": inf, "wcw": jnp.ones_like(inf)}
     centre = [s.as_array(c, like) for c in accel.centre]
     out = _set_arrays(q, accel)
     undefined = functools.reduce(
@@ -223,35 +147,39 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
 def kappa_kernel(
     robot: Robot,
     q: Array,
-    low: Mat,
+    to_accel: Mat,
     *,
     radius: Callable[[Mat], Array] = s.spectral_radius,
 ) -> Array:
     """kappa (eq. 22) = sqrt(sum_i sigma_max(P_i)^2), P_i = sum_j (M^-1)_ij N_j, at poses
-    ``q (d, B)``, with ``low`` the Cholesky factor of M(q). Each P_i is symmetric (so is
-    each N_j), hence sigma_max is its largest |eigenvalue|, by ``radius`` (default
+    ``q (d, B)``, with ``to_accel`` M^-1 (d x d entries) or, for a robot with unbounded
+    joint actuators, Q^T M^-1 (n x d, :func:`cablecap._acceleration_set.accel_map`): then
+    ||Q^T M^-1 C|| <= kappa ||qdot||^2 bounds the Coriolis term in the directions the
+    quotient set measures (along V an actuator absorbs any of it). Each P_i is symmetric
+    (so is each N_j), hence sigma_max is its largest |eigenvalue|, by ``radius`` (default
     :func:`cablecap._soa.spectral_radius`, whose bisection has no useful derivative:
     :mod:`cablecap.design` passes an eigendecomposition instead)."""
     qs = list(q)
     like = qs[0]
-    d = robot.dof
+    d, rows = robot.dof, len(to_accel)
+    if rows == 0:  # every coordinate free: nothing for the Coriolis term to spoil
+        return jnp.zeros_like(like)
     if is_dense(d):
-        return _kappa_dense(robot, qs, low)
+        return _kappa_dense(robot, qs, to_accel)
     n = christoffel(robot, qs)
-    m_inv = s.cho_inverse(low)
     p = [
         [
-            [s.total([s.mul(m_inv[i][j], n[j][a][b]) for j in range(d)]) for b in range(d)]
+            [s.total([s.mul(to_accel[i][j], n[j][a][b]) for j in range(d)]) for b in range(d)]
             for a in range(d)
         ]
-        for i in range(d)
+        for i in range(rows)
     ]
-    # The d matrices P_i share one loop: each entry an array (d, B) over i and poses.
+    # The matrices P_i share one loop: each entry an array (rows, B) over i and poses.
     stacked: Mat = [
         [
             0.0
-            if all(s.is_zero(p[i][a][b]) for i in range(d))
-            else jnp.stack([s.as_array(p[i][a][b], like) for i in range(d)])
+            if all(s.is_zero(p[i][a][b]) for i in range(rows))
+            else jnp.stack([s.as_array(p[i][a][b], like) for i in range(rows)])
             for b in range(d)
         ]
         for a in range(d)
@@ -262,14 +190,12 @@ def kappa_kernel(
     return jnp.sqrt(functools.reduce(jnp.add, list(sig * sig)))
 
 
-def _kappa_dense(robot: Robot, qs: list[Array], low: Mat) -> Array:
+def _kappa_dense(robot: Robot, qs: list[Array], to_accel: Mat) -> Array:
     """:func:`kappa_kernel` in the dense form (:data:`cablecap.multibody.DENSE_DOF`): N and
-    P_i = sum_j (M^-1)_ij N_j as arrays, M^-1 by one substitution over all columns, and
-    sigma_max(P_i) = max |eigenvalue| by ``eigvalsh`` (LAPACK; jaxlib >= 0.11.1 runs it
-    safely from many threads): the unrolled Householder bisection grows as d^3 per matrix."""
-    d = robot.dof
-    eye = np.eye(d)[:, :, None]
-    m_inv = jnp.stack(s.cho_solve(low, list(eye)))  # (d, d, B), row i of M^-1
+    P_i = sum_j (M^-1)_ij N_j as arrays, and sigma_max(P_i) = max |eigenvalue| by
+    ``eigvalsh`` (LAPACK; jaxlib >= 0.11.1 runs it safely from many threads): the unrolled
+    Householder bisection grows as d^3 per matrix."""
+    m_inv = s.stack_mat(to_accel, qs[0])  # (rows, d, B), row i of M^-1 (or Q^T M^-1)
     p = jnp.einsum("ij...,jab...->...iab", m_inv, christoffel_array(robot, qs))
     sig = jnp.max(jnp.abs(jnp.linalg.eigvalsh(p)), axis=-1)  # (B, d)
     return jnp.sqrt(jnp.sum(sig * sig, axis=-1))
@@ -285,7 +211,7 @@ def _metrics_kernel(
     if sets_wanted:
         out = _set_metrics(robot, q, accel) if enumerate_facets else _set_arrays(q, accel)
     if kappa_wanted:
-        out["kappa"] = kappa_kernel(robot, q, accel.cholesky)
+        out["kappa"] = kappa_kernel(robot, q, accel_map(robot, accel))
     return out
 
 
@@ -369,23 +295,19 @@ def _acm_kernel(robot: Robot, q: Array, *rest: Any) -> Array:
     else:
         qdot, desired, w_ext = rest
     accel = accel_set(robot, q, qdot)
-    gens, lo, hi, centre, low = (
-        accel.generators,
-        accel.lower,
-        accel.upper,
-        accel.centre,
-        accel.cholesky,
-    )
+    gens, lo, hi, centre = accel.generators, accel.lower, accel.upper, accel.centre
     like = q[0]
     shrink = None
-    if w_ext:
-        shrink = w_ext * _first(s.stack_mat(s.cho_inverse(low), like))
+    if w_ext:  # the support of M^-1 B(w) (or Q^T M^-1 B(w)) along n: w ||n^T to_accel||
+        shrink = w_ext * _first(s.stack_mat(accel_map(robot, accel), like))
+    if not gens:  # every coordinate free: every acceleration is available
+        return jnp.full(like.shape, jnp.inf, like.dtype)
     return _general_distance(
         _first(s.stack_mat(gens, like)),
         _first(jnp.stack(lo)),
         _first(jnp.stack(hi)),
         _first(s.stack(centre, like)),
-        _first(desired),
+        _first(project(accel, desired)),  # a cylinder's distances live in V^perp
         shrink,
     )
 
@@ -409,12 +331,17 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
         )
     if with_gravity:
         wrenches = wrenches + s.stack(mass_and_gravity(robot, qs)[1], like)[None]
+    # W = Z + span(E_U): the free tau_U meet rows U whatever they are, so the margin is the
+    # zonotope's in the other rows (deleting rows is the orthogonal projection here).
+    keep, _ = free_coordinates(robot)
+    if not keep:
+        return jnp.full(like.shape, jnp.inf, like.dtype)
     return _general_distance(
-        _first(gens),
+        _first(gens[np.array(keep)]),
         _first(jnp.stack(lo)),
         _first(jnp.stack(hi)),
-        jnp.zeros((like.shape[-1], robot.dof), like.dtype),
-        _first(wrenches),
+        jnp.zeros((like.shape[-1], len(keep)), like.dtype),
+        _first(wrenches[:, np.array(keep)]),
         None,
     )
 
@@ -469,7 +396,8 @@ BOUNDS_CHUNK = 8
 
 def work_estimate(robot: Robot, poses: int = 1) -> bounds.WorkEstimate:
     """The exact SEACM's work at ``poses`` poses, and the method :func:`evaluate` takes."""
-    return bounds.estimate(robot.dof, robot.n_cables, poses)
+    # unbounded joint actuators leave d - k dimensions (cablecap._acceleration_set)
+    return bounds.estimate(robot.dof - len(robot.unbounded_coordinates), robot.n_cables, poses)
 
 
 def _evaluate_sets(

@@ -49,7 +49,11 @@ class Link:
     tau_min, tau_max : for an actuated joint (a hybrid robot: CASPR's
         ``actuated="true"``), the bounds of its actuator's generalised force on each joint
         coordinate (N m for angles, N for lengths); both or neither. The actuator adds
-        ``S tau`` to the available wrench set, W = {-L^T f + S tau}.
+        ``S tau`` to the available wrench set, W = {-L^T f + S tau}. A coordinate's bounds
+        are both finite, or ``-inf`` and ``inf``: an unbounded actuator (CASPR's meaning of
+        an actuated joint without bounds), which adds the whole line ``R e_j`` to W
+        (:attr:`Robot.unbounded_coordinates`; the metrics' meaning on such a robot is in
+        :mod:`cablecap.metrics`). A one-sided infinite range is refused.
     shapes : collision shapes (:mod:`cablecap.shapes`, no :class:`~cablecap.HalfSpace`)
         in this link's joint frame, the frame its attachments use: what the link occupies,
         for :func:`cablecap.clearance`.
@@ -127,12 +131,22 @@ class Link:
             lim = getattr(self, name)
             if lim is not None:
                 arr = np.atleast_1d(np.asarray(lim, dtype=float))
-                if arr.shape != (jt.dof,) or not np.all(np.isfinite(arr)):
-                    raise ModelError(f"{what}: {name} needs {jt.dof} finite numbers, got {lim!r}")
+                if arr.shape != (jt.dof,) or np.any(np.isnan(arr)):
+                    raise ModelError(f"{what}: {name} needs {jt.dof} numbers, got {lim!r}")
                 object.__setattr__(self, name, tuple(float(v) for v in arr))
         if self.tau_min is not None and self.tau_max is not None:
-            if any(lo > hi for lo, hi in zip(self.tau_min, self.tau_max, strict=True)):
-                raise ModelError(f"{what}: tau_min {self.tau_min} exceeds tau_max {self.tau_max}")
+            for k, (lo, hi) in enumerate(zip(self.tau_min, self.tau_max, strict=True)):
+                # Unbounded is the whole line (-inf, inf): a half-line would add a cone, not
+                # a subspace, to the wrench set, which no metric here computes.
+                if np.isfinite(lo) != np.isfinite(hi) or lo == np.inf or hi == -np.inf:
+                    raise ModelError(
+                        f"{what}: coordinate {k}'s actuator range [{lo}, {hi}] must be finite "
+                        f"or unbounded both ways (tau_min = -inf, tau_max = inf)"
+                    )
+                if lo > hi:
+                    raise ModelError(
+                        f"{what}: tau_min {self.tau_min} exceeds tau_max {self.tau_max}"
+                    )
 
     @property
     def actuated(self) -> bool:
@@ -307,12 +321,18 @@ class JointActuator(NamedTuple):
     Attributes
     ----------
     coordinate : the coordinate's index j in q.
-    tau_min, tau_max : the bounds of its generalised force, N m or N.
+    tau_min, tau_max : the bounds of its generalised force, N m or N; ``-inf`` and ``inf``
+        for an unbounded actuator.
     """
 
     coordinate: int
     tau_min: float
     tau_max: float
+
+    @property
+    def bounded(self) -> bool:
+        """Whether its range is finite (else it is ``(-inf, inf)``)."""
+        return bool(np.isfinite(self.tau_max))
 
 
 @dataclass(frozen=True)
@@ -473,6 +493,13 @@ class Robot:
                 out += [JointActuator(j + k, lk.tau_min[k], lk.tau_max[k]) for k in range(dof)]
             j += dof
         return tuple(out)
+
+    @property
+    def unbounded_coordinates(self) -> tuple[int, ...]:
+        """The indices j of the coordinates whose joint actuator is unbounded
+        (``tau_min = -inf``, ``tau_max = inf``): the available wrench set holds the line
+        ``R e_j`` (it is a zonotope plus the subspace spanned by these e_j)."""
+        return tuple(a.coordinate for a in self.joint_actuators if not a.bounded)
 
     @property
     def n_cables(self) -> int:

@@ -26,7 +26,8 @@ explains every key)::
     # axis = [0.0, 1.0, 0.0]     # R_AXIS / P_AXIS only (required there): the axis the
                                  # link turns about / slides along, parent's joint frame
     # tau_min = [-5.0]           # optional, both or neither: an actuated joint (hybrid
-    # tau_max = [5.0]            # robot), its actuator's force per coordinate, N m or N
+    # tau_max = [5.0]            # robot), its actuator's force per coordinate, N m or N;
+                                 # -inf and inf: an unbounded actuator
     # shapes = [                 # optional: collision shapes in this link's joint frame
     #     { type = "box", center = [0.0, 0.0, 0.0], size = [0.3, 0.2, 0.1] },
     # ]
@@ -165,7 +166,8 @@ def load(
     gravity : a new gravity vector, m/s^2.
     tau_max : joint actuator bounds of a hybrid robot, each actuated coordinate's force in
         ``[-tau_max, tau_max]`` (N m or N): a number for all or one per actuated
-        coordinate. Required for a CASPR file with actuated joints (which gives none).
+        coordinate. Without it a CASPR file's actuated joints (which it gives no bounds)
+        are unbounded, and a TOML file's keep their bounds.
     strict : refuse a model that loads only with a :class:`cablecap.ModelWarning` (a
         non-physical inertia, say) instead of computing it as given with the warning.
 

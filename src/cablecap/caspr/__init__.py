@@ -13,8 +13,8 @@ What is read, and how:
   :class:`CasprWarning` when its length is off 1 by more than 1e-3, since CASPR uses it
   as given); the quaternion joints and anything else are refused; joints with
   ``actuated="true"`` (hybrid robots) get actuators with the bounds ``+-tau_max`` given
-  to :func:`load_caspr` (the files hold none; without ``tau_max`` they are refused,
-  naming the joint);
+  to :func:`load_caspr`; the files hold none, so without ``tau_max`` the actuators are
+  unbounded (``tau_min = -inf``, ``tau_max = inf``), CASPR's own meaning;
 - the inertia must be given about the centre of mass (``<inertia ref="com">``, CASPR's
   only kind) and becomes the symmetric matrix
   ``[[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]``, in the link frame. Planar

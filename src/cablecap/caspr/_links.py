@@ -35,7 +35,8 @@ def links_element(doc: XmlFile) -> Element:
 class Torques:
     """Actuator bounds for the actuated joints, handed out in file order: ``tau_max`` is
     one number for every actuated coordinate or one per actuated coordinate (``None``: the
-    caller gave none, and an actuated joint is refused)."""
+    caller gave none, and every actuator is unbounded, ``tau_max = inf``, as in CASPR,
+    whose files give actuated joints no bounds)."""
 
     def __init__(self, tau_max: float | Sequence[float] | None) -> None:
         self.values = None if tau_max is None else np.atleast_1d(np.asarray(tau_max, float))
@@ -44,12 +45,7 @@ class Torques:
     def take(self, doc: XmlFile, joint: Element, what: str, dof: int) -> tuple[float, ...]:
         jname = joint.get("type")
         if self.values is None:
-            raise doc.error(
-                joint,
-                f'{what}: joint {jname} is actuated (actuated="true"), and CASPR files give '
-                f"no bounds for joint actuators: pass tau_max=... (a number, or one per "
-                f"actuated coordinate; N m or N) to load(), or --tau-max on the command line",
-            )
+            return (math.inf,) * dof
         if self.values.size == 1:
             return (float(self.values[0]),) * dof
         part = self.values[self.used : self.used + dof]

@@ -91,7 +91,8 @@ def load_caspr(
     tau_max : bounds of the joint actuators of a hybrid robot (joints with
         ``actuated="true"``), which CASPR files do not give: each actuated coordinate's
         generalised force in ``[-tau_max, tau_max]`` (N m or N), one number for all or
-        one per actuated coordinate in file order. Required when a joint is actuated.
+        one per actuated coordinate in file order. Default: unbounded actuators
+        (``tau_min = -inf``, ``tau_max = inf``, CASPR's meaning).
 
     Returns
     -------

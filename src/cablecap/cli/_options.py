@@ -46,7 +46,7 @@ class ModelOptions(NamedTuple):
         typer.Option(
             "--tau-max",
             help="joint actuator bounds of a hybrid robot (+-value, N m or N): one value or "
-            "one per actuated coordinate",
+            "one per actuated coordinate (default: a CASPR file's actuators are unbounded)",
         ),
     ] = None
     cable_diameter: Annotated[

@@ -16,7 +16,7 @@ from .. import sets
 from .._errors import InputError
 from .._jax import float64
 from .._soa import Mat
-from ..metrics import accel_set, kappa_kernel
+from ..metrics import accel_map, accel_set, kappa_kernel
 from ..model import Robot
 from ..multibody import cable_jacobian, force_bounds, mass_and_gravity
 from ._params import Design
@@ -126,8 +126,11 @@ def per_pose(
     """The metric ``name`` at poses ``q (d, B)``: ``(B,)``."""
     if name != "kappa":
         return softmin(*facets_of(robot, q, name, wrenches), temperature)
-    low = s.cholesky(mass_and_gravity(robot, list(q))[0])
-    return kappa_kernel(robot, q, low, radius=_eig_radius)
+    if robot.unbounded_coordinates:  # kappa in the quotient (cablecap._acceleration_set)
+        to_accel = accel_map(robot, accel_set(robot, q))
+    else:
+        to_accel = s.cho_inverse(s.cholesky(mass_and_gravity(robot, list(q))[0]))
+    return kappa_kernel(robot, q, to_accel, radius=_eig_radius)
 
 
 def per_design[T](

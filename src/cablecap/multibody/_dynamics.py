@@ -49,9 +49,14 @@ def joint_actuation(robot: Robot) -> tuple[ActuatorGenerator, ...]:
     [0, tau_max] and -e_j on [0, -tau_min]: their Minkowski sum is the segment
     [tau_min, tau_max] e_j, so every set built from them is the same, and the wrench
     closure test, which asks whether the generators *positively* span R^d, sees that the
-    actuator pushes both ways (a cable only pulls)."""
+    actuator pushes both ways (a cable only pulls).
+
+    An unbounded actuator (:attr:`cablecap.Robot.unbounded_coordinates`) has no generator:
+    it adds a subspace, not a segment, and the metrics project it out."""
     out: list[ActuatorGenerator] = []
     for j, lo, hi in robot.joint_actuators:
+        if not np.isfinite(hi):
+            continue
         if lo >= 0.0:
             out.append(ActuatorGenerator(j, 1.0, lo, hi))
         elif hi <= 0.0:

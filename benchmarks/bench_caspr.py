@@ -28,9 +28,12 @@ evaluated at its home pose (:func:`cablecap.wirex.home_pose`: the centroid of th
 points, angles 0), its "load + first SEACM" column the time from the start of loading to
 the end of the first SEACM call.
 
-Hybrid robots (joints with ``actuated="true"``) need ``--tau-max``: CASPR files give no
-bounds for joint actuators, and without them the loader refuses the pair, naming the
-joint.
+Hybrid robots (joints with ``actuated="true"``): CASPR files give no bounds for joint
+actuators, so without ``--tau-max`` their actuators are unbounded, as in CASPR, and the
+SEACM is that of the acceleration set's projection along the free directions (the "d"
+column then says how many coordinates are free: the set has d - free dimensions;
+:mod:`cablecap.metrics`). ``--tau-max`` bounds them (the "+ k" of the "m" column counts
+the bounded actuators' generators, two per coordinate whose range holds 0).
 
 The "method" column is how the SEACM was computed, as the work estimate chose
 (:func:`cablecap.metrics.work_estimate`): exactly, by one Householder QR when
@@ -94,7 +97,11 @@ def work(
             out["load_s"] = time.perf_counter() - t
             out["d"], out["m"] = robot.dof, robot.n_cables
             out["k"] = len(joint_actuation(robot))
-            print(f"loaded d={robot.dof} m={robot.n_cables} k={out['k']}", flush=True)
+            out["free"] = len(robot.unbounded_coordinates)
+            print(
+                f"loaded d={robot.dof} m={robot.n_cables} k={out['k']} free={out['free']}",
+                flush=True,
+            )
             t = time.perf_counter()
             found = cablecap.seacm_bounds(robot, q)
             out["seacm_s"] = time.perf_counter() - t
@@ -124,7 +131,8 @@ class Row:
     outcome: str  # one of OUTCOMES
     d: int | None = None
     m: int | None = None
-    k: int = 0  # generators of the joint actuators (hybrid robots)
+    k: int = 0  # generators of the bounded joint actuators (hybrid robots)
+    free: int = 0  # coordinates with unbounded joint actuators
     seacm: float | None = None
     lower: float | None = None
     seacm_s: float | None = None
@@ -160,7 +168,8 @@ def method(row: Row) -> str:
 
     if row.d is None or row.m is None:
         return ""
-    d, m = row.d, row.m + row.k  # the joint actuators' generators count as cables do
+    # the joint actuators' generators count as cables do; free coordinates drop out
+    d, m = row.d - row.free, row.m + row.k
     if m <= d + 1:
         return "exact: QR"
     subsets = math.comb(m, d - 1)
@@ -240,6 +249,7 @@ def run_pair(
             d,
             m,
             k=int(dims.get("k", 0)),
+            free=int(dims.get("free", 0)),
             wall_s=wall,
             reason=f"no result in {timeout:.0f} s",
         )
@@ -263,6 +273,7 @@ def run_pair(
         res.get("d"),
         res.get("m"),
         k=res.get("k", 0),
+        free=res.get("free", 0),
         seacm=res.get("seacm"),
         lower=res.get("lower"),
         seacm_s=res.get("seacm_s"),
@@ -285,7 +296,7 @@ def _cells(row: Row) -> list[str]:
     what = seacm if row.outcome == "computed" else f"{row.outcome} (see below)"
     return [
         row.pair,
-        "" if row.d is None else str(row.d),
+        "" if row.d is None else str(row.d) + (f" ({row.free} free)" if row.free else ""),
         "" if row.m is None else f"{row.m}" + (f" + {row.k}" if row.k else ""),
         method(row),
         what,
@@ -317,7 +328,7 @@ def main() -> None:
         "--tau-max",
         type=float,
         default=None,
-        help="joint actuator bounds (+-, N m or N) for hybrid robots, whose files give none",
+        help="joint actuator bounds (+-, N m or N) for hybrid robots (default: unbounded)",
     )
     parser.add_argument(
         "--wirex", action="append", type=Path, default=[], help="a folder of WireX .wcrfx files"

@@ -36,12 +36,9 @@ MORE = Path(__file__).resolve().parents[2] / "shared" / "caspr-more"
 REFUSED: dict[str, str] = {}
 
 #: Hybrid robots (joints with actuated="true"): the files give no actuator bounds, so they
-#: load with tau_max (N m or N, here the same for every actuated coordinate) and are
-#: refused without it, naming the first actuated joint.
-HYBRID = {
-    "HCDM/FASTKIT_Planar": "joint PLANAR_XY is actuated",
-    "HCDM/SpiderBot_UR3": "joint R_Z is actuated",
-}
+#: load with unbounded actuators (CASPR's meaning), and with tau_max (N m or N, here the
+#: same for every actuated coordinate) bounded.
+HYBRID = {"HCDM/FASTKIT_Planar", "HCDM/SpiderBot_UR3"}
 TAU_MAX = 50.0
 
 #: The largest robot whose SEACM the suite computes (compile time grows fast with d).
@@ -79,8 +76,12 @@ def test_pair_loads_or_is_refused_with_a_reason(
     folder = str(bodies.relative_to(MORE).parent)
     tau_max = None
     if folder in HYBRID:
-        with pytest.raises(LoadError, match=re.escape(HYBRID[folder]) + ".*pass tau_max"):
-            load(bodies, cable_set=cable_set)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            free = load(bodies, cable_set=cable_set)
+        assert free.unbounded_coordinates
+        assert all(a.tau_max == np.inf for a in free.joint_actuators)
+        assert load(save(free, tmp_path / "free.toml")) == free  # inf survives TOML
         tau_max = TAU_MAX
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -97,18 +97,17 @@ def test_actuator_bounds_validated_and_round_trip(tmp_path: Path) -> None:
 
 
 @pytest.mark.skipif(not MORE.is_dir(), reason=f"no {MORE}")
-def test_caspr_actuated_joints_need_tau_max() -> None:
-    """FASTKIT_Planar's actuated joints (PLANAR_XY and P_X, 4 coordinates): refused
-    without bounds, naming the joint; with tau_max, actuators on those coordinates."""
+def test_caspr_actuated_joints_load_unbounded() -> None:
+    """FASTKIT_Planar's actuated joints (PLANAR_XY and P_X, 4 coordinates): without bounds
+    their actuators are unbounded (CASPR's meaning); with tau_max, bounded by it."""
     bodies = MORE / "HCDM" / "FASTKIT_Planar" / "FASTKIT_Planar_bodies.xml"
-    line = next(i for i, t in enumerate(bodies.read_text().splitlines(), 1) if "actuated" in t)
-    with pytest.raises(
-        LoadError, match=rf"_bodies\.xml:{line}: .*joint PLANAR_XY is actuated.*tau_max"
-    ):
-        load(bodies)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        free = load(bodies)
         robot = load(bodies, tau_max=[40.0, 40.0, 5.0, 20.0])
+    assert free.joint_actuators == tuple((j, -np.inf, np.inf) for j in range(4))
+    assert free.unbounded_coordinates == (0, 1, 2, 3)
+    assert robot.unbounded_coordinates == ()
     assert robot.joint_actuators == (
         (0, -40.0, 40.0),
         (1, -40.0, 40.0),

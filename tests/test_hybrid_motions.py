@@ -10,7 +10,6 @@ simulation. The same robot with its actuators removed (``passive``) shows what t
 from __future__ import annotations
 
 import importlib
-import warnings
 from pathlib import Path
 
 import daqp
@@ -293,14 +292,3 @@ def test_cli_trajectory_on_a_hybrid_model(tmp_path: Path) -> None:
         made = -np.einsum("nmd,nm->nd", dyn.L, f) + tau @ S.T
         np.testing.assert_allclose(made, w, rtol=0, atol=1e-7 * 60)
     one_error_line(invoke(*args, "--method", "closed_form"), "closed_form", "carriage", "min_norm")
-
-
-@pytest.mark.skipif(not MORE.is_dir(), reason=f"no {MORE}")
-def test_cli_trajectory_needs_tau_max_for_a_caspr_hybrid(tmp_path: Path) -> None:
-    bodies = MORE / "HCDM" / "FASTKIT_Planar" / "FASTKIT_Planar_bodies.xml"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        result = invoke(
-            "trajectory", str(bodies), "--out", str(tmp_path / "t.nc"), "--waypoints", "0;1"
-        )
-    one_error_line(result, "PLANAR_XY", "tau_max")

@@ -621,19 +621,12 @@ def test_joint_axis_missing_bad_or_not_unit(tmp_path: Path) -> None:
         load(_write(tmp_path, text, name="nearly"))
 
 
-def test_actuated_joint_needs_tau_max(tmp_path: Path) -> None:
-    """CASPR files give no joint actuator bounds: without tau_max an actuated joint is
-    refused, naming it (hybrid robots that load: ``test_hybrid.py``)."""
+def test_actuated_joint_without_tau_max_is_unbounded(tmp_path: Path) -> None:
+    """CASPR files give no joint actuator bounds: without tau_max an actuated joint's
+    actuator is unbounded, as in CASPR (``test_unbounded_actuators.py``); tau_max bounds it."""
     text = _axis_bodies('<joint type="R_Y" actuated="true" q_initial="0"/>')
     path = _write(tmp_path, text)
-    _raises(
-        path,
-        f"{path}:{_line_of(text, 'actuated')}:",
-        '<link_rigid num="2" name="lower">',
-        "joint R_Y is actuated",
-        "pass tau_max=",
-        "--tau-max",
-    )
+    assert load(path).joint_actuators == ((1, -np.inf, np.inf),)
     robot = load(path, tau_max=2.5)
     assert robot.joint_actuators == ((1, -2.5, 2.5),)
     _raises(path, "tau_max has 2 values for 1 actuated coordinates", tau_max=[1.0, 2.0])

@@ -165,13 +165,13 @@ def _quotient_set(robot: Robot, q: Array, qdot: Array | None) -> AccelSet:
     gram = jnp.einsum("ia...,ib...->ab...", cols_r, cols_r)  # (M^2)_RR
     reduced = s.barrier(s.cholesky([list(row) for row in gram]))
     solved = s.forward_solve(reduced, list(wrench[keep]))  # n entries (m', B)
-    generators: Mat = [[row[c] for c in range(wrench.shape[1])] for row in solved]
+    generators: Mat = [[jnp.asarray(row)[c] for c in range(wrench.shape[1])] for row in solved]
     centre = s.forward_solve(reduced, list(-rhs_a[keep]))
     # Q^T = Lq^-1 (M)_R: row a of it from the n rows (d, B) of M on R
-    basis: Mat = [list(row) for row in s.forward_solve(reduced, list(mass_a[keep]))]
+    basis: Mat = [list(jnp.asarray(r)) for r in s.forward_solve(reduced, list(mass_a[keep]))]
     low = s.cholesky([list(row) for row in mass_a])
-    out = (generators, lo, hi, centre, low, list(grav_a), basis, reduced)
-    return AccelSet(*s.barrier(out))
+    generators, lo, hi, centre, low, basis = s.barrier((generators, lo, hi, centre, low, basis))
+    return AccelSet(generators, lo, hi, centre, low, list(grav_a), basis, reduced)
 
 
 def accel_map(robot: Robot, accel: AccelSet) -> Mat:

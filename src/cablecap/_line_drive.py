@@ -23,7 +23,7 @@ from ._progress import Progress, tell
 from .braking import MAX_DISTANCE
 from .model import Robot
 from .multibody import dynamics
-from .tension_distribution import joint_columns, wrench_generators
+from .tension_distribution import joint_columns, require_bounded, wrench_generators
 
 #: A pose counts as held at rest where forces exceeding their bounds by at most this
 #: fraction of the largest force bound hold it (the LP's own tolerance is ~1e-7 N).
@@ -198,6 +198,7 @@ def drive(
     A run ends at rest (its speed along the line at most 0), where no forces keep the
     line, outside the bounds, or after ``steps`` steps. ``progress`` gets "steps"."""
     robot, q0, u = lines.robot, lines.q, lines.u
+    require_bounded(robot, "the braking check's line drive")
     joints = joint_columns(robot)
     lp = _LP()
     p = q0.shape[0]

@@ -97,7 +97,7 @@ from ._jax import float64
 from ._phase_plane import u_range, wrench_facets, x_range
 from .model import Robot
 from .multibody import dynamics
-from .tension_distribution import joint_columns, tensions, wrench_generators
+from .tension_distribution import joint_columns, require_bounded, tensions, wrench_generators
 
 __all__ = [
     "DIRECTIONS",
@@ -466,6 +466,7 @@ def braking_speed(
     ------
     InputError : on a malformed q, directions, bounds, w_ext or n.
     """
+    require_bounded(robot, "braking_speed")
     qa = check_q(robot, q)
     u = _directions(robot, directions)
     low, high = _bounds(robot, bounds)

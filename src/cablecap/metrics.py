@@ -8,6 +8,14 @@
 - wrench closure and static equilibrium.
 
 Every public function takes q of shape (..., d) and returns arrays of shape (...,).
+
+On a robot with unbounded joint actuators (:attr:`cablecap.Robot.unbounded_coordinates`, k
+of them) the wrench set is W = Z + span(E_U) and A_a a cylinder along V = span(M^-1 E_U):
+the acceleration metrics (SEACM, ACM, WCW, kappa) are those of its projection onto V^perp,
+a (d - k)-dimensional zonotope (:mod:`cablecap._acceleration_set`: a ball lies in the
+cylinder iff its projection lies in the projection), and the wrench metrics (capacity
+margin, wrench feasibility) those of the rows the free actuators leave. The user guide
+says what each then means.
 """
 
 from __future__ import annotations

@@ -32,6 +32,7 @@ from .tension_distribution import (
     bounded_least_squares,
     joint_columns,
     needed_wrench,
+    quotient_generators,
     wrench_generators,
 )
 
@@ -86,10 +87,15 @@ def _stage(
     n, m = q.shape[0], robot.n_cables
     # W_a = {-L^T f + S tau} (eq. 3, with a hybrid robot's joint actuators)
     gens, lo, hi = wrench_generators(dyn, joints)
+    # Unbounded joint actuators meet their rows U whatever: the distance is in the others.
+    gens_r, lo_r, hi_r, rows = quotient_generators(robot, joints, gens, lo, hi)
+    need_r = need[:, rows]
     margin = np.full(n, np.nan)  # NaN (a zero-length cable) counts as short
     ok = np.isfinite(gens).all(axis=(-2, -1))
     if ok.any():
-        margin[ok] = distance_to_zonotope(gens[ok], lo[ok], hi[ok], None, need[ok, None, :])[:, 0]
+        margin[ok] = distance_to_zonotope(
+            gens_r[ok], lo_r[ok], hi_r[ok], None, need_r[ok, None, :]
+        )[:, 0]
     out, residual = qdd.copy(), np.zeros(n)
     short = ~(margin >= -FEASIBLE_RTOL * (1.0 + np.linalg.norm(need, axis=1)))
     recorded = None

@@ -43,7 +43,13 @@ from ._errors import InputError, SolverError
 from ._phase_plane import FREE, Rows, mirrored, point_rows, u_range, wrench_facets, x_range
 from .model import Robot
 from .multibody import dynamics
-from .tension_distribution import actuation_for, joint_columns, tensions, wrench_generators
+from .tension_distribution import (
+    actuation_for,
+    joint_columns,
+    quotient_generators,
+    tensions,
+    wrench_generators,
+)
 
 __all__ = ["ACTIVE_RTOL", "State", "TimeOptimal", "time_optimal"]
 
@@ -285,7 +291,11 @@ def time_optimal(
     wb = np.einsum("nij,nj->ni", dyn.M, ddq) + dyn.coriolis(dq)
     wc = dyn.G + ext
     # A hybrid robot's joint actuators: their columns S and bounds beside the cables'.
-    gens, lo, hi = wrench_generators(dyn, joint_columns(robot))
+    joints = joint_columns(robot)
+    # Unbounded joint actuators meet their rows whatever the path needs: the constraints
+    # are the other rows' (W = Z + span(E_U), quotient_generators).
+    gens, lo, hi, rows = quotient_generators(robot, joints, *wrench_generators(dyn, joints))
+    wa, wb, wc = wa[:, rows], wb[:, rows], wc[:, rows]
     if not np.all(np.isfinite(gens)):  # the joints' columns are finite: a cable's is not
         k = int(np.flatnonzero(~np.isfinite(gens).all(axis=(1, 2)))[0])
         raise InputError(f"time_optimal: a cable has no direction at s = {grid[k]:.6g}")

@@ -13,10 +13,11 @@ import numpy as np
 
 from .. import _soa as s
 from .. import sets
+from .._acceleration_set import accel_map, accel_set
 from .._errors import InputError
 from .._jax import float64
 from .._soa import Mat
-from ..metrics import accel_map, accel_set, kappa_kernel
+from ..metrics import kappa_kernel
 from ..model import Robot
 from ..multibody import cable_jacobian, force_bounds, mass_and_gravity
 from ._params import Design

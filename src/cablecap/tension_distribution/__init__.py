@@ -46,6 +46,12 @@ and tau- = max(-tau, 0), the generators +e_j and -e_j of
 weigh a newton of cable force and a newton metre (or newton) of joint force alike. The
 closed forms are defined for cables only: they refuse a hybrid robot.
 
+An unbounded joint actuator (tau_min = -inf, tau_max = inf, a CASPR hybrid loaded without
+tau_max) meets its row j of the wrench equation whatever the other unknowns are, so the
+exact methods solve the other rows (their objective over the cables and the bounded
+actuators only) and then set tau_j = w_j - (-L^T f + S_b tau_b)_j from row j: the forces
+of the robot whose actuator takes whatever its row needs, not a least-norm tau_j.
+
 Where the wrench lies outside W(q), :func:`actuation_for` gives the nearest the robot can
 make instead: the bounded least-squares forces (SciPy's ``lsq_linear``, pose by pose) of
 ``min ||-L^T f + S tau - w||`` within the bounds, with their residual. The simulator
@@ -86,6 +92,8 @@ from ._hybrid import (
     forces_for,
     joint_columns,
     needed_wrench,
+    quotient_generators,
+    require_bounded,
     wrench_generators,
 )
 from ._tolerances import (
@@ -113,6 +121,8 @@ __all__ = [
     "forces_for",
     "joint_columns",
     "needed_wrench",
+    "quotient_generators",
+    "require_bounded",
     "tensions",
     "wrench_generators",
 ]

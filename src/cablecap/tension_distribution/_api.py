@@ -190,10 +190,22 @@ def _solve_numpy(
     hi = np.concatenate([got["f_max"], np.broadcast_to(joints.upper, (*lead, g))], axis=-1)
     lo, hi = lo.reshape(-1, m + g), hi.reshape(-1, m + g)
     w = got["wrench"].reshape(-1, d)
-    x = np.full((w.shape[0], m + g), np.nan)
+    # Unbounded actuators (columns e_j on (-inf, inf)) meet their rows U whatever the other
+    # unknowns are: solve the rows R with the bounded columns, then tau_U from rows U.
+    free = np.concatenate([np.zeros(m, bool), joints.free])
+    rows = np.ones(d, bool)
+    rows[list(robot.unbounded_coordinates)] = False
+    a_r, w_r = a[:, rows][:, :, ~free], w[:, rows]
+    lo_r, hi_r = lo[:, ~free], hi[:, ~free]
+    x_r = np.full((w.shape[0], int((~free).sum())), np.nan)
     # A zero-length cable has no direction (NaN row of L): its pose has no forces.
-    ok = np.isfinite(a).all(axis=(1, 2)) & np.isfinite(lo).all(-1) & np.isfinite(hi).all(-1)
+    ok = np.isfinite(a).all(axis=(1, 2)) & np.isfinite(lo_r).all(-1) & np.isfinite(hi_r).all(-1)
     if ok.any():
-        x[ok] = SOLVERS[method](a[ok], w[ok], lo[ok], hi[ok])
-    x, feasible, residual = accept(a, w, lo, hi, x)
+        x_r[ok] = SOLVERS[method](a_r[ok], w_r[ok], lo_r[ok], hi_r[ok])
+    x_r, feasible, residual = accept(a_r, w_r, lo_r, hi_r, x_r)
+    x = np.full((w.shape[0], m + g), np.nan)
+    x[:, ~free] = x_r
+    if free.any():  # a free column is +e_j: its magnitude is what row j still needs
+        need = w - np.einsum("ndc,nc->nd", a[:, :, ~free], np.nan_to_num(x_r))
+        x[:, free] = np.where(feasible[:, None], need @ joints.columns[:, joints.free], np.nan)
     return x, feasible, residual, got["wrench"]

@@ -40,12 +40,19 @@ class JointColumns(NamedTuple):
     lower, upper : array, shape (g,) — the bounds of the column magnitudes x.
     to_tau : array, shape (k, g) — the actuator forces ``tau = to_tau @ x``, one per
         actuated coordinate in the order of :attr:`cablecap.Robot.joint_actuators`.
+
+    An unbounded actuator is one column ``e_j`` on ``(-inf, inf)`` (:attr:`free`).
     """
 
     columns: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     to_tau: np.ndarray
+
+    @property
+    def free(self) -> np.ndarray:
+        """Which columns ``(g,)`` are unbounded actuators' (bounds ``(-inf, inf)``)."""
+        return np.isinf(self.lower)
 
 
 def joint_columns(robot: Robot, split: bool = False) -> JointColumns:
@@ -54,20 +61,23 @@ def joint_columns(robot: Robot, split: bool = False) -> JointColumns:
     Unsplit (g = k): S selects the actuated coordinates, bounds ``[tau_min, tau_max]``,
     ``to_tau`` the identity. ``split``: the generators of
     :func:`cablecap.multibody.joint_actuation` (sign e_j on [lo, hi], lo >= 0; an actuator
-    whose range holds 0 gives +e_j and -e_j), so that ``sum x = sum |tau|`` at an optimum.
-    A cable-only robot gets g = k = 0."""
+    whose range holds 0 gives +e_j and -e_j), so that ``sum x = sum |tau|`` at an optimum,
+    then one column e_j on (-inf, inf) per unbounded actuator (which no objective counts:
+    its row is met whatever the others do). A cable-only robot gets g = k = 0."""
     d = robot.dof
     acts = robot.joint_actuators
     if split:
         index = {act.coordinate: a for a, act in enumerate(acts)}
-        gens = joint_actuation(robot)
+        # (coordinate, sign, lower, upper) per column
+        gens = [tuple(gen) for gen in joint_actuation(robot)]
+        gens += [(j, 1.0, -np.inf, np.inf) for j in robot.unbounded_coordinates]
         cols = np.zeros((d, len(gens)))
         to_tau = np.zeros((len(acts), len(gens)))
-        for g, gen in enumerate(gens):
-            cols[gen.coordinate, g] = gen.sign
-            to_tau[index[gen.coordinate], g] = gen.sign
-        lo = np.array([gen.lower for gen in gens], dtype=float)
-        hi = np.array([gen.upper for gen in gens], dtype=float)
+        for g, (j, sign, _, _) in enumerate(gens):
+            cols[int(j), g] = sign
+            to_tau[index[int(j)], g] = sign
+        lo = np.array([gen[2] for gen in gens], dtype=float)
+        hi = np.array([gen[3] for gen in gens], dtype=float)
         return JointColumns(cols, lo, hi, to_tau)
     cols = np.zeros((d, len(acts)))
     for a, act in enumerate(acts):
@@ -75,6 +85,20 @@ def joint_columns(robot: Robot, split: bool = False) -> JointColumns:
     lo = np.array([act.tau_min for act in acts], dtype=float)
     hi = np.array([act.tau_max for act in acts], dtype=float)
     return JointColumns(cols, lo, hi, np.eye(len(acts)))
+
+
+def require_bounded(robot: Robot, what: str) -> None:
+    """Refuse a robot with unbounded joint actuators where ``what`` (a motion computed
+    from the zonotope W itself: its facets, an LP over its magnitudes) has no quotient
+    form yet, rather than return a number that ignores the free directions."""
+    free = robot.unbounded_coordinates
+    if free:
+        names = ", ".join(robot.coordinates[j] for j in free)
+        raise InputError(
+            f"{what}: {robot.name!r} has unbounded joint actuators on {names} (no tau_max), "
+            f"which {what} does not handle yet; give them bounds (tau_max=... to load(), "
+            "--tau-max on the command line)"
+        )
 
 
 def wrench_generators(
@@ -92,6 +116,21 @@ def wrench_generators(
     lo = np.concatenate([dyn.f_min, np.broadcast_to(joints.lower, (*lead, g))], axis=-1)
     hi = np.concatenate([dyn.f_max, np.broadcast_to(joints.upper, (*lead, g))], axis=-1)
     return gens, lo, hi
+
+
+def quotient_generators(
+    robot: Robot, joints: JointColumns, gens: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """W = Z + span(E_U) as the zonotope Z in the rows R the unbounded actuators leave
+    (:func:`wrench_generators`' ``gens (..., d, m + g)`` and bounds, ``joints`` as given
+    there): whether a wrench w lies in W is whether w_R lies in Z_R, and its distance to W
+    is w_R's to Z_R (deleting rows U is the orthogonal projection along span(E_U)).
+    Returns ``(gens (..., n, m + g'), lower, upper (..., m + g'), rows (d,) bool)``, the
+    free columns dropped; for a robot without unbounded actuators, the input and all rows."""
+    rows = np.ones(robot.dof, bool)
+    rows[list(robot.unbounded_coordinates)] = False
+    cols = np.concatenate([np.ones(robot.n_cables, bool), ~joints.free])
+    return gens[..., rows, :][..., cols], lower[..., cols], upper[..., cols], rows
 
 
 def needed_wrench(

@@ -70,10 +70,9 @@ class AccelSet(NamedTuple):
     reduced: Mat
 
 
-def free_coordinates(robot: Robot) -> tuple[list[int], list[int]]:
-    """The rows R the quotient keeps and the rows U it drops (the unbounded actuators')."""
-    free = robot.unbounded_coordinates
-    return [j for j in range(robot.dof) if j not in free], list(free)
+def kept_rows(robot: Robot) -> list[int]:
+    """The rows R the quotient keeps: every coordinate but the unbounded actuators' U."""
+    return [j for j in range(robot.dof) if j not in robot.unbounded_coordinates]
 
 
 def accel_set(robot: Robot, q: Array, qdot: Array | None = None) -> AccelSet:
@@ -141,7 +140,7 @@ def _quotient_set(robot: Robot, q: Array, qdot: Array | None) -> AccelSet:
     onto V^perp, as the wrench set's rows R mapped by Lq^-1 (module docstring). The arrays
     are formed whole (entries ``(m', B)`` per substitution, as the dense form does)."""
     qs = list(q)
-    keep = np.array(free_coordinates(robot)[0])
+    keep = np.array(kept_rows(robot))
     mass_a, grav_a = mass_and_gravity_array(robot, qs)
     _, jac_a = cable_jacobian_array(robot, qs)
     rhs_a = grav_a
@@ -180,7 +179,7 @@ def accel_map(robot: Robot, accel: AccelSet) -> Mat:
     (module docstring), whose columns U are 0."""
     if not accel.reduced:
         return s.cho_inverse(accel.cholesky)
-    keep, _ = free_coordinates(robot)
+    keep = kept_rows(robot)
     n = len(keep)
     inverse = s.transpose(
         [

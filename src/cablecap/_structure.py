@@ -19,7 +19,8 @@ that moving an anchor off a plane or changing a zero lower force bound reuses th
 Pulleys' locations and axes are structure because the wrapping geometry reads them as
 Python floats (:func:`cablecap.multibody.frames`), and joint actuators' bounds because their
 signs decide which generators the wrench set has
-(:func:`cablecap.multibody.joint_actuation`).
+(:func:`cablecap.multibody.joint_actuation`) and infinite ones which rows the quotient of
+:mod:`cablecap._acceleration_set` keeps.
 """
 
 from __future__ import annotations

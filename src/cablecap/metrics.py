@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 
 from . import _soa as s
 from . import bounds, interference, registry, sets
-from ._acceleration_set import AccelSet, accel_map, accel_set, free_coordinates, project
+from ._acceleration_set import AccelSet, accel_map, accel_set, kept_rows, project
 from ._batch import batched, check_q
 from ._errors import InputError
 from ._jax import float64
@@ -341,7 +341,7 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
         wrenches = wrenches + s.stack(mass_and_gravity(robot, qs)[1], like)[None]
     # W = Z + span(E_U): the free tau_U meet rows U whatever they are, so the margin is the
     # zonotope's in the other rows (deleting rows is the orthogonal projection here).
-    keep, _ = free_coordinates(robot)
+    keep = kept_rows(robot)
     if not keep:
         return jnp.full(like.shape, jnp.inf, like.dtype)
     return _general_distance(

@@ -151,6 +151,22 @@ def test_quotient_metrics_equal_the_projected_corner_hull(robot: Robot) -> None:
     assert np.any(got["seacm"] > 0) and np.any(got["seacm"] < 0)
 
 
+def test_every_coordinate_free() -> None:
+    """Every joint actuated and unbounded: A_a and W are everything (SEACM, ACM, margins
+    inf, WCW), kappa 0, and the tensions are the least forces, the actuators taking all."""
+    robot = bounded(hybrid(), ("carriage", "arm", "tip"), np.inf)
+    got = cablecap.evaluate(robot, POSES, ("seacm", "wcw", "kappa", "sw", "pcw"))
+    assert np.all(got["seacm"] == np.inf) and np.all(got["kappa"] == 0.0)
+    assert np.all(got["wcw"] == 1.0) and np.all(got["pcw"] == 1.0)
+    assert np.all(cablecap.acm(robot, POSES, POSES) == np.inf)
+    assert np.all(cablecap.capacity_margin(robot, POSES, cablecap.box([1.0] * 3)) == np.inf)
+    t = cablecap.tensions(robot, POSES, POSES, POSES)
+    assert t.feasible.all()
+    np.testing.assert_array_equal(t.forces, np.broadcast_to(robot.f_min, t.forces.shape))
+    made = -np.einsum("nmd,nm->nd", cablecap.dynamics(robot, POSES).L, t.forces) + t.tau
+    np.testing.assert_allclose(made, t.wrench, rtol=0, atol=1e-12)
+
+
 def test_huge_bounds_converge_to_the_unbounded_answers() -> None:
     """SEACM (with and without an external wrench bound), WCW, ACM, capacity margin and
     wrench feasibility of the robot whose carriage has bounds 1e6 and 1e8 equal the

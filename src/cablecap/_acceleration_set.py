@@ -55,9 +55,10 @@ class AccelSet(NamedTuple):
     centre : n entries, -M^-1 (C + G), projected by Q^T when k > 0.
     cholesky : d x d entries, the lower Cholesky factor of M.
     gravity : d entries, the gravity term G.
-    basis : n x d entries, Q^T, the projection onto V^perp (module docstring); empty (the
-        identity) when k = 0.
-    reduced : n x n entries, Lq, the lower Cholesky factor of (M^2)_RR; empty when k = 0.
+    basis : n x d entries, Q^T, the projection onto V^perp (module docstring); empty when
+        k = 0 (the identity) or n = 0.
+    reduced : n x n entries, Lq, the lower Cholesky factor of (M^2)_RR; empty when k = 0
+        or n = 0.
     """
 
     generators: Mat
@@ -140,7 +141,7 @@ def _quotient_set(robot: Robot, q: Array, qdot: Array | None) -> AccelSet:
     onto V^perp, as the wrench set's rows R mapped by Lq^-1 (module docstring). The arrays
     are formed whole (entries ``(m', B)`` per substitution, as the dense form does)."""
     qs = list(q)
-    keep = np.array(kept_rows(robot))
+    keep = np.array(kept_rows(robot), dtype=int)
     mass_a, grav_a = mass_and_gravity_array(robot, qs)
     _, jac_a = cable_jacobian_array(robot, qs)
     rhs_a = grav_a
@@ -177,7 +178,7 @@ def accel_map(robot: Robot, accel: AccelSet) -> Mat:
     """The map from a wrench to the acceleration it adds, in the set's n dimensions
     (n x d entries): M^-1, or, with unbounded joint actuators, Q^T M^-1 = Lq^-1 E_R^T
     (module docstring), whose columns U are 0."""
-    if not accel.reduced:
+    if not robot.unbounded_coordinates:
         return s.cho_inverse(accel.cholesky)
     keep = kept_rows(robot)
     n = len(keep)
@@ -194,11 +195,13 @@ def accel_map(robot: Robot, accel: AccelSet) -> Mat:
     return out
 
 
-def project(accel: AccelSet, points: Array) -> Array:
+def project(robot: Robot, accel: AccelSet, points: Array) -> Array:
     """Accelerations ``points (P, d, B)`` in the set's n dimensions: ``Q^T points``
     ``(P, n, B)`` with unbounded joint actuators, else as given."""
-    if not accel.basis:
+    if not robot.unbounded_coordinates:
         return points
+    if not accel.basis:  # n = 0
+        return points[:, :0]
     like = points[0, 0]
     basis = s.stack_mat(accel.basis, like)  # (n, d, B)
     return jnp.einsum("ad...,pd...->pa...", basis, points)

@@ -113,7 +113,15 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     d, m = len(gens), len(gens[0]) if gens else 0
     if d == 0:  # every coordinate has an unbounded actuator: A_a is all of R^d
         inf = jnp.full(like.shape, jnp.inf, like.dtype)
-        return {"trusted": jnp.ones(like.shape, bool), "seacm": inf, "wcw": jnp.ones_like(inf)}
+        return {
+            "gens": jnp.zeros((0, len(lo), *like.shape), like.dtype),
+            "lo": jnp.stack(lo),
+            "hi": jnp.stack(hi),
+            "centre": jnp.zeros((0, *like.shape), like.dtype),
+            "trusted": jnp.ones(like.shape, bool),
+            "seacm": inf,
+            "wcw": jnp.ones_like(inf),
+        }
     centre = [s.as_array(c, like) for c in accel.centre]
     out = _set_arrays(q, accel)
     undefined = functools.reduce(
@@ -315,7 +323,7 @@ def _acm_kernel(robot: Robot, q: Array, *rest: Any) -> Array:
         _first(jnp.stack(lo)),
         _first(jnp.stack(hi)),
         _first(s.stack(centre, like)),
-        _first(project(accel, desired)),  # a cylinder's distances live in V^perp
+        _first(project(robot, accel, desired)),  # a cylinder's distances live in V^perp
         shrink,
     )
 

@@ -200,7 +200,9 @@ def _solve_numpy(
     x_r = np.full((w.shape[0], int((~free).sum())), np.nan)
     # A zero-length cable has no direction (NaN row of L): its pose has no forces.
     ok = np.isfinite(a).all(axis=(1, 2)) & np.isfinite(lo_r).all(-1) & np.isfinite(hi_r).all(-1)
-    if ok.any():
+    if ok.any() and not rows.any():  # every row free: each objective's least is 0 clipped
+        x_r[ok] = np.clip(0.0, lo_r[ok], hi_r[ok])
+    elif ok.any():
         x_r[ok] = SOLVERS[method](a_r[ok], w_r[ok], lo_r[ok], hi_r[ok])
     x_r, feasible, residual = accept(a_r, w_r, lo_r, hi_r, x_r)
     x = np.full((w.shape[0], m + g), np.nan)

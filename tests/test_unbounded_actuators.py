@@ -234,10 +234,10 @@ def test_tensions_solve_the_other_rows_and_tau_follows(method: str) -> None:
             assert np.sum(x[:3] ** 2) + got.tau[k, 1] ** 2 <= other + 1e-9
 
 
-def test_time_optimal_and_simulate_converge_braking_refuses() -> None:
-    """time_optimal and simulate (which work in the rows the free actuators leave) equal
-    the huge-bound robot's; braking, which has no quotient form, refuses naming the robot
-    and the coordinate."""
+def test_time_optimal_simulate_and_braking_converge() -> None:
+    """time_optimal, simulate and braking_speed (which work in the rows the free actuators
+    leave) equal the huge-bound robot's; the braking check's line drive, which has no
+    quotient form, refuses naming the robot and the coordinate."""
     path = np.array([[-0.3, 0.25, -0.25], [0.0, 0.35, -0.35], [0.3, 0.25, -0.25]])
     huge = bounded(hybrid(), ("carriage",), 1e8)
     got = cablecap.time_optimal(FREE_CARRIAGE, path, 41, with_forces=False)
@@ -253,8 +253,14 @@ def test_time_optimal_and_simulate_converge_braking_refuses() -> None:
     ref = cablecap.simulate(huge, q0, v0, 0.02, 4, desired)
     np.testing.assert_allclose(sim.q, ref.q, rtol=0, atol=1e-7)
     np.testing.assert_allclose(sim.residual, ref.residual, rtol=0, atol=1e-6)
-    with pytest.raises(InputError, match=r"braking_speed: 'hybrid planar' .* on x1 \(no tau_max"):
-        cablecap.braking_speed(FREE_CARRIAGE, POSES[0])
+    dirs = cablecap.braking_directions(3, 8)
+    brake = cablecap.braking_speed(FREE_CARRIAGE, POSES[:2], dirs)
+    # 1e4, not more: the bounded robot's feasibility tolerance grows with its bounds
+    capped = cablecap.braking_speed(bounded(hybrid(), ("carriage",), 1e4), POSES[:2], dirs)
+    np.testing.assert_allclose(brake.speed, capped.speed, rtol=1e-6)
+    assert np.all(np.isfinite(brake.speed)) and np.any(brake.speed > 0)
+    with pytest.raises(InputError, match=r"check_braking: 'hybrid planar' .* on x1 \(no tau"):
+        cablecap.check_braking(FREE_CARRIAGE, POSES[0], dirs[:1], speed=0.1)
 
 
 @pytest.mark.skipif(not FASTKIT.is_file(), reason=f"no {FASTKIT}")

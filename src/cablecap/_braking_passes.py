@@ -22,11 +22,13 @@ ROUNDING = 1e-7
 
 class Points(NamedTuple):
     """What the phase plane needs at a batch of points ``(...)`` along the lines: the facets
-    of W (normals ``(..., F, d)``, offsets and valid ``(..., F)``), M ``(..., d, d)``, the
-    Christoffel symbols N ``(..., d, d, d)``, G + w_ext ``(..., d)``, the feasibility
+    of W (normals ``(..., F, n)``, offsets and valid ``(..., F)``), M ``(..., n, d)``, the
+    Christoffel symbols N ``(..., n, d, d)``, G + w_ext ``(..., n)``, the feasibility
     tolerance ``(...)`` (``braking.FEASIBILITY_RTOL`` times W's size; -inf where W is
     undefined) and whether W is undefined there (``bad (...)``: a cable without
-    direction)."""
+    direction). n = d but for a robot with unbounded joint actuators, whose rows U the
+    free actuators meet (:func:`cablecap.tension_distribution.quotient_generators`): then
+    the rows R of M, N and G, and W's facets in those rows."""
 
     normals: Any
     offsets: Any
@@ -47,7 +49,7 @@ def facet_rows(pts: Points, u: Any) -> tuple[Rows, Any]:
     lead = pts.offsets.shape[:-1]
     flat = [(-1, *x.shape[len(lead) :]) for x in (pts.normals, pts.offsets, pts.valid)]
     hrep = Facets(*(x.reshape(f) for x, f in zip(pts[:3], flat, strict=True)))
-    d = u.shape[-1]
+    d = wa.shape[-1]  # the rows of W (d, or those unbounded actuators leave)
     rows = point_rows(hrep, wa.reshape(-1, d), wb.reshape(-1, d), pts.load.reshape(-1, d))
     rows = Rows(*(r.reshape(*lead, *r.shape[1:]) for r in rows))
     keep = ~pts.bad[..., None, None]
@@ -130,7 +132,7 @@ def passes(robot: Robot, *arrays: Any) -> Stop:
     *fields, u, h, columns = arrays
     pts = Points(*(jnp.moveaxis(x, -1, 0) for x in fields))
     points = pts.offsets.shape[1]
-    rows, held = facet_rows(pts, jnp.broadcast_to(u.T[:, None, :], pts.load.shape))
+    rows, held = facet_rows(pts, jnp.broadcast_to(u.T[:, None, :], (*pts.load.shape[:-1], len(u))))
     # (steps, 2, R, lines): W at the start of each step beside W at its end, with the
     # end's u-coefficient a + h b (x_i+1 = x_i + h u there).
     pick = np.asarray(columns)

@@ -97,7 +97,12 @@ from ._jax import float64
 from ._phase_plane import u_range, wrench_facets, x_range
 from .model import Robot
 from .multibody import dynamics
-from .tension_distribution import joint_columns, require_bounded, tensions, wrench_generators
+from .tension_distribution import (
+    joint_columns,
+    quotient_generators,
+    tensions,
+    wrench_generators,
+)
 
 __all__ = [
     "DIRECTIONS",
@@ -314,7 +319,10 @@ def _points(lines: _Lines, index: np.ndarray, s: np.ndarray) -> bp.Points:
     at distances ``s (n,)`` along their lines, from the compiled dynamics and facets."""
     q = lines.q[index] + s[:, None] * lines.u[index]
     dyn = dynamics(lines.robot, q)
-    gens, lo, hi = wrench_generators(dyn, joint_columns(lines.robot))
+    joints = joint_columns(lines.robot)
+    # Unbounded joint actuators meet their rows whatever the motion needs: the phase plane
+    # is that of the other rows R (W = Z + span(E_U), quotient_generators).
+    gens, lo, hi, rows = quotient_generators(lines.robot, joints, *wrench_generators(dyn, joints))
     # A cable without direction (zero length, an undefined pulley): no wrench set there.
     # Its rows are made infeasible (0 u + 0 x <= -1) in bp.facet_rows, so no motion passes.
     bad = ~np.all(np.isfinite(gens), axis=(-2, -1)) | ~np.all(np.isfinite(dyn.G), axis=-1)
@@ -324,8 +332,9 @@ def _points(lines: _Lines, index: np.ndarray, s: np.ndarray) -> bp.Points:
     hrep = wrench_facets(gens, lo, hi, block)
     size = np.sum(np.linalg.norm(gens, axis=-2) * np.maximum(np.abs(lo), np.abs(hi)), axis=-1)
     tol = np.where(bad, -np.inf, FEASIBILITY_RTOL * size)
+    load = (dyn.G + lines.w_ext)[:, rows]
     return bp.Points(
-        hrep.normals, hrep.offsets, hrep.valid, dyn.M, dyn.N, dyn.G + lines.w_ext, tol, bad
+        hrep.normals, hrep.offsets, hrep.valid, dyn.M[:, rows], dyn.N[:, rows], load, tol, bad
     )
 
 
@@ -386,7 +395,7 @@ def _solve(lines: _Lines, n: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.
         pts = _points(lines, np.repeat(todo, n + 1), s.reshape(-1))
         pts = bp.Points(*(x.reshape(todo.size, n + 1, *x.shape[1:]) for x in pts))
         h = 2.0 * horizon[todo] / n
-        columns = bp.columns(pts.valid, lines.u.shape[1])
+        columns = bp.columns(pts.valid, pts.load.shape[-1])  # W's dimension, rows R
         got = batched(
             lines.robot,
             bp.passes,
@@ -445,6 +454,10 @@ def braking_speed(
 ) -> BrakingSpeed:
     """The largest speed at which the robot can still come to rest along each direction.
 
+    On a robot with unbounded joint actuators the phase plane is that of the rows their
+    coordinates leave (the free actuators meet their own rows whatever the line needs):
+    the same speeds as with bounds too large to bind.
+
     Parameters
     ----------
     robot : the robot.
@@ -466,7 +479,6 @@ def braking_speed(
     ------
     InputError : on a malformed q, directions, bounds, w_ext or n.
     """
-    require_bounded(robot, "braking_speed")
     qa = check_q(robot, q)
     u = _directions(robot, directions)
     low, high = _bounds(robot, bounds)

@@ -33,6 +33,7 @@ from .braking import BrakingSpeed, braking_directions, braking_speed
 from .controllable_speed import box_extreme, grid_axes, mcs_steps
 from .model import Robot
 from .simulation import simulate
+from .tension_distribution import require_bounded
 
 #: A braking step counts as produced when its wrench residual is below this fraction of
 #: the wrench needed (bounded least squares stops at ~1e-10 relative).
@@ -463,7 +464,13 @@ def check_braking(
     Returns
     -------
     BrakingValidation. Pairs whose certified speed is 0, NaN or inf are skipped.
+
+    Raises
+    ------
+    InputError : bad arguments, or a robot with unbounded joint actuators, which the LP of
+        the line drive does not handle.
     """
+    require_bounded(robot, "check_braking")
     qa = check_q(robot, q)
     d = robot.dof
     if qa.ndim != 2:

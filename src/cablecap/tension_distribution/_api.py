@@ -14,7 +14,7 @@ from .._errors import InputError
 from .._jax import float64
 from ..model import Robot
 from ._compiled import closed_last, faces_fused, faces_last, is_fused
-from ._hybrid import JointColumns, actuator_names, joint_columns
+from ._hybrid import JointColumns, actuator_names, joint_columns, quotient_generators
 from ._numpy import SOLVERS, accept, problem_last
 
 #: The methods, by name.
@@ -193,10 +193,8 @@ def _solve_numpy(
     # Unbounded actuators (columns e_j on (-inf, inf)) meet their rows U whatever the other
     # unknowns are: solve the rows R with the bounded columns, then tau_U from rows U.
     free = np.concatenate([np.zeros(m, bool), joints.free])
-    rows = np.ones(d, bool)
-    rows[list(robot.unbounded_coordinates)] = False
-    a_r, w_r = a[:, rows][:, :, ~free], w[:, rows]
-    lo_r, hi_r = lo[:, ~free], hi[:, ~free]
+    a_r, lo_r, hi_r, rows = quotient_generators(robot, joints, a, lo, hi)
+    w_r = w[:, rows]
     x_r = np.full((w.shape[0], int((~free).sum())), np.nan)
     # A zero-length cable has no direction (NaN row of L): its pose has no forces.
     ok = np.isfinite(a).all(axis=(1, 2)) & np.isfinite(lo_r).all(-1) & np.isfinite(hi_r).all(-1)

@@ -30,6 +30,7 @@ from typer.testing import CliRunner
 
 import cablecap
 from cablecap import InputError, Link, ModelError, Robot
+from cablecap import design as dsn
 from cablecap.caspr import initial_pose
 from cablecap.cli import app, load_model
 from cablecap.modelfile import load, save
@@ -280,3 +281,22 @@ def test_caspr_hybrid_quotient_and_huge_bounds() -> None:
     capped = cablecap.evaluate(huge, q, ("seacm", "wcw"))
     np.testing.assert_allclose(capped["seacm"], got["seacm"], rtol=1e-7, atol=1e-7)
     np.testing.assert_array_equal(capped["wcw"], got["wcw"])
+
+
+@pytest.mark.parametrize("robot", [FREE_CARRIAGE, hybrid()], ids=["unbounded", "bounded"])
+def test_design_metrics_equal_the_metrics(robot: Robot) -> None:
+    """The design's differentiable metrics (:func:`cablecap.design.metric`, at the robot's
+    own numbers) on a hybrid robot: SEACM, kappa and the capacity margin equal the
+    metrics' (the capacity margin with the joint actuators, in the rows the unbounded ones
+    leave)."""
+    wrenches = cablecap.box([1.0, 0.5, 0.2])
+    d = dsn.design(robot, {"force-max": 10.0})
+    got = {
+        name: np.asarray(dsn.metric(d, d.x0, POSES, name=name, desired_wrenches=w))
+        for name, w in (("seacm", None), ("kappa", None), ("capacity_margin", wrenches))
+    }
+    want = cablecap.evaluate(robot, POSES, ("seacm", "kappa"))
+    np.testing.assert_allclose(got["seacm"], want["seacm"], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(got["kappa"], want["kappa"], rtol=1e-9)
+    margin = cablecap.capacity_margin(robot, POSES, wrenches)
+    np.testing.assert_allclose(got["capacity_margin"], margin, rtol=1e-9, atol=1e-9)

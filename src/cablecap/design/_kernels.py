@@ -13,13 +13,13 @@ import numpy as np
 
 from .. import _soa as s
 from .. import sets
-from .._acceleration_set import accel_map, accel_set
+from .._acceleration_set import accel_map, accel_set, kept_rows
 from .._errors import InputError
 from .._jax import float64
 from .._soa import Mat
 from ..metrics import kappa_kernel
 from ..model import Robot
-from ..multibody import cable_jacobian, force_bounds, mass_and_gravity
+from ..multibody import cable_jacobian, force_bounds, joint_actuation, mass_and_gravity
 from ._params import Design
 
 Array = jax.Array
@@ -75,13 +75,23 @@ def _seacm_facets(robot: Robot, q: Array) -> tuple[Array, Array]:
 
 def _capacity_facets(robot: Robot, q: Array, wrenches: Array) -> tuple[Array, Array]:
     """Slack of every desired wrench vertex ``wrenches (P, d)`` to every facet of
-    W_a(q) = {-L^T f} (eq. 3), as :func:`cablecap.metrics.capacity_margin` (eq. 5):
-    ``(B, 2C P)``."""
+    W_a(q) = {-L^T f + S tau} (eq. 3, a hybrid robot's joint actuators beside the cables),
+    as :func:`cablecap.metrics.capacity_margin` (eq. 5): ``(B, 2C P)``; with unbounded
+    joint actuators, in the rows R they leave (as there)."""
     qs = list(q)
     like = qs[0]
     _, jac = cable_jacobian(robot, qs)
     lo, hi = force_bounds(robot, qs)
     gens = -jnp.swapaxes(batch_first(s.stack_mat(jac, like)), -1, -2)  # (B, d, m)
+    actuators = joint_actuation(robot)
+    if actuators:
+        units = np.zeros((robot.dof, len(actuators)))
+        for c, gen in enumerate(actuators):
+            units[gen.coordinate, c] = gen.sign
+            lo, hi = [*lo, s.as_array(gen.lower, like)], [*hi, s.as_array(gen.upper, like)]
+        gens = jnp.concatenate([gens, jnp.broadcast_to(units, (gens.shape[0], *units.shape))], -1)
+    keep = np.array(kept_rows(robot), dtype=int)
+    gens, wrenches = gens[:, keep], wrenches[:, keep]
     low, high = batch_first(jnp.stack(lo)), batch_first(jnp.stack(hi))
     normals, valid = sets.cross_normals(gens * (high - low)[:, None, :], sets.DEFAULT_RTOL)
     points = jnp.broadcast_to(wrenches, (gens.shape[0], *wrenches.shape))

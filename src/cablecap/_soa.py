@@ -119,7 +119,10 @@ def as_array(x: Scalar, like: jax.Array) -> jax.Array:
 
 
 def stack(entries: Sequence[Scalar], like: jax.Array) -> jax.Array:
-    """Entries stacked on a new leading axis: shape ``(len(entries), *like.shape)``."""
+    """Entries stacked on a new leading axis: shape ``(len(entries), *like.shape)`` (also
+    for none: a robot without cables has ``(0, *like.shape)`` cable arrays)."""
+    if not entries:
+        return jnp.zeros((0, *like.shape), like.dtype)
     return jnp.stack([as_array(e, like) for e in entries])
 
 

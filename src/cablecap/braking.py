@@ -509,6 +509,10 @@ def braking_speed(
     n = int(n)
     lead = qa.shape[:-1]
     k = u.shape[0]
+    if len(robot.unbounded_coordinates) == d:
+        # Every coordinate has an unbounded actuator: the robot stops at once from any speed.
+        inf = np.full((*lead, k), np.inf)
+        return BrakingSpeed(inf, np.zeros((*lead, k)), u, None, None)
     flat = qa.reshape(-1, d)
     total = flat.shape[0] * k
     speed, dist = np.zeros(total), np.zeros(total)

@@ -31,21 +31,13 @@ from numpy.typing import ArrayLike
 
 from . import _soa as s
 from . import bounds, interference, registry, sets
+from . import multibody as mb
 from ._acceleration_set import AccelSet, accel_map, accel_set, kept_rows, project
 from ._batch import batched, check_q
 from ._errors import InputError
 from ._jax import float64
 from ._soa import Mat, Scalar, Vec
 from .model import Robot
-from .multibody import (
-    cable_jacobian,
-    christoffel,
-    christoffel_array,
-    force_bounds,
-    is_dense,
-    joint_actuation,
-    mass_and_gravity,
-)
 
 Array = jax.Array
 
@@ -98,8 +90,8 @@ def _set_arrays(q: Array, accel: AccelSet) -> dict[str, Array]:
     like = q[0]
     return {
         "gens": s.stack_mat(accel.generators, like),
-        "lo": jnp.stack(accel.lower),
-        "hi": jnp.stack(accel.upper),
+        "lo": s.stack(accel.lower, like),
+        "hi": s.stack(accel.upper, like),
         "centre": jnp.stack([s.as_array(c, like) for c in accel.centre]),
     }
 
@@ -115,8 +107,8 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
         inf = jnp.full(like.shape, jnp.inf, like.dtype)
         return {
             "gens": jnp.zeros((0, len(lo), *like.shape), like.dtype),
-            "lo": jnp.stack(lo),
-            "hi": jnp.stack(hi),
+            "lo": s.stack(lo, like),
+            "hi": s.stack(hi, like),
             "centre": jnp.zeros((0, *like.shape), like.dtype),
             "trusted": jnp.ones(like.shape, bool),
             "seacm": inf,
@@ -135,7 +127,7 @@ def _set_metrics(robot: Robot, q: Array, accel: AccelSet) -> dict[str, Array]:
     extents = [[s.mul(g, r) for g, r in zip(row, ranges, strict=True)] for row in gens]
     # Not normalized: sets of extreme scale come back untrusted, for _patch_untrusted.
     rows = s.barrier(
-        sets.householder_facets(extents, sets.DEFAULT_RTOL, normalize=False, lapack=is_dense(d))
+        sets.householder_facets(extents, sets.DEFAULT_RTOL, normalize=False, lapack=mb.is_dense(d))
     )
     # The set is c0 + sum_i [0, x_i] with c0 = c + G f_min: its support along n is
     # h(n) = n.c0 + sum_i max(0, n.x_i).
@@ -180,9 +172,9 @@ def kappa_kernel(
     d, rows = robot.dof, len(to_accel)
     if rows == 0:  # every coordinate free: nothing for the Coriolis term to spoil
         return jnp.zeros_like(like)
-    if is_dense(d):
+    if mb.is_dense(d):
         return _kappa_dense(robot, qs, to_accel)
-    n = christoffel(robot, qs)
+    n = mb.christoffel(robot, qs)
     p = [
         [
             [s.total([s.mul(to_accel[i][j], n[j][a][b]) for j in range(d)]) for b in range(d)]
@@ -212,7 +204,7 @@ def _kappa_dense(robot: Robot, qs: list[Array], to_accel: Mat) -> Array:
     ``eigvalsh`` (LAPACK; jaxlib >= 0.11.1 runs it safely from many threads): the unrolled
     Householder bisection grows as d^3 per matrix."""
     m_inv = s.stack_mat(to_accel, qs[0])  # (rows, d, B), row i of M^-1 (or Q^T M^-1)
-    p = jnp.einsum("ij...,jab...->...iab", m_inv, christoffel_array(robot, qs))
+    p = jnp.einsum("ij...,jab...->...iab", m_inv, mb.christoffel_array(robot, qs))
     sig = jnp.max(jnp.abs(jnp.linalg.eigvalsh(p)), axis=-1)  # (B, d)
     return jnp.sqrt(jnp.sum(sig * sig, axis=-1))
 
@@ -320,8 +312,8 @@ def _acm_kernel(robot: Robot, q: Array, *rest: Any) -> Array:
         return jnp.full(like.shape, jnp.inf, like.dtype)
     return _general_distance(
         _first(s.stack_mat(gens, like)),
-        _first(jnp.stack(lo)),
-        _first(jnp.stack(hi)),
+        _first(s.stack(lo, like)),
+        _first(s.stack(hi, like)),
         _first(s.stack(centre, like)),
         _first(project(robot, accel, desired)),  # a cylinder's distances live in V^perp
         shrink,
@@ -333,10 +325,10 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
     ``(P, d, B)``; with gravity, of G(q) + W_d (eq. 4 at rest)."""
     qs = list(q)
     like = qs[0]
-    _, jac = cable_jacobian(robot, qs)
-    lo, hi = force_bounds(robot, qs)
+    _, jac = mb.cable_jacobian(robot, qs)
+    lo, hi = mb.force_bounds(robot, qs)
     gens = -jnp.swapaxes(s.stack_mat(jac, like), 0, 1)  # (d, m, B)
-    actuators = joint_actuation(robot)
+    actuators = mb.joint_actuation(robot)
     if actuators:  # a hybrid robot: W = {-L^T f + S tau}
         units = np.zeros((robot.dof, len(actuators)))
         for k, gen in enumerate(actuators):
@@ -346,7 +338,7 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
             [gens, jnp.broadcast_to(units[..., None], (*units.shape, like.shape[-1]))], axis=1
         )
     if with_gravity:
-        wrenches = wrenches + s.stack(mass_and_gravity(robot, qs)[1], like)[None]
+        wrenches = wrenches + s.stack(mb.mass_and_gravity(robot, qs)[1], like)[None]
     # W = Z + span(E_U): the free tau_U meet rows U whatever they are, so the margin is the
     # zonotope's in the other rows (deleting rows is the orthogonal projection here).
     keep = kept_rows(robot)
@@ -354,8 +346,8 @@ def _capacity_kernel(robot: Robot, q: Array, wrenches: Array, with_gravity: bool
         return jnp.full(like.shape, jnp.inf, like.dtype)
     return _general_distance(
         _first(gens[np.array(keep)]),
-        _first(jnp.stack(lo)),
-        _first(jnp.stack(hi)),
+        _first(s.stack(lo, like)),
+        _first(s.stack(hi, like)),
         jnp.zeros((like.shape[-1], len(keep)), like.dtype),
         _first(wrenches[:, np.array(keep)]),
         None,

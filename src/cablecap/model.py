@@ -115,7 +115,9 @@ class Link:
                 stacklevel=3,
             )
         object.__setattr__(self, "inertia", tuple(tuple(float(v) for v in r) for r in inertia))
-        for name in ("q_min", "q_max"):
+        if (self.tau_min is None) != (self.tau_max is None):
+            raise ModelError(f"{what}: an actuated joint needs both tau_min and tau_max")
+        for name in ("q_min", "q_max", "tau_min", "tau_max"):
             lim = getattr(self, name)
             if lim is not None:
                 arr = np.atleast_1d(np.asarray(lim, dtype=float))
@@ -125,15 +127,6 @@ class Link:
         if self.q_min is not None and self.q_max is not None:
             if any(lo > hi for lo, hi in zip(self.q_min, self.q_max, strict=True)):
                 raise ModelError(f"{what}: q_min {self.q_min} exceeds q_max {self.q_max}")
-        if (self.tau_min is None) != (self.tau_max is None):
-            raise ModelError(f"{what}: an actuated joint needs both tau_min and tau_max")
-        for name in ("tau_min", "tau_max"):
-            lim = getattr(self, name)
-            if lim is not None:
-                arr = np.atleast_1d(np.asarray(lim, dtype=float))
-                if arr.shape != (jt.dof,) or np.any(np.isnan(arr)):
-                    raise ModelError(f"{what}: {name} needs {jt.dof} numbers, got {lim!r}")
-                object.__setattr__(self, name, tuple(float(v) for v in arr))
         if self.tau_min is not None and self.tau_max is not None:
             for k, (lo, hi) in enumerate(zip(self.tau_min, self.tau_max, strict=True)):
                 # Unbounded is the whole line (-inf, inf): a half-line would add a cone, not
@@ -343,7 +336,8 @@ class Robot:
     ----------
     name : the robot's name.
     links : the links, numbered 1..n in this order (0 is the base).
-    cables : the cables, in order (cable i is row i of the Jacobian L).
+    cables : the cables, in order (cable i is row i of the Jacobian L); none for a robot
+        moved by its joint actuators alone (a CASPR set without cables).
     gravity : gravity vector in the world frame, m/s^2.
     force_bounds : optional function ``q (d,) -> (f_min (m,), f_max (m,))`` written with
         ``jax.numpy``, for pose-dependent bounds; overrides the cables' constants.
@@ -371,8 +365,6 @@ class Robot:
         links, cables = tuple(self.links), tuple(self.cables)
         if not links:
             raise ModelError(f"robot {self.name!r}: needs at least one link")
-        if not cables:
-            raise ModelError(f"robot {self.name!r}: needs at least one cable")
         for k, lk in enumerate(links, start=1):
             if not isinstance(lk, Link):
                 raise ModelError(f"robot {self.name!r}: link {k} is not a Link: {lk!r}")

@@ -108,7 +108,8 @@ _TOP_KEYS = (
     "springs",
     "obstacles",
 )
-_TOP_REQUIRED = ("name", "gravity", "links", "cables")
+#: A robot moved by its joint actuators alone has no ``[[cables]]`` tables.
+_TOP_REQUIRED = ("name", "gravity", "links")
 _LINK_KEYS = (
     "name",
     "joint",
@@ -388,7 +389,10 @@ class _Reader:
         )
         cables = tuple(
             self.cable(t, k)
-            for k, t in enumerate(self.array_of_tables(top["cables"], "cables"), start=1)
+            for k, t in enumerate(
+                self.array_of_tables(top["cables"], "cables") if "cables" in top else [],
+                start=1,
+            )
         )
         springs = tuple(
             self.spring(t, k)
@@ -596,7 +600,8 @@ def _document(robot: Robot) -> dict[str, Any]:
             }
         ct["attachments"] = atts
         cables.append(ct)
-    doc["cables"] = cables
+    if cables:
+        doc["cables"] = cables
     if robot.springs:
         doc["springs"] = [
             {
@@ -648,7 +653,7 @@ def dumps(robot: Robot) -> str:
                 out.append(f"{key} = {_arr(v)}\n")
             else:
                 out.append(f"{key} = {_lit(v)}\n")
-    for c in doc["cables"]:
+    for c in doc.get("cables", []):
         out.append("\n[[cables]]\n")
         out.append(f"name = {_lit(c['name'])}\n")
         out.append(f"f_min = {_lit(c['f_min'])}\n")

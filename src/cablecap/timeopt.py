@@ -285,6 +285,12 @@ def time_optimal(
     if ext.shape != (robot.dof,) or not np.all(np.isfinite(ext)):
         raise InputError(f"time_optimal: w_ext must be a finite ({robot.dof},) wrench")
 
+    if len(robot.unbounded_coordinates) == robot.dof:
+        raise InputError(
+            f"time_optimal: every coordinate of {robot.name!r} has an unbounded joint "
+            "actuator, so nothing bounds the motion (no time-optimal one): bound them "
+            "(tau_max=... / --tau-max)"
+        )
     dyn = dynamics(robot, q_u)
     # w = a u + b x + c: C(q, q' sd) = sd^2 C(q, q') (the Christoffel form is quadratic).
     wa = np.einsum("nij,nj->ni", dyn.M, dq)

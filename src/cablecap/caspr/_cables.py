@@ -87,8 +87,6 @@ def read_cables(
             count, before = simplified.get(el.tag, (0, set()))
             simplified[el.tag] = (count + 1, before | ignored)
         cables.append(cable)
-    if not cables:
-        raise doc.error(set_el, f"cable set {set_id!r} holds no cable")
     screws = set_el.findall("*/attachments/screw_base_rotating_pulley")
     if screws:
         # A screw drum moves its outlet (and the pulley) along winch_vector by one groove

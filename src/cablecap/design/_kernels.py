@@ -68,7 +68,7 @@ def _seacm_facets(robot: Robot, q: Array) -> tuple[Array, Array]:
     gens, lo, hi, centre = accel.generators, accel.lower, accel.upper, accel.centre
     like = q[0]
     g = batch_first(s.stack_mat(gens, like))  # (B, d, m)
-    low, high = batch_first(jnp.stack(lo)), batch_first(jnp.stack(hi))
+    low, high = batch_first(s.stack(lo, like)), batch_first(s.stack(hi, like))
     c = batch_first(s.stack(centre, like))
     normals, valid = sets.cross_normals(g * (high - low)[:, None, :], sets.DEFAULT_RTOL)
     return _facet_slacks(normals, valid, g, low, high, c, None)
@@ -93,7 +93,7 @@ def _capacity_facets(robot: Robot, q: Array, wrenches: Array) -> tuple[Array, Ar
         gens = jnp.concatenate([gens, jnp.broadcast_to(units, (gens.shape[0], *units.shape))], -1)
     keep = np.array(kept_rows(robot), dtype=int)
     gens, wrenches = gens[:, keep], wrenches[:, keep]
-    low, high = batch_first(jnp.stack(lo)), batch_first(jnp.stack(hi))
+    low, high = batch_first(s.stack(lo, like)), batch_first(s.stack(hi, like))
     normals, valid = sets.cross_normals(gens * (high - low)[:, None, :], sets.DEFAULT_RTOL)
     points = jnp.broadcast_to(wrenches, (gens.shape[0], *wrenches.shape))
     centre = jnp.zeros(gens.shape[:-1], gens.dtype)

@@ -109,6 +109,29 @@ def _triangle_rows(d: Design, lower: np.ndarray, upper: np.ndarray) -> np.ndarra
     return np.array(rows).reshape(-1, d.size)
 
 
+type ValuesAndJacobian = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def _last_x(fn: ValuesAndJacobian) -> ValuesAndJacobian:
+    """``fn`` remembered at the last x: SLSQP asks for a constraint's values and for its
+    Jacobian separately, at the same x."""
+    last: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def call(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = np.asarray(x, dtype=float).tobytes()
+        if key not in last:
+            last.clear()
+            last[key] = fn(x)
+        return last[key]
+
+    return call
+
+
+def _at_least(fn: ValuesAndJacobian, floor: float) -> dict[str, Any]:
+    """SLSQP's inequality ``fn(x)[0] >= floor`` (one per value), Jacobian ``fn(x)[1]``."""
+    return {"type": "ineq", "fun": lambda x: fn(x)[0] - floor, "jac": lambda x: fn(x)[1]}
+
+
 def optimize(
     obj: RegionObjective,
     x0: object = None,
@@ -194,44 +217,19 @@ def optimize(
         checks.append(lambda x: d.inertia_violation(x) <= INERTIA_RTOL)
     if min_cable_length is not None:
         shortest = float(min_cable_length)
-        last: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-        def lengths(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            # SLSQP asks for the values and the Jacobian separately, at the same x.
-            key = np.asarray(x, dtype=float).tobytes()
-            if key not in last:
-                last.clear()
-                last[key] = obj.shortest_cables(x)
-            return last[key]
-
-        constraints.append(
-            {
-                "type": "ineq",
-                "fun": lambda x: lengths(x)[0] - shortest,
-                "jac": lambda x: lengths(x)[1],
-            }
-        )
+        lengths = _last_x(obj.shortest_cables)
+        constraints.append(_at_least(lengths, shortest))
         checks.append(lambda x: bool(lengths(x)[0].min() >= shortest * (1 - FEASIBILITY_RTOL)))
     clearance_before = None
     if min_clearance is not None:
         limit = float(min_clearance)
-        near: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-        def clear(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            key = np.asarray(x, dtype=float).tobytes()
-            if key not in near:
-                near.clear()
-                near[key] = obj.least_clearances(x)
-            return near[key]
-
+        clear = _last_x(obj.least_clearances)
         if not clear(start)[0].size:
             raise InputError(
                 f"min_clearance: robot {d.robot.name!r} has no pairs that can interfere"
             )
         clearance_before = float(clear(start)[0].min())
-        constraints.append(
-            {"type": "ineq", "fun": lambda x: clear(x)[0] - limit, "jac": lambda x: clear(x)[1]}
-        )
+        constraints.append(_at_least(clear, limit))
         checks.append(lambda x: bool(clear(x)[0].min() >= limit - CLEARANCE_TOLERANCE))
     history: list[Step] = []
     best = (-math.inf, start)

@@ -55,6 +55,8 @@ def cable_jacobian_array(robot: Robot, qs: Sequence[Array]) -> tuple[Array, Arra
     """:func:`cable_jacobian` as arrays, lengths ``(m, B)`` and L ``(m, d, B)``: in the dense
     form (:data:`DENSE_DOF`), the segments' Jacobian summed per cable by one einsum."""
     like = qs[0]
+    if not robot.cables:  # a robot of joint actuators only (a CASPR set without cables)
+        return s.stack([], like), jnp.zeros((0, len(qs), *like.shape), like.dtype)
     if not is_dense(len(qs)):
         lengths, rows = cable_jacobian(robot, qs)
         return s.stack(lengths, like), s.stack_mat(rows, like)

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -79,8 +78,8 @@ def _dynamics_last(robot: Robot, q: Array, with_n: bool = True) -> dict[str, Arr
     lengths, jac = cable_jacobian_array(robot, qs)
     lo, hi = force_bounds(robot, qs)
     out = {
-        "f_min": jnp.stack(lo),
-        "f_max": jnp.stack(hi),
+        "f_min": s.stack(lo, like),
+        "f_max": s.stack(hi, like),
         "M": mass_a,
         "G": grav_a,
         "L": jac,

@@ -274,7 +274,7 @@ def faces_last(
     f0 = s.stack([s.dot([row[c] for row in a], y0) for c in range(m)], like)  # (m, B)
     b = s.stack_mat(rows, like)  # (d, m, B)
     proj = jnp.eye(m)[:, :, None] - jnp.einsum("icn,ien->cen", b, b)  # (m, m, B)
-    bounds = jnp.stack([jnp.stack(lo), jnp.stack(hi)])  # (2, m, B): lower, upper
+    bounds = jnp.stack([s.stack(lo, like), s.stack(hi, like)])  # (2, m, B): lower, upper
     tol = BOUND_RTOL * bound_scale(lo, hi)
     floor, ceiling = bounds[0] - tol, bounds[1] + tol
     if objective == "norm":

@@ -8,7 +8,6 @@ import math
 from collections.abc import Callable
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from .. import _soa as s
@@ -56,8 +55,8 @@ def problem_last(
     return {
         "a": s.stack_mat(a, like),
         "wrench": s.stack(wrench, like),
-        "f_min": jnp.stack(lo),
-        "f_max": jnp.stack(hi),
+        "f_min": s.stack(lo, like),
+        "f_max": s.stack(hi, like),
     }
 
 

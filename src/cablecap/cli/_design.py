@@ -118,15 +118,15 @@ def design(
 
     spec = dsn.design(robot, pairs, axes)
     obj = dsn.objective(spec, grid, objective, threshold=threshold)
+    # The options that make the optimiser SLSQP's, as optimize() takes them.
+    constraints = {
+        "force_budget": force_budget,
+        "min_cable_length": min_cable_length,
+        "min_clearance": min_clearance,
+    }
     with Bar(f"{robot.name}: design", quiet=quiet) as bar:
         result = dsn.optimize(
-            obj,
-            temperatures=stages,
-            max_iter=iterations,
-            force_budget=force_budget,
-            min_cable_length=min_cable_length,
-            min_clearance=min_clearance,
-            progress=bar,
+            obj, temperatures=stages, max_iter=iterations, progress=bar, **constraints
         )
         bar("saving and checking the optimised model", 0, 1)
         save(replace(result.robot, name=optimised_name(robot.name)), out)

@@ -26,7 +26,9 @@ def _arm(bounded: bool) -> cablecap.Robot:
     links = robot.links[:2]
     if not bounded:
         links = tuple(replace(lk, tau_min=(-np.inf,), tau_max=(np.inf,)) for lk in links)
-    return replace(robot, name="actuators only", links=links, cables=(), coordinates=(), periodic=())
+    return replace(
+        robot, name="actuators only", links=links, cables=(), coordinates=(), periodic=()
+    )
 
 
 Q = np.array([[0.1, 0.3], [-0.2, 1.1], [0.0, -0.7]])

@@ -251,7 +251,7 @@ def test_duplicate_cable_names() -> None:
         Robot("arm", make_links(), (*cables, cables[0]))
 
 
-def test_robot_needs_links_and_cables() -> None:
+def test_robot_needs_links_and_cables_or_actuators() -> None:
     with pytest.raises(ModelError, match="arm"):
         Robot("arm", (), make_cables())
     with pytest.raises(ModelError, match="arm"):

@@ -373,6 +373,11 @@ class Robot:
                     f"link {lk.name!r}: parent {lk.parent} must be the base (0) or an earlier "
                     f"link (1..{k - 1})"
                 )
+        if not cables and not any(lk.actuated for lk in links):
+            raise ModelError(
+                f"robot {self.name!r}: needs at least one cable or joint actuator (nothing "
+                "moves it)"
+            )
         for k, c in enumerate(cables, start=1):
             if not isinstance(c, Cable):
                 raise ModelError(f"robot {self.name!r}: cable {k} is not a Cable: {c!r}")
